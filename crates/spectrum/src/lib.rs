@@ -1,1 +1,73 @@
+//! Linear-FEM Laplace–Beltrami spectra of triangle meshes.
+//!
+//! The pipeline follows the data: a mesh file ([`io`]) becomes a polygon soup, then a clean manifold
+//! [`Mesh`]; the cotangent stiffness S ([`cotan`]) and the mass M ([`mass`]) form a [`Laplacian`]
+//! under a [`BoundaryCondition`] (exact Dirichlet by default); the k smallest eigenvalues of
+//! `S φ = λ M φ` come from shift-invert block Krylov–Schur on faer's sparse Cholesky ([`lanczos`]),
+//! or a dense solver for tiny problems, and are returned as a [`Spectrum`] that carries its
+//! [`Recipe`]. Eigenvalues are in (file units)⁻²: scaling a mesh by s divides them by s².
+//!
+//! ```no_run
+//! use spectrum::{load_mesh, compute_spectrum, CleanOptions, EigenOptions, Recipe};
+//!
+//! let (mesh, _report) = load_mesh("hand.obj".as_ref(), &CleanOptions::default())?;
+//! let (spectrum, _) = compute_spectrum(&mesh, &Recipe::default(), &EigenOptions::default(), false)?;
+//! println!("λ1 = {} (area {})", spectrum.eigenvalues[0], spectrum.area);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
+pub mod boundary;
+pub mod cotan;
+mod dense;
+pub mod edges;
+pub mod eigen;
+#[path = "io_stub.rs"]
+pub mod io; // TEMPORARY
+pub mod lanczos;
+pub mod laplacian;
+pub mod mass;
+pub mod mesh;
+pub mod shapes;
+pub mod sparse;
+pub mod spectrum;
+
+use std::path::{Path, PathBuf};
+
+pub use eigen::{smallest_eigenpairs, EigenError, EigenOptions, Eigenpairs, SolverStats};
+pub use io::{LoadError, PolygonSoup};
+pub use laplacian::{BoundaryCondition, Laplacian};
+pub use mass::{Mass, MassKind};
+pub use mesh::{CleanOptions, CleanReport, Mesh, MeshError};
+pub use spectrum::{compute_spectrum, Recipe, Spectrum, SpectrumError};
+
+/// Any failure on the way from a file to a spectrum, with the file it concerns.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("{}: {source}", path.display())]
+    Load { path: PathBuf, source: LoadError },
+    #[error("{}: {source}", path.display())]
+    Mesh { path: PathBuf, source: MeshError },
+    #[error("{}: {source}", path.display())]
+    Spectrum {
+        path: PathBuf,
+        source: SpectrumError,
+    },
+}
+
+/// Reads a mesh file (by extension: obj, gltf, glb, ply, off, stl) and cleans it into a [`Mesh`].
+pub fn load_mesh(path: &Path, options: &CleanOptions) -> Result<(Mesh, CleanReport), Error> {
+    let soup = read_path_placeholder(path).map_err(|source| Error::Load {
+        path: path.to_owned(),
+        source,
+    })?;
+    Mesh::from_soup(&soup, options).map_err(|source| Error::Mesh {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+// TEMPORARY until io readers land.
+fn read_path_placeholder(path: &Path) -> Result<PolygonSoup, LoadError> {
+    let _ = std::fs::read(path)?;
+    Err(LoadError::UnknownFormat(String::new()))
+}

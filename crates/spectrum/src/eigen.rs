@@ -1,0 +1,112 @@
+//! The generalized symmetric eigenproblem `S φ = λ M φ`: its options, results and errors, and the
+//! choice between the dense solver (small problems) and block Krylov–Schur (everything else).
+
+use faer::Mat;
+
+use crate::mass::Mass;
+use crate::sparse::Csc;
+use crate::{dense, lanczos};
+
+/// Problems with at most this many unknowns are solved densely (all eigenpairs, exactly).
+pub const DENSE_LIMIT: usize = 400;
+
+/// Tuning of the eigensolver; the defaults suit every mesh we know of.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EigenOptions {
+    /// Converged when the shift-inverted residual `‖OP y − θ y‖_M ≤ tolerance · θ`; the eigenvalue
+    /// error is then about `tolerance²` relative.
+    pub tolerance: f64,
+    /// Thick restarts before giving up with [`EigenError::NotConverged`].
+    pub max_restarts: usize,
+    /// Vectors per Krylov block; `None` picks `clamp(k / 3, 2, 8)`. A block at least as wide as the
+    /// largest multiplicity finds every copy of a repeated eigenvalue.
+    pub block_size: Option<usize>,
+    /// Seed of the random start block; the same seed gives bitwise the same result.
+    pub seed: u64,
+    /// The shift σ (below the smallest wanted eigenvalue). `None` picks `−0.1 · 4π / area`.
+    pub shift: Option<f64>,
+}
+
+impl Default for EigenOptions {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-10,
+            max_restarts: 500,
+            block_size: None,
+            seed: 0x5eed_5eed,
+            shift: None,
+        }
+    }
+}
+
+/// Eigenvalues (ascending) and, if asked for, M-orthonormal eigenvectors as columns.
+#[derive(Debug, Clone)]
+pub struct Eigenpairs {
+    pub values: Vec<f64>,
+    pub vectors: Option<Mat<f64>>,
+    /// How the solver got there.
+    pub stats: SolverStats,
+}
+
+/// Work done by the eigensolver.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct SolverStats {
+    /// `"dense"` or `"block-krylov-schur"`.
+    pub method: &'static str,
+    /// Columns solved with the Cholesky factor (shift-invert applications).
+    pub solves: usize,
+    /// Thick restarts.
+    pub restarts: usize,
+    /// Krylov block width.
+    pub block_size: usize,
+}
+
+/// Why the eigenproblem could not be solved.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EigenError {
+    #[error("there are no unknowns to solve for")]
+    Empty,
+    #[error(
+        "the eigensolver did not converge: {converged} of {wanted} eigenvalues after {restarts} \
+         restarts (worst relative residual {worst_residual:.1e})"
+    )]
+    NotConverged {
+        converged: usize,
+        wanted: usize,
+        restarts: usize,
+        worst_residual: f64,
+    },
+    #[error("the shifted matrix S - σM (σ = {shift}) is not positive definite: {reason}")]
+    Factorization { shift: f64, reason: String },
+    #[error("the mass matrix is not positive definite (a vertex without area?)")]
+    SingularMass,
+}
+
+/// The `k` smallest eigenpairs of `S φ = λ M φ` (fewer when the problem has fewer unknowns).
+///
+/// `S` must be symmetric positive semi-definite and `M` symmetric positive definite, both with both
+/// triangles stored. `area_hint` (the mesh area) sets the default shift's scale.
+pub fn smallest_eigenpairs(
+    stiffness: &Csc,
+    mass: &Mass,
+    k: usize,
+    want_vectors: bool,
+    area_hint: f64,
+    options: &EigenOptions,
+) -> Result<Eigenpairs, EigenError> {
+    let n = stiffness.nrows();
+    if n == 0 || k == 0 {
+        return Err(EigenError::Empty);
+    }
+    let block = options.block_size.unwrap_or((k / 3).clamp(2, 8)).max(1);
+    if n <= DENSE_LIMIT || n < 3 * lanczos::basis_columns(k, block) {
+        return dense::smallest_eigenpairs(stiffness, mass, k, want_vectors);
+    }
+    let scale = if area_hint > 0.0 && area_hint.is_finite() {
+        4.0 * std::f64::consts::PI / area_hint
+    } else {
+        1.0
+    };
+    let shift = options.shift.unwrap_or(-0.1 * scale);
+    lanczos::smallest_eigenpairs(stiffness, mass, k, want_vectors, shift, block, options)
+}

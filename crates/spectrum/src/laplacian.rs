@@ -1,0 +1,92 @@
+//! The discrete Laplace–Beltrami operator as the matrix pair (S, M), with a boundary condition.
+//!
+//! The eigenproblem `S φ = λ M φ` has λ in (file units)⁻². Dirichlet removes the boundary vertices'
+//! rows and columns (φ = 0 there, exactly, as opposed to a penalty); Neumann keeps every vertex.
+
+use crate::boundary::boundary_vertices;
+use crate::cotan::stiffness;
+use crate::mass::{Mass, MassKind};
+use crate::mesh::Mesh;
+use crate::sparse::{principal_submatrix, Csc};
+
+/// Boundary condition on the mesh boundary (edges with one face).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum BoundaryCondition {
+    /// φ = 0 on the boundary (the paper's choice): boundary vertices are removed.
+    #[default]
+    Dirichlet,
+    /// ∂φ/∂n = 0 on the boundary: the natural condition, every vertex kept.
+    Neumann,
+}
+
+impl BoundaryCondition {
+    /// The name used on the command line and in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            BoundaryCondition::Dirichlet => "dirichlet",
+            BoundaryCondition::Neumann => "neumann",
+        }
+    }
+}
+
+/// Stiffness and mass on the unknowns of one boundary condition.
+#[derive(Debug, Clone)]
+pub struct Laplacian {
+    /// Cotangent stiffness S (dimensionless), both triangles stored.
+    pub stiffness: Csc,
+    /// Mass M (file units²).
+    pub mass: Mass,
+    /// `unknowns[r]` is the mesh vertex of row r.
+    pub unknowns: Vec<usize>,
+    /// Mesh vertex count (rows before the boundary condition).
+    pub vertex_count: usize,
+    /// Vertices on the boundary.
+    pub boundary_vertex_count: usize,
+    pub boundary_condition: BoundaryCondition,
+}
+
+impl Laplacian {
+    /// Assembles S and M for `mesh` and applies `bc`. Cost O(F log F).
+    pub fn assemble(mesh: &Mesh, mass: MassKind, bc: BoundaryCondition) -> Self {
+        let n = mesh.vertex_count();
+        let s = stiffness(mesh);
+        let m = Mass::assemble(mesh, mass);
+        let on_boundary = boundary_vertices(n, mesh.triangles());
+        let boundary_vertex_count = on_boundary.iter().filter(|&&b| b).count();
+        if bc == BoundaryCondition::Neumann || boundary_vertex_count == 0 {
+            return Self {
+                stiffness: s,
+                mass: m,
+                unknowns: (0..n).collect(),
+                vertex_count: n,
+                boundary_vertex_count,
+                boundary_condition: bc,
+            };
+        }
+        let mut new_index = vec![None; n];
+        let mut unknowns = Vec::with_capacity(n - boundary_vertex_count);
+        for v in 0..n {
+            if !on_boundary[v] {
+                new_index[v] = Some(unknowns.len());
+                unknowns.push(v);
+            }
+        }
+        let interior = unknowns.len();
+        Self {
+            stiffness: principal_submatrix(&s, &new_index, interior),
+            mass: m.restrict(&new_index, interior),
+            unknowns,
+            vertex_count: n,
+            boundary_vertex_count,
+            boundary_condition: bc,
+        }
+    }
+
+    /// Number of unknowns (rows of S).
+    pub fn dim(&self) -> usize {
+        self.unknowns.len()
+    }
+}

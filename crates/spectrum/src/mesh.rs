@@ -1,0 +1,662 @@
+//! The triangle mesh every later stage works on, and the one place where file data is cleaned.
+//!
+//! [`Mesh::from_soup`] turns a polygon soup (as read from any format) into a manifold triangle mesh:
+//! coincident vertices welded (exact equality of coordinates), polygons triangulated, faces with a
+//! repeated vertex or zero area dropped, duplicate faces dropped, non-manifold vertices split into one
+//! copy per fan of faces, unreferenced vertices dropped. What cannot be repaired (non-manifold edges,
+//! non-finite coordinates, indices out of range) is refused with a [`MeshError`]. Everything done is
+//! counted in a [`CleanReport`].
+
+use crate::edges::edge_uses;
+use crate::io::PolygonSoup;
+
+/// A triangle mesh: positions in file units (f64) and triangles as vertex indices.
+///
+/// Invariants (upheld by every constructor): at least one triangle, every index in range, every
+/// position finite, every vertex used, no triangle with a repeated vertex or zero area, every edge
+/// shared by at most two triangles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mesh {
+    positions: Vec<[f64; 3]>,
+    triangles: Vec<[usize; 3]>,
+}
+
+/// What [`Mesh::from_soup`] may repair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CleanOptions {
+    /// Weld vertices with bitwise-equal coordinates (STL and glTF store every corner separately).
+    pub weld: bool,
+    /// Split a vertex where several fans of faces meet (a "bowtie") into one vertex per fan.
+    pub split_nonmanifold_vertices: bool,
+}
+
+impl Default for CleanOptions {
+    fn default() -> Self {
+        Self {
+            weld: true,
+            split_nonmanifold_vertices: true,
+        }
+    }
+}
+
+/// Counts of what cleaning changed; all zero for a clean, triangulated, indexed mesh.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+pub struct CleanReport {
+    /// Vertices merged into an earlier vertex with the same coordinates.
+    pub welded_vertices: usize,
+    /// Polygons with more than three corners, triangulated.
+    pub triangulated_polygons: usize,
+    /// Faces dropped because a vertex repeats (after welding) or the area is zero.
+    pub degenerate_faces: usize,
+    /// Faces dropped because another face has the same three vertices.
+    pub duplicate_faces: usize,
+    /// Non-manifold vertices split into one vertex per fan (count of vertices added).
+    pub split_vertices: usize,
+    /// Vertices that no face uses, dropped.
+    pub unreferenced_vertices: usize,
+}
+
+impl CleanReport {
+    /// True when nothing was changed.
+    pub fn is_clean(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// Why a polygon soup is not a usable triangle mesh.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MeshError {
+    #[error("the file holds no vertices and no faces")]
+    Empty,
+    #[error("the file holds {points} points and no faces: this is a point cloud, not a mesh")]
+    NoFaces { points: usize },
+    #[error("face {face} refers to vertex {index}, but there are only {vertex_count} vertices")]
+    IndexOutOfRange {
+        face: usize,
+        index: usize,
+        vertex_count: usize,
+    },
+    #[error("vertex {vertex} has a non-finite coordinate {position:?}")]
+    NonFinite { vertex: usize, position: [f64; 3] },
+    #[error("all {faces} faces are degenerate (zero area or a repeated vertex)")]
+    AllDegenerate { faces: usize },
+    #[error(
+        "{count} non-manifold edge(s), each shared by three or more faces; the first joins \
+         vertices {a} and {b} and is shared by {faces} faces. A cotangent Laplacian needs every edge \
+         in at most two faces: split the mesh at these edges"
+    )]
+    NonManifoldEdge {
+        count: usize,
+        a: usize,
+        b: usize,
+        faces: usize,
+    },
+    #[error(
+        "non-manifold vertex {vertex} (several fans of faces meet there) and splitting is disabled"
+    )]
+    NonManifoldVertex { vertex: usize },
+}
+
+impl Mesh {
+    /// Builds a mesh from positions and triangles, cleaning them with the default [`CleanOptions`].
+    pub fn from_triangles(
+        positions: Vec<[f64; 3]>,
+        triangles: &[[usize; 3]],
+    ) -> Result<Self, MeshError> {
+        let mut soup = PolygonSoup::new();
+        soup.positions = positions;
+        for t in triangles {
+            soup.push_polygon(t);
+        }
+        Ok(Self::from_soup(&soup, &CleanOptions::default())?.0)
+    }
+
+    /// Cleans a polygon soup into a mesh; see the module documentation for every step.
+    ///
+    /// Vertex and face numbers in errors are the soup's (the file's, counted from 0).
+    pub fn from_soup(
+        soup: &PolygonSoup,
+        options: &CleanOptions,
+    ) -> Result<(Self, CleanReport), MeshError> {
+        let n = soup.positions.len();
+        let polygon_count = soup.polygon_count();
+        if polygon_count == 0 {
+            return Err(if n == 0 {
+                MeshError::Empty
+            } else {
+                MeshError::NoFaces { points: n }
+            });
+        }
+        let mut report = CleanReport::default();
+        let mut referenced = vec![false; n];
+        for f in 0..polygon_count {
+            for &index in soup.polygon(f) {
+                if index >= n {
+                    return Err(MeshError::IndexOutOfRange {
+                        face: f,
+                        index,
+                        vertex_count: n,
+                    });
+                }
+                referenced[index] = true;
+            }
+        }
+        for (v, p) in soup.positions.iter().enumerate() {
+            if referenced[v] && !p.iter().all(|c| c.is_finite()) {
+                return Err(MeshError::NonFinite {
+                    vertex: v,
+                    position: *p,
+                });
+            }
+        }
+
+        let representative = if options.weld {
+            weld_map(&soup.positions, &referenced)
+        } else {
+            (0..n).collect()
+        };
+        report.welded_vertices = (0..n)
+            .filter(|&v| referenced[v] && representative[v] != v)
+            .count();
+
+        let positions = &soup.positions;
+        let mut triangles: Vec<[usize; 3]> = Vec::with_capacity(polygon_count);
+        let mut corners: Vec<usize> = Vec::new();
+        for f in 0..polygon_count {
+            corners.clear();
+            for &v in soup.polygon(f) {
+                let v = representative[v];
+                if corners.last() != Some(&v) {
+                    corners.push(v);
+                }
+            }
+            while corners.len() > 1 && corners.first() == corners.last() {
+                corners.pop();
+            }
+            if corners.len() > 3 {
+                report.triangulated_polygons += 1;
+            }
+            triangulate(
+                positions,
+                &corners,
+                &mut triangles,
+                &mut report.degenerate_faces,
+            );
+        }
+        let before = triangles.len();
+        triangles.retain(|t| !is_degenerate(positions, t));
+        report.degenerate_faces += before - triangles.len();
+        if triangles.is_empty() {
+            return Err(MeshError::AllDegenerate {
+                faces: polygon_count,
+            });
+        }
+        report.duplicate_faces = drop_duplicate_faces(&mut triangles);
+
+        let nonmanifold: Vec<_> = edge_uses(&triangles)
+            .into_iter()
+            .filter(|e| e.faces > 2)
+            .collect();
+        if let Some(first) = nonmanifold.first() {
+            return Err(MeshError::NonManifoldEdge {
+                count: nonmanifold.len(),
+                a: first.vertices[0],
+                b: first.vertices[1],
+                faces: first.faces,
+            });
+        }
+
+        let mut positions = soup.positions.clone();
+        let split = split_nonmanifold_vertices(&mut positions, &mut triangles);
+        if split.added > 0 && !options.split_nonmanifold_vertices {
+            return Err(MeshError::NonManifoldVertex {
+                vertex: split.first_vertex,
+            });
+        }
+        report.split_vertices = split.added;
+
+        // Drop unreferenced vertices (never used, or welded into another) and renumber in order.
+        let mut new_index = vec![usize::MAX; positions.len()];
+        for t in &triangles {
+            for &v in t {
+                new_index[v] = 0;
+            }
+        }
+        let mut kept = Vec::with_capacity(positions.len());
+        for (v, slot) in new_index.iter_mut().enumerate() {
+            if *slot == 0 {
+                *slot = kept.len();
+                kept.push(positions[v]);
+            }
+        }
+        report.unreferenced_vertices = (0..n).filter(|&v| !referenced[v]).count();
+        for t in &mut triangles {
+            for v in t.iter_mut() {
+                *v = new_index[*v];
+            }
+        }
+        Ok((
+            Self {
+                positions: kept,
+                triangles,
+            },
+            report,
+        ))
+    }
+
+    /// Vertex positions, file units.
+    pub fn positions(&self) -> &[[f64; 3]] {
+        &self.positions
+    }
+
+    /// Triangles as indices into [`Mesh::positions`].
+    pub fn triangles(&self) -> &[[usize; 3]] {
+        &self.triangles
+    }
+
+    /// Number of vertices.
+    pub fn vertex_count(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Number of triangles.
+    pub fn face_count(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// Surface area, file units squared.
+    pub fn area(&self) -> f64 {
+        self.triangles
+            .iter()
+            .map(|t| triangle_area(&self.positions, t))
+            .sum()
+    }
+
+    /// Number of connected components (vertices joined by triangle edges).
+    pub fn component_count(&self) -> usize {
+        let mut forest = DisjointSets::new(self.vertex_count());
+        for t in &self.triangles {
+            forest.union(t[0], t[1]);
+            forest.union(t[1], t[2]);
+        }
+        (0..self.vertex_count())
+            .filter(|&v| forest.find(v) == v)
+            .count()
+    }
+
+    /// The same mesh with every position mapped by `f` (a motion, a scaling, ...).
+    ///
+    /// The caller must keep positions finite and triangles non-degenerate (any similarity does).
+    pub fn map_positions(&self, f: impl Fn([f64; 3]) -> [f64; 3]) -> Self {
+        Self {
+            positions: self.positions.iter().map(|&p| f(p)).collect(),
+            triangles: self.triangles.clone(),
+        }
+    }
+}
+
+/// Area of triangle `t`, `|(p1 - p0) × (p2 - p0)| / 2`.
+pub(crate) fn triangle_area(positions: &[[f64; 3]], t: &[usize; 3]) -> f64 {
+    0.5 * norm(cross(
+        sub(positions[t[1]], positions[t[0]]),
+        sub(positions[t[2]], positions[t[0]]),
+    ))
+}
+
+#[inline]
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline]
+pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline]
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+#[inline]
+pub(crate) fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// A triangle is degenerate when a vertex repeats or its area is zero to rounding:
+/// `|e1 × e2| ≤ 1e-12 · (longest edge)²`.
+fn is_degenerate(positions: &[[f64; 3]], t: &[usize; 3]) -> bool {
+    if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+        return true;
+    }
+    let (p0, p1, p2) = (positions[t[0]], positions[t[1]], positions[t[2]]);
+    let (e0, e1, e2) = (sub(p1, p0), sub(p2, p1), sub(p0, p2));
+    let longest = dot(e0, e0).max(dot(e1, e1)).max(dot(e2, e2));
+    norm(cross(e0, sub(p2, p0))) <= 1e-12 * longest
+}
+
+/// For each vertex, the first referenced vertex with bitwise-equal coordinates (`-0.0` equals `0.0`).
+fn weld_map(positions: &[[f64; 3]], referenced: &[bool]) -> Vec<usize> {
+    let key = |p: &[f64; 3]| p.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
+    let mut order: Vec<usize> = (0..positions.len()).filter(|&v| referenced[v]).collect();
+    order.sort_unstable_by_key(|&v| (key(&positions[v]), v));
+    let mut representative: Vec<usize> = (0..positions.len()).collect();
+    let mut group_start = 0;
+    for i in 1..=order.len() {
+        if i == order.len() || key(&positions[order[i]]) != key(&positions[order[group_start]]) {
+            let first = order[group_start];
+            for &v in &order[group_start..i] {
+                representative[v] = first;
+            }
+            group_start = i;
+        }
+    }
+    representative
+}
+
+/// Appends the triangles of one polygon: a triangle as is, a quad along its shorter diagonal, a larger
+/// polygon as a fan from its first corner. Polygons with fewer than three distinct corners count as
+/// degenerate.
+fn triangulate(
+    positions: &[[f64; 3]],
+    corners: &[usize],
+    out: &mut Vec<[usize; 3]>,
+    degenerate: &mut usize,
+) {
+    match corners.len() {
+        0..=2 => *degenerate += 1,
+        3 => out.push([corners[0], corners[1], corners[2]]),
+        4 => {
+            let [a, b, c, d] = [corners[0], corners[1], corners[2], corners[3]];
+            let ac = sub(positions[a], positions[c]);
+            let bd = sub(positions[b], positions[d]);
+            if dot(ac, ac) <= dot(bd, bd) {
+                out.extend([[a, b, c], [a, c, d]]);
+            } else {
+                out.extend([[a, b, d], [b, c, d]]);
+            }
+        }
+        _ => {
+            for i in 1..corners.len() - 1 {
+                out.push([corners[0], corners[i], corners[i + 1]]);
+            }
+        }
+    }
+}
+
+/// Removes faces whose vertex set repeats an earlier face's; returns how many were removed.
+fn drop_duplicate_faces(triangles: &mut Vec<[usize; 3]>) -> usize {
+    let mut keyed: Vec<([usize; 3], usize)> = triangles
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let mut k = *t;
+            k.sort_unstable();
+            (k, i)
+        })
+        .collect();
+    keyed.sort_unstable();
+    let mut keep = vec![true; triangles.len()];
+    for w in keyed.windows(2) {
+        if w[0].0 == w[1].0 {
+            keep[w[1].1] = false;
+        }
+    }
+    let before = triangles.len();
+    let mut i = 0;
+    triangles.retain(|_| {
+        i += 1;
+        keep[i - 1]
+    });
+    before - triangles.len()
+}
+
+struct Split {
+    added: usize,
+    first_vertex: usize,
+}
+
+/// Splits every vertex whose incident faces form several edge-connected fans into one vertex per fan.
+///
+/// Two faces at vertex v are in one fan when they share an edge (v, w). Requires every edge in at most
+/// two faces. New vertices copy the position and are appended.
+fn split_nonmanifold_vertices(
+    positions: &mut Vec<[f64; 3]>,
+    triangles: &mut [[usize; 3]],
+) -> Split {
+    // Corner c = 3 f + i is vertex triangles[f][i] as seen from face f.
+    let mut fans = DisjointSets::new(3 * triangles.len());
+    let mut half: Vec<([usize; 2], usize)> = Vec::with_capacity(3 * triangles.len());
+    for (f, t) in triangles.iter().enumerate() {
+        for i in 0..3 {
+            let (a, b) = (t[i], t[(i + 1) % 3]);
+            half.push((if a < b { [a, b] } else { [b, a] }, f));
+        }
+    }
+    half.sort_unstable();
+    let corner_of = |f: usize, v: usize, triangles: &[[usize; 3]]| {
+        3 * f
+            + triangles[f]
+                .iter()
+                .position(|&x| x == v)
+                .expect("vertex of its face")
+    };
+    for pair in half.windows(2) {
+        if pair[0].0 == pair[1].0 {
+            let ([a, b], f, g) = (pair[0].0, pair[0].1, pair[1].1);
+            for v in [a, b] {
+                fans.union(corner_of(f, v, triangles), corner_of(g, v, triangles));
+            }
+        }
+    }
+    // The first fan seen at each vertex keeps the vertex; later fans get new vertices.
+    let mut fan_vertex: Vec<usize> = vec![usize::MAX; 3 * triangles.len()];
+    let mut owner: Vec<usize> = vec![usize::MAX; positions.len()];
+    let mut split = Split {
+        added: 0,
+        first_vertex: 0,
+    };
+    for f in 0..triangles.len() {
+        for i in 0..3 {
+            let v = triangles[f][i];
+            let root = fans.find(3 * f + i);
+            if fan_vertex[root] == usize::MAX {
+                if owner[v] == usize::MAX {
+                    owner[v] = root;
+                    fan_vertex[root] = v;
+                } else {
+                    if split.added == 0 {
+                        split.first_vertex = v;
+                    }
+                    split.added += 1;
+                    fan_vertex[root] = positions.len();
+                    positions.push(positions[v]);
+                }
+            }
+            triangles[f][i] = fan_vertex[root];
+        }
+    }
+    split
+}
+
+/// Union–find with path halving and union by size.
+pub(crate) struct DisjointSets {
+    parent: Vec<usize>,
+    size: Vec<usize>,
+}
+
+impl DisjointSets {
+    pub(crate) fn new(n: usize) -> Self {
+        Self {
+            parent: (0..n).collect(),
+            size: vec![1; n],
+        }
+    }
+
+    pub(crate) fn find(&mut self, mut x: usize) -> usize {
+        while self.parent[x] != x {
+            self.parent[x] = self.parent[self.parent[x]];
+            x = self.parent[x];
+        }
+        x
+    }
+
+    pub(crate) fn union(&mut self, a: usize, b: usize) {
+        let (mut a, mut b) = (self.find(a), self.find(b));
+        if a == b {
+            return;
+        }
+        if self.size[a] < self.size[b] {
+            std::mem::swap(&mut a, &mut b);
+        }
+        self.parent[b] = a;
+        self.size[a] += self.size[b];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn soup(positions: Vec<[f64; 3]>, faces: &[&[usize]]) -> PolygonSoup {
+        let mut s = PolygonSoup::new();
+        s.positions = positions;
+        for f in faces {
+            s.push_polygon(f);
+        }
+        s
+    }
+
+    fn unit_square_corners() -> Vec<[f64; 3]> {
+        vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ]
+    }
+
+    #[test]
+    fn split_corners_are_welded() {
+        // Two triangles of a square stored STL-style, every corner separate.
+        let p = unit_square_corners();
+        let s = soup(
+            vec![p[0], p[1], p[2], p[0], p[2], p[3]],
+            &[&[0, 1, 2], &[3, 4, 5]],
+        );
+        let (mesh, report) = Mesh::from_soup(&s, &CleanOptions::default()).unwrap();
+        assert_eq!(mesh.vertex_count(), 4);
+        assert_eq!(report.welded_vertices, 2);
+        assert!((mesh.area() - 1.0).abs() < 1e-15);
+        let (unwelded, _) = Mesh::from_soup(
+            &s,
+            &CleanOptions {
+                weld: false,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(unwelded.vertex_count(), 6);
+        assert_eq!(unwelded.component_count(), 2);
+    }
+
+    #[test]
+    fn quads_are_triangulated_and_degenerates_dropped() {
+        let mut p = unit_square_corners();
+        p.push([2.0, 0.0, 0.0]); // collinear with 0 and 1
+        p.push([9.0, 9.0, 9.0]); // unreferenced
+        let s = soup(p, &[&[0, 1, 2, 3], &[0, 1, 4], &[1, 1, 2]]);
+        let (mesh, report) = Mesh::from_soup(&s, &CleanOptions::default()).unwrap();
+        assert_eq!(mesh.face_count(), 2);
+        assert_eq!(report.triangulated_polygons, 1);
+        assert_eq!(report.degenerate_faces, 2);
+        assert_eq!(report.unreferenced_vertices, 1);
+        assert_eq!(mesh.vertex_count(), 4);
+    }
+
+    #[test]
+    fn refusals_are_specific() {
+        let p = unit_square_corners();
+        assert_eq!(
+            Mesh::from_soup(&soup(vec![], &[]), &Default::default()),
+            Err(MeshError::Empty)
+        );
+        assert_eq!(
+            Mesh::from_soup(&soup(p.clone(), &[]), &Default::default()),
+            Err(MeshError::NoFaces { points: 4 })
+        );
+        assert!(matches!(
+            Mesh::from_soup(&soup(p.clone(), &[&[0, 1, 7]]), &Default::default()),
+            Err(MeshError::IndexOutOfRange {
+                face: 0,
+                index: 7,
+                vertex_count: 4
+            })
+        ));
+        let mut nan = p.clone();
+        nan[2][1] = f64::NAN;
+        assert!(matches!(
+            Mesh::from_soup(&soup(nan, &[&[0, 1, 2]]), &Default::default()),
+            Err(MeshError::NonFinite { vertex: 2, .. })
+        ));
+        let mut line = p.clone();
+        line[2] = [0.5, 0.0, 0.0];
+        assert!(matches!(
+            Mesh::from_soup(&soup(line, &[&[0, 1, 2]]), &Default::default()),
+            Err(MeshError::AllDegenerate { faces: 1 })
+        ));
+        // Three triangles on one edge.
+        let mut fin = p.clone();
+        fin.push([0.5, 0.5, 1.0]);
+        assert!(matches!(
+            Mesh::from_soup(
+                &soup(fin, &[&[0, 1, 2], &[1, 0, 3], &[0, 1, 4]]),
+                &Default::default()
+            ),
+            Err(MeshError::NonManifoldEdge {
+                count: 1,
+                a: 0,
+                b: 1,
+                faces: 3
+            })
+        ));
+    }
+
+    #[test]
+    fn bowtie_vertex_is_split() {
+        // Two triangles touching at vertex 0 only.
+        let p = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [-1.0, -1.0, 0.0],
+        ];
+        let s = soup(p, &[&[0, 1, 2], &[0, 3, 4]]);
+        let (mesh, report) = Mesh::from_soup(&s, &CleanOptions::default()).unwrap();
+        assert_eq!(report.split_vertices, 1);
+        assert_eq!(mesh.vertex_count(), 6);
+        assert_eq!(mesh.component_count(), 2);
+        let refuse = CleanOptions {
+            split_nonmanifold_vertices: false,
+            ..Default::default()
+        };
+        assert!(matches!(
+            Mesh::from_soup(&s, &refuse),
+            Err(MeshError::NonManifoldVertex { vertex: 0 })
+        ));
+    }
+
+    #[test]
+    fn duplicate_faces_are_dropped() {
+        let p = unit_square_corners();
+        let s = soup(p, &[&[0, 1, 2], &[2, 1, 0], &[0, 2, 3]]);
+        let (mesh, report) = Mesh::from_soup(&s, &CleanOptions::default()).unwrap();
+        assert_eq!(report.duplicate_faces, 1);
+        assert_eq!(mesh.face_count(), 2);
+    }
+}

@@ -1,0 +1,111 @@
+//! A truncated spectrum and the recipe that made it.
+
+use faer::Mat;
+
+use crate::eigen::{smallest_eigenpairs, EigenError, EigenOptions, SolverStats};
+use crate::laplacian::{BoundaryCondition, Laplacian};
+use crate::mass::MassKind;
+use crate::mesh::Mesh;
+
+/// How a spectrum is computed. Two spectra are comparable only when their recipes agree.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub struct Recipe {
+    /// Number of eigenvalues requested.
+    pub k: usize,
+    pub bc: BoundaryCondition,
+    pub mass: MassKind,
+}
+
+impl Default for Recipe {
+    /// k = 20, Dirichlet, lumped mass: the paper's recipe.
+    fn default() -> Self {
+        Self {
+            k: 20,
+            bc: BoundaryCondition::Dirichlet,
+            mass: MassKind::Lumped,
+        }
+    }
+}
+
+/// The k smallest eigenvalues of a mesh, ascending, in (file units)⁻², with what made them.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Spectrum {
+    pub eigenvalues: Vec<f64>,
+    pub recipe: Recipe,
+    pub vertices: usize,
+    pub faces: usize,
+    /// Surface area, file units².
+    pub area: f64,
+    pub boundary_vertices: usize,
+    pub components: usize,
+    pub solver: SolverStats,
+}
+
+impl Spectrum {
+    /// True when the mesh has fewer unknowns than `recipe.k`, so fewer eigenvalues exist.
+    pub fn is_truncated(&self) -> bool {
+        self.eigenvalues.len() < self.recipe.k
+    }
+}
+
+/// Why a spectrum could not be computed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SpectrumError {
+    #[error(
+        "every one of the {vertices} vertices is on the boundary, so the Dirichlet problem has no \
+         unknowns; use --bc neumann or a finer mesh"
+    )]
+    NoInterior { vertices: usize },
+    #[error("k must be at least 1")]
+    ZeroK,
+    #[error(transparent)]
+    Eigen(#[from] EigenError),
+}
+
+/// Computes the spectrum of `mesh` by `recipe`; with `want_vectors`, also the eigenfunctions as
+/// columns of a (vertices × count) matrix, M-orthonormal, zero on the boundary under Dirichlet.
+pub fn compute_spectrum(
+    mesh: &Mesh,
+    recipe: &Recipe,
+    options: &EigenOptions,
+    want_vectors: bool,
+) -> Result<(Spectrum, Option<Mat<f64>>), SpectrumError> {
+    if recipe.k == 0 {
+        return Err(SpectrumError::ZeroK);
+    }
+    let laplacian = Laplacian::assemble(mesh, recipe.mass, recipe.bc);
+    if laplacian.dim() == 0 {
+        return Err(SpectrumError::NoInterior {
+            vertices: mesh.vertex_count(),
+        });
+    }
+    let area = mesh.area();
+    let pairs = smallest_eigenpairs(
+        &laplacian.stiffness,
+        &laplacian.mass,
+        recipe.k,
+        want_vectors,
+        area,
+        options,
+    )?;
+    let vectors = pairs.vectors.map(|v| {
+        let mut full = Mat::<f64>::zeros(mesh.vertex_count(), v.ncols());
+        for (row, &vertex) in laplacian.unknowns.iter().enumerate() {
+            for j in 0..v.ncols() {
+                full[(vertex, j)] = v[(row, j)];
+            }
+        }
+        full
+    });
+    let spectrum = Spectrum {
+        eigenvalues: pairs.values,
+        recipe: *recipe,
+        vertices: mesh.vertex_count(),
+        faces: mesh.face_count(),
+        area,
+        boundary_vertices: laplacian.boundary_vertex_count,
+        components: mesh.component_count(),
+        solver: pairs.stats,
+    };
+    Ok((spectrum, vectors))
+}
