@@ -1,1 +1,53 @@
-fn main() {}
+//! `specunion`: Laplace–Beltrami spectra of meshes from the command line.
+//!
+//! A thin binary: it parses flags, builds a plan, hands the work to the library crates and prints.
+//! Exit codes: 0 success, 1 some input failed (the others' results are still written), 2 bad usage.
+
+mod inputs;
+mod output;
+mod spectrum_cmd;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "specunion",
+    version,
+    about = "Laplace–Beltrami spectra of 3D shapes, and their unions"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Compute the k smallest Laplace–Beltrami eigenvalues of meshes (linear FEM).
+    Spectrum(spectrum_cmd::SpectrumArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Spectrum(args) => spectrum_cmd::run(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(error) => {
+            eprintln!("error: {}", describe(&error));
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// The message for an error: the library's errors already name the file and the cause in one line;
+/// other errors get their context chain.
+pub fn describe(error: &anyhow::Error) -> String {
+    if error.downcast_ref::<spectrum::Error>().is_some() {
+        error.to_string()
+    } else {
+        format!("{error:#}")
+    }
+}

@@ -21,6 +21,8 @@ pub struct EigenOptions {
     /// Vectors per Krylov block; `None` picks `clamp(k / 3, 2, 8)`. A block at least as wide as the
     /// largest multiplicity finds every copy of a repeated eigenvalue.
     pub block_size: Option<usize>,
+    /// Basis columns before a thick restart; `None` picks `2k + 2b`.
+    pub basis_size: Option<usize>,
     /// Seed of the random start block; the same seed gives bitwise the same result.
     pub seed: u64,
     /// The shift σ (below the smallest wanted eigenvalue). `None` picks `−0.1 · 4π / area`.

@@ -96,6 +96,14 @@ fn apply_mass(mass: &Mass, x: MatRef<'_, f64>, mut out: MatMut<'_, f64>) {
     }
 }
 
+/// `a b`, single-threaded (faer's operators use the global thread pool, which a batch of meshes
+/// solved in parallel must not share).
+fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
+    matmul(out.as_mut(), Accum::Replace, a, b, 1.0, Par::Seq);
+    out
+}
+
 /// SplitMix64: a small, seedable, portable generator of start vectors.
 struct SplitMix64(u64);
 
@@ -131,7 +139,7 @@ impl Krylov<'_> {
         let mut my = Mat::<f64>::zeros(y.nrows(), y.ncols());
         for _ in 0..2 {
             apply_mass(self.mass, y.rb(), my.as_mut());
-            let coefficients = basis.transpose() * &my;
+            let coefficients = product(basis.transpose(), my.as_ref());
             matmul(
                 y.rb_mut(),
                 Accum::Add,
@@ -145,11 +153,32 @@ impl Krylov<'_> {
         total
     }
 
-    /// M-orthonormalizes the columns of `y` (already orthogonal to the basis) by modified
-    /// Gram–Schmidt, twice; returns the upper-triangular R with `y_in = y_out R`. A column that
-    /// vanishes (the Krylov space is invariant) is replaced by a random vector orthogonal to
-    /// everything, with a zero diagonal in R.
+    /// M-orthonormalizes the columns of `y` (already orthogonal to the basis); returns the
+    /// upper-triangular R with `y_in = y_out R`. Cholesky QR twice (`G = yᵀMy = RᵀR`,
+    /// `y ← y R⁻¹`), which is two small GEMMs; when G is numerically rank deficient it falls back to
+    /// [`Krylov::orthonormalize_block_gram_schmidt`].
     fn orthonormalize_block(&mut self, y: &mut Mat<f64>) -> Mat<f64> {
+        let width = y.ncols();
+        let mut r_total = Mat::<f64>::identity(width, width);
+        let mut my = Mat::<f64>::zeros(y.nrows(), width);
+        for _ in 0..2 {
+            apply_mass(self.mass, y.as_ref(), my.as_mut());
+            let gram = product(y.transpose(), my.as_ref());
+            let Some(r_inverse_and_r) = cholesky_upper_inverse(gram.as_ref()) else {
+                let r = self.orthonormalize_block_gram_schmidt(y);
+                return product(r.as_ref(), r_total.as_ref());
+            };
+            let (r_inverse, r) = r_inverse_and_r;
+            *y = product(y.as_ref(), r_inverse.as_ref());
+            r_total = product(r.as_ref(), r_total.as_ref());
+        }
+        r_total
+    }
+
+    /// Modified Gram–Schmidt in the M-inner product, twice; a column that vanishes (the Krylov space
+    /// is invariant) is replaced by a random vector orthogonal to everything, with a zero diagonal
+    /// in R.
+    fn orthonormalize_block_gram_schmidt(&mut self, y: &mut Mat<f64>) -> Mat<f64> {
         let (n, width) = (y.nrows(), y.ncols());
         let mut r = Mat::<f64>::zeros(width, width);
         let mut my = Mat::<f64>::zeros(n, 1);
@@ -230,7 +259,10 @@ pub(crate) fn smallest_eigenpairs(
     let factor = Factor::new(&shifted, shift)?;
     drop(shifted);
 
-    let max_image = basis_columns(k, block);
+    let max_image = options
+        .basis_size
+        .unwrap_or(basis_columns(k, block))
+        .max(k + 2 * block);
     let keep = k + block;
     let capacity = max_image + block;
     let mut krylov = Krylov {
@@ -297,7 +329,7 @@ pub(crate) fn smallest_eigenpairs(
         }
         let (theta, ritz) = symmetric_eigen_descending(h.as_ref())?;
         // Residual of Ritz pair j: the last block's coefficients times its Ritz vector.
-        let tail = krylov.hx.as_ref().submatrix(m, 0, width, m) * &ritz;
+        let tail = product(krylov.hx.as_ref().submatrix(m, 0, width, m), ritz.as_ref());
         let residual = |j: usize| tail.col(j).norm_l2() / theta[j].abs();
         converged = (0..k.min(m))
             .take_while(|&j| residual(j) <= options.tolerance)
@@ -314,8 +346,8 @@ pub(crate) fn smallest_eigenpairs(
                 });
             }
             let values = theta[..k].iter().map(|&t| shift + 1.0 / t).collect();
-            let vectors =
-                want_vectors.then(|| krylov.v.as_ref().subcols(0, m) * ritz.as_ref().subcols(0, k));
+            let vectors = want_vectors
+                .then(|| product(krylov.v.as_ref().subcols(0, m), ritz.as_ref().subcols(0, k)));
             return Ok(Eigenpairs {
                 values,
                 vectors,
@@ -325,7 +357,10 @@ pub(crate) fn smallest_eigenpairs(
 
         // Thick restart: keep the best Ritz vectors and the last block.
         stats.restarts += 1;
-        let kept = krylov.v.as_ref().subcols(0, m) * ritz.as_ref().subcols(0, keep);
+        let kept = product(
+            krylov.v.as_ref().subcols(0, m),
+            ritz.as_ref().subcols(0, keep),
+        );
         let last = krylov.v.as_ref().subcols(m, width).to_owned();
         krylov.v.as_mut().subcols_mut(0, keep).copy_from(&kept);
         krylov.v.as_mut().subcols_mut(keep, width).copy_from(&last);
@@ -378,4 +413,44 @@ fn symmetric_eigen_descending(h: MatRef<'_, f64>) -> Result<(Vec<f64>, Mat<f64>)
         descending.col_mut(j).copy_from(u.col(m - 1 - j));
     }
     Ok((theta, descending))
+}
+
+/// For a small symmetric positive definite `g = RᵀR`, returns `(R⁻¹, R)`; `None` when g is not
+/// safely positive definite (a pivot below 1e-20 of the largest diagonal entry).
+fn cholesky_upper_inverse(g: MatRef<'_, f64>) -> Option<(Mat<f64>, Mat<f64>)> {
+    let w = g.nrows();
+    let largest = (0..w).map(|i| g[(i, i)]).fold(0.0, f64::max);
+    // Cholesky g = L Lᵀ by columns.
+    let mut l = Mat::<f64>::zeros(w, w);
+    for j in 0..w {
+        let mut d = g[(j, j)];
+        for p in 0..j {
+            d -= l[(j, p)] * l[(j, p)];
+        }
+        if !(d > 1e-20 * largest) {
+            return None;
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..w {
+            let mut x = g[(i, j)];
+            for p in 0..j {
+                x -= l[(i, p)] * l[(j, p)];
+            }
+            l[(i, j)] = x / d;
+        }
+    }
+    // R = Lᵀ; R⁻¹ by back substitution on the identity.
+    let r = l.transpose().to_owned();
+    let mut r_inverse = Mat::<f64>::zeros(w, w);
+    for c in 0..w {
+        for i in (0..=c).rev() {
+            let mut x = if i == c { 1.0 } else { 0.0 };
+            for p in i + 1..=c {
+                x -= r[(i, p)] * r_inverse[(p, c)];
+            }
+            r_inverse[(i, c)] = x / r[(i, i)];
+        }
+    }
+    Some((r_inverse, r))
 }

@@ -21,8 +21,7 @@ pub mod cotan;
 mod dense;
 pub mod edges;
 pub mod eigen;
-#[path = "io_stub.rs"]
-pub mod io; // TEMPORARY
+pub mod io;
 pub mod lanczos;
 pub mod laplacian;
 pub mod mass;
@@ -56,7 +55,7 @@ pub enum Error {
 
 /// Reads a mesh file (by extension: obj, gltf, glb, ply, off, stl) and cleans it into a [`Mesh`].
 pub fn load_mesh(path: &Path, options: &CleanOptions) -> Result<(Mesh, CleanReport), Error> {
-    let soup = read_path_placeholder(path).map_err(|source| Error::Load {
+    let soup = io::read_path(path).map_err(|source| Error::Load {
         path: path.to_owned(),
         source,
     })?;
@@ -64,10 +63,4 @@ pub fn load_mesh(path: &Path, options: &CleanOptions) -> Result<(Mesh, CleanRepo
         path: path.to_owned(),
         source,
     })
-}
-
-// TEMPORARY until io readers land.
-fn read_path_placeholder(path: &Path) -> Result<PolygonSoup, LoadError> {
-    let _ = std::fs::read(path)?;
-    Err(LoadError::UnknownFormat(String::new()))
 }

@@ -176,12 +176,7 @@ impl Mesh {
             if corners.len() > 3 {
                 report.triangulated_polygons += 1;
             }
-            triangulate(
-                positions,
-                &corners,
-                &mut triangles,
-                &mut report.degenerate_faces,
-            );
+            triangulate(&corners, &mut triangles, &mut report.degenerate_faces);
         }
         let before = triangles.len();
         triangles.retain(|t| !is_degenerate(positions, t));
@@ -358,33 +353,16 @@ fn weld_map(positions: &[[f64; 3]], referenced: &[bool]) -> Vec<usize> {
     representative
 }
 
-/// Appends the triangles of one polygon: a triangle as is, a quad along its shorter diagonal, a larger
-/// polygon as a fan from its first corner. Polygons with fewer than three distinct corners count as
-/// degenerate.
-fn triangulate(
-    positions: &[[f64; 3]],
-    corners: &[usize],
-    out: &mut Vec<[usize; 3]>,
-    degenerate: &mut usize,
-) {
-    match corners.len() {
-        0..=2 => *degenerate += 1,
-        3 => out.push([corners[0], corners[1], corners[2]]),
-        4 => {
-            let [a, b, c, d] = [corners[0], corners[1], corners[2], corners[3]];
-            let ac = sub(positions[a], positions[c]);
-            let bd = sub(positions[b], positions[d]);
-            if dot(ac, ac) <= dot(bd, bd) {
-                out.extend([[a, b, c], [a, c, d]]);
-            } else {
-                out.extend([[a, b, d], [b, c, d]]);
-            }
-        }
-        _ => {
-            for i in 1..corners.len() - 1 {
-                out.push([corners[0], corners[i], corners[i + 1]]);
-            }
-        }
+/// Appends the triangles of one polygon: a fan from its first corner, `(c0, c_i, c_{i+1})`, the
+/// convention of trimesh and most exporters (so a quad file and its triangulated export agree).
+/// Polygons with fewer than three distinct corners count as degenerate.
+fn triangulate(corners: &[usize], out: &mut Vec<[usize; 3]>, degenerate: &mut usize) {
+    if corners.len() < 3 {
+        *degenerate += 1;
+        return;
+    }
+    for i in 1..corners.len() - 1 {
+        out.push([corners[0], corners[i], corners[i + 1]]);
     }
 }
 

@@ -1,0 +1,111 @@
+//! Writing results: to stdout or to a new file, never over an existing file unless asked.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+
+/// Where output goes.
+pub enum Sink {
+    Stdout,
+    /// Written to a temporary file beside the target, renamed over it on success.
+    File {
+        target: PathBuf,
+        temporary: PathBuf,
+        writer: BufWriter<File>,
+    },
+}
+
+impl Sink {
+    /// Stdout for `None`; otherwise a new file, refusing an existing one unless `overwrite`.
+    pub fn open(path: Option<&Path>, overwrite: bool) -> Result<Self> {
+        let Some(target) = path else {
+            return Ok(Sink::Stdout);
+        };
+        refuse_existing(target, overwrite)?;
+        let name = target
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let temporary = target.with_file_name(format!(".{name}.partial-{}", std::process::id()));
+        let file = File::create(&temporary)
+            .with_context(|| format!("{}: cannot create", temporary.display()))?;
+        Ok(Sink::File {
+            target: target.to_owned(),
+            temporary,
+            writer: BufWriter::new(file),
+        })
+    }
+
+    /// Writes all of `text`.
+    pub fn write(&mut self, text: &str) -> Result<()> {
+        match self {
+            Sink::Stdout => {
+                let mut out = std::io::stdout().lock();
+                out.write_all(text.as_bytes())
+                    .context("writing to stdout")?;
+                out.flush().context("writing to stdout")
+            }
+            Sink::File {
+                temporary, writer, ..
+            } => writer
+                .write_all(text.as_bytes())
+                .with_context(|| format!("{}: write failed", temporary.display())),
+        }
+    }
+
+    /// Flushes and moves the file into place.
+    pub fn finish(self) -> Result<()> {
+        if let Sink::File {
+            target,
+            temporary,
+            writer,
+        } = self
+        {
+            writer
+                .into_inner()
+                .map_err(|e| e.into_error())
+                .and_then(|f| f.sync_all())
+                .with_context(|| format!("{}: write failed", temporary.display()))?;
+            std::fs::rename(&temporary, &target).with_context(|| {
+                format!("{}: cannot move the output into place", target.display())
+            })?;
+        }
+        Ok(())
+    }
+}
+
+/// Errors when `path` exists and `overwrite` is false.
+pub fn refuse_existing(path: &Path, overwrite: bool) -> Result<()> {
+    if path.exists() && !overwrite {
+        bail!(
+            "{}: the file exists; pass --force to overwrite it",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// Writes a row-major f64 matrix as a NumPy `.npy` file (format 1.0, little-endian `<f8`).
+pub fn write_npy(
+    path: &Path,
+    rows: usize,
+    cols: usize,
+    values: impl Iterator<Item = f64>,
+) -> Result<()> {
+    let mut header =
+        format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
+    // Magic (6) + version (2) + header length (2) + header, padded with spaces to a multiple of 64.
+    let unpadded = 10 + header.len() + 1;
+    header.push_str(&" ".repeat((64 - unpadded % 64) % 64));
+    header.push('\n');
+    let mut bytes = Vec::with_capacity(10 + header.len() + 8 * rows * cols);
+    bytes.extend_from_slice(b"\x93NUMPY\x01\x00");
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    for v in values {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(path, bytes).with_context(|| format!("{}: cannot write", path.display()))
+}

@@ -1,0 +1,397 @@
+//! `specunion spectrum`: files in, eigenvalues out, many files in parallel.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use serde::Serialize;
+use spectrum::{
+    compute_spectrum, load_mesh, BoundaryCondition, CleanOptions, CleanReport, EigenOptions, Error,
+    MassKind, Recipe, SolverStats,
+};
+
+use crate::inputs;
+use crate::output::{refuse_existing, write_npy, Sink};
+
+#[derive(Args)]
+pub struct SpectrumArgs {
+    /// Mesh files (.obj .gltf .glb .ply .off .stl) or directories searched recursively.
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Number of eigenvalues.
+    #[arg(short, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    k: u32,
+    /// Boundary condition on open boundaries.
+    #[arg(long, value_enum, default_value_t = Bc::Dirichlet)]
+    bc: Bc,
+    /// Mass matrix.
+    #[arg(long, value_enum, default_value_t = MassArg::Lumped)]
+    mass: MassArg,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+    /// Write the results to this file instead of stdout.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    force: bool,
+    /// Meshes processed at once (default: all cores).
+    #[arg(short, long)]
+    jobs: Option<usize>,
+    /// Also write the eigenfunctions (vertices × k, M-orthonormal) as a NumPy .npy file; one input only.
+    #[arg(long, value_name = "FILE")]
+    vectors: Option<PathBuf>,
+    /// Do not weld vertices with identical coordinates.
+    #[arg(long)]
+    no_weld: bool,
+    /// Eigensolver residual tolerance (eigenvalue error ≈ tolerance²).
+    #[arg(long, default_value_t = 1e-10)]
+    tolerance: f64,
+    /// Seed of the eigensolver's random start; results are deterministic given the seed.
+    #[arg(long, default_value_t = 0x5eed_5eed)]
+    seed: u64,
+    /// No progress bar and no warnings on stderr (errors are still printed).
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Bc {
+    Dirichlet,
+    Neumann,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum MassArg {
+    Lumped,
+    Consistent,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum Format {
+    Text,
+    Json,
+    Jsonl,
+    Csv,
+}
+
+/// One input's result, as written in JSON.
+#[derive(Serialize)]
+struct Record {
+    path: String,
+    k: usize,
+    bc: BoundaryCondition,
+    mass: MassKind,
+    vertices: usize,
+    faces: usize,
+    area: f64,
+    boundary_vertices: usize,
+    components: usize,
+    eigenvalues: Vec<f64>,
+    /// Fewer unknowns than k: every eigenvalue that exists is given.
+    truncated: bool,
+    cleaning: CleanReport,
+    solver: SolverStats,
+    seconds: f64,
+}
+
+/// One input's failure, as written in JSON.
+#[derive(Serialize)]
+struct Failure {
+    path: String,
+    error: String,
+}
+
+#[derive(Serialize)]
+#[serde(untagged)]
+enum Outcome {
+    Ok(Record),
+    Failed(Failure),
+}
+
+pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
+    let files = inputs::expand(&args.inputs)?;
+    if args.vectors.is_some() && files.len() != 1 {
+        bail!(
+            "--vectors takes exactly one input mesh, got {}",
+            files.len()
+        );
+    }
+    if let Some(v) = &args.vectors {
+        refuse_existing(v, args.force)?;
+    }
+    if !(args.tolerance > 0.0 && args.tolerance < 1e-2) {
+        bail!("--tolerance must be in (0, 0.01), got {}", args.tolerance);
+    }
+    let mut sink = Sink::open(args.output.as_deref(), args.force)?;
+    let recipe = Recipe {
+        k: args.k as usize,
+        bc: match args.bc {
+            Bc::Dirichlet => BoundaryCondition::Dirichlet,
+            Bc::Neumann => BoundaryCondition::Neumann,
+        },
+        mass: match args.mass {
+            MassArg::Lumped => MassKind::Lumped,
+            MassArg::Consistent => MassKind::Consistent,
+        },
+    };
+    let clean = CleanOptions {
+        weld: !args.no_weld,
+        ..Default::default()
+    };
+    let eigen = EigenOptions {
+        tolerance: args.tolerance,
+        seed: args.seed,
+        ..Default::default()
+    };
+
+    let progress = if !args.quiet && files.len() > 1 && std::io::stderr().is_terminal() {
+        let bar = ProgressBar::new(files.len() as u64);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} meshes, {elapsed} elapsed, {eta} left",
+            )
+            .expect("a valid progress template"),
+        );
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    progress.set_draw_target(if progress.is_hidden() {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr()
+    });
+
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .context("starting worker threads")?;
+    let vectors_path = args.vectors.as_deref();
+    let outcomes: Vec<Outcome> = pool.install(|| {
+        files
+            .par_iter()
+            .map(|path| {
+                let outcome = match process(path, &recipe, &clean, &eigen, vectors_path) {
+                    Ok(record) => {
+                        if !args.quiet {
+                            for warning in warnings(&record) {
+                                progress
+                                    .suspend(|| eprintln!("warning: {}: {warning}", record.path));
+                            }
+                        }
+                        Outcome::Ok(record)
+                    }
+                    Err(error) => {
+                        progress.suspend(|| eprintln!("error: {}", crate::describe(&error)));
+                        Outcome::Failed(Failure {
+                            path: path.display().to_string(),
+                            error: root_message(&error),
+                        })
+                    }
+                };
+                progress.inc(1);
+                outcome
+            })
+            .collect()
+    });
+    progress.finish_and_clear();
+
+    sink.write(&render(&outcomes, args.format, recipe.k)?)?;
+    sink.finish()?;
+    let failed = outcomes
+        .iter()
+        .filter(|o| matches!(o, Outcome::Failed(_)))
+        .count();
+    if failed > 0 {
+        eprintln!("{failed} of {} inputs failed", outcomes.len());
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn process(
+    path: &Path,
+    recipe: &Recipe,
+    clean: &CleanOptions,
+    eigen: &EigenOptions,
+    vectors_path: Option<&Path>,
+) -> Result<Record> {
+    let started = Instant::now();
+    let (mesh, cleaning) = load_mesh(path, clean)?;
+    let (spectrum, vectors) = compute_spectrum(&mesh, recipe, eigen, vectors_path.is_some())
+        .map_err(|source| Error::Spectrum {
+            path: path.to_owned(),
+            source,
+        })?;
+    if let (Some(target), Some(v)) = (vectors_path, vectors) {
+        let (rows, cols) = (v.nrows(), v.ncols());
+        write_npy(
+            target,
+            rows,
+            cols,
+            (0..rows)
+                .flat_map(|i| (0..cols).map(move |j| (i, j)))
+                .map(|(i, j)| v[(i, j)]),
+        )?;
+    }
+    Ok(Record {
+        path: path.display().to_string(),
+        k: recipe.k,
+        bc: recipe.bc,
+        mass: recipe.mass,
+        vertices: spectrum.vertices,
+        faces: spectrum.faces,
+        area: spectrum.area,
+        boundary_vertices: spectrum.boundary_vertices,
+        components: spectrum.components,
+        truncated: spectrum.is_truncated(),
+        eigenvalues: spectrum.eigenvalues,
+        cleaning,
+        solver: spectrum.solver,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// The error's message without the path prefix, for the JSON `error` field (the path is its own
+/// field there).
+fn root_message(error: &anyhow::Error) -> String {
+    match error.downcast_ref::<Error>() {
+        Some(Error::Load { source, .. }) => source.to_string(),
+        Some(Error::Mesh { source, .. }) => source.to_string(),
+        Some(Error::Spectrum { source, .. }) => source.to_string(),
+        None => format!("{error:#}"),
+    }
+}
+
+fn warnings(record: &Record) -> Vec<String> {
+    let mut out = Vec::new();
+    let c = &record.cleaning;
+    // Triangulating polygons, welding split corners (STL, glTF) and dropping unused vertices are
+    // routine, not repairs.
+    let repairs: Vec<String> = [
+        (c.degenerate_faces, "degenerate faces dropped"),
+        (c.duplicate_faces, "duplicate faces dropped"),
+        (c.split_vertices, "non-manifold vertices split"),
+    ]
+    .iter()
+    .filter(|(n, _)| *n > 0)
+    .map(|(n, what)| format!("{n} {what}"))
+    .collect();
+    if !repairs.is_empty() {
+        out.push(format!("repaired: {}", repairs.join(", ")));
+    }
+    if record.truncated {
+        out.push(format!(
+            "only {} unknowns, so {} of the {} requested eigenvalues exist",
+            record.eigenvalues.len(),
+            record.eigenvalues.len(),
+            record.k
+        ));
+    }
+    out
+}
+
+fn render(outcomes: &[Outcome], format: Format, k: usize) -> Result<String> {
+    let mut out = String::new();
+    match format {
+        Format::Json => {
+            out = if let [single] = outcomes {
+                serde_json::to_string_pretty(single)?
+            } else {
+                serde_json::to_string_pretty(outcomes)?
+            };
+            out.push('\n');
+        }
+        Format::Jsonl => {
+            for o in outcomes {
+                out.push_str(&serde_json::to_string(o)?);
+                out.push('\n');
+            }
+        }
+        Format::Csv => {
+            out.push_str("path,vertices,faces,area,boundary_vertices,error");
+            for i in 1..=k {
+                out.push_str(&format!(",lambda_{i}"));
+            }
+            out.push('\n');
+            for o in outcomes {
+                match o {
+                    Outcome::Ok(r) => {
+                        out.push_str(&format!(
+                            "{},{},{},{},{},",
+                            csv_field(&r.path),
+                            r.vertices,
+                            r.faces,
+                            r.area,
+                            r.boundary_vertices
+                        ));
+                        for i in 0..k {
+                            out.push(',');
+                            if let Some(v) = r.eigenvalues.get(i) {
+                                out.push_str(&v.to_string());
+                            }
+                        }
+                    }
+                    Outcome::Failed(f) => {
+                        out.push_str(&format!(
+                            "{},,,,,{}",
+                            csv_field(&f.path),
+                            csv_field(&f.error)
+                        ));
+                        out.push_str(&",".repeat(k));
+                    }
+                }
+                out.push('\n');
+            }
+        }
+        Format::Text => {
+            for o in outcomes {
+                match o {
+                    Outcome::Ok(r) => {
+                        out.push_str(&format!(
+                            "{}: {} vertices, {} faces, area {:.6}, {} component(s), {} boundary vertices\n  \
+                             λ (k = {}, {}, {}):",
+                            r.path,
+                            r.vertices,
+                            r.faces,
+                            r.area,
+                            r.components,
+                            r.boundary_vertices,
+                            r.k,
+                            r.bc.name(),
+                            r.mass.name()
+                        ));
+                        for v in &r.eigenvalues {
+                            out.push_str(&format!(" {v:.6}"));
+                        }
+                        out.push('\n');
+                    }
+                    Outcome::Failed(f) => {
+                        out.push_str(&format!("{}: FAILED: {}\n", f.path, f.error))
+                    }
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Quotes a CSV field when it needs it (RFC 4180).
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_owned()
+    }
+}
