@@ -35,6 +35,7 @@ impl Default for EigenOptions {
             tolerance: 1e-10,
             max_restarts: 500,
             block_size: None,
+            basis_size: None,
             seed: 0x5eed_5eed,
             shift: None,
         }

@@ -1,0 +1,398 @@
+//! End-to-end tests: the real `specunion` binary on real files.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn specunion(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_specunion"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn fixture(path: &str) -> String {
+    repo().join("tests/data").join(path).display().to_string()
+}
+
+/// A fresh directory for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("specunion-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn json(output: &Output) -> Value {
+    serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
+        panic!(
+            "not JSON ({e}): {}\nstderr: {}",
+            String::from_utf8_lossy(&output.stdout),
+            stderr(output)
+        )
+    })
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+fn eigenvalues(record: &Value) -> Vec<f64> {
+    record["eigenvalues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect()
+}
+
+fn max_relative_difference(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs() / x.abs().max(1e-9))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn one_mesh_in_every_format_gives_one_spectrum() {
+    let files = [
+        "shape.obj",
+        "shape.off",
+        "shape_ascii.ply",
+        "shape_le.ply",
+        "shape_be.ply",
+        "shape_ascii.stl",
+        "shape_binary.stl",
+        "shape.gltf",
+        "shape.glb",
+    ];
+    let paths: Vec<String> = files
+        .iter()
+        .map(|f| fixture(&format!("formats/{f}")))
+        .collect();
+    let mut args = vec!["spectrum", "--format", "json", "-k", "12"];
+    args.extend(paths.iter().map(String::as_str));
+    let output = specunion(&args);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let records = json(&output);
+    let records = records.as_array().expect("several inputs give an array");
+    assert_eq!(records.len(), files.len());
+    let reference = eigenvalues(&records[0]);
+    assert_eq!(reference.len(), 12);
+    for (file, record) in files.iter().zip(records) {
+        assert_eq!(record["vertices"], records[0]["vertices"], "{file}");
+        assert_eq!(record["faces"], records[0]["faces"], "{file}");
+        assert_eq!(record["k"], 12);
+        assert_eq!(record["bc"], "dirichlet");
+        assert_eq!(record["mass"], "lumped");
+        // STL and glTF store f32 coordinates: their spectra differ from the f64 formats by ~1e-7.
+        let difference = max_relative_difference(&reference, &eigenvalues(record));
+        assert!(difference < 1e-5, "{file}: differs by {difference:.1e}");
+    }
+}
+
+/// A cube of side 2 with every face split into n × n squares, each into two triangles.
+fn cube_triangles(n: usize) -> (Vec<[f64; 3]>, Vec<[usize; 3]>) {
+    let mut positions: Vec<[f64; 3]> = Vec::new();
+    let mut index = std::collections::HashMap::new();
+    let mut id = |p: [i64; 3], positions: &mut Vec<[f64; 3]>| {
+        *index.entry(p).or_insert_with(|| {
+            positions.push(p.map(|c| 2.0 * c as f64 / n as f64 - 1.0));
+            positions.len() - 1
+        })
+    };
+    let n_i = n as i64;
+    let mut triangles = Vec::new();
+    for axis in 0..3 {
+        for side in [0, n_i] {
+            for i in 0..n_i {
+                for j in 0..n_i {
+                    let corner = |a: i64, b: i64| {
+                        let mut p = [0i64; 3];
+                        p[axis] = side;
+                        p[(axis + 1) % 3] = a;
+                        p[(axis + 2) % 3] = b;
+                        p
+                    };
+                    let q = [
+                        corner(i, j),
+                        corner(i + 1, j),
+                        corner(i + 1, j + 1),
+                        corner(i, j + 1),
+                    ];
+                    let q = q.map(|p| id(p, &mut positions));
+                    triangles.push([q[0], q[1], q[2]]);
+                    triangles.push([q[0], q[2], q[3]]);
+                }
+            }
+        }
+    }
+    (positions, triangles)
+}
+
+#[test]
+fn welded_stl_cube_matches_obj_cube() {
+    let dir = scratch("cube");
+    let (positions, triangles) = cube_triangles(10);
+    // Both files hold the same f32-representable coordinates, so the welded STL is the OBJ exactly.
+    let positions: Vec<[f64; 3]> = positions
+        .iter()
+        .map(|p| p.map(|c| c as f32 as f64))
+        .collect();
+    let mut obj = String::new();
+    for p in &positions {
+        obj.push_str(&format!("v {} {} {}\n", p[0], p[1], p[2]));
+    }
+    for t in &triangles {
+        obj.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
+    }
+    std::fs::write(dir.join("cube.obj"), obj).unwrap();
+    // Binary STL: every triangle carries its own three corners, as STL always does.
+    let mut stl = vec![0u8; 80];
+    stl.extend_from_slice(&(triangles.len() as u32).to_le_bytes());
+    for t in &triangles {
+        stl.extend_from_slice(&[0u8; 12]);
+        for &v in t {
+            for c in positions[v] {
+                stl.extend_from_slice(&(c as f32).to_le_bytes());
+            }
+        }
+        stl.extend_from_slice(&[0u8; 2]);
+    }
+    std::fs::write(dir.join("cube.stl"), stl).unwrap();
+    let output = specunion(&["spectrum", "--format", "json", dir.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let records = json(&output);
+    let (obj, stl) = (&records[0], &records[1]);
+    assert!(obj["path"].as_str().unwrap().ends_with("cube.obj"));
+    assert_eq!(obj["vertices"], stl["vertices"]);
+    assert_eq!(
+        stl["cleaning"]["welded_vertices"].as_u64().unwrap(),
+        3 * triangles.len() as u64 - positions.len() as u64
+    );
+    assert_eq!(obj["components"], 1);
+    assert_eq!(stl["components"], 1);
+    let (a, b) = (eigenvalues(obj), eigenvalues(stl));
+    assert!(
+        a[0].abs() < 1e-9 && b[0].abs() < 1e-9,
+        "a closed cube has λ1 = 0: {a:?}"
+    );
+    assert!(max_relative_difference(&a[1..], &b[1..]) < 1e-9);
+    // Unwelded, the same STL is 1200 separate triangles: a different, wrong shape (all boundary, so
+    // only Neumann has anything to solve).
+    let stl_path = dir.join("cube.stl");
+    let unwelded = specunion(&[
+        "spectrum",
+        "--format",
+        "json",
+        "--no-weld",
+        "--bc",
+        "neumann",
+        stl_path.to_str().unwrap(),
+    ]);
+    assert_eq!(json(&unwelded)["components"], triangles.len());
+}
+
+/// Each broken input gives exit code 1, a message naming the file and the problem, and no panic.
+#[test]
+fn bad_inputs_are_refused_clearly() {
+    let dir = scratch("bad");
+    let square = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n";
+    let mut ply = b"ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n".to_vec();
+    ply.extend_from_slice(&[0u8; 20]); // 20 of the 48 vertex bytes, then nothing
+    let mut stl = vec![0u8; 80];
+    stl.extend_from_slice(&10u32.to_le_bytes());
+    stl.extend_from_slice(&[0u8; 120]); // 2.4 of 10 triangles
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("empty.obj", vec![], "empty"),
+        ("empty.stl", vec![], "stl"),
+        ("truncated.ply", ply, "truncated"),
+        ("truncated.stl", stl, "truncated"),
+        ("nan.obj", format!("{square}v nan 0 1\nf 1 2 5\n").into_bytes(), "non-finite"),
+        ("range.obj", format!("{square}f 1 2 9\n").into_bytes(), "beyond the vertices"),
+        ("range.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n".to_vec(), "only 3 vertices"),
+        ("degenerate.obj", b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 2\n".to_vec(), "degenerate"),
+        ("points.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n".to_vec(), "point cloud"),
+        ("unknown.xyz", b"0 0 0\n".to_vec(), "extension"),
+    ];
+    for (name, bytes, expected) in &cases {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let output = specunion(&["spectrum", path.to_str().unwrap()]);
+        let message = stderr(&output);
+        assert_eq!(output.status.code(), Some(1), "{name}: {message}");
+        assert!(
+            message.contains(path.to_str().unwrap()),
+            "{name}: the message names the file: {message}"
+        );
+        assert!(
+            message.to_lowercase().contains(expected),
+            "{name}: expected {expected:?} in {message}"
+        );
+        assert!(!message.contains("panicked"), "{name}: {message}");
+    }
+    assert!(
+        specunion(&["spectrum", dir.join("missing.obj").to_str().unwrap()])
+            .status
+            .code()
+            == Some(1)
+    );
+}
+
+#[test]
+fn a_bad_file_in_a_batch_costs_only_itself() {
+    let dir = scratch("batch");
+    std::fs::write(dir.join("a_bad.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
+    for name in ["b.off", "c.off"] {
+        std::fs::copy(fixture("peer/disk.off"), dir.join(name)).unwrap();
+    }
+    let out = dir.join("out.jsonl");
+    let output = specunion(&[
+        "spectrum",
+        "--format",
+        "jsonl",
+        "-j",
+        "2",
+        "-o",
+        out.to_str().unwrap(),
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(stderr(&output).contains("a_bad.obj"));
+    let lines: Vec<Value> = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3);
+    assert!(lines[0]["error"].as_str().unwrap().contains("vertex"));
+    assert_eq!(eigenvalues(&lines[1]), eigenvalues(&lines[2]));
+    assert_eq!(eigenvalues(&lines[1]).len(), 20);
+    // The output exists now: it is not overwritten unless asked.
+    let again = specunion(&[
+        "spectrum",
+        "-o",
+        out.to_str().unwrap(),
+        dir.join("b.off").to_str().unwrap(),
+    ]);
+    assert_eq!(again.status.code(), Some(1));
+    assert!(stderr(&again).contains("--force"));
+    assert_eq!(std::fs::read_to_string(&out).unwrap().lines().count(), 3);
+    let forced = specunion(&[
+        "spectrum",
+        "--force",
+        "-o",
+        out.to_str().unwrap(),
+        dir.join("b.off").to_str().unwrap(),
+    ]);
+    assert!(forced.status.success());
+}
+
+#[test]
+fn csv_text_and_vectors() {
+    let dir = scratch("formats");
+    let disk = fixture("peer/disk.off");
+    let csv = specunion(&[
+        "spectrum",
+        "--format",
+        "csv",
+        "-k",
+        "5",
+        "--bc",
+        "neumann",
+        "--mass",
+        "consistent",
+        &disk,
+    ]);
+    assert!(csv.status.success());
+    let text = String::from_utf8(csv.stdout).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(rows[0], "path,vertices,faces,area,boundary_vertices,error,lambda_1,lambda_2,lambda_3,lambda_4,lambda_5");
+    let first: f64 = rows[1].split(',').nth(6).unwrap().parse().unwrap();
+    assert!(first.abs() < 1e-9, "Neumann λ1 = 0, got {first}");
+
+    let text = specunion(&["spectrum", "-k", "3", &disk]);
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert!(
+        text.contains("1321 vertices") && text.contains("dirichlet"),
+        "{text}"
+    );
+
+    let npy = dir.join("phi.npy");
+    let output = specunion(&[
+        "spectrum",
+        "-k",
+        "4",
+        "--vectors",
+        npy.to_str().unwrap(),
+        &disk,
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let bytes = std::fs::read(&npy).unwrap();
+    assert_eq!(&bytes[..6], b"\x93NUMPY");
+    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
+    assert!(header.contains("'shape': (1321, 4)"), "{header}");
+    assert_eq!(bytes.len(), 10 + header_len + 8 * 1321 * 4);
+    assert_eq!((10 + header_len) % 64, 0);
+}
+
+#[test]
+fn tiny_meshes_return_what_exists() {
+    let dir = scratch("tiny");
+    // A hexagonal fan: one interior vertex, so one Dirichlet eigenvalue.
+    let mut obj = String::from("v 0 0 0\n");
+    for i in 0..6 {
+        let a = std::f64::consts::PI * i as f64 / 3.0;
+        obj.push_str(&format!("v {} {} 0\n", a.cos(), a.sin()));
+    }
+    for i in 0..6 {
+        obj.push_str(&format!("f 1 {} {}\n", 2 + i, 2 + (i + 1) % 6));
+    }
+    let path = dir.join("fan.obj");
+    std::fs::write(&path, obj).unwrap();
+    let output = specunion(&["spectrum", "--format", "json", path.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let record = json(&output);
+    assert_eq!(eigenvalues(&record).len(), 1);
+    assert_eq!(record["truncated"], true);
+    assert!(
+        stderr(&output).contains("1 of the 20"),
+        "{}",
+        stderr(&output)
+    );
+    // Only boundary vertices: Dirichlet has nothing to solve, and says what to do instead.
+    let tri = dir.join("tri.obj");
+    std::fs::write(&tri, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let output = specunion(&["spectrum", tri.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(stderr(&output).contains("--bc neumann"));
+    let neumann = specunion(&[
+        "spectrum",
+        "--bc",
+        "neumann",
+        "--format",
+        "json",
+        tri.to_str().unwrap(),
+    ]);
+    assert_eq!(eigenvalues(&json(&neumann)).len(), 3);
+}
+
+#[test]
+fn help_and_usage_errors() {
+    let help = specunion(&["spectrum", "--help"]);
+    assert!(help.status.success());
+    assert!(String::from_utf8_lossy(&help.stdout).contains("--bc"));
+    assert_eq!(specunion(&["spectrum"]).status.code(), Some(2));
+    assert_eq!(
+        specunion(&["spectrum", "-k", "0", "x.obj"]).status.code(),
+        Some(2)
+    );
+    let _ = Path::new(".");
+}
