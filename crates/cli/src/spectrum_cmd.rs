@@ -53,6 +53,9 @@ pub struct SpectrumArgs {
     /// Eigensolver residual tolerance (eigenvalue error ≈ tolerance²).
     #[arg(long, default_value_t = 1e-10)]
     tolerance: f64,
+    /// Certify every result with an inertia count (Sylvester's law; one more factorization per mesh).
+    #[arg(long)]
+    verify: bool,
     /// Seed of the eigensolver's random start; results are deterministic given the seed.
     #[arg(long, default_value_t = 0x5eed_5eed)]
     seed: u64,

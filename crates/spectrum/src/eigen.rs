@@ -3,6 +3,7 @@
 
 use faer::Mat;
 
+use crate::inertia::count_eigenvalues_below;
 use crate::mass::Mass;
 use crate::sparse::Csc;
 use crate::{dense, lanczos};
@@ -27,6 +28,9 @@ pub struct EigenOptions {
     pub seed: u64,
     /// The shift σ (below the smallest wanted eigenvalue). `None` picks `−0.1 · 4π / area`.
     pub shift: Option<f64>,
+    /// Certify the result with an inertia count (one more factorization): every eigenvalue below
+    /// the top cluster must have been found; if not, the solve is repeated with wider blocks.
+    pub verify: bool,
 }
 
 impl Default for EigenOptions {
@@ -38,6 +42,7 @@ impl Default for EigenOptions {
             basis_size: None,
             seed: 0x5eed_5eed,
             shift: None,
+            verify: false,
         }
     }
 }
@@ -81,6 +86,16 @@ pub enum EigenError {
     },
     #[error("the shifted matrix S - σM (σ = {shift}) is not positive definite: {reason}")]
     Factorization { shift: f64, reason: String },
+    #[error(
+        "the inertia count finds {expected} eigenvalues below {threshold}, the solver found {found}, \
+         even with blocks of {block_size}"
+    )]
+    MissedEigenvalues {
+        expected: usize,
+        found: usize,
+        threshold: f64,
+        block_size: usize,
+    },
     #[error("the mass matrix is not positive definite (a vertex without area?)")]
     SingularMass,
 }
@@ -102,6 +117,7 @@ pub fn smallest_eigenpairs(
         return Err(EigenError::Empty);
     }
     let block = options.block_size.unwrap_or((k / 3).clamp(2, 8)).max(1);
+    // The dense solver returns every eigenpair exactly: nothing to verify.
     if n <= DENSE_LIMIT || n < 3 * lanczos::basis_columns(k, block) {
         return dense::smallest_eigenpairs(stiffness, mass, k, want_vectors);
     }
@@ -111,5 +127,48 @@ pub fn smallest_eigenpairs(
         1.0
     };
     let shift = options.shift.unwrap_or(-0.1 * scale);
-    lanczos::smallest_eigenpairs(stiffness, mass, k, want_vectors, shift, block, options)
+    let mut block = block;
+    loop {
+        let pairs =
+            lanczos::smallest_eigenpairs(stiffness, mass, k, want_vectors, shift, block, options)?;
+        if !options.verify {
+            return Ok(pairs);
+        }
+        let (threshold, found) = below_top_cluster(&pairs.values);
+        let expected = count_eigenvalues_below(stiffness, mass, threshold)?;
+        if expected == found {
+            return Ok(pairs);
+        }
+        if block >= 32 {
+            return Err(EigenError::MissedEigenvalues {
+                expected,
+                found,
+                threshold,
+                block_size: block,
+            });
+        }
+        block *= 2;
+    }
+}
+
+/// A threshold just below the largest eigenvalue's cluster (1e-6 relative), and how many of
+/// `values` (ascending) lie below it. Copies inside the top cluster cannot be told from the
+/// (k+1)-th eigenvalue, but they do not change the values returned.
+fn below_top_cluster(values: &[f64]) -> (f64, usize) {
+    let top = *values.last().expect("at least one eigenvalue");
+    let scale = values.iter().fold(f64::MIN_POSITIVE, |m, v| m.max(v.abs()));
+    let threshold = top - 1e-6 * scale;
+    (threshold, values.iter().filter(|&&v| v < threshold).count())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::below_top_cluster;
+
+    #[test]
+    fn the_threshold_sits_below_the_top_cluster() {
+        let (threshold, below) = below_top_cluster(&[0.0, 2.0, 2.0, 2.0, 6.0, 6.0 + 1e-9]);
+        assert_eq!(below, 4);
+        assert!(threshold > 2.0 && threshold < 6.0);
+    }
 }

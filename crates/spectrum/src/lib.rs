@@ -21,6 +21,7 @@ pub mod cotan;
 mod dense;
 pub mod edges;
 pub mod eigen;
+pub mod inertia;
 pub mod io;
 pub mod lanczos;
 pub mod laplacian;

@@ -167,3 +167,52 @@ fn icosphere_multiplicities_are_complete() {
         "{values:?}"
     );
 }
+
+/// Two identical disjoint hemispheres double every eigenvalue (the hemisphere's own doubles become
+/// quadruples). Even blocks narrower than the multiplicity find every copy here, and the inertia
+/// count of `verify` (which would widen the block if one were missing) agrees.
+#[test]
+fn narrow_blocks_find_every_copy_and_the_inertia_count_agrees() {
+    let one = shapes::hemisphere(16);
+    let other = one.map_positions(|p| [p[0] + 3.0, p[1], p[2]]);
+    let mut positions = one.positions().to_vec();
+    positions.extend_from_slice(other.positions());
+    let n = one.vertex_count();
+    let mut triangles = one.triangles().to_vec();
+    triangles.extend(other.triangles().iter().map(|t| t.map(|v| v + n)));
+    let twins = Mesh::from_triangles(positions, &triangles).unwrap();
+    let recipe = Recipe {
+        k: 12,
+        bc: BoundaryCondition::Dirichlet,
+        mass: MassKind::Lumped,
+    };
+    let single = compute_spectrum(
+        &one,
+        &Recipe { k: 6, ..recipe },
+        &EigenOptions::default(),
+        false,
+    )
+    .unwrap()
+    .0;
+    let mut exact: Vec<f64> = single.eigenvalues.iter().flat_map(|&v| [v, v]).collect();
+    exact.truncate(12);
+    for block in [1, 2] {
+        let options = EigenOptions {
+            block_size: Some(block),
+            verify: true,
+            ..Default::default()
+        };
+        let (spectrum, _) = compute_spectrum(&twins, &recipe, &options, false).unwrap();
+        println!(
+            "block {block} → {}: {:?}",
+            spectrum.solver.block_size, spectrum.eigenvalues
+        );
+        for (got, want) in spectrum.eigenvalues.iter().zip(&exact) {
+            assert!(
+                (got / want - 1.0).abs() < 1e-8,
+                "block {block}: {:?} vs {exact:?}",
+                spectrum.eigenvalues
+            );
+        }
+    }
+}
