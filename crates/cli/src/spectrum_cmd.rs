@@ -51,7 +51,7 @@ pub struct SpectrumArgs {
     #[arg(long)]
     no_weld: bool,
     /// Eigensolver residual tolerance (eigenvalue error ≈ tolerance²).
-    #[arg(long, default_value_t = 1e-10)]
+    #[arg(long, default_value_t = 1e-8)]
     tolerance: f64,
     /// Seed of the eigensolver's random start; results are deterministic given the seed.
     #[arg(long, default_value_t = 0x5eed_5eed)]

@@ -3,11 +3,12 @@
 //! Shift-invert: with `K = S − σM = LLᵀ` (faer's sparse Cholesky, AMD ordering) the operator
 //! `OP = K⁻¹M` is self-adjoint in the M-inner product and has eigenvalues `θ = 1/(λ − σ)`, so the
 //! smallest λ above σ are the largest θ. A block of `b` random vectors is expanded into an
-//! M-orthonormal basis `V` (full re-orthogonalization, classical Gram–Schmidt twice) with one
+//! M-orthonormal basis `V` (full re-orthogonalization: a pass over the newest blocks, then classical
+//! Gram–Schmidt over all of V, repeated only when it cancels more than half the norm) with one
 //! multi-right-hand-side solve per block; `H = VᵀM·OP·V` is kept block by block. At a restart the Ritz
 //! pairs of `H` are tested (`‖OP y − θ y‖_M`, read off the last block's coefficients), the best
-//! `k + b` Ritz vectors are kept with the last block, and expansion continues (Stewart's Krylov–Schur
-//! relation, block form). A block of `b` vectors captures every copy of an eigenvalue of multiplicity
+//! `(k + m) / 2` Ritz vectors are kept with the last block, and expansion continues (Stewart's
+//! Krylov–Schur relation, block form). All n-sized buffers are allocated once. A block of `b` vectors captures every copy of an eigenvalue of multiplicity
 //! up to `b`. Cost per restart: the solves, plus O(n·m²) dense work for a basis of m columns.
 
 use faer::diag::Diag;
@@ -25,19 +26,21 @@ use crate::eigen::{EigenError, EigenOptions, Eigenpairs, SolverStats};
 use crate::mass::Mass;
 use crate::sparse::{add_diagonal, add_scaled, Csc};
 
-/// Columns of the basis whose operator image is known, before a restart: `2k + 2b`.
+/// Columns of the basis whose operator image is known, before a restart: `3k + 2b`.
 pub(crate) fn basis_columns(k: usize, block: usize) -> usize {
-    2 * k + 2 * block
+    3 * k + 2 * block
 }
 
 /// A Cholesky factor of `K = S − σM`.
 struct Factor {
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f64>,
+    /// Solve scratch for up to `block` right-hand sides.
+    scratch: MemBuffer,
 }
 
 impl Factor {
-    fn new(k: &Csc, shift: f64) -> Result<Self, EigenError> {
+    fn new(k: &Csc, shift: f64, block: usize) -> Result<Self, EigenError> {
         let fail = |reason: String| EigenError::Factorization { shift, reason };
         let symbolic = factorize_symbolic_cholesky(
             k.symbolic(),
@@ -61,20 +64,21 @@ impl Factor {
                 Default::default(),
             )
             .map_err(|e| fail(format!("{e:?}")))?;
-        Ok(Self { symbolic, values })
+        let scratch = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(block, Par::Seq));
+        Ok(Self {
+            symbolic,
+            values,
+            scratch,
+        })
     }
 
-    /// `rhs ← K⁻¹ rhs`.
-    fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
-        let mut buffer = MemBuffer::new(
-            self.symbolic
-                .solve_in_place_scratch::<f64>(rhs.ncols(), Par::Seq),
-        );
+    /// `rhs ← K⁻¹ rhs` for at most `block` columns.
+    fn solve_in_place(&mut self, rhs: MatMut<'_, f64>) {
         LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
             Conj::No,
             rhs,
             Par::Seq,
-            MemStack::new(&mut buffer),
+            MemStack::new(&mut self.scratch),
         );
     }
 }
@@ -104,6 +108,28 @@ fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
     out
 }
 
+/// Rows per chunk of [`right_multiply_in_place`]: a chunk of a 64-column basis stays in L2 cache.
+const ROW_CHUNK: usize = 256;
+
+/// `x[:, ..t.ncols()] ← x[:, ..t.nrows()] t` in place, a chunk of rows at a time (no n-sized
+/// temporary), for `t.ncols() ≤ t.nrows() ≤ x.ncols()`.
+fn right_multiply_in_place(mut x: MatMut<'_, f64>, t: MatRef<'_, f64>, chunk: &mut Mat<f64>) {
+    let (inner, out) = (t.nrows(), t.ncols());
+    for r0 in (0..x.nrows()).step_by(ROW_CHUNK) {
+        let rows = ROW_CHUNK.min(x.nrows() - r0);
+        let mut c = chunk.as_mut().submatrix_mut(0, 0, rows, out);
+        matmul(
+            c.rb_mut(),
+            Accum::Replace,
+            x.rb().submatrix(r0, 0, rows, inner),
+            t,
+            1.0,
+            Par::Seq,
+        );
+        x.rb_mut().submatrix_mut(r0, 0, rows, out).copy_from(c.rb());
+    }
+}
+
 /// SplitMix64: a small, seedable, portable generator of start vectors.
 struct SplitMix64(u64);
 
@@ -119,6 +145,72 @@ impl SplitMix64 {
     }
 }
 
+/// Column j of `a` M-dotted with column j of `b`, given `mb = M b`.
+fn column_dots(a: MatRef<'_, f64>, mb: MatRef<'_, f64>) -> Vec<f64> {
+    (0..a.ncols())
+        .map(|j| {
+            a.col(j)
+                .iter()
+                .zip(mb.col(j).iter())
+                .map(|(x, y)| x * y)
+                .sum()
+        })
+        .collect()
+}
+
+/// One classical Gram–Schmidt pass in the M-inner product: `c = basisᵀ M y`, `y ← y − basis c`.
+/// `my` (n × y.ncols()) is scratch; returns c.
+fn gram_schmidt_pass(
+    mass: &Mass,
+    basis: MatRef<'_, f64>,
+    mut y: MatMut<'_, f64>,
+    mut my: MatMut<'_, f64>,
+) -> Mat<f64> {
+    apply_mass(mass, y.rb(), my.rb_mut());
+    let c = product(basis.transpose(), my.rb());
+    matmul(y.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0, Par::Seq);
+    c
+}
+
+/// `y ← y − V Vᵀ M y` over the basis `v` (M-orthonormal columns); returns the coefficients.
+///
+/// First a pass over the newest `local` columns, which carry almost all of `y` in a Lanczos
+/// recurrence, then classical Gram–Schmidt passes over the whole basis until one keeps at least
+/// 1/√2 of each column's M-norm ("twice is enough", Daniel–Gragg–Kaufman–Stewart), at most three.
+/// Usually that is one full pass: two reads of the basis.
+fn orthogonalize_against(
+    mass: &Mass,
+    v: MatRef<'_, f64>,
+    local: usize,
+    mut y: MatMut<'_, f64>,
+    my: &mut Mat<f64>,
+) -> Mat<f64> {
+    let (cols, width) = (v.ncols(), y.ncols());
+    let mut my = my.as_mut().subcols_mut(0, width);
+    let mut total = Mat::<f64>::zeros(cols, width);
+    let lo = cols.saturating_sub(local);
+    if lo > 0 {
+        let c = gram_schmidt_pass(mass, v.subcols(lo, cols - lo), y.rb_mut(), my.rb_mut());
+        total.as_mut().subrows_mut(lo, cols - lo).copy_from(&c);
+    }
+    for _ in 0..3 {
+        apply_mass(mass, y.rb(), my.rb_mut());
+        let before = column_dots(y.rb(), my.rb());
+        let c = product(v.transpose(), my.rb());
+        matmul(y.rb_mut(), Accum::Add, v, c.as_ref(), -1.0, Par::Seq);
+        total += &c;
+        // ‖y − V c‖²_M = ‖y‖²_M − ‖c‖² for M-orthonormal V.
+        let kept = (0..width).all(|j| {
+            let removed = c.col(j).squared_norm_l2();
+            before[j] - removed >= 0.5 * before[j]
+        });
+        if kept {
+            break;
+        }
+    }
+    total
+}
+
 /// The M-orthonormal basis and its projected operator.
 struct Krylov<'a> {
     mass: &'a Mass,
@@ -129,47 +221,42 @@ struct Krylov<'a> {
     cols: usize,
     with_image: usize,
     rng: SplitMix64,
+    /// Scratch, n × block: M times the block being orthogonalized.
+    my: Mat<f64>,
+    /// Scratch, [`ROW_CHUNK`] × capacity, for in-place products.
+    chunk: Mat<f64>,
 }
 
 impl Krylov<'_> {
-    /// `y ← y − V Vᵀ M y` twice over the first `cols` basis vectors; returns the coefficients.
-    fn orthogonalize_against_basis(&self, mut y: MatMut<'_, f64>) -> Mat<f64> {
-        let basis = self.v.as_ref().subcols(0, self.cols);
-        let mut total = Mat::<f64>::zeros(self.cols, y.ncols());
-        let mut my = Mat::<f64>::zeros(y.nrows(), y.ncols());
-        for _ in 0..2 {
-            apply_mass(self.mass, y.rb(), my.as_mut());
-            let coefficients = product(basis.transpose(), my.as_ref());
-            matmul(
-                y.rb_mut(),
-                Accum::Add,
-                basis,
-                coefficients.as_ref(),
-                -1.0,
-                Par::Seq,
-            );
-            total += &coefficients;
-        }
-        total
+    /// Makes `v[:, cols..cols + width]` M-orthonormal and M-orthogonal to `v[:, ..cols]`, and
+    /// appends it; returns `(coefficients on v[:, ..cols], R)` with `y_in = V c + y_out R`.
+    fn append_block(&mut self, width: usize, local: usize) -> (Mat<f64>, Mat<f64>) {
+        let cols = self.cols;
+        let (basis, rest) = self.v.as_mut().split_at_col_mut(cols);
+        let mut y = rest.subcols_mut(0, width);
+        let c = orthogonalize_against(self.mass, basis.rb(), local, y.rb_mut(), &mut self.my);
+        let r = self.orthonormalize_block(width);
+        self.cols = cols + width;
+        (c, r)
     }
 
-    /// M-orthonormalizes the columns of `y` (already orthogonal to the basis); returns the
-    /// upper-triangular R with `y_in = y_out R`. Cholesky QR twice (`G = yᵀMy = RᵀR`,
-    /// `y ← y R⁻¹`), which is two small GEMMs; when G is numerically rank deficient it falls back to
+    /// M-orthonormalizes `y = v[:, cols..cols + width]` (already orthogonal to the basis); returns
+    /// the upper-triangular R with `y_in = y_out R`. Cholesky QR twice (`G = yᵀMy = RᵀR`,
+    /// `y ← y R⁻¹`); when G is numerically rank deficient it falls back to
     /// [`Krylov::orthonormalize_block_gram_schmidt`].
-    fn orthonormalize_block(&mut self, y: &mut Mat<f64>) -> Mat<f64> {
-        let width = y.ncols();
+    fn orthonormalize_block(&mut self, width: usize) -> Mat<f64> {
+        let cols = self.cols;
         let mut r_total = Mat::<f64>::identity(width, width);
-        let mut my = Mat::<f64>::zeros(y.nrows(), width);
         for _ in 0..2 {
-            apply_mass(self.mass, y.as_ref(), my.as_mut());
-            let gram = product(y.transpose(), my.as_ref());
-            let Some(r_inverse_and_r) = cholesky_upper_inverse(gram.as_ref()) else {
-                let r = self.orthonormalize_block_gram_schmidt(y);
+            let y = self.v.as_mut().subcols_mut(cols, width);
+            let mut my = self.my.as_mut().subcols_mut(0, width);
+            apply_mass(self.mass, y.rb(), my.rb_mut());
+            let gram = product(y.rb().transpose(), my.rb());
+            let Some((r_inverse, r)) = cholesky_upper_inverse(gram.as_ref()) else {
+                let r = self.orthonormalize_block_gram_schmidt(width);
                 return product(r.as_ref(), r_total.as_ref());
             };
-            let (r_inverse, r) = r_inverse_and_r;
-            *y = product(y.as_ref(), r_inverse.as_ref());
+            right_multiply_in_place(y, r_inverse.as_ref(), &mut self.chunk);
             r_total = product(r.as_ref(), r_total.as_ref());
         }
         r_total
@@ -178,64 +265,65 @@ impl Krylov<'_> {
     /// Modified Gram–Schmidt in the M-inner product, twice; a column that vanishes (the Krylov space
     /// is invariant) is replaced by a random vector orthogonal to everything, with a zero diagonal
     /// in R.
-    fn orthonormalize_block_gram_schmidt(&mut self, y: &mut Mat<f64>) -> Mat<f64> {
-        let (n, width) = (y.nrows(), y.ncols());
+    fn orthonormalize_block_gram_schmidt(&mut self, width: usize) -> Mat<f64> {
+        let cols = self.cols;
         let mut r = Mat::<f64>::zeros(width, width);
-        let mut my = Mat::<f64>::zeros(n, 1);
         for j in 0..width {
-            let initial = self.m_norm(y.as_ref().subcols(j, 1), &mut my);
+            let initial = self.m_norm(cols + j);
             for _ in 0..2 {
                 for i in 0..j {
-                    let c = self.m_dot(y.as_ref().subcols(i, 1), y.as_ref().subcols(j, 1), &mut my);
-                    let (yi, mut yj) = y.as_mut().two_cols_mut(i, j);
+                    let c = self.m_dot(cols + i, cols + j);
+                    let (yi, mut yj) = self.v.as_mut().two_cols_mut(cols + i, cols + j);
                     yj -= c * yi.as_ref();
                     r[(i, j)] += c;
                 }
             }
-            let norm = self.m_norm(y.as_ref().subcols(j, 1), &mut my);
+            let norm = self.m_norm(cols + j);
             if norm > 1e-10 * initial && norm > f64::MIN_POSITIVE {
-                y.col_mut(j).iter_mut().for_each(|x| *x /= norm);
+                self.v.col_mut(cols + j).iter_mut().for_each(|x| *x /= norm);
                 r[(j, j)] = norm;
             } else {
-                self.random_orthogonal_column(y, j, &mut my);
+                self.random_orthogonal_column(cols + j);
             }
         }
         r
     }
 
-    /// Fills column `j` of `y` with a random unit vector M-orthogonal to the basis and to `y[:, ..j]`.
-    fn random_orthogonal_column(&mut self, y: &mut Mat<f64>, j: usize, my: &mut Mat<f64>) {
+    /// Fills column `j ≥ cols` of `v` with a random unit vector M-orthogonal to the basis and to
+    /// `v[:, cols..j]`.
+    fn random_orthogonal_column(&mut self, j: usize) {
+        let cols = self.cols;
         loop {
-            for x in y.col_mut(j).iter_mut() {
+            for x in self.v.col_mut(j).iter_mut() {
                 *x = self.rng.next_signed_unit();
             }
-            self.orthogonalize_against_basis(y.as_mut().subcols_mut(j, 1));
+            let (basis, rest) = self.v.as_mut().split_at_col_mut(cols);
+            let y = rest.subcols_mut(j - cols, 1);
+            orthogonalize_against(self.mass, basis.rb(), 0, y, &mut self.my);
             for _ in 0..2 {
-                for i in 0..j {
-                    let c = self.m_dot(y.as_ref().subcols(i, 1), y.as_ref().subcols(j, 1), my);
-                    let (yi, mut yj) = y.as_mut().two_cols_mut(i, j);
+                for i in cols..j {
+                    let c = self.m_dot(i, j);
+                    let (yi, mut yj) = self.v.as_mut().two_cols_mut(i, j);
                     yj -= c * yi.as_ref();
                 }
             }
-            let norm = self.m_norm(y.as_ref().subcols(j, 1), my);
+            let norm = self.m_norm(j);
             if norm > 1e-8 {
-                y.col_mut(j).iter_mut().for_each(|x| *x /= norm);
+                self.v.col_mut(j).iter_mut().for_each(|x| *x /= norm);
                 return;
             }
         }
     }
 
-    fn m_dot(&self, a: MatRef<'_, f64>, b: MatRef<'_, f64>, mb: &mut Mat<f64>) -> f64 {
-        apply_mass(self.mass, b, mb.as_mut());
-        a.col(0)
-            .iter()
-            .zip(mb.col(0).iter())
-            .map(|(x, y)| x * y)
-            .sum()
+    /// `v_aᵀ M v_b`.
+    fn m_dot(&mut self, a: usize, b: usize) -> f64 {
+        let mut mb = self.my.as_mut().subcols_mut(0, 1);
+        apply_mass(self.mass, self.v.as_ref().subcols(b, 1), mb.rb_mut());
+        column_dots(self.v.as_ref().subcols(a, 1), mb.rb())[0]
     }
 
-    fn m_norm(&self, a: MatRef<'_, f64>, ma: &mut Mat<f64>) -> f64 {
-        self.m_dot(a, a, ma).max(0.0).sqrt()
+    fn m_norm(&mut self, a: usize) -> f64 {
+        self.m_dot(a, a).max(0.0).sqrt()
     }
 }
 
@@ -256,14 +344,16 @@ pub(crate) fn smallest_eigenpairs(
         ),
         Mass::Consistent(m) => add_scaled(stiffness, -shift, m),
     };
-    let factor = Factor::new(&shifted, shift)?;
+    let mut factor = Factor::new(&shifted, shift, block)?;
     drop(shifted);
 
     let max_image = options
         .basis_size
         .unwrap_or(basis_columns(k, block))
         .max(k + 2 * block);
-    let keep = k + block;
+    // Keeping half the basis beyond the k wanted vectors at a restart saves ~25% of the solves
+    // against keeping k + b (cap_120k: 120 columns instead of 156 at m = 72).
+    let keep = ((k + max_image) / 2).clamp(k, max_image - block);
     let capacity = max_image + block;
     let mut krylov = Krylov {
         mass,
@@ -272,6 +362,8 @@ pub(crate) fn smallest_eigenpairs(
         cols: 0,
         with_image: 0,
         rng: SplitMix64(options.seed),
+        my: Mat::zeros(n, block),
+        chunk: Mat::zeros(ROW_CHUNK, capacity),
     };
     let mut stats = SolverStats {
         method: "block-krylov-schur",
@@ -279,14 +371,12 @@ pub(crate) fn smallest_eigenpairs(
         ..Default::default()
     };
 
-    let mut start = Mat::<f64>::zeros(n, block);
     for j in 0..block {
-        for x in start.col_mut(j).iter_mut() {
+        for x in krylov.v.col_mut(j).iter_mut() {
             *x = krylov.rng.next_signed_unit();
         }
     }
-    krylov.orthonormalize_block(&mut start);
-    krylov.v.as_mut().subcols_mut(0, block).copy_from(&start);
+    krylov.orthonormalize_block(block);
     krylov.cols = block;
 
     let mut worst_residual = f64::INFINITY;
@@ -294,14 +384,14 @@ pub(crate) fn smallest_eigenpairs(
     for restart in 0..=options.max_restarts {
         // Expand: OP applied to the newest block, orthogonalized into the next block.
         while krylov.cols <= max_image {
-            let (first, width) = (krylov.with_image, krylov.cols - krylov.with_image);
-            let mut y = Mat::<f64>::zeros(n, width);
-            apply_mass(mass, krylov.v.as_ref().subcols(first, width), y.as_mut());
-            factor.solve_in_place(y.as_mut());
+            let (first, cols) = (krylov.with_image, krylov.cols);
+            let width = cols - first;
+            let (old, mut new) = krylov.v.as_mut().split_at_col_mut(cols);
+            let mut y = new.rb_mut().subcols_mut(0, width);
+            apply_mass(mass, old.rb().subcols(first, width), y.rb_mut());
+            factor.solve_in_place(y);
             stats.solves += width;
-            let coefficients = krylov.orthogonalize_against_basis(y.as_mut());
-            let r = krylov.orthonormalize_block(&mut y);
-            let cols = krylov.cols;
+            let (coefficients, r) = krylov.append_block(width, 2 * width);
             krylov
                 .hx
                 .as_mut()
@@ -312,9 +402,7 @@ pub(crate) fn smallest_eigenpairs(
                 .as_mut()
                 .submatrix_mut(cols, first, width, width)
                 .copy_from(&r);
-            krylov.v.as_mut().subcols_mut(cols, width).copy_from(&y);
             krylov.with_image = cols;
-            krylov.cols = cols + width;
         }
 
         // Rayleigh–Ritz on the columns with a known image.
@@ -357,13 +445,15 @@ pub(crate) fn smallest_eigenpairs(
 
         // Thick restart: keep the best Ritz vectors and the last block.
         stats.restarts += 1;
-        let kept = product(
-            krylov.v.as_ref().subcols(0, m),
+        right_multiply_in_place(
+            krylov.v.as_mut(),
             ritz.as_ref().subcols(0, keep),
+            &mut krylov.chunk,
         );
-        let last = krylov.v.as_ref().subcols(m, width).to_owned();
-        krylov.v.as_mut().subcols_mut(0, keep).copy_from(&kept);
-        krylov.v.as_mut().subcols_mut(keep, width).copy_from(&last);
+        for j in 0..width {
+            let (front, back) = krylov.v.as_mut().split_at_col_mut(m);
+            front.col_mut(keep + j).copy_from(back.col(j));
+        }
         krylov.hx.fill(0.0);
         for j in 0..keep {
             krylov.hx[(j, j)] = theta[j];
