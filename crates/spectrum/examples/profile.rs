@@ -1,30 +1,63 @@
-//! Times one hemisphere's spectrum with chosen solver settings, for tuning:
-//! `cargo run --release --example profile -- RINGS [BLOCK] [BASIS] [TOLERANCE]`.
+//! Times one spectrum (k = 20, Dirichlet, lumped) with chosen solver settings, for tuning:
+//! `cargo run --release --example profile -- MESH [BLOCK] [BASIS] [TOLERANCE] [REPEATS]`, where MESH is
+//! a hemisphere's ring count or a mesh file. Prints the median of REPEATS (default 5) runs.
+use std::path::Path;
 use std::time::Instant;
 
-use spectrum::{compute_spectrum, shapes, EigenOptions, Laplacian, Recipe};
+use spectrum::{
+    compute_spectrum, load_mesh, shapes, CleanOptions, EigenOptions, Laplacian, Recipe,
+};
 
 fn main() {
-    let arg = |i: usize| std::env::args().nth(i).and_then(|s| s.parse::<f64>().ok());
-    let rings = arg(1).unwrap_or(100.0) as usize;
+    let args: Vec<String> = std::env::args().collect();
+    let arg = |i: usize| args.get(i).and_then(|s| s.parse::<f64>().ok());
+    let mesh = match args.get(1) {
+        Some(a) if a.parse::<usize>().is_err() => {
+            load_mesh(Path::new(a), &CleanOptions::default()).unwrap().0
+        }
+        _ => shapes::hemisphere(arg(1).unwrap_or(100.0) as usize),
+    };
     let options = EigenOptions {
-        block_size: arg(2).map(|b| b as usize),
-        basis_size: arg(3).map(|m| m as usize),
-        tolerance: arg(4).unwrap_or(1e-10),
+        block_size: arg(2).filter(|&b| b > 0.0).map(|b| b as usize),
+        basis_size: arg(3).filter(|&m| m > 0.0).map(|m| m as usize),
+        tolerance: arg(4).unwrap_or(EigenOptions::default().tolerance),
         ..Default::default()
     };
-    let mesh = shapes::hemisphere(rings);
+    let repeats = arg(5).unwrap_or(5.0) as usize;
     let recipe = Recipe::default();
-    let t = Instant::now();
-    let laplacian = Laplacian::assemble(&mesh, recipe.mass, recipe.bc);
-    let assembly = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let (s, _) = compute_spectrum(&mesh, &recipe, &options, false).unwrap();
+    let median = |mut t: Vec<f64>| {
+        t.sort_by(f64::total_cmp);
+        t[t.len() / 2]
+    };
+    let (mut assembly, mut total, mut cpu, mut last) = (Vec::new(), Vec::new(), Vec::new(), None);
+    let mut dim = 0;
+    for _ in 0..repeats {
+        let t = Instant::now();
+        dim = Laplacian::assemble(&mesh, recipe.mass, recipe.bc).dim();
+        assembly.push(t.elapsed().as_secs_f64());
+        let (t, c) = (Instant::now(), thread_cpu_seconds());
+        last = Some(compute_spectrum(&mesh, &recipe, &options, false).unwrap().0);
+        total.push(t.elapsed().as_secs_f64());
+        cpu.push(thread_cpu_seconds() - c);
+    }
+    let s = last.unwrap();
     println!(
-        "{} unknowns: assembly {assembly:.3} s, spectrum {:.3} s, {:?}, λ20 = {:.12}",
-        laplacian.dim(),
-        t.elapsed().as_secs_f64(),
+        "{dim} unknowns: assembly {:.4} s, assembly + spectrum {:.4} s (cpu {:.4} s; medians of {repeats}), {:?}, \
+         λ1 = {:.14e}, λ20 = {:.14e}",
+        median(assembly),
+        median(total),
+        median(cpu),
         s.solver,
+        s.eigenvalues[0],
         s.eigenvalues[19]
     );
+}
+
+/// CPU time of this thread (Linux: `/proc/thread-self/schedstat`; 0 elsewhere), less sensitive than
+/// wall time to other processes on a shared machine.
+fn thread_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .map_or(0.0, |ns| ns * 1e-9)
 }
