@@ -51,7 +51,7 @@ pub struct SpectrumArgs {
     #[arg(long)]
     no_weld: bool,
     /// Eigensolver residual tolerance (eigenvalue error ≈ tolerance²).
-    #[arg(long, default_value_t = 1e-10)]
+    #[arg(long, default_value_t = 1e-8)]
     tolerance: f64,
     /// Certify every result with an inertia count (Sylvester's law; one more factorization per mesh).
     #[arg(long)]
