@@ -1,0 +1,119 @@
+"""The spectral union operator U(λA, λB) → λ(A ∪ B) (DESIGN.md §2).
+
+Two variants of one network:
+
+- ``faithful``: the authors' UnionTransformerV6. Spectra become offsets (off_1 = λ_1, off_i = λ_i − λ_{i−1});
+  token i = [learned 16-vector for i ‖ Linear(1→15)(off_i) ‖ off_i] + sinusoidal position, dropout, ×√32;
+  z = T_A(x1, x2) + T_A(x2, x1) (exactly commutative); T_B(z, z); ρ = Linear(32→1) per token gives the
+  predicted offsets, whose cumulative sum is the predicted spectrum. No sign constraint.
+- ``default``: the same network plus (1) non-negative offsets (softplus on ρ), so the output ascends, and
+  (2) exact scale equivariance: both inputs are divided by one shared scale s = max(λA_k, λB_k), the
+  network runs on dimensionless numbers, the output is multiplied by s. Hence U(cλA, cλB) = c·U(λA, λB)
+  for every c > 0 (a mesh scaled by t has eigenvalues divided by t²), up to float rounding.
+
+Both are exactly commutative in eval mode: the two T_A passes are summed, and float addition commutes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+
+@dataclass
+class ModelConfig:
+    variant: str = "default"  # "default" or "faithful"
+    k: int = 20
+    d_model: int = 32
+    n_index: int = 16  # width of the learned per-index vector θ_a^i
+    n_heads: int = 8
+    a_layers: int = 6  # T_A: this many encoder and this many decoder layers
+    a_ff: int = 64
+    b_layers: int = 3  # T_B
+    b_ff: int = 32
+    dropout: float = 0.1
+
+
+def offsets(lam: torch.Tensor) -> torch.Tensor:
+    """off_1 = λ_1, off_i = λ_i − λ_{i−1}; lam is (batch, k)."""
+    return torch.cat([lam[..., :1], lam[..., 1:] - lam[..., :-1]], dim=-1)  # (torch.diff has no ONNX op)
+
+
+def sinusoidal_encoding(k: int, d: int) -> torch.Tensor:
+    """The usual (Vaswani et al.) table: pe[i, 2j] = sin(i / 10000^(2j/d)), pe[i, 2j+1] = cos(...)."""
+    pos = torch.arange(k, dtype=torch.float32)[:, None]
+    div = torch.exp(torch.arange(0, d, 2, dtype=torch.float32) * (-math.log(10000.0) / d))
+    pe = torch.zeros(k, d)
+    pe[:, 0::2] = torch.sin(pos * div)
+    pe[:, 1::2] = torch.cos(pos * div)
+    return pe
+
+
+class OffsetEmbedding(nn.Module):
+    """off_i ↦ ([θ_a^i ‖ θ_b off_i + b ‖ off_i] + PE_i) → dropout → ×√d."""
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__()
+        self.index = nn.Parameter(torch.randn(cfg.k, cfg.n_index) * 0.02)
+        self.value = nn.Linear(1, cfg.d_model - cfg.n_index - 1)
+        self.register_buffer("pe", sinusoidal_encoding(cfg.k, cfg.d_model), persistent=False)
+        self.drop = nn.Dropout(cfg.dropout)
+        self.scale = math.sqrt(cfg.d_model)
+
+    def forward(self, off: torch.Tensor) -> torch.Tensor:
+        b, k = off.shape
+        v = off[..., None]
+        tok = torch.cat([self.index.expand(b, k, -1), self.value(v), v], dim=-1)
+        return self.drop(tok + self.pe) * self.scale
+
+
+class UnionTransformer(nn.Module):
+    """U(λA, λB): two (batch, k) ascending spectra in, one (batch, k) spectrum out."""
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__()
+        if cfg.variant not in ("default", "faithful"):
+            raise ValueError(f"unknown variant {cfg.variant!r}; use 'default' or 'faithful'")
+        self.cfg = cfg
+        self.embed = OffsetEmbedding(cfg)
+        self.t_a = nn.Transformer(
+            d_model=cfg.d_model, nhead=cfg.n_heads, num_encoder_layers=cfg.a_layers,
+            num_decoder_layers=cfg.a_layers, dim_feedforward=cfg.a_ff, dropout=cfg.dropout,
+            batch_first=True,
+        )
+        self.t_b = nn.Transformer(
+            d_model=cfg.d_model, nhead=cfg.n_heads, num_encoder_layers=cfg.b_layers,
+            num_decoder_layers=cfg.b_layers, dim_feedforward=cfg.b_ff, dropout=cfg.dropout,
+            batch_first=True,
+        )
+        self.rho = nn.Linear(cfg.d_model, 1)
+        if cfg.variant == "default":
+            # softplus(−3.5) ≈ 0.03: a union's offsets are a few hundredths of the input scale.
+            nn.init.constant_(self.rho.bias, -3.5)
+
+    def forward(self, lam_a: torch.Tensor, lam_b: torch.Tensor) -> torch.Tensor:
+        if self.cfg.variant == "default":
+            # One shared positive scale from both inputs: the larger λ_k.
+            s = torch.maximum(lam_a[..., -1:], lam_b[..., -1:]).clamp_min(1e-12)
+            lam_a, lam_b = lam_a / s, lam_b / s
+        x1, x2 = self.embed(offsets(lam_a)), self.embed(offsets(lam_b))
+        z = self.t_a(x1, x2) + self.t_a(x2, x1)
+        h = self.t_b(z, z)
+        off = self.rho(h)[..., 0]
+        if self.cfg.variant == "default":
+            return torch.cumsum(F.softplus(off), dim=-1) * s
+        return torch.cumsum(off, dim=-1)
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters() if p.requires_grad)
+
+
+if __name__ == "__main__":
+    for variant in ("faithful", "default"):
+        m = UnionTransformer(ModelConfig(variant=variant))
+        print(f"{variant}: {count_parameters(m):,} parameters")

@@ -1,0 +1,176 @@
+"""Train the union model: `python -m specunion_train.train --data data/full --variant default --out runs/default`.
+
+As the paper: loss = MSE between predicted and true eigenvalues (the network predicts offsets; their
+cumulative sum is compared), averaged over both input orders; Adam (lr 2e-4, weight decay 1e-5);
+CosineAnnealingWarmRestarts(T_0 = 10, T_mult = 2) stepped once per epoch; batch 32; gradient norm
+clipped at 10. A random 5 % of the training pairs (by body) is held out for validation.
+With `--minutes`, training stops at the last restart-cycle end (10, 30, 70, 150, ... epochs) that the
+measured epoch time lets it reach; otherwise it runs `--epochs`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from .data import load_split
+from .model import ModelConfig, UnionTransformer, count_parameters
+
+
+@dataclass
+class TrainConfig:
+    data: str = "data/full"
+    out: str = "runs/default"
+    variant: str = "default"
+    seed: int = 0
+    epochs: int = 70
+    minutes: float | None = None
+    batch_size: int = 32
+    lr: float = 2e-4
+    weight_decay: float = 1e-5
+    t0: int = 10
+    t_mult: int = 2
+    clip: float = 10.0
+    val_frac: float = 0.05
+    threads: int = 1
+    both_orders: bool = True
+
+
+def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
+               both_orders: bool = True) -> torch.Tensor:
+    """MSE on eigenvalues, averaged over both input orders (as the paper). The model is commutative by
+    construction, so the two orders differ only in their dropout masks; `both_orders=False` computes
+    one order, half the cost."""
+    if not both_orders:
+        return F.mse_loss(model(a, b), u)
+    return 0.5 * (F.mse_loss(model(a, b), u) + F.mse_loss(model(b, a), u))
+
+
+def cycle_ends(t0: int, t_mult: int, upto: int = 100_000) -> list[int]:
+    ends, length, total = [], t0, 0
+    while total + length <= upto:
+        total += length
+        ends.append(total)
+        length *= t_mult
+    return ends
+
+
+def split_train_val(d: dict[str, np.ndarray], frac: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    bodies = d["meta"][:, 0] * 10_000 + d["meta"][:, 1]
+    uniq = np.unique(bodies)
+    val_bodies = rng.choice(uniq, size=max(1, int(round(frac * len(uniq)))), replace=False)
+    val = np.isin(bodies, val_bodies)
+    return np.flatnonzero(~val), np.flatnonzero(val)
+
+
+@torch.no_grad()
+def evaluate_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor) -> float:
+    model.eval()
+    tot = 0.0
+    for i in range(0, len(a), 512):
+        tot += union_loss(model, a[i:i + 512], b[i:i + 512], u[i:i + 512]).item() * len(a[i:i + 512])
+    return tot / max(len(a), 1)
+
+
+def train(cfg: TrainConfig) -> dict:
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    d = load_split(cfg.data, "train")
+    summary = json.loads((Path(cfg.data) / "summary.json").read_text())
+    tr, va = split_train_val(d, cfg.val_frac, rng)
+    a, b, u = (torch.tensor(d[k], dtype=torch.float32) for k in ("lam_a", "lam_b", "lam_u"))
+
+    mcfg = ModelConfig(variant=cfg.variant, k=a.shape[1])
+    model = UnionTransformer(mcfg)
+    n_params = count_parameters(model)
+    print(f"{cfg.variant}: {n_params:,} parameters; {len(tr)} training pairs, {len(va)} validation pairs")
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(opt, T_0=cfg.t0, T_mult=cfg.t_mult)
+
+    history = []
+    epochs = cfg.epochs
+    t_start = time.time()
+    epoch = 0
+    while epoch < epochs:
+        model.train()
+        perm = torch.from_numpy(rng.permutation(tr))
+        tot, n = 0.0, 0
+        for i in range(0, len(perm), cfg.batch_size):
+            idx = perm[i:i + cfg.batch_size]
+            loss = union_loss(model, a[idx], b[idx], u[idx], cfg.both_orders)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.clip)
+            opt.step()
+            tot += loss.item() * len(idx)
+            n += len(idx)
+        sched.step()
+        epoch += 1
+        val = evaluate_loss(model, a[va], b[va], u[va])
+        elapsed = time.time() - t_start
+        history.append({"epoch": epoch, "train_mse": tot / n, "val_mse": val, "lr": opt.param_groups[0]["lr"],
+                        "elapsed_s": elapsed})
+        print(f"epoch {epoch:4d}/{epochs}  train {tot / n:10.4f}  val {val:10.4f}  {elapsed:7.0f} s", flush=True)
+        if cfg.minutes is not None and epoch == 1:
+            per_epoch = elapsed
+            fits = [e for e in cycle_ends(cfg.t0, cfg.t_mult) if e * per_epoch <= cfg.minutes * 60]
+            epochs = fits[-1] if fits else 1
+            print(f"  {per_epoch:.1f} s per epoch: training for {epochs} epochs (a restart-cycle end)")
+        if epoch % 10 == 0 or epoch == epochs:
+            save(out, model, mcfg, cfg, history, summary, n_params)
+    result = save(out, model, mcfg, cfg, history, summary, n_params)
+    print(json.dumps({k: result[k] for k in ("epochs", "wall_s", "final_train_mse", "final_val_mse")}))
+    return result
+
+
+def save(out: Path, model: torch.nn.Module, mcfg: ModelConfig, cfg: TrainConfig, history: list[dict],
+         summary: dict, n_params: int) -> dict:
+    info = {
+        "model_config": asdict(mcfg),
+        "train_config": asdict(cfg),
+        "train_hash": summary["train_hash"],
+        "recipe": summary["config"]["recipe"],
+        "parameters": n_params,
+        "epochs": history[-1]["epoch"],
+        "wall_s": history[-1]["elapsed_s"],
+        "final_train_mse": history[-1]["train_mse"],
+        "final_val_mse": history[-1]["val_mse"],
+        "torch": torch.__version__,
+    }
+    torch.save({"state_dict": model.state_dict(), **info}, out / "model.pt")
+    (out / "history.json").write_text(json.dumps(history))
+    (out / "info.json").write_text(json.dumps(info, indent=2))
+    return info
+
+
+def load_model(path: str | Path) -> tuple[UnionTransformer, dict]:
+    ck = torch.load(Path(path), map_location="cpu", weights_only=False)
+    model = UnionTransformer(ModelConfig(**ck["model_config"]))
+    model.load_state_dict(ck["state_dict"])
+    model.eval()
+    return model, ck
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for f, v in asdict(TrainConfig()).items():
+        typ = float if f == "minutes" else type(v)
+        if typ is bool:
+            ap.add_argument(f"--{f.replace('_', '-')}", type=lambda x: x.lower() in ("1", "true", "yes"), default=v)
+        else:
+            ap.add_argument(f"--{f.replace('_', '-')}", type=typ, default=v)
+    train(TrainConfig(**vars(ap.parse_args())))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,63 @@
+import numpy as np
+import pytest
+import torch
+
+from specunion_train.model import ModelConfig, UnionTransformer, count_parameters, offsets
+from specunion_train.train import union_loss
+
+
+def spectra(n: int, seed: int, scale: float = 100.0) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    return torch.cumsum(torch.rand(n, 20, generator=g) * scale / 20, dim=1)
+
+
+def test_offsets_invert_cumsum():
+    lam = spectra(4, 0)
+    assert torch.allclose(torch.cumsum(offsets(lam), dim=1), lam)
+
+
+def test_faithful_parameter_count():
+    n = count_parameters(UnionTransformer(ModelConfig(variant="faithful")))
+    assert 175_000 <= n <= 185_000, n
+
+
+@pytest.mark.parametrize("variant", ["faithful", "default"])
+def test_exactly_commutative(variant):
+    torch.manual_seed(0)
+    m = UnionTransformer(ModelConfig(variant=variant)).eval()
+    a, b = spectra(8, 1), spectra(8, 2)
+    with torch.no_grad():
+        assert torch.equal(m(a, b), m(b, a))
+
+
+def test_default_scale_equivariant_and_ascending():
+    torch.manual_seed(0)
+    m = UnionTransformer(ModelConfig(variant="default")).eval()
+    a, b = spectra(8, 3), spectra(8, 4, 300.0)
+    with torch.no_grad():
+        base = m(a, b)
+        for c in (1e-6, 0.25, 7.0, 1e6):  # a mesh in millimetres has eigenvalues 1e-6 of metres
+            torch.testing.assert_close(m(a * c, b * c), base * c, rtol=1e-5, atol=0)
+    assert (torch.diff(base, dim=1) >= 0).all() and (base > 0).all()
+
+
+def test_training_steps_lower_the_loss():
+    torch.manual_seed(0)
+    m = UnionTransformer(ModelConfig(variant="faithful"))
+    a, b = spectra(16, 5), spectra(16, 6)
+    u = torch.minimum(a, b) * 0.6
+    opt = torch.optim.Adam(m.parameters(), lr=2e-3)
+    m.eval()
+    with torch.no_grad():
+        before = union_loss(m, a, b, u).item()
+    m.train()
+    for _ in range(10):
+        loss = union_loss(m, a, b, u, both_orders=False)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(m.parameters(), 10.0)
+        opt.step()
+    m.eval()
+    with torch.no_grad():
+        after = union_loss(m, a, b, u).item()
+    assert after < 0.2 * before, (before, after)
