@@ -92,20 +92,25 @@ def _identity_poses(args: tuple[dict, int, int, np.ndarray]) -> tuple[np.ndarray
     return np.stack(kept), tried
 
 
-def make_bodies(cfg: DataConfig, part: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, dict]:
-    """(identities, poses, n, 3) float32 vertices, one worker process per job."""
+def make_bodies(cfg: DataConfig, part: np.ndarray, rng: np.random.Generator, out: Path) -> tuple[np.ndarray, dict]:
+    """(identities, poses, n, 3) float32 vertices, one worker process per job. Each identity is saved as
+    it finishes (out/bodies/), so an interrupted build resumes where it stopped."""
     import multiprocessing as mp
 
     phen = [sample_phenotype(rng) for _ in range(cfg.n_identities)]
     seeds = rng.integers(2**63, size=cfg.n_identities)
-    jobs = [(p, cfg.n_poses, int(s), part) for p, s in zip(phen, seeds)]
-    results = []
-    with mp.get_context("fork").Pool(cfg.jobs) as pool:
-        for i, r in enumerate(pool.imap(_identity_poses, jobs)):
-            results.append(r)
-            print(f"  identity {i + 1}/{cfg.n_identities}: {r[1]} poses tried", flush=True)
-    bodies = np.stack([r[0] for r in results])
-    tried = int(sum(r[1] for r in results))
+    folder = out / "bodies"
+    folder.mkdir(parents=True, exist_ok=True)
+    todo = [i for i in range(cfg.n_identities) if not (folder / f"{i:03d}.json").exists()]
+    jobs = [(phen[i], cfg.n_poses, int(seeds[i]), part) for i in todo]
+    if jobs:
+        with mp.get_context("fork").Pool(cfg.jobs) as pool:
+            for i, r in zip(todo, pool.imap(_identity_poses, jobs)):
+                np.save(folder / f"{i:03d}.npy", r[0])
+                (folder / f"{i:03d}.json").write_text(json.dumps({"tried": r[1], "phenotype": phen[i]}))
+                print(f"  identity {i + 1}/{cfg.n_identities}: {r[1]} poses tried", flush=True)
+    bodies = np.stack([np.load(folder / f"{i:03d}.npy") for i in range(cfg.n_identities)])
+    tried = int(sum(json.loads((folder / f"{i:03d}.json").read_text())["tried"] for i in range(cfg.n_identities)))
     return bodies, {"phenotypes": phen, "poses_tried": tried, "poses_kept": cfg.n_identities * cfg.n_poses}
 
 
@@ -304,7 +309,7 @@ def build(cfg: DataConfig) -> dict:
         bodies = np.load(bodies_path)
         body_meta = json.loads(meta_path.read_text())
     else:
-        bodies, body_meta = make_bodies(cfg, g.part, np.random.default_rng([cfg.seed, 1]))
+        bodies, body_meta = make_bodies(cfg, g.part, np.random.default_rng([cfg.seed, 1]), out)
         np.save(bodies_path, bodies)
         meta_path.write_text(json.dumps(body_meta))
     timings["bodies_s"] = time.time() - t

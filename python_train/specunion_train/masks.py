@@ -38,6 +38,7 @@ class Geometry:
     vertex_sym: np.ndarray  # (n,) left/right symmetric vertex
     face_sym: np.ndarray  # (F,) left/right symmetric face
     left: np.ndarray  # (F,) face centroid on the anatomical left (x > 0)
+    right: np.ndarray  # (F,) x < 0 (faces on the plane x = 0 are neither)
     part: np.ndarray  # (F,) index into PART_NAMES of the face's dominant body part
     part_names: list[str]
 
@@ -103,7 +104,7 @@ def build_geometry(t: Template) -> Geometry:
     vpart = w.argmax(axis=1)
     fpart = np.array([np.bincount(vpart[f], minlength=len(names)).argmax() for f in t.faces])
     return Geometry(faces=t.faces, areas=areas, centroids=cent, adj=face_adjacency(t.faces, cent),
-                    vertex_sym=vsym, face_sym=fsym, left=cent[:, 0] > 0, part=fpart, part_names=names)
+                    vertex_sym=vsym, face_sym=fsym, left=cent[:, 0] > 0, right=cent[:, 0] < 0, part=fpart, part_names=names)
 
 
 def largest_piece(g: Geometry, mask: np.ndarray) -> np.ndarray:
@@ -205,7 +206,7 @@ def canonical_pair(g: Geometry, a: np.ndarray, b: np.ndarray,
     `mirror_b=False` skips the first step (scenario 1, whose union is by definition the whole body)."""
     if not mirror_b:
         u = a | b
-        if g.areas[u & g.left].sum() < g.areas[u & ~g.left].sum():
+        if g.areas[u & g.left].sum() < g.areas[u & g.right].sum():
             a, b = mirror(g, a), mirror(g, b)
         return a, b
     mb = mirror(g, b)
@@ -215,7 +216,7 @@ def canonical_pair(g: Geometry, a: np.ndarray, b: np.ndarray,
     if um < ua - 1e-9 or (abs(um - ua) <= 1e-9 and left_m > left_a):
         b = mb
     u = a | b
-    if g.areas[u & g.left].sum() < g.areas[u & ~g.left].sum():
+    if g.areas[u & g.left].sum() < g.areas[u & g.right].sum():
         a, b = mirror(g, a), mirror(g, b)
     return a, b
 

@@ -1,0 +1,170 @@
+"""Evaluate trained union models against baselines; writes results.json and RESULTS.md.
+
+`python -m specunion_train.evaluate --data data/full --ours runs/default --faithful runs/faithful`
+
+Rows: test_a/{known,unknown}[_remeshed], test_b/{known,unknown}[_remeshed]. Columns: `ours` (the default
+variant), `faithful`, and three baselines: `larger` (the spectrum of the larger input part; by Weyl's
+law the one with the smaller λ_k), `merge` (the k smallest of both input spectra together, exact for
+disjoint parts), `nearest` (the union spectrum of the training pair whose input spectra are closest in
+log-eigenvalue distance, either order). Metrics: rel = mean over pairs of mean_i |pred_i − true_i| / true_i
+(over true eigenvalues above 1e-6), mae and mse (the paper's Table 1). Associativity on triples:
+U(U(a,b),c) and U(a,U(b,c)) against the truth λ(A ∪ B ∪ C) and against each other.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .data import load_split
+from .train import load_model
+
+ROWS = [f"{t}/{w}{r}" for t in ("test_a", "test_b") for w in ("known", "unknown") for r in ("", "_remeshed")]
+
+
+def metrics(pred: np.ndarray, true: np.ndarray) -> dict[str, float]:
+    ok = true > 1e-6
+    rel = np.where(ok, np.abs(pred - true) / np.where(ok, true, 1.0), 0.0).sum(1) / ok.sum(1)
+    return {"rel": float(rel.mean()), "mae": float(np.abs(pred - true).mean()),
+            "mse": float(((pred - true) ** 2).mean())}
+
+
+def predict(model: torch.nn.Module, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    with torch.no_grad():
+        out = [model(torch.tensor(a[i:i + 1024], dtype=torch.float32), torch.tensor(b[i:i + 1024], dtype=torch.float32))
+               for i in range(0, len(a), 1024)]
+    return torch.cat(out).double().numpy()
+
+
+def larger(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.where((a[:, -1] <= b[:, -1])[:, None], a, b)
+
+
+def merge(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.sort(np.concatenate([a, b], axis=1), axis=1)[:, : a.shape[1]]
+
+
+def nearest(train: dict[str, np.ndarray], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    la, lb = np.log(train["lam_a"]), np.log(train["lam_b"])
+    out = np.empty_like(a)
+    for i in range(len(a)):
+        qa, qb = np.log(a[i]), np.log(b[i])
+        d1 = ((la - qa) ** 2).sum(1) + ((lb - qb) ** 2).sum(1)
+        d2 = ((la - qb) ** 2).sum(1) + ((lb - qa) ** 2).sum(1)
+        out[i] = train["lam_u"][np.argmin(np.minimum(d1, d2))]
+    return out
+
+
+def evaluate(data: str, runs: dict[str, str]) -> dict:
+    models = {name: load_model(Path(p) / "model.pt") for name, p in runs.items()}
+    train = load_split(data, "train")
+    rows: dict[str, dict] = {}
+    for row in ROWS:
+        d = load_split(data, row)
+        if not d:
+            continue
+        a, b, u = d["lam_a"], d["lam_b"], d["lam_u"]
+        r: dict = {name: metrics(predict(m, a, b), u) for name, (m, _) in models.items()}
+        r["larger"] = metrics(larger(a, b), u)
+        r["merge"] = metrics(merge(a, b), u)
+        r["nearest"] = metrics(nearest(train, a, b), u)
+        r["n"] = int(len(a))
+        r["scenario1_fraction"] = float((d["meta"][:, 3] == 1).mean())
+        rows[row] = r
+    assoc = {}
+    with np.load(Path(data) / "dataset.npz") as z:
+        tri = z["triples/lam"]  # (n, 6, k): A, B, C, A∪B, B∪C, A∪B∪C
+    for name, (m, _) in models.items():
+        a, b, c, truth = tri[:, 0], tri[:, 1], tri[:, 2], tri[:, 5]
+        left = predict(m, predict(m, a, b), c)
+        right = predict(m, a, predict(m, b, c))
+        assoc[name] = {"left_vs_truth": metrics(left, truth), "right_vs_truth": metrics(right, truth),
+                       "left_vs_right": metrics(left, right), "n": int(len(tri))}
+    assoc["merge"] = {"left_vs_truth": metrics(merge(merge(tri[:, 0], tri[:, 1]), tri[:, 2]), tri[:, 5])}
+    info = {name: {k: ck[k] for k in ("parameters", "epochs", "wall_s", "final_train_mse", "final_val_mse",
+                                        "train_hash", "train_config")}
+            for name, (_, ck) in models.items()}
+    summary = json.loads((Path(data) / "summary.json").read_text())
+    return {"rows": rows, "associativity": assoc, "models": info,
+            "dataset": {k: summary[k] for k in ("counts", "pair_types", "near_isometry", "train_hash", "timings_s")}}
+
+
+def targets(res: dict) -> list[str]:
+    """The issue's targets, each checked: a list of the ones missed."""
+    missed = []
+    for row, r in res["rows"].items():
+        if "ours" not in r:
+            continue
+        o = r["ours"]["rel"]
+        cap = 0.03 if row.startswith("test_a") else 0.05
+        if o > cap:
+            missed.append(f"{row}: ours rel {o:.3%} > {cap:.0%}")
+        best = min(r["larger"]["rel"], r["merge"]["rel"])
+        if o > best / 4:
+            missed.append(f"{row}: ours rel {o:.3%} > a quarter of the better baseline ({best:.3%})")
+        if o >= r["nearest"]["rel"]:
+            missed.append(f"{row}: ours rel {o:.3%} ≥ nearest {r['nearest']['rel']:.3%}")
+    return missed
+
+
+def markdown(res: dict, cmd: str) -> str:
+    cols = [c for c in ("ours", "faithful", "larger", "merge", "nearest") if any(c in r for r in res["rows"].values())]
+    lines = ["# Union model results", "", f"Regenerate with `{cmd}`.", "",
+             "Mean relative error per pair (mean_i |pred_i − true_i| / true_i over true eigenvalues > 1e-6), "
+             "then mae / mse in 1/m² (the paper's Table 1 columns). Eigenvalues: Dirichlet, k = 20, lumped mass.", "",
+             "| row | n | " + " | ".join(f"{c} rel" for c in cols) + " |",
+             "|---|---:|" + "---:|" * len(cols)]
+    for row, r in res["rows"].items():
+        lines.append(f"| {row} | {r['n']} | " + " | ".join(f"{r[c]['rel']:.2%}" for c in cols) + " |")
+    lines += ["", "| row | " + " | ".join(f"{c} mae / mse" for c in cols) + " |", "|---|" + "---:|" * len(cols)]
+    for row, r in res["rows"].items():
+        lines.append(f"| {row} | " + " | ".join(f"{r[c]['mae']:.2f} / {r[c]['mse']:.1f}" for c in cols) + " |")
+    lines += ["", "## Associativity (triples A, B, C on test poses)", "",
+              "| model | U(U(a,b),c) vs truth | U(a,U(b,c)) vs truth | left vs right |", "|---|---:|---:|---:|"]
+    for name, r in res["associativity"].items():
+        if "right_vs_truth" in r:
+            lines.append(f"| {name} | {r['left_vs_truth']['rel']:.2%} | {r['right_vs_truth']['rel']:.2%} | "
+                         f"{r['left_vs_right']['rel']:.2%} |")
+        else:
+            lines.append(f"| {name} | {r['left_vs_truth']['rel']:.2%} | | |")
+    lines += ["", "## Models", ""]
+    for name, m in res["models"].items():
+        lines.append(f"- {name}: {m['parameters']:,} parameters, {m['epochs']} epochs, {m['wall_s'] / 60:.1f} min, "
+                     f"final train mse {m['final_train_mse']:.3f}, val mse {m['final_val_mse']:.3f}; "
+                     f"`{json.dumps(m['train_config'])}`")
+    d = res["dataset"]
+    lines += ["", "## Dataset", "", f"- counts: {d['counts']}", f"- pair types: {d['pair_types']}",
+              f"- near-isometry of the whole body's spectrum (relative std): within an identity across poses "
+              f"{d['near_isometry']['within_identity_rel_std']:.2%}, across identities "
+              f"{d['near_isometry']['across_identities_rel_std']:.2%}",
+              f"- training-set hash {d['train_hash']}", f"- build times (s): "
+              + ", ".join(f"{k} {v:.0f}" for k, v in d["timings_s"].items())]
+    missed = targets(res)
+    lines += ["", "## Targets", ""]
+    lines += [f"- missed: {m}" for m in missed] if missed else ["- all targets met"]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default="data/full")
+    ap.add_argument("--ours", default="runs/default")
+    ap.add_argument("--faithful", default="runs/faithful")
+    ap.add_argument("--out", default=".")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    runs = {n: p for n, p in (("ours", args.ours), ("faithful", args.faithful)) if (Path(p) / "model.pt").exists()}
+    res = evaluate(args.data, runs)
+    out = Path(args.out)
+    (out / "results.json").write_text(json.dumps(res, indent=2))
+    cmd = (f"python -m specunion_train.evaluate --data {args.data} --ours {args.ours} --faithful {args.faithful}")
+    (out / "RESULTS.md").write_text(markdown(res, cmd))
+    print(markdown(res, cmd))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,26 @@
+"""The Rust binary through the content-hash cache (skipped when the binary has not been built)."""
+
+import numpy as np
+import pytest
+
+from specunion_train.spectra import SpectrumCache, find_binary, submesh
+from test_masks import icosphere
+
+try:
+    find_binary()
+    HAVE_BINARY = True
+except FileNotFoundError:
+    HAVE_BINARY = False
+
+
+@pytest.mark.skipif(not HAVE_BINARY, reason="specunion binary not built")
+def test_cache_and_units(tmp_path):
+    v, f = icosphere(3)
+    cap = submesh(v, f, v[f].mean(axis=1)[:, 2] > 0.0)
+    cache = SpectrumCache(tmp_path, jobs=1)
+    lam, lam2 = cache.compute([cap, (cap[0] * 2.0, cap[1])])
+    assert cache.computed == 2 and len(lam) == 20 and (np.diff(lam) >= 0).all()
+    np.testing.assert_allclose(lam2, lam / 4.0, rtol=1e-8)  # (mesh units)^-2
+    again = SpectrumCache(tmp_path, jobs=1).compute([cap])[0]  # read back from the cache file
+    np.testing.assert_array_equal(again, lam)
+    assert 1.8 < lam[0] < 2.3  # a unit hemisphere has λ1 = 2 (a coarse, ragged one: about that)
