@@ -32,6 +32,32 @@ impl BoundaryCondition {
     }
 }
 
+/// Which discrete Laplacian made S and M; recorded in every [`crate::Recipe`].
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum LaplacianKind {
+    /// Linear FEM on a clean manifold mesh ([`crate::cotan`], [`crate::mass`]).
+    #[default]
+    Cotan,
+    /// Sharp & Crane's tufted Laplacian of any triangle soup ([`crate::tufted`]).
+    Tufted,
+    /// Sharp & Crane's point-cloud Laplacian ([`crate::pointcloud`]).
+    PointCloud,
+}
+
+impl LaplacianKind {
+    /// The name used on the command line and in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            LaplacianKind::Cotan => "cotan",
+            LaplacianKind::Tufted => "tufted",
+            LaplacianKind::PointCloud => "point-cloud",
+        }
+    }
+}
+
 /// Stiffness and mass on the unknowns of one boundary condition.
 #[derive(Debug, Clone)]
 pub struct Laplacian {
@@ -78,6 +104,47 @@ impl Laplacian {
         Self {
             stiffness: principal_submatrix(&s, &new_index, interior),
             mass: m.restrict(&new_index, interior),
+            unknowns,
+            vertex_count: n,
+            boundary_vertex_count,
+            boundary_condition: bc,
+        }
+    }
+
+    /// S and a lumped mass on every vertex, restricted to the vertices with positive mass (a vertex
+    /// that no triangle uses has none) and, under Dirichlet, off the boundary.
+    ///
+    /// As for meshes, Dirichlet with no boundary vertex at all is the Neumann problem.
+    pub fn from_lumped(
+        stiffness: Csc,
+        mass: Vec<f64>,
+        on_boundary: &[bool],
+        bc: BoundaryCondition,
+    ) -> Self {
+        let n = mass.len();
+        let used = |v: usize| mass[v] > 0.0;
+        let boundary_vertex_count = (0..n).filter(|&v| used(v) && on_boundary[v]).count();
+        let drop_boundary = bc == BoundaryCondition::Dirichlet && boundary_vertex_count > 0;
+        let mut new_index = vec![None; n];
+        let mut unknowns = Vec::with_capacity(n);
+        for v in 0..n {
+            if used(v) && !(drop_boundary && on_boundary[v]) {
+                new_index[v] = Some(unknowns.len());
+                unknowns.push(v);
+            }
+        }
+        let m = unknowns.len();
+        let (stiffness, mass) = if m == n {
+            (stiffness, Mass::Lumped(mass))
+        } else {
+            (
+                principal_submatrix(&stiffness, &new_index, m),
+                Mass::Lumped(mass).restrict(&new_index, m),
+            )
+        };
+        Self {
+            stiffness,
+            mass,
             unknowns,
             vertex_count: n,
             boundary_vertex_count,

@@ -21,23 +21,30 @@ pub mod cotan;
 mod dense;
 pub mod edges;
 pub mod eigen;
+pub mod intrinsic;
 pub mod io;
 pub mod lanczos;
 pub mod laplacian;
 pub mod mass;
 pub mod mesh;
+pub mod pointcloud;
 pub mod shapes;
 pub mod sparse;
 pub mod spectrum;
+pub mod tufted;
 
 use std::path::{Path, PathBuf};
 
 pub use eigen::{smallest_eigenpairs, EigenError, EigenOptions, Eigenpairs, SolverStats};
 pub use io::{LoadError, PolygonSoup};
-pub use laplacian::{BoundaryCondition, Laplacian};
+pub use laplacian::{BoundaryCondition, Laplacian, LaplacianKind};
 pub use mass::{Mass, MassKind};
 pub use mesh::{CleanOptions, CleanReport, Mesh, MeshError};
-pub use spectrum::{compute_spectrum, Recipe, Spectrum, SpectrumError};
+pub use pointcloud::{CloudReport, PointCloud, PointCloudError, PointCloudOptions};
+pub use spectrum::{
+    compute_spectrum, spectrum_of_laplacian, Recipe, ShapeCounts, Spectrum, SpectrumError,
+};
+pub use tufted::{RawMesh, TuftedError};
 
 /// Any failure on the way from a file to a spectrum, with the file it concerns.
 #[derive(Debug, thiserror::Error)]
@@ -46,6 +53,13 @@ pub enum Error {
     Load { path: PathBuf, source: LoadError },
     #[error("{}: {source}", path.display())]
     Mesh { path: PathBuf, source: MeshError },
+    #[error("{}: {source}", path.display())]
+    PointCloud {
+        path: PathBuf,
+        source: PointCloudError,
+    },
+    #[error("{}: {source}", path.display())]
+    Tufted { path: PathBuf, source: TuftedError },
     #[error("{}: {source}", path.display())]
     Spectrum {
         path: PathBuf,

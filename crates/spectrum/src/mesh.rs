@@ -83,7 +83,8 @@ pub enum MeshError {
     #[error(
         "{count} non-manifold edge(s), each shared by three or more faces; the first joins \
          vertices {a} and {b} and is shared by {faces} faces. A cotangent Laplacian needs every edge \
-         in at most two faces: split the mesh at these edges"
+         in at most two faces: use --laplacian tufted (Sharp & Crane's Laplacian for non-manifold \
+         meshes), or split the mesh at these edges"
     )]
     NonManifoldEdge {
         count: usize,
@@ -335,7 +336,7 @@ fn is_degenerate(positions: &[[f64; 3]], t: &[usize; 3]) -> bool {
 }
 
 /// For each vertex, the first referenced vertex with bitwise-equal coordinates (`-0.0` equals `0.0`).
-fn weld_map(positions: &[[f64; 3]], referenced: &[bool]) -> Vec<usize> {
+pub(crate) fn weld_map(positions: &[[f64; 3]], referenced: &[bool]) -> Vec<usize> {
     let key = |p: &[f64; 3]| p.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
     let mut order: Vec<usize> = (0..positions.len()).filter(|&v| referenced[v]).collect();
     order.sort_unstable_by_key(|&v| (key(&positions[v]), v));
@@ -356,7 +357,7 @@ fn weld_map(positions: &[[f64; 3]], referenced: &[bool]) -> Vec<usize> {
 /// Appends the triangles of one polygon: a fan from its first corner, `(c0, c_i, c_{i+1})`, the
 /// convention of trimesh and most exporters (so a quad file and its triangulated export agree).
 /// Polygons with fewer than three distinct corners count as degenerate.
-fn triangulate(corners: &[usize], out: &mut Vec<[usize; 3]>, degenerate: &mut usize) {
+pub(crate) fn triangulate(corners: &[usize], out: &mut Vec<[usize; 3]>, degenerate: &mut usize) {
     if corners.len() < 3 {
         *degenerate += 1;
         return;
@@ -367,7 +368,7 @@ fn triangulate(corners: &[usize], out: &mut Vec<[usize; 3]>, degenerate: &mut us
 }
 
 /// Removes faces whose vertex set repeats an earlier face's; returns how many were removed.
-fn drop_duplicate_faces(triangles: &mut Vec<[usize; 3]>) -> usize {
+pub(crate) fn drop_duplicate_faces(triangles: &mut Vec<[usize; 3]>) -> usize {
     let mut keyed: Vec<([usize; 3], usize)> = triangles
         .iter()
         .enumerate()

@@ -3,7 +3,7 @@
 use faer::Mat;
 
 use crate::eigen::{smallest_eigenpairs, EigenError, EigenOptions, SolverStats};
-use crate::laplacian::{BoundaryCondition, Laplacian};
+use crate::laplacian::{BoundaryCondition, Laplacian, LaplacianKind};
 use crate::mass::MassKind;
 use crate::mesh::Mesh;
 
@@ -14,6 +14,9 @@ pub struct Recipe {
     pub k: usize,
     pub bc: BoundaryCondition,
     pub mass: MassKind,
+    /// Which Laplacian; absent in JSON written before point clouds existed, meaning cotan.
+    #[serde(default)]
+    pub laplacian: LaplacianKind,
 }
 
 impl Default for Recipe {
@@ -23,6 +26,7 @@ impl Default for Recipe {
             k: 20,
             bc: BoundaryCondition::Dirichlet,
             mass: MassKind::Lumped,
+            laplacian: LaplacianKind::Cotan,
         }
     }
 }
@@ -105,6 +109,64 @@ pub fn compute_spectrum(
         area,
         boundary_vertices: laplacian.boundary_vertex_count,
         components: mesh.component_count(),
+        solver: pairs.stats,
+    };
+    Ok((spectrum, vectors))
+}
+
+/// Sizes of the shape a [`Laplacian`] was built from, copied into its [`Spectrum`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShapeCounts {
+    pub vertices: usize,
+    pub faces: usize,
+    /// File units²; sets the eigensolver's default shift.
+    pub area: f64,
+    pub components: usize,
+}
+
+/// The spectrum of an assembled `laplacian` (any [`LaplacianKind`]); `recipe.k`, `recipe.bc` and
+/// `recipe.laplacian` must describe how it was built. Eigenvectors, if asked for, have one row per
+/// `shape.vertices`, zero where the vertex is not an unknown.
+pub fn spectrum_of_laplacian(
+    laplacian: &Laplacian,
+    recipe: &Recipe,
+    options: &EigenOptions,
+    want_vectors: bool,
+    shape: ShapeCounts,
+) -> Result<(Spectrum, Option<Mat<f64>>), SpectrumError> {
+    if recipe.k == 0 {
+        return Err(SpectrumError::ZeroK);
+    }
+    if laplacian.dim() == 0 {
+        return Err(SpectrumError::NoInterior {
+            vertices: shape.vertices,
+        });
+    }
+    let pairs = smallest_eigenpairs(
+        &laplacian.stiffness,
+        &laplacian.mass,
+        recipe.k,
+        want_vectors,
+        shape.area,
+        options,
+    )?;
+    let vectors = pairs.vectors.map(|v| {
+        let mut full = Mat::<f64>::zeros(shape.vertices, v.ncols());
+        for (row, &vertex) in laplacian.unknowns.iter().enumerate() {
+            for j in 0..v.ncols() {
+                full[(vertex, j)] = v[(row, j)];
+            }
+        }
+        full
+    });
+    let spectrum = Spectrum {
+        eigenvalues: pairs.values,
+        recipe: *recipe,
+        vertices: shape.vertices,
+        faces: shape.faces,
+        area: shape.area,
+        boundary_vertices: laplacian.boundary_vertex_count,
+        components: shape.components,
         solver: pairs.stats,
     };
     Ok((spectrum, vectors))

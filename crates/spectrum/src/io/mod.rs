@@ -15,6 +15,7 @@ pub mod obj;
 pub mod off;
 pub mod ply;
 pub mod stl;
+pub mod xyz;
 
 /// Vertex positions and polygons, as read from a file.
 ///
@@ -59,7 +60,10 @@ impl PolygonSoup {
 pub enum LoadError {
     #[error("cannot read the file: {0}")]
     Io(#[from] std::io::Error),
-    #[error("unrecognised extension {0:?}; expected .obj, .gltf, .glb, .ply, .off or .stl")]
+    #[error(
+        "unrecognised extension {0:?}; expected .obj, .gltf, .glb, .ply, .off, .stl, or a point \
+         cloud .xyz, .pts, .txt, .asc"
+    )]
     UnknownFormat(String),
     #[error("not a valid {format} file: {message}")]
     Parse {
@@ -100,6 +104,8 @@ pub enum Format {
     Off,
     /// Stereolithography `.stl`: ascii or binary.
     Stl,
+    /// Point-cloud text, `x y z` per line (`.xyz`, `.pts`, `.txt`, `.asc`).
+    Xyz,
 }
 
 impl Format {
@@ -113,6 +119,7 @@ impl Format {
             "ply" => Format::Ply,
             "off" => Format::Off,
             "stl" => Format::Stl,
+            "xyz" | "pts" | "txt" | "asc" => Format::Xyz,
             _ => return None,
         })
     }
@@ -135,6 +142,7 @@ impl Format {
             Format::Ply => ply::FORMAT,
             Format::Off => off::FORMAT,
             Format::Stl => stl::FORMAT,
+            Format::Xyz => xyz::FORMAT,
         }
     }
 }
@@ -164,6 +172,7 @@ pub fn read_bytes(
         Format::Ply => ply::read(bytes),
         Format::Off => off::read(bytes),
         Format::Stl => stl::read(bytes),
+        Format::Xyz => xyz::read(bytes),
     }
 }
 

@@ -1,0 +1,604 @@
+//! Point clouds and their Laplacian: Sharp & Crane's (SGP 2020) `point_cloud_laplacian`.
+//!
+//! For each point p_i, with its k nearest neighbours N_i (a kd-tree, [`kiddo`]):
+//! 1. Normal n_i: the eigenvector of the smallest eigenvalue of `Σ_{j∈N_i} (p_j − c)(p_j − c)ᵀ`,
+//!    with the centroid `c = (p_i + Σ_{j∈N_i} p_j) / (k + 1)`.
+//! 2. Tangent coordinates `x_j = ((p_j − p_i) − ((p_j − p_i)·n) n) · (b_1, b_2)`.
+//! 3. The local Delaunay fan: the triangles (i, j, l) of the planar Delaunay triangulation of
+//!    {0} ∪ {x_j} that touch the centre, found by an angular sweep (robust-laplacian's routine,
+//!    including its tolerances). The fan is open when the neighbours leave an angular gap ≥ π.
+//! 4. The union of all fans, a triangle soup that covers the surface about three times, goes through
+//!    the tufted Laplacian ([`crate::tufted`]); `S` and `M` are then divided by 3.
+//!
+//! Cost O(n k log n) for the neighbours, O(n k²) for the fans (parallel over points with rayon when
+//! allowed), O(n k) for the tufted Laplacian.
+//!
+//! **Where we differ from robust-laplacian 1.1.0** (its behaviour is kept under
+//! [`PointCloudOptions::reference`], for the peer tests):
+//! - Its centroid is `Σ_{j∈N_i} p_j / (k + 1)`: p_i is left out of the sum but counted. The
+//!   centroid is then pulled towards the coordinate origin by about `p_i / (k + 1)`, which adds
+//!   `k ((p_i·n)/(k+1))²` to the covariance along the normal. On an origin-centred sphere of radius R
+//!   that is `k R² / (k+1)²`, independent of the density, while the tangential variance falls like
+//!   `R² k / n`: past about 27k points (k = 30) the smallest direction is tangential, the fans are
+//!   built in a plane that contains the normal, and the mass drops (0.834 × 4π at 40k). A cloud far
+//!   from the origin fails at any density. We include p_i, which makes the normal
+//!   translation-invariant.
+//! - Its wrap-around angular gap is computed as `θ_first − θ_last − 2π` (always negative), so a
+//!   boundary gap that straddles the tangent basis's −x direction is never seen and the fan wraps
+//!   across the boundary. We use `θ_first + 2π − θ_last`.
+//!
+//! **Boundary** (for Dirichlet): a point is on the boundary when its fan does not close, which we
+//! decide from the same tangent-plane angles: the neighbours leave an empty angular sector wider than
+//! [`BOUNDARY_GAP`] (120°). On a straight or convex rim the gap is ≥ 180°; one row inside a rim
+//! sampled at spacing h, a point at distance d sees a gap of about `2 atan(h / 2d)`, above 120° only
+//! for `d < 0.29 h`. Failure modes: interior points next to a hole or a sampling gap wider than the
+//! neighbourhood are (rightly or not) boundary; a rim folded or pinched inside one neighbourhood, two
+//! sheets closer than the neighbourhood radius, and very uneven sampling (a random cloud's interior
+//! has a gap > 120° at about 1 point in 4000 for k = 30) give wrong labels.
+
+use std::num::NonZero;
+
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rayon::prelude::*;
+
+use crate::intrinsic::tangent_basis;
+use crate::mesh::{dot, sub, DisjointSets};
+use crate::tufted::{tufted_laplacian, TuftedError};
+
+/// The empty angular sector, in radians, beyond which a point is on the boundary (2π/3).
+pub const BOUNDARY_GAP: f64 = 2.0 * std::f64::consts::FRAC_PI_3;
+
+/// How the point-cloud Laplacian is built.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointCloudOptions {
+    /// Neighbours per point, k (robust-laplacian's default 30); clamped to n − 1.
+    pub neighbors: usize,
+    /// Relative mollification factor (default 1e-5): δ = factor × mean edge length.
+    pub mollify: f64,
+    /// Reproduce robust-laplacian 1.1.0 bit for bit where it slips (see the module documentation).
+    pub reference: bool,
+    /// Build the fans in parallel on the current rayon pool.
+    pub parallel: bool,
+}
+
+impl Default for PointCloudOptions {
+    fn default() -> Self {
+        Self {
+            neighbors: 30,
+            mollify: 1e-5,
+            reference: false,
+            parallel: true,
+        }
+    }
+}
+
+/// A cloud of distinct, finite points (file units).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointCloud {
+    positions: Vec<[f64; 3]>,
+    /// `source[i]` is the index in the input of point i.
+    source: Vec<usize>,
+    /// Input point count.
+    input_count: usize,
+}
+
+/// What [`PointCloud::new`] removed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct CloudReport {
+    /// Points with a NaN or infinite coordinate (scanners write them for missing returns), dropped.
+    pub non_finite_points: usize,
+    /// Points with bitwise the same coordinates as an earlier point, merged into it.
+    pub duplicate_points: usize,
+}
+
+/// Why a point cloud has no Laplacian.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PointCloudError {
+    #[error("the file holds no points")]
+    Empty,
+    #[error("only {points} distinct finite point(s); a surface needs at least 3")]
+    TooFew { points: usize },
+    #[error("--neighbors must be at least 2, got {0}")]
+    TooFewNeighbors(usize),
+    #[error(
+        "no local triangulation found any triangle: the {points} points are collinear or \
+         otherwise do not sample a surface"
+    )]
+    NoSurface { points: usize },
+    #[error("building the kd-tree failed: {0}")]
+    KdTree(String),
+    #[error(transparent)]
+    Tufted(#[from] TuftedError),
+}
+
+impl PointCloud {
+    /// Drops non-finite points and merges exact duplicates (keeping the first).
+    pub fn new(points: &[[f64; 3]]) -> Result<(Self, CloudReport), PointCloudError> {
+        if points.is_empty() {
+            return Err(PointCloudError::Empty);
+        }
+        let mut report = CloudReport::default();
+        let finite: Vec<usize> = (0..points.len())
+            .filter(|&i| points[i].iter().all(|c| c.is_finite()))
+            .collect();
+        report.non_finite_points = points.len() - finite.len();
+        let key = |p: &[f64; 3]| p.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
+        let mut order = finite.clone();
+        order.sort_unstable_by_key(|&i| (key(&points[i]), i));
+        let mut keep = vec![false; points.len()];
+        for (w, &i) in order.iter().enumerate() {
+            keep[i] = w == 0 || key(&points[order[w - 1]]) != key(&points[i]);
+        }
+        let source: Vec<usize> = finite.into_iter().filter(|&i| keep[i]).collect();
+        report.duplicate_points = points.len() - report.non_finite_points - source.len();
+        if source.len() < 3 {
+            return Err(PointCloudError::TooFew {
+                points: source.len(),
+            });
+        }
+        Ok((
+            Self {
+                positions: source.iter().map(|&i| points[i]).collect(),
+                source,
+                input_count: points.len(),
+            },
+            report,
+        ))
+    }
+
+    /// Positions of the distinct finite points.
+    pub fn positions(&self) -> &[[f64; 3]] {
+        &self.positions
+    }
+
+    /// Number of (distinct, finite) points.
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Never true (a cloud has at least 3 points).
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+
+    /// Index in the input of each point.
+    pub fn source_indices(&self) -> &[usize] {
+        &self.source
+    }
+
+    /// Number of points in the input, before cleaning.
+    pub fn input_count(&self) -> usize {
+        self.input_count
+    }
+
+    /// The same cloud with every position mapped by `f` (which must keep them finite and distinct).
+    pub fn map_positions(&self, f: impl Fn([f64; 3]) -> [f64; 3]) -> Self {
+        Self {
+            positions: self.positions.iter().map(|&p| f(p)).collect(),
+            source: self.source.clone(),
+            input_count: self.input_count,
+        }
+    }
+}
+
+/// The point-cloud Laplacian on every point of the cloud, before any boundary condition.
+#[derive(Debug, Clone)]
+pub struct CloudLaplacian {
+    /// S (dimensionless), both triangles stored.
+    pub stiffness: crate::sparse::Csc,
+    /// Lumped mass (file units²); 0 for a point in no triangle.
+    pub mass: Vec<f64>,
+    /// Points whose fan does not close (see the module documentation).
+    pub on_boundary: Vec<bool>,
+    /// Neighbours used per point (the option, clamped to n − 1).
+    pub neighbors: usize,
+    /// Triangles in the union of the fans (with repeats).
+    pub triangles: usize,
+    /// Points that no triangle uses (no unknown is made for them).
+    pub isolated_points: usize,
+    /// Connected components of the union of the fans.
+    pub components: usize,
+    /// Intrinsic Delaunay flips.
+    pub flips: usize,
+}
+
+impl crate::laplacian::Laplacian {
+    /// The point-cloud Laplacian of `cloud` under `bc` (boundary: the points whose fan is open).
+    pub fn point_cloud(
+        cloud: &PointCloud,
+        options: &PointCloudOptions,
+        bc: crate::laplacian::BoundaryCondition,
+    ) -> Result<(Self, CloudLaplacianStats), PointCloudError> {
+        let l = point_cloud_laplacian(cloud, options)?;
+        let stats = CloudLaplacianStats {
+            neighbors: l.neighbors,
+            triangles: l.triangles,
+            isolated_points: l.isolated_points,
+            components: l.components,
+            flips: l.flips,
+            area: l.mass.iter().sum(),
+        };
+        Ok((Self::from_lumped(l.stiffness, l.mass, &l.on_boundary, bc), stats))
+    }
+}
+
+/// Counts from [`point_cloud_laplacian`], without the matrices.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct CloudLaplacianStats {
+    pub neighbors: usize,
+    pub triangles: usize,
+    pub isolated_points: usize,
+    pub components: usize,
+    pub flips: usize,
+    /// Total mass, file units².
+    pub area: f64,
+}
+
+/// Builds S and M of `cloud` (see the module documentation).
+pub fn point_cloud_laplacian(
+    cloud: &PointCloud,
+    options: &PointCloudOptions,
+) -> Result<CloudLaplacian, PointCloudError> {
+    let points = cloud.positions();
+    let n = points.len();
+    if options.neighbors < 2 {
+        return Err(PointCloudError::TooFewNeighbors(options.neighbors));
+    }
+    let k = options.neighbors.min(n - 1);
+    let neighbors = nearest_neighbors(points, k, options.parallel)?;
+    let fan = |i: usize| local_fan(points, i, &neighbors[i * k..(i + 1) * k], options.reference);
+    let fans: Vec<Fan> = if options.parallel {
+        (0..n).into_par_iter().map(fan).collect()
+    } else {
+        (0..n).map(fan).collect()
+    };
+    let mut triangles: Vec<[usize; 3]> = Vec::with_capacity(fans.iter().map(|f| f.pairs.len()).sum());
+    let mut on_boundary = Vec::with_capacity(n);
+    for (i, f) in fans.iter().enumerate() {
+        on_boundary.push(f.open);
+        for &[a, b] in &f.pairs {
+            triangles.push([i, a, b]);
+        }
+    }
+    if triangles.is_empty() {
+        return Err(PointCloudError::NoSurface { points: n });
+    }
+    let tufted = tufted_laplacian(points, &triangles, options.mollify, 1.0 / 3.0)?;
+    let isolated_points = tufted.mass.iter().filter(|&&m| m <= 0.0).count();
+    let mut forest = DisjointSets::new(n);
+    for t in &triangles {
+        forest.union(t[0], t[1]);
+        forest.union(t[1], t[2]);
+    }
+    let components = (0..n)
+        .filter(|&v| tufted.mass[v] > 0.0 && forest.find(v) == v)
+        .count();
+    Ok(CloudLaplacian {
+        stiffness: tufted.stiffness,
+        mass: tufted.mass,
+        on_boundary,
+        neighbors: k,
+        triangles: triangles.len(),
+        isolated_points,
+        components,
+        flips: tufted.stats.flips,
+    })
+}
+
+/// The k nearest other points of every point, nearest first (ties by index), flattened n × k.
+fn nearest_neighbors(
+    points: &[[f64; 3]],
+    k: usize,
+    parallel: bool,
+) -> Result<Vec<usize>, PointCloudError> {
+    let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(points)
+        .map_err(|e| PointCloudError::KdTree(format!("{e:?}")))?;
+    let wanted = NonZero::new(k + 1).expect("k + 1 > 0");
+    let query = |i: usize| -> Vec<usize> {
+        let mut found: Vec<(f64, usize)> = tree
+            .query(&points[i])
+            .nearest_n::<SquaredEuclidean<f64>>(wanted)
+            .execute()
+            .into_iter()
+            .map(|r| (r.distance, r.item as usize))
+            .collect();
+        found.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        match found.iter().position(|&(_, j)| j == i) {
+            Some(at) => {
+                found.remove(at);
+            }
+            None => {
+                found.pop();
+            }
+        }
+        found.truncate(k);
+        found.into_iter().map(|(_, j)| j).collect()
+    };
+    let lists: Vec<Vec<usize>> = if parallel {
+        (0..points.len()).into_par_iter().map(query).collect()
+    } else {
+        (0..points.len()).map(query).collect()
+    };
+    Ok(lists.concat())
+}
+
+/// One point's fan: pairs (j, l) of global indices forming triangles (i, j, l), and whether it is
+/// open (a boundary point).
+struct Fan {
+    pairs: Vec<[usize; 2]>,
+    open: bool,
+}
+
+/// The normal at `points[i]` by PCA over its neighbours (see the module documentation).
+fn normal(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool) -> [f64; 3] {
+    let k = neighbors.len() as f64;
+    let mut c = if reference { [0.0; 3] } else { points[i] };
+    for &j in neighbors {
+        for d in 0..3 {
+            c[d] += points[j][d];
+        }
+    }
+    let c = c.map(|x| x / (k + 1.0));
+    let mut cov = [[0.0; 3]; 3];
+    for &j in neighbors {
+        let v = sub(points[j], c);
+        for r in 0..3 {
+            for s in 0..3 {
+                cov[r][s] += v[r] * v[s];
+            }
+        }
+    }
+    smallest_eigenvector(cov)
+}
+
+/// The unit eigenvector of the smallest eigenvalue of a symmetric 3 × 3 matrix (cyclic Jacobi).
+fn smallest_eigenvector(mut a: [[f64; 3]; 3]) -> [f64; 3] {
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _sweep in 0..64 {
+        let off = a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2);
+        let diag = a[0][0].powi(2) + a[1][1].powi(2) + a[2][2].powi(2);
+        if off <= 1e-34 * diag || off == 0.0 {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q] == 0.0 {
+                continue;
+            }
+            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            // A ← Jᵀ A J with the rotation J in the (p, q) plane.
+            for r in 0..3 {
+                let (arp, arq) = (a[r][p], a[r][q]);
+                a[r][p] = c * arp - s * arq;
+                a[r][q] = s * arp + c * arq;
+            }
+            for r in 0..3 {
+                let (apr, aqr) = (a[p][r], a[q][r]);
+                a[p][r] = c * apr - s * aqr;
+                a[q][r] = s * apr + c * aqr;
+            }
+            for row in v.iter_mut() {
+                let (vp, vq) = (row[p], row[q]);
+                row[p] = c * vp - s * vq;
+                row[q] = s * vp + c * vq;
+            }
+        }
+    }
+    let m = (0..3)
+        .min_by(|&x, &y| a[x][x].total_cmp(&a[y][y]))
+        .expect("three eigenvalues");
+    let e = [v[0][m], v[1][m], v[2][m]];
+    let len = dot(e, e).sqrt();
+    e.map(|x| x / len)
+}
+
+/// The local Delaunay fan of point `i` (robust-laplacian's `build_delaunay_triangulations`).
+fn local_fan(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool) -> Fan {
+    const PERTURB_THRESH: f64 = 1e-7;
+    const ANGLE_COLLINEAR_THRESH: f64 = 1e-5;
+    const OUTSIDE_EPS: f64 = 1e-4;
+    use std::f64::consts::PI;
+    let k = neighbors.len();
+    let n = normal(points, i, neighbors, reference);
+    let (bx, by) = tangent_basis(n);
+    let mut xy: Vec<[f64; 2]> = neighbors
+        .iter()
+        .map(|&j| {
+            let v = sub(points[j], points[i]);
+            let h = dot(v, n);
+            let v = [v[0] - h * n[0], v[1] - h * n[1], v[2] - h * n[2]];
+            [dot(bx, v), dot(by, v)]
+        })
+        .collect();
+    let mut fan = Fan {
+        pairs: Vec::new(),
+        open: false,
+    };
+    let norm2 = |p: [f64; 2]| (p[0] * p[0] + p[1] * p[1]).sqrt();
+    let len_scale = norm2(xy[k - 1]);
+    if !len_scale.is_finite() || len_scale <= 0.0 {
+        return fan;
+    }
+    for (j, p) in xy.iter_mut().enumerate() {
+        let dist = norm2(*p);
+        if dist < len_scale * PERTURB_THRESH {
+            let mut dir = [p[0] / dist, p[1] / dist];
+            if !(dir[0].is_finite() && dir[1].is_finite()) {
+                let theta = 2.0 * PI * j as f64 / k as f64;
+                dir = [theta.cos(), theta.sin()];
+            }
+            let len = (1.0 + j as f64 / k as f64) * len_scale * PERTURB_THRESH * 10.0;
+            *p = [len * dir[0], len * dir[1]];
+        }
+    }
+    let mut closest = 0;
+    let mut closest_dist = f64::INFINITY;
+    for (j, p) in xy.iter().enumerate() {
+        let d = norm2(*p);
+        if d < closest_dist {
+            closest_dist = d;
+            closest = j;
+        }
+    }
+    let angles: Vec<f64> = xy.iter().map(|p| p[1].atan2(p[0])).collect();
+    let mut order: Vec<usize> = (0..k).collect();
+    order.sort_by(|&a, &b| angles[a].total_cmp(&angles[b]).then(a.cmp(&b)));
+    let mut largest_gap = -1.0;
+    let mut largest_gap_end = 0;
+    let mut true_largest_gap = 0.0f64;
+    for s in 0..k {
+        let t = (s + 1) % k;
+        let (ai, aj) = (angles[order[s]], angles[order[t]]);
+        let wrapped = s + 1 == k;
+        let true_gap = if wrapped { aj + 2.0 * PI - ai } else { aj - ai };
+        let gap = if wrapped && reference {
+            aj - (ai + 2.0 * PI)
+        } else {
+            true_gap
+        };
+        true_largest_gap = true_largest_gap.max(true_gap);
+        if gap > largest_gap {
+            largest_gap = gap;
+            largest_gap_end = t;
+        }
+    }
+    fan.open = true_largest_gap > BOUNDARY_GAP;
+    let has_boundary = largest_gap > PI - ANGLE_COLLINEAR_THRESH;
+    let first = if has_boundary {
+        largest_gap_end
+    } else {
+        order
+            .iter()
+            .position(|&j| j == closest)
+            .expect("closest is a neighbour")
+    };
+    order.rotate_left(first);
+
+    let unit = |p: [f64; 2]| {
+        let l = norm2(p);
+        [p[0] / l, p[1] / l]
+    };
+    let rot90 = |p: [f64; 2]| [-p[1], p[0]];
+    let cross2 = |a: [f64; 2], b: [f64; 2]| a[0] * b[1] - a[1] * b[0];
+    let search_end = k + usize::from(!has_boundary);
+    let mut edge_start = 0;
+    while edge_start < k {
+        let i_start = order[edge_start];
+        let start = xy[i_start];
+        let mut found = false;
+        for edge_end in edge_start + 1..search_end {
+            let i_end = order[edge_end % k];
+            let end = xy[i_end];
+            let sdir = unit(start);
+            let edir = unit(end);
+            if cross2(sdir, edir).abs() < ANGLE_COLLINEAR_THRESH {
+                continue;
+            }
+            // Circumcentre: intersect the perpendicular bisectors of the two legs.
+            let r1s = [0.5 * start[0], 0.5 * start[1]];
+            let r1d = rot90(sdir);
+            let r2s = [0.5 * end[0], 0.5 * end[1]];
+            let r2d = rot90(edir).map(|x| -x);
+            let v1 = [r1s[0] - r2s[0], r1s[1] - r2s[1]];
+            let v3 = [-r1d[1], r1d[0]];
+            let t1 = cross2(r2d, v1) / (r2d[0] * v3[0] + r2d[1] * v3[1]);
+            let cc = [r1s[0] + t1 * r1d[0], r1s[1] + t1 * r1d[1]];
+            let radius = norm2(cc);
+            let conservative = (radius - len_scale * OUTSIDE_EPS).powi(2);
+            let mut nearest_sq = f64::INFINITY;
+            for (t, p) in xy.iter().enumerate() {
+                if t == i_start || t == i_end {
+                    continue;
+                }
+                let d = (cc[0] - p[0]).powi(2) + (cc[1] - p[1]).powi(2);
+                nearest_sq = nearest_sq.min(d);
+                if nearest_sq < conservative {
+                    break;
+                }
+            }
+            if nearest_sq.sqrt() + len_scale * OUTSIDE_EPS > radius {
+                fan.pairs.push([neighbors[i_start], neighbors[i_end]]);
+                edge_start = edge_end;
+                found = true;
+                break;
+            }
+        }
+        if !found {
+            edge_start += 1;
+        }
+    }
+    fan
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobi_finds_the_smallest_axis() {
+        let e = smallest_eigenvector([[4.0, 1.0, 0.0], [1.0, 3.0, 0.0], [0.0, 0.0, 0.5]]);
+        assert!((e[2].abs() - 1.0).abs() < 1e-12);
+        let e = smallest_eigenvector([[0.0; 3]; 3]);
+        assert!(e.iter().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn a_jittered_flat_grid_has_its_area_and_its_rim() {
+        // Jittered: on an exact grid every square is cocircular, the fans disagree on diagonals and
+        // cover the plane 4 times instead of 3 (robust-laplacian too: mass 4.79 for 3.61 here).
+        let mut pts = Vec::new();
+        let mut state = 12345u64;
+        let mut jitter = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.02
+        };
+        for i in 0..20 {
+            for j in 0..20 {
+                pts.push([i as f64 * 0.1 + jitter(), j as f64 * 0.1 + jitter(), 0.0]);
+            }
+        }
+        let (cloud, report) = PointCloud::new(&pts).unwrap();
+        assert_eq!(report, CloudReport::default());
+        let l = point_cloud_laplacian(&cloud, &PointCloudOptions::default()).unwrap();
+        let area: f64 = l.mass.iter().sum();
+        assert!((area - 1.9 * 1.9).abs() < 0.1, "area {area}");
+        let rim = (0..400)
+            .filter(|&v| {
+                let (i, j) = (v / 20, v % 20);
+                i == 0 || j == 0 || i == 19 || j == 19
+            })
+            .collect::<Vec<_>>();
+        for v in 0..400 {
+            assert_eq!(l.on_boundary[v], rim.contains(&v), "point {v}");
+        }
+        assert_eq!(l.components, 1);
+    }
+
+    #[test]
+    fn degenerate_clouds_are_refused_or_cleaned() {
+        assert_eq!(PointCloud::new(&[]).unwrap_err(), PointCloudError::Empty);
+        let two = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]];
+        assert_eq!(
+            PointCloud::new(&two).unwrap_err(),
+            PointCloudError::TooFew { points: 2 }
+        );
+        let line: Vec<[f64; 3]> = (0..50).map(|i| [i as f64, 2.0 * i as f64, 0.0]).collect();
+        let (cloud, _) = PointCloud::new(&line).unwrap();
+        assert!(matches!(
+            point_cloud_laplacian(&cloud, &PointCloudOptions::default()),
+            Err(PointCloudError::NoSurface { .. })
+        ));
+        let mut pts = vec![[f64::NAN, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]];
+        pts.extend((0..5).map(|i| [(i as f64).cos(), (i as f64).sin(), 0.1 * i as f64]));
+        let (cloud, report) = PointCloud::new(&pts).unwrap();
+        assert_eq!(report.non_finite_points, 1);
+        assert_eq!(report.duplicate_points, 1);
+        assert_eq!(cloud.len(), 6);
+        // Fewer points than neighbours: k is clamped.
+        let l = point_cloud_laplacian(&cloud, &PointCloudOptions::default()).unwrap();
+        assert_eq!(l.neighbors, 5);
+    }
+}

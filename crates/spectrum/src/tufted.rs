@@ -1,0 +1,464 @@
+//! The tufted Laplacian of Sharp & Crane, "A Laplacian for Nonmanifold Triangle Meshes" (SGP 2020):
+//! a cotangent Laplacian for any triangle soup (non-manifold edges and vertices, degenerate and
+//! badly shaped triangles), as geometry-central's `buildTuftedLaplacian` computes it.
+//!
+//! 1. Edge lengths `l_ij = |p_i − p_j|` on the soup's edges (vertex pairs).
+//! 2. Intrinsic mollification: with `δ = factor · mean(l)`, every length grows by
+//!    `ε = max(0, max over corners (l_c − l_a − l_b + δ))`, so each triangle satisfies the triangle
+//!    inequality with margin δ (zero-area triangles become thin but valid).
+//! 3. The tufted cover: every triangle gets a front and a back copy; around each edge the incident
+//!    triangles are sorted by dihedral angle and consecutive ones glued front to back, so the cover
+//!    is a closed, oriented, edge-manifold surface covering the input twice.
+//! 4. Intrinsic Delaunay flips on the cover's edge lengths ([`crate::intrinsic`]) until every edge
+//!    has cotan weight `w_ij = (cot α + cot β)/2 ≥ −1e-6`.
+//! 5. `S = ½ L_cot`, `M = ½ diag(area of the cover's triangles at i / 3)` (the ½ undoes the double
+//!    cover). S is dimensionless and M in file units², so eigenvalues scale as s⁻².
+//!
+//! Cost O(F log F) plus the flips (a few per edge in practice). On a clean manifold mesh of
+//! Delaunay triangles the result is the cotangent Laplacian with lumped mass.
+
+use crate::boundary::boundary_vertices;
+use crate::intrinsic::{tangent_basis, CoverMesh};
+use crate::io::PolygonSoup;
+use crate::laplacian::{BoundaryCondition, Laplacian};
+use crate::mesh::{
+    drop_duplicate_faces, norm, sub, triangulate, weld_map, CleanOptions, CleanReport,
+    DisjointSets, Mesh, MeshError,
+};
+use crate::sparse::Csc;
+
+/// geometry-central's tolerance: an edge is flipped when its cotan weight is below `−DELAUNAY_EPS`.
+pub const DELAUNAY_EPS: f64 = 1e-6;
+
+/// S and the lumped mass of the tufted Laplacian, on every vertex of the soup.
+#[derive(Debug, Clone)]
+pub struct TuftedMatrices {
+    /// Stiffness (dimensionless), both triangles stored; rows of unused vertices are empty.
+    pub stiffness: Csc,
+    /// Lumped mass (file units²); 0 for a vertex that no triangle uses.
+    pub mass: Vec<f64>,
+    pub stats: TuftedStats,
+}
+
+/// What building a tufted Laplacian did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct TuftedStats {
+    /// Intrinsic edge flips done.
+    pub flips: usize,
+    /// The mollification ε added to every edge length (file units).
+    pub mollification: f64,
+}
+
+/// Why the tufted Laplacian could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TuftedError {
+    #[error("there are no triangles")]
+    NoTriangles,
+    #[error("triangle {triangle} repeats a vertex; drop such triangles before building")]
+    RepeatedVertex { triangle: usize },
+    #[error("vertex {vertex} has a non-finite coordinate")]
+    NonFinite { vertex: usize },
+    #[error(
+        "a triangle has zero area after mollification (factor {factor:e}); use a positive \
+         --mollify such as 1e-5"
+    )]
+    Degenerate { factor: f64 },
+}
+
+/// A triangle mesh as the tufted Laplacian takes it: any number of triangles on an edge, any
+/// vertex, zero-area triangles kept (mollification gives them a shape).
+///
+/// [`RawMesh::from_soup`] welds bitwise-equal vertices (unless disabled), triangulates polygons as
+/// fans, drops triangles with a repeated vertex and repeated triangles (same three vertices), and
+/// drops unreferenced vertices; indices out of range and non-finite referenced positions are refused.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawMesh {
+    positions: Vec<[f64; 3]>,
+    triangles: Vec<[usize; 3]>,
+}
+
+impl RawMesh {
+    /// Cleans a soup as described on the type. `split_nonmanifold_vertices` is ignored.
+    pub fn from_soup(
+        soup: &PolygonSoup,
+        options: &CleanOptions,
+    ) -> Result<(Self, CleanReport), MeshError> {
+        let n = soup.positions.len();
+        let polygon_count = soup.polygon_count();
+        if polygon_count == 0 {
+            return Err(if n == 0 {
+                MeshError::Empty
+            } else {
+                MeshError::NoFaces { points: n }
+            });
+        }
+        let mut referenced = vec![false; n];
+        for f in 0..polygon_count {
+            for &index in soup.polygon(f) {
+                if index >= n {
+                    return Err(MeshError::IndexOutOfRange {
+                        face: f,
+                        index,
+                        vertex_count: n,
+                    });
+                }
+                referenced[index] = true;
+            }
+        }
+        for (v, p) in soup.positions.iter().enumerate() {
+            if referenced[v] && !p.iter().all(|c| c.is_finite()) {
+                return Err(MeshError::NonFinite {
+                    vertex: v,
+                    position: *p,
+                });
+            }
+        }
+        let mut report = CleanReport::default();
+        let representative = if options.weld {
+            weld_map(&soup.positions, &referenced)
+        } else {
+            (0..n).collect()
+        };
+        report.welded_vertices = (0..n)
+            .filter(|&v| referenced[v] && representative[v] != v)
+            .count();
+        let mut triangles = Vec::with_capacity(polygon_count);
+        let mut corners = Vec::new();
+        for f in 0..polygon_count {
+            corners.clear();
+            corners.extend(soup.polygon(f).iter().map(|&v| representative[v]));
+            if corners.len() > 3 {
+                report.triangulated_polygons += 1;
+            }
+            triangulate(&corners, &mut triangles, &mut report.degenerate_faces);
+        }
+        let before = triangles.len();
+        triangles.retain(|t: &[usize; 3]| t[0] != t[1] && t[1] != t[2] && t[2] != t[0]);
+        report.degenerate_faces += before - triangles.len();
+        if triangles.is_empty() {
+            return Err(MeshError::AllDegenerate {
+                faces: polygon_count,
+            });
+        }
+        report.duplicate_faces = drop_duplicate_faces(&mut triangles);
+        let mut new_index = vec![usize::MAX; n];
+        for t in &triangles {
+            for &v in t {
+                new_index[v] = 0;
+            }
+        }
+        let mut positions = Vec::new();
+        for (v, slot) in new_index.iter_mut().enumerate() {
+            if *slot == 0 {
+                *slot = positions.len();
+                positions.push(soup.positions[v]);
+            }
+        }
+        report.unreferenced_vertices = (0..n).filter(|&v| !referenced[v]).count();
+        for t in &mut triangles {
+            for v in t.iter_mut() {
+                *v = new_index[*v];
+            }
+        }
+        Ok((
+            Self {
+                positions,
+                triangles,
+            },
+            report,
+        ))
+    }
+
+    /// The triangles of a clean [`Mesh`].
+    pub fn from_mesh(mesh: &Mesh) -> Self {
+        Self {
+            positions: mesh.positions().to_vec(),
+            triangles: mesh.triangles().to_vec(),
+        }
+    }
+
+    /// Vertex positions, file units.
+    pub fn positions(&self) -> &[[f64; 3]] {
+        &self.positions
+    }
+
+    /// Triangles as indices into [`RawMesh::positions`].
+    pub fn triangles(&self) -> &[[usize; 3]] {
+        &self.triangles
+    }
+
+    /// Number of vertices (every one is used by a triangle).
+    pub fn vertex_count(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Number of triangles.
+    pub fn face_count(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// Number of connected components (vertices joined by triangle edges).
+    pub fn component_count(&self) -> usize {
+        let mut forest = DisjointSets::new(self.vertex_count());
+        for t in &self.triangles {
+            forest.union(t[0], t[1]);
+            forest.union(t[1], t[2]);
+        }
+        (0..self.vertex_count())
+            .filter(|&v| forest.find(v) == v)
+            .count()
+    }
+
+    /// The same mesh with every position mapped by `f`.
+    pub fn map_positions(&self, f: impl Fn([f64; 3]) -> [f64; 3]) -> Self {
+        Self {
+            positions: self.positions.iter().map(|&p| f(p)).collect(),
+            triangles: self.triangles.clone(),
+        }
+    }
+}
+
+impl Laplacian {
+    /// The tufted Laplacian of `mesh` (see [`tufted_laplacian`]) under `bc`; the boundary is the
+    /// vertices of edges with exactly one triangle (an edge with three or more is not boundary).
+    pub fn tufted(
+        mesh: &RawMesh,
+        mollify: f64,
+        bc: BoundaryCondition,
+    ) -> Result<(Self, TuftedStats), TuftedError> {
+        let t = tufted_laplacian(mesh.positions(), mesh.triangles(), mollify, 1.0)?;
+        let on_boundary = boundary_vertices(mesh.vertex_count(), mesh.triangles());
+        Ok((
+            Self::from_lumped(t.stiffness, t.mass, &on_boundary, bc),
+            t.stats,
+        ))
+    }
+}
+
+/// Builds the tufted Laplacian of `triangles` over `positions` (see the module documentation),
+/// with both matrices multiplied by `scale` (1 for meshes; the point-cloud Laplacian uses 1/3).
+pub fn tufted_laplacian(
+    positions: &[[f64; 3]],
+    triangles: &[[usize; 3]],
+    mollify: f64,
+    scale: f64,
+) -> Result<TuftedMatrices, TuftedError> {
+    if triangles.is_empty() {
+        return Err(TuftedError::NoTriangles);
+    }
+    for (t, tri) in triangles.iter().enumerate() {
+        if tri[0] == tri[1] || tri[1] == tri[2] || tri[2] == tri[0] {
+            return Err(TuftedError::RepeatedVertex { triangle: t });
+        }
+        for &v in tri {
+            if !positions[v].iter().all(|c| c.is_finite()) {
+                return Err(TuftedError::NonFinite { vertex: v });
+            }
+        }
+    }
+    let edges = SoupEdges::new(triangles);
+    let mut lengths: Vec<f64> = edges
+        .vertices
+        .iter()
+        .map(|&[a, b]| norm(sub(positions[a], positions[b])))
+        .collect();
+    let mollification = if mollify > 0.0 {
+        mollify_lengths(&mut lengths, &edges.of_corner, mollify)
+    } else {
+        0.0
+    };
+    let mut cover = build_cover(positions, triangles, &edges, &lengths);
+    let flips = cover.flip_to_delaunay(DELAUNAY_EPS);
+    let (stiffness, mass) = cover
+        .assemble(positions.len(), 0.5 * scale)
+        .ok_or(TuftedError::Degenerate { factor: mollify })?;
+    Ok(TuftedMatrices {
+        stiffness,
+        mass,
+        stats: TuftedStats {
+            flips,
+            mollification,
+        },
+    })
+}
+
+/// The undirected edges (vertex pairs) of a triangle soup.
+struct SoupEdges {
+    /// `[a, b]` with `a < b`, sorted.
+    vertices: Vec<[usize; 2]>,
+    /// `of_corner[3t + i]` is the edge from `triangles[t][i]` to `triangles[t][(i + 1) % 3]`.
+    of_corner: Vec<usize>,
+}
+
+impl SoupEdges {
+    fn new(triangles: &[[usize; 3]]) -> Self {
+        let mut keyed: Vec<([usize; 2], usize)> = Vec::with_capacity(3 * triangles.len());
+        for (t, tri) in triangles.iter().enumerate() {
+            for i in 0..3 {
+                let (a, b) = (tri[i], tri[(i + 1) % 3]);
+                keyed.push(([a.min(b), a.max(b)], 3 * t + i));
+            }
+        }
+        keyed.sort_unstable();
+        let mut vertices: Vec<[usize; 2]> = Vec::with_capacity(keyed.len() / 2 + 1);
+        let mut of_corner = vec![0; keyed.len()];
+        for (key, corner) in keyed {
+            if vertices.last() != Some(&key) {
+                vertices.push(key);
+            }
+            of_corner[corner] = vertices.len() - 1;
+        }
+        Self {
+            vertices,
+            of_corner,
+        }
+    }
+}
+
+/// Adds `ε = max(0, max_corners(l_c − l_a − l_b + δ))`, `δ = factor · mean(l)`, to every length.
+fn mollify_lengths(lengths: &mut [f64], of_corner: &[usize], factor: f64) -> f64 {
+    let mean = lengths.iter().sum::<f64>() / lengths.len() as f64;
+    let delta = factor * mean;
+    let mut eps = 0.0f64;
+    for corners in of_corner.chunks_exact(3) {
+        let l = [lengths[corners[0]], lengths[corners[1]], lengths[corners[2]]];
+        for i in 0..3 {
+            eps = eps.max(l[(i + 2) % 3] - l[i] - l[(i + 1) % 3] + delta);
+        }
+    }
+    for l in lengths.iter_mut() {
+        *l += eps;
+    }
+    eps
+}
+
+/// The tufted cover of the soup: triangle t becomes cover faces 2t (front, same corners) and
+/// 2t + 1 (back, corners reversed); around each soup edge the faces are glued in angular order.
+fn build_cover(
+    positions: &[[f64; 3]],
+    triangles: &[[usize; 3]],
+    edges: &SoupEdges,
+    lengths: &[f64],
+) -> CoverMesh {
+    let f = triangles.len();
+    let mut faces = Vec::with_capacity(2 * f);
+    for t in triangles {
+        faces.push(*t);
+        faces.push([t[0], t[2], t[1]]);
+    }
+    let mut cover = CoverMesh::with_faces(&faces);
+    // Soup corners grouped by edge (a counting sort on the edge index).
+    let edge_count = edges.vertices.len();
+    let mut start = vec![0usize; edge_count + 1];
+    for &e in &edges.of_corner {
+        start[e + 1] += 1;
+    }
+    for e in 0..edge_count {
+        start[e + 1] += start[e];
+    }
+    let mut fill = start.clone();
+    let mut by_edge = vec![0usize; edges.of_corner.len()];
+    for (corner, &e) in edges.of_corner.iter().enumerate() {
+        by_edge[fill[e]] = corner;
+        fill[e] += 1;
+    }
+    // A soup corner (t, i) is the front halfedge 6t + i and the back halfedge 6t + 3 + (2 − i),
+    // which runs the other way.
+    let front = |corner: usize| 6 * (corner / 3) + corner % 3;
+    let back = |corner: usize| 6 * (corner / 3) + 3 + (2 - corner % 3);
+    let mut around: Vec<(f64, usize)> = Vec::new();
+    for e in 0..edge_count {
+        let [a, b] = edges.vertices[e];
+        let corners = &by_edge[start[e]..start[e + 1]];
+        around.clear();
+        let axis = sub(positions[b], positions[a]);
+        let (bx, by) = tangent_basis(axis);
+        for &corner in corners {
+            let tri = triangles[corner / 3];
+            let opposite = tri[(corner % 3 + 2) % 3];
+            let out = sub(positions[opposite], positions[a]);
+            let len = norm(out);
+            let out = [out[0] / len, out[1] / len, out[2] / len];
+            let angle = crate::mesh::dot(by, out).atan2(crate::mesh::dot(bx, out));
+            around.push((angle, corner));
+        }
+        // Descending angle, ties by soup order (as geometry-central's sort, up to ties).
+        around.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+        // The copy of a corner whose halfedge runs a → b ("positive"), and the other one.
+        let runs_forward = |corner: usize| triangles[corner / 3][corner % 3] == a;
+        let positive = |corner: usize| {
+            if runs_forward(corner) {
+                front(corner)
+            } else {
+                back(corner)
+            }
+        };
+        let negative = |corner: usize| {
+            if runs_forward(corner) {
+                back(corner)
+            } else {
+                front(corner)
+            }
+        };
+        let m = around.len();
+        let mut current = negative(around[0].1);
+        for i in 0..m {
+            let next = around[(i + 1) % m].1;
+            cover.glue(current, positive(next), lengths[e]);
+            current = negative(next);
+        }
+    }
+    cover
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cotan::stiffness;
+    use crate::mass::{Mass, MassKind};
+    use crate::mesh::Mesh;
+
+    #[test]
+    fn equals_cotan_on_a_delaunay_manifold_mesh() {
+        let mesh = crate::shapes::icosphere(2);
+        let t = tufted_laplacian(mesh.positions(), mesh.triangles(), 0.0, 1.0).unwrap();
+        assert_eq!(t.stats.flips, 0);
+        let s = stiffness(&mesh).to_dense();
+        let d = t.stiffness.to_dense();
+        let Mass::Lumped(m) = Mass::assemble(&mesh, MassKind::Lumped) else {
+            unreachable!()
+        };
+        for i in 0..mesh.vertex_count() {
+            assert!((t.mass[i] - m[i]).abs() < 1e-14);
+            for j in 0..mesh.vertex_count() {
+                assert!((s[(i, j)] - d[(i, j)]).abs() < 1e-12, "{i} {j}");
+            }
+        }
+    }
+
+    #[test]
+    fn three_sheets_on_one_edge_and_a_sliver() {
+        // Three triangles on the edge 0-1, plus a zero-area triangle: non-manifold and degenerate.
+        let p = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.5, 1.0, 0.0],
+            [0.5, -1.0, 0.0],
+            [0.5, 0.0, 1.0],
+            [2.0, 0.0, 0.0],
+        ];
+        let tris = [[0, 1, 2], [1, 0, 3], [0, 1, 4], [0, 1, 5]];
+        let t = tufted_laplacian(&p, &tris, 1e-5, 1.0).unwrap();
+        assert!(t.stats.mollification > 0.0);
+        let total: f64 = t.mass.iter().sum();
+        // The sliver gets area ≈ √ε·(long side)/2 from mollification, here about 0.003.
+        assert!((total - 1.5).abs() < 1e-2, "area {total}");
+        let d = t.stiffness.to_dense();
+        for i in 0..6 {
+            let row: f64 = (0..6).map(|j| d[(i, j)]).sum();
+            assert!(row.abs() < 1e-9);
+            assert!(d[(i, i)] >= 0.0);
+        }
+        let _ = Mesh::from_triangles(p, &tris[..2]).unwrap();
+    }
+}
