@@ -50,6 +50,39 @@ pub fn hemisphere(rings: usize) -> Mesh {
     })
 }
 
+/// `n` points of the unit sphere on a Fibonacci lattice (evenly spread, no two on one circle of
+/// latitude): `z_i = 1 − 2(i + ½)/n`, `φ_i = π(1 + √5)(i + ½)`. Spectrum as [`icosphere`].
+pub fn fibonacci_sphere(n: usize) -> Vec<[f64; 3]> {
+    (0..n)
+        .map(|i| {
+            let t = i as f64 + 0.5;
+            let z = 1.0 - 2.0 * t / n as f64;
+            let r = (1.0 - z * z).sqrt();
+            let phi = PI * (1.0 + 5f64.sqrt()) * t;
+            [r * phi.cos(), r * phi.sin(), z]
+        })
+        .collect()
+}
+
+/// `n` points of the unit hemisphere z ≥ 0 on a Fibonacci lattice of the cap (equal area per
+/// point), with the equator sampled by `rim` evenly spaced points so that the boundary is sharp.
+pub fn fibonacci_hemisphere(n: usize, rim: usize) -> Vec<[f64; 3]> {
+    let mut points: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let t = i as f64 + 0.5;
+            let z = 1.0 - t / n as f64;
+            let r = (1.0 - z * z).sqrt();
+            let phi = PI * (1.0 + 5f64.sqrt()) * t;
+            [r * phi.cos(), r * phi.sin(), z]
+        })
+        .collect();
+    points.extend((0..rim).map(|j| {
+        let phi = 2.0 * PI * j as f64 / rim as f64;
+        [phi.cos(), phi.sin(), 0.0]
+    }));
+    points
+}
+
 /// The unit sphere: an icosahedron subdivided `level` times at edge midpoints, projected to the
 /// sphere (10·4^level + 2 vertices). Closed; spectrum `l(l+1)` with multiplicity 2l + 1.
 pub fn icosphere(level: usize) -> Mesh {

@@ -366,47 +366,73 @@ fn build_cover(
     // which runs the other way.
     let front = |corner: usize| 6 * (corner / 3) + corner % 3;
     let back = |corner: usize| 6 * (corner / 3) + 3 + (2 - corner % 3);
+    // geometry-central numbers edges by first use and, around an edge, visits the faces as
+    // (first, last, last − 1, ..., second) before a stable (insertion) sort by descending angle;
+    // the pair glued last keeps the edge's number, the others get new numbers in order. We follow
+    // it so that ties (repeated triangles, as in point clouds) are broken the same way.
+    let mut first_use: Vec<usize> = (0..edge_count).map(|e| by_edge[start[e]]).collect();
+    let mut order: Vec<usize> = (0..edge_count).collect();
+    order.sort_unstable_by_key(|&e| first_use[e]);
+    first_use.clear();
+    let mut glues: Vec<(usize, usize, f64)> = Vec::with_capacity(edges.of_corner.len());
+    let mut later: Vec<(usize, usize, f64)> = Vec::with_capacity(edges.of_corner.len());
     let mut around: Vec<(f64, usize)> = Vec::new();
-    for e in 0..edge_count {
-        let [a, b] = edges.vertices[e];
+    let mut cycle: Vec<usize> = Vec::new();
+    for &e in &order {
         let corners = &by_edge[start[e]..start[e + 1]];
+        let first = corners[0];
+        let tri = triangles[first / 3];
+        let (tail, tip) = (tri[first % 3], tri[(first % 3 + 1) % 3]);
+        let (bx, by) = tangent_basis(sub(positions[tip], positions[tail]));
         around.clear();
-        let axis = sub(positions[b], positions[a]);
-        let (bx, by) = tangent_basis(axis);
-        for &corner in corners {
+        let visit = std::iter::once(first).chain(corners[1..].iter().rev().copied());
+        for corner in visit {
             let tri = triangles[corner / 3];
             let opposite = tri[(corner % 3 + 2) % 3];
-            let out = sub(positions[opposite], positions[a]);
+            let out = sub(positions[opposite], positions[tail]);
             let len = norm(out);
             let out = [out[0] / len, out[1] / len, out[2] / len];
             let angle = crate::mesh::dot(by, out).atan2(crate::mesh::dot(bx, out));
             around.push((angle, corner));
         }
-        // Descending angle, ties by soup order (as geometry-central's sort, up to ties).
-        around.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
-        // The copy of a corner whose halfedge runs a → b ("positive"), and the other one.
-        let runs_forward = |corner: usize| triangles[corner / 3][corner % 3] == a;
-        let positive = |corner: usize| {
-            if runs_forward(corner) {
-                front(corner)
-            } else {
-                back(corner)
-            }
-        };
-        let negative = |corner: usize| {
-            if runs_forward(corner) {
-                back(corner)
-            } else {
-                front(corner)
-            }
-        };
+        around.sort_by(|x, y| y.0.total_cmp(&x.0));
+        // The copy of a corner whose halfedge runs tail → tip ("positive"), and the other one.
+        let runs_forward = |corner: usize| triangles[corner / 3][corner % 3] == tail;
+        let positive = |c: usize| if runs_forward(c) { front(c) } else { back(c) };
+        let negative = |c: usize| if runs_forward(c) { back(c) } else { front(c) };
         let m = around.len();
+        // geometry-central's sibling cycle around the edge (each front followed by its back) and
+        // the edge's representative halfedge, which each separation moves to the next survivor.
+        cycle.clear();
+        for corner in std::iter::once(first).chain(corners[1..].iter().rev().copied()) {
+            cycle.push(front(corner));
+            cycle.push(back(corner));
+        }
+        let mut representative = 0; // position in `cycle`
         let mut current = negative(around[0].1);
         for i in 0..m {
             let next = around[(i + 1) % m].1;
-            cover.glue(current, positive(next), lengths[e]);
+            let pair = (current, positive(next));
+            if i + 1 == m {
+                let keep = cycle[representative];
+                let (a, b) = if keep == pair.1 { (pair.1, pair.0) } else { pair };
+                glues.push((a, b, lengths[e]));
+            } else {
+                later.push((pair.0, pair.1, lengths[e]));
+                let len = cycle.len();
+                let survivor = (0..len)
+                    .map(|s| (representative + s) % len)
+                    .find(|&s| cycle[s] != pair.0 && cycle[s] != pair.1)
+                    .expect("four or more halfedges");
+                let keep = cycle[survivor];
+                cycle.retain(|&h| h != pair.0 && h != pair.1);
+                representative = cycle.iter().position(|&h| h == keep).expect("kept");
+            }
             current = negative(next);
         }
+    }
+    for (a, b, l) in glues.into_iter().chain(later) {
+        cover.glue(a, b, l);
     }
     cover
 }
