@@ -218,8 +218,9 @@ fn bad_inputs_are_refused_clearly() {
         ("range.obj", format!("{square}f 1 2 9\n").into_bytes(), "beyond the vertices"),
         ("range.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n".to_vec(), "only 3 vertices"),
         ("degenerate.obj", b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 2\n".to_vec(), "degenerate"),
-        ("points.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n".to_vec(), "point cloud"),
-        ("unknown.xyz", b"0 0 0\n".to_vec(), "extension"),
+        ("points.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n".to_vec(), "on the boundary"),
+        ("one.xyz", b"0 0 0\n".to_vec(), "at least 3"),
+        ("unknown.abc", b"0 0 0\n".to_vec(), "extension"),
     ];
     for (name, bytes, expected) in &cases {
         let path = dir.join(name);
@@ -395,4 +396,97 @@ fn help_and_usage_errors() {
         Some(2)
     );
     let _ = Path::new(".");
+}
+
+#[test]
+fn point_clouds_and_non_manifold_meshes() {
+    let dir = scratch("robust");
+    // The same points as XYZ, as a vertex-only OBJ and as the vertices of a mesh (--points).
+    let cloud = fixture("peer/robust_cloud.xyz");
+    let text = std::fs::read_to_string(&cloud).unwrap();
+    let obj = dir.join("cloud.obj");
+    let mut body = String::new();
+    for line in text.lines().filter(|l| !l.starts_with('#')) {
+        body.push_str(&format!("v {line}\n"));
+    }
+    std::fs::write(&obj, body).unwrap();
+    let xyz = json(&specunion(&[
+        "spectrum", &cloud, "-k", "8", "--bc", "neumann", "--format", "json",
+    ]));
+    let from_obj = json(&specunion(&[
+        "spectrum",
+        obj.to_str().unwrap(),
+        "-k",
+        "8",
+        "--bc",
+        "neumann",
+        "--format",
+        "json",
+    ]));
+    assert_eq!(xyz["laplacian"], "point-cloud");
+    assert_eq!(xyz["neighbors"], 30);
+    assert_eq!(eigenvalues(&xyz), eigenvalues(&from_obj));
+    assert!((eigenvalues(&xyz)[1] - 1.7149).abs() < 1e-3);
+
+    // A mesh and its own vertices as a point cloud (-j 2: the fans run on two threads).
+    let hemi = fixture("peer/hemisphere.off");
+    let mesh = json(&specunion(&[
+        "spectrum", &hemi, "-k", "6", "--format", "json",
+    ]));
+    let points = json(&specunion(&[
+        "spectrum", &hemi, "-k", "6", "--points", "-j", "2", "--format", "json",
+    ]));
+    assert_eq!(mesh["laplacian"], "cotan");
+    assert_eq!(points["laplacian"], "point-cloud");
+    assert!(max_relative_difference(&eigenvalues(&mesh), &eigenvalues(&points)) < 0.02);
+
+    // Cotan refuses a non-manifold mesh and names the way out; tufted takes it.
+    let nm = fixture("peer/robust_nonmanifold.off");
+    let refused = specunion(&["spectrum", &nm]);
+    assert_eq!(refused.status.code(), Some(1));
+    assert!(
+        stderr(&refused).contains("--laplacian tufted"),
+        "{}",
+        stderr(&refused)
+    );
+    let tufted = json(&specunion(&[
+        "spectrum",
+        &nm,
+        "--laplacian",
+        "tufted",
+        "--bc",
+        "neumann",
+        "-k",
+        "4",
+        "--format",
+        "json",
+    ]));
+    assert_eq!(tufted["laplacian"], "tufted");
+    assert!((eigenvalues(&tufted)[1] - 2.2884).abs() < 1e-3);
+
+    // Degenerate clouds are refused with a reason, never a panic.
+    for (name, body, reason) in [
+        ("two.xyz", "1 2 3\n1 2 3\n4 5 6\n", "at least 3"),
+        (
+            "line.xyz",
+            "0 0 0\n1 1 1\n2 2 2\n3 3 3\n4 4 4\n",
+            "collinear",
+        ),
+        ("nan.pts", "2\nnan 0 0\n1 2 x\n", "not a number"),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, body).unwrap();
+        let out = specunion(&["spectrum", path.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(1), "{name}");
+        assert!(stderr(&out).contains(reason), "{name}: {}", stderr(&out));
+    }
+    let out = specunion(&[
+        "spectrum",
+        &nm,
+        "--laplacian",
+        "tufted",
+        "--mass",
+        "consistent",
+    ]);
+    assert!(stderr(&out).contains("lumped mass only"));
 }

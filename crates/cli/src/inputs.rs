@@ -4,8 +4,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 
-/// Extensions read as meshes, lower case.
-pub const MESH_EXTENSIONS: [&str; 6] = ["obj", "gltf", "glb", "ply", "off", "stl"];
+/// Extensions read as meshes or point clouds, lower case (`.txt` only when named explicitly).
+pub const MESH_EXTENSIONS: [&str; 9] = [
+    "obj", "gltf", "glb", "ply", "off", "stl", "xyz", "pts", "asc",
+];
 
 /// Files as given (any extension: the reader reports an unknown one), directories searched
 /// recursively for files with a mesh extension, each directory's files in sorted order.

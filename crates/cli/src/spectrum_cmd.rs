@@ -11,8 +11,9 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
 use spectrum::{
-    compute_spectrum, load_mesh, BoundaryCondition, CleanOptions, CleanReport, EigenOptions, Error,
-    MassKind, Recipe, SolverStats,
+    compute_spectrum, io, spectrum_of_laplacian, BoundaryCondition, CleanOptions, CleanReport,
+    CloudReport, EigenOptions, Error, Laplacian, LaplacianKind, MassKind, Mesh, PointCloud,
+    PointCloudOptions, RawMesh, Recipe, ShapeCounts, SolverStats,
 };
 
 use crate::inputs;
@@ -20,7 +21,8 @@ use crate::output::{refuse_existing, write_npy, Sink};
 
 #[derive(Args)]
 pub struct SpectrumArgs {
-    /// Mesh files (.obj .gltf .glb .ply .off .stl) or directories searched recursively.
+    /// Mesh files (.obj .gltf .glb .ply .off .stl), point clouds (.xyz .pts .txt .asc, or any mesh
+    /// file with vertices and no faces), or directories searched recursively.
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
     /// Number of eigenvalues.
@@ -32,6 +34,20 @@ pub struct SpectrumArgs {
     /// Mass matrix.
     #[arg(long, value_enum, default_value_t = MassArg::Lumped)]
     mass: MassArg,
+    /// Laplacian for meshes: cotan (linear FEM; needs a manifold mesh) or tufted (Sharp & Crane's
+    /// robust Laplacian: non-manifold, degenerate or badly shaped meshes). Point clouds always use
+    /// the point-cloud Laplacian.
+    #[arg(long, value_enum, default_value_t = LaplacianArg::Cotan)]
+    laplacian: LaplacianArg,
+    /// Treat every input as a point cloud: use a mesh file's vertices only.
+    #[arg(long)]
+    points: bool,
+    /// Point clouds: neighbours per point for the local triangulations.
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(2..=1000))]
+    neighbors: u32,
+    /// Tufted and point-cloud Laplacians: intrinsic mollification, relative to the mean edge length.
+    #[arg(long, default_value_t = 1e-5)]
+    mollify: f64,
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -74,6 +90,12 @@ enum MassArg {
 }
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum LaplacianArg {
+    Cotan,
+    Tufted,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
 enum Format {
     Text,
     Json,
@@ -88,6 +110,19 @@ struct Record {
     k: usize,
     bc: BoundaryCondition,
     mass: MassKind,
+    laplacian: LaplacianKind,
+    /// Point clouds: neighbours used per point.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    neighbors: Option<usize>,
+    /// Tufted and point-cloud Laplacians: the relative mollification factor.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mollify: Option<f64>,
+    /// Point clouds: what cleaning the points removed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    points: Option<CloudReport>,
+    /// Point clouds: points in no local triangle (no unknown).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    isolated_points: Option<usize>,
     vertices: usize,
     faces: usize,
     area: f64,
@@ -129,6 +164,9 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     if !(args.tolerance > 0.0 && args.tolerance < 1e-2) {
         bail!("--tolerance must be in (0, 0.01), got {}", args.tolerance);
     }
+    if !(args.mollify >= 0.0 && args.mollify < 1.0) {
+        bail!("--mollify must be in [0, 1), got {}", args.mollify);
+    }
     let mut sink = Sink::open(args.output.as_deref(), args.force)?;
     let recipe = Recipe {
         k: args.k as usize,
@@ -139,6 +177,25 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         mass: match args.mass {
             MassArg::Lumped => MassKind::Lumped,
             MassArg::Consistent => MassKind::Consistent,
+        },
+        laplacian: match args.laplacian {
+            LaplacianArg::Cotan => LaplacianKind::Cotan,
+            LaplacianArg::Tufted => LaplacianKind::Tufted,
+        },
+    };
+    if recipe.mass == MassKind::Consistent
+        && (args.points || recipe.laplacian == LaplacianKind::Tufted)
+    {
+        bail!(
+            "the tufted and point-cloud Laplacians have lumped mass only; drop --mass consistent"
+        );
+    }
+    let robust = Robust {
+        force_points: args.points,
+        cloud: PointCloudOptions {
+            neighbors: args.neighbors as usize,
+            mollify: args.mollify,
+            ..Default::default()
         },
     };
     let clean = CleanOptions {
@@ -182,7 +239,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         files
             .par_iter()
             .map(|path| {
-                let outcome = match process(path, &recipe, &clean, &eigen, vectors_path) {
+                let outcome = match process(path, &recipe, &robust, &clean, &eigen, vectors_path) {
                     Ok(record) => {
                         if !args.quiet {
                             for warning in warnings(&record) {
@@ -220,21 +277,140 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// How point clouds and tufted meshes are handled.
+struct Robust {
+    /// `--points`: every input is a point cloud.
+    force_points: bool,
+    cloud: PointCloudOptions,
+}
+
+/// What was computed for one input, before it becomes a [`Record`].
+struct Computed {
+    spectrum: spectrum::Spectrum,
+    vectors: Option<faer::Mat<f64>>,
+    cleaning: CleanReport,
+    neighbors: Option<usize>,
+    mollify: Option<f64>,
+    points: Option<CloudReport>,
+    isolated_points: Option<usize>,
+}
+
+fn compute(
+    path: &Path,
+    recipe: &Recipe,
+    robust: &Robust,
+    clean: &CleanOptions,
+    eigen: &EigenOptions,
+    want_vectors: bool,
+) -> Result<Computed> {
+    let soup = io::read_path(path).map_err(|source| Error::Load {
+        path: path.to_owned(),
+        source,
+    })?;
+    let spectrum_error = |source| Error::Spectrum {
+        path: path.to_owned(),
+        source,
+    };
+    if robust.force_points || soup.polygon_count() == 0 {
+        let cloud_error = |source| Error::PointCloud {
+            path: path.to_owned(),
+            source,
+        };
+        let (cloud, report) = PointCloud::new(&soup.positions).map_err(cloud_error)?;
+        let (laplacian, stats) =
+            Laplacian::point_cloud(&cloud, &robust.cloud, recipe.bc).map_err(cloud_error)?;
+        let recipe = Recipe {
+            laplacian: LaplacianKind::PointCloud,
+            ..*recipe
+        };
+        let shape = ShapeCounts {
+            vertices: cloud.len(),
+            faces: 0,
+            area: stats.area,
+            components: stats.components,
+        };
+        let (spectrum, vectors) =
+            spectrum_of_laplacian(&laplacian, &recipe, eigen, want_vectors, shape)
+                .map_err(spectrum_error)?;
+        // Eigenvector rows follow the input's points; dropped (non-finite, repeated) points get 0.
+        let vectors = vectors.map(|v| {
+            let mut full = faer::Mat::<f64>::zeros(cloud.input_count(), v.ncols());
+            for (row, &source) in cloud.source_indices().iter().enumerate() {
+                for j in 0..v.ncols() {
+                    full[(source, j)] = v[(row, j)];
+                }
+            }
+            full
+        });
+        return Ok(Computed {
+            spectrum,
+            vectors,
+            cleaning: CleanReport::default(),
+            neighbors: Some(stats.neighbors),
+            mollify: Some(robust.cloud.mollify),
+            points: Some(report),
+            isolated_points: Some(stats.isolated_points),
+        });
+    }
+    let mesh_error = |source| Error::Mesh {
+        path: path.to_owned(),
+        source,
+    };
+    match recipe.laplacian {
+        LaplacianKind::Tufted => {
+            let (mesh, cleaning) = RawMesh::from_soup(&soup, clean).map_err(mesh_error)?;
+            let (laplacian, _) = Laplacian::tufted(&mesh, robust.cloud.mollify, recipe.bc)
+                .map_err(|source| Error::Tufted {
+                    path: path.to_owned(),
+                    source,
+                })?;
+            let shape = ShapeCounts {
+                vertices: mesh.vertex_count(),
+                faces: mesh.face_count(),
+                area: mesh.area(),
+                components: mesh.component_count(),
+            };
+            let (spectrum, vectors) =
+                spectrum_of_laplacian(&laplacian, recipe, eigen, want_vectors, shape)
+                    .map_err(spectrum_error)?;
+            Ok(Computed {
+                spectrum,
+                vectors,
+                cleaning,
+                neighbors: None,
+                mollify: Some(robust.cloud.mollify),
+                points: None,
+                isolated_points: None,
+            })
+        }
+        _ => {
+            let (mesh, cleaning) = Mesh::from_soup(&soup, clean).map_err(mesh_error)?;
+            let (spectrum, vectors) =
+                compute_spectrum(&mesh, recipe, eigen, want_vectors).map_err(spectrum_error)?;
+            Ok(Computed {
+                spectrum,
+                vectors,
+                cleaning,
+                neighbors: None,
+                mollify: None,
+                points: None,
+                isolated_points: None,
+            })
+        }
+    }
+}
+
 fn process(
     path: &Path,
     recipe: &Recipe,
+    robust: &Robust,
     clean: &CleanOptions,
     eigen: &EigenOptions,
     vectors_path: Option<&Path>,
 ) -> Result<Record> {
     let started = Instant::now();
-    let (mesh, cleaning) = load_mesh(path, clean)?;
-    let (spectrum, vectors) = compute_spectrum(&mesh, recipe, eigen, vectors_path.is_some())
-        .map_err(|source| Error::Spectrum {
-            path: path.to_owned(),
-            source,
-        })?;
-    if let (Some(target), Some(v)) = (vectors_path, vectors) {
+    let c = compute(path, recipe, robust, clean, eigen, vectors_path.is_some())?;
+    if let (Some(target), Some(v)) = (vectors_path, c.vectors) {
         let (rows, cols) = (v.nrows(), v.ncols());
         write_npy(
             target,
@@ -245,11 +421,17 @@ fn process(
                 .map(|(i, j)| v[(i, j)]),
         )?;
     }
+    let spectrum = c.spectrum;
     Ok(Record {
         path: path.display().to_string(),
-        k: recipe.k,
-        bc: recipe.bc,
-        mass: recipe.mass,
+        k: spectrum.recipe.k,
+        bc: spectrum.recipe.bc,
+        mass: spectrum.recipe.mass,
+        laplacian: spectrum.recipe.laplacian,
+        neighbors: c.neighbors,
+        mollify: c.mollify,
+        points: c.points,
+        isolated_points: c.isolated_points,
         vertices: spectrum.vertices,
         faces: spectrum.faces,
         area: spectrum.area,
@@ -257,7 +439,7 @@ fn process(
         components: spectrum.components,
         truncated: spectrum.is_truncated(),
         eigenvalues: spectrum.eigenvalues,
-        cleaning,
+        cleaning: c.cleaning,
         solver: spectrum.solver,
         seconds: started.elapsed().as_secs_f64(),
     })
@@ -270,6 +452,8 @@ fn root_message(error: &anyhow::Error) -> String {
         Some(Error::Load { source, .. }) => source.to_string(),
         Some(Error::Mesh { source, .. }) => source.to_string(),
         Some(Error::Spectrum { source, .. }) => source.to_string(),
+        Some(Error::PointCloud { source, .. }) => source.to_string(),
+        Some(Error::Tufted { source, .. }) => source.to_string(),
         None => format!("{error:#}"),
     }
 }
@@ -290,6 +474,24 @@ fn warnings(record: &Record) -> Vec<String> {
     .collect();
     if !repairs.is_empty() {
         out.push(format!("repaired: {}", repairs.join(", ")));
+    }
+    if let Some(p) = &record.points {
+        for (n, what) in [
+            (
+                p.non_finite_points,
+                "points with a non-finite coordinate dropped",
+            ),
+            (p.duplicate_points, "repeated points merged"),
+        ] {
+            if n > 0 {
+                out.push(format!("{n} {what}"));
+            }
+        }
+    }
+    if let Some(n) = record.isolated_points.filter(|&n| n > 0) {
+        out.push(format!(
+            "{n} points are in no local triangle and were left out"
+        ));
     }
     if record.truncated {
         out.push(format!(
@@ -361,7 +563,7 @@ fn render(outcomes: &[Outcome], format: Format, k: usize) -> Result<String> {
                     Outcome::Ok(r) => {
                         out.push_str(&format!(
                             "{}: {} vertices, {} faces, area {:.6}, {} component(s), {} boundary vertices\n  \
-                             λ (k = {}, {}, {}):",
+                             λ (k = {}, {}, {}, {}):",
                             r.path,
                             r.vertices,
                             r.faces,
@@ -370,7 +572,8 @@ fn render(outcomes: &[Outcome], format: Format, k: usize) -> Result<String> {
                             r.boundary_vertices,
                             r.k,
                             r.bc.name(),
-                            r.mass.name()
+                            r.mass.name(),
+                            r.laplacian.name()
                         ));
                         for v in &r.eigenvalues {
                             out.push_str(&format!(" {v:.6}"));

@@ -218,7 +218,10 @@ impl crate::laplacian::Laplacian {
             flips: l.flips,
             area: l.mass.iter().sum(),
         };
-        Ok((Self::from_lumped(l.stiffness, l.mass, &l.on_boundary, bc), stats))
+        Ok((
+            Self::from_lumped(l.stiffness, l.mass, &l.on_boundary, bc),
+            stats,
+        ))
     }
 }
 
@@ -252,7 +255,8 @@ pub fn point_cloud_laplacian(
     } else {
         (0..n).map(fan).collect()
     };
-    let mut triangles: Vec<[usize; 3]> = Vec::with_capacity(fans.iter().map(|f| f.pairs.len()).sum());
+    let mut triangles: Vec<[usize; 3]> =
+        Vec::with_capacity(fans.iter().map(|f| f.pairs.len()).sum());
     let mut on_boundary = Vec::with_capacity(n);
     for (i, f) in fans.iter().enumerate() {
         on_boundary.push(f.open);
@@ -552,7 +556,9 @@ mod tests {
         let mut pts = Vec::new();
         let mut state = 12345u64;
         let mut jitter = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.02
         };
         for i in 0..20 {

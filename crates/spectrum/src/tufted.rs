@@ -197,6 +197,14 @@ impl RawMesh {
         self.triangles.len()
     }
 
+    /// Surface area of the triangles, file units² (before mollification).
+    pub fn area(&self) -> f64 {
+        self.triangles
+            .iter()
+            .map(|t| crate::mesh::triangle_area(&self.positions, t))
+            .sum()
+    }
+
     /// Number of connected components (vertices joined by triangle edges).
     pub fn component_count(&self) -> usize {
         let mut forest = DisjointSets::new(self.vertex_count());
@@ -321,7 +329,11 @@ fn mollify_lengths(lengths: &mut [f64], of_corner: &[usize], factor: f64) -> f64
     let delta = factor * mean;
     let mut eps = 0.0f64;
     for corners in of_corner.chunks_exact(3) {
-        let l = [lengths[corners[0]], lengths[corners[1]], lengths[corners[2]]];
+        let l = [
+            lengths[corners[0]],
+            lengths[corners[1]],
+            lengths[corners[2]],
+        ];
         for i in 0..3 {
             eps = eps.max(l[(i + 2) % 3] - l[i] - l[(i + 1) % 3] + delta);
         }
@@ -415,7 +427,11 @@ fn build_cover(
             let pair = (current, positive(next));
             if i + 1 == m {
                 let keep = cycle[representative];
-                let (a, b) = if keep == pair.1 { (pair.1, pair.0) } else { pair };
+                let (a, b) = if keep == pair.1 {
+                    (pair.1, pair.0)
+                } else {
+                    pair
+                };
                 glues.push((a, b, lengths[e]));
             } else {
                 later.push((pair.0, pair.1, lengths[e]));

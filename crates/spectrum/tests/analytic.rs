@@ -57,6 +57,7 @@ fn eigenvalues(mesh: &Mesh, k: usize, bc: BoundaryCondition) -> Vec<f64> {
         k,
         bc,
         mass: MassKind::Lumped,
+        ..Default::default()
     };
     compute_spectrum(mesh, &recipe, &EigenOptions::default(), false)
         .unwrap()

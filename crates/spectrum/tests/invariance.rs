@@ -17,7 +17,12 @@ fn spectra(mesh: &Mesh) -> Vec<Vec<f64>> {
     let mut out = Vec::new();
     for bc in [BoundaryCondition::Dirichlet, BoundaryCondition::Neumann] {
         for mass in [MassKind::Lumped, MassKind::Consistent] {
-            let recipe = Recipe { k: 20, bc, mass };
+            let recipe = Recipe {
+                k: 20,
+                bc,
+                mass,
+                ..Default::default()
+            };
             out.push(
                 compute_spectrum(mesh, &recipe, &EigenOptions::default(), false)
                     .unwrap()

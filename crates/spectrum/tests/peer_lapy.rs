@@ -50,6 +50,7 @@ fn lapy_spectra_agree_to_1e8() {
                 } else {
                     MassKind::Consistent
                 },
+                ..Default::default()
             };
             let (spectrum, _) =
                 compute_spectrum(&mesh, &recipe, &EigenOptions::default(), false).unwrap();

@@ -16,7 +16,11 @@ use spectrum::{
 };
 
 fn data(name: &str) -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/peer/")).join(name)
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tests/data/peer/"
+    ))
+    .join(name)
 }
 
 fn vectors() -> Value {
@@ -94,7 +98,11 @@ fn compare_matrices(s: &Csc, mass: &[f64], peer: &Value, what: &str) -> (usize, 
 
 fn assert_matrices_match(s: &Csc, mass: &[f64], peer: &Value, what: &str) {
     let (_, l_off, m_off) = compare_matrices(s, mass, peer, what);
-    assert_eq!((l_off, m_off), (0, 0), "{what}: entries differ from the peer");
+    assert_eq!(
+        (l_off, m_off),
+        (0, 0),
+        "{what}: entries differ from the peer"
+    );
 }
 
 fn neumann(laplacian: Laplacian, area: f64, k: usize, kind: LaplacianKind) -> Vec<f64> {
@@ -117,7 +125,12 @@ fn neumann(laplacian: Laplacian, area: f64, k: usize, kind: LaplacianKind) -> Ve
 }
 
 fn assert_eigenvalues_match(ours: &[f64], peer: &Value, tolerance: f64, what: &str) {
-    let theirs: Vec<f64> = peer.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let theirs: Vec<f64> = peer
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     for (i, (x, y)) in ours.iter().zip(&theirs).enumerate() {
         assert!(
             (x - y).abs() <= tolerance * y.abs().max(1.0),
@@ -139,15 +152,23 @@ fn cloud_matches_the_peer_entry_by_entry() {
     let (total, l_off, _) = compare_matrices(&l.stiffness, &l.mass, peer, "cloud");
     assert!(l_off * 16 < total, "{l_off} of {total} entries differ");
     let area = l.mass.iter().sum();
-    let lap = Laplacian::from_lumped(l.stiffness, l.mass, &l.on_boundary, BoundaryCondition::Neumann);
+    let lap = Laplacian::from_lumped(
+        l.stiffness,
+        l.mass,
+        &l.on_boundary,
+        BoundaryCondition::Neumann,
+    );
     let ours = neumann(lap, area, 20, LaplacianKind::PointCloud);
     eprintln!("cloud reference λ: {:?}", &ours[..6]);
     assert_eigenvalues_match(&ours, &peer["neumann"], 2e-3, "cloud");
 
     // The default (translation-invariant normals) is within 0.5 % of the peer on this cloud.
-    let (lap, stats) =
-        Laplacian::point_cloud(&cloud, &PointCloudOptions::default(), BoundaryCondition::Neumann)
-            .unwrap();
+    let (lap, stats) = Laplacian::point_cloud(
+        &cloud,
+        &PointCloudOptions::default(),
+        BoundaryCondition::Neumann,
+    )
+    .unwrap();
     let ours = neumann(lap, stats.area, 20, LaplacianKind::PointCloud);
     eprintln!("cloud default λ: {:?}", &ours[..6]);
     assert_eigenvalues_match(&ours, &peer["neumann"], 5e-3, "cloud, default options");
@@ -224,14 +245,26 @@ fn fibonacci_spheres_reproduce_the_peer_and_its_failure() {
         } else {
             // In the failing regime the two smallest covariance eigenvalues nearly tie, so which
             // tangent direction becomes the "normal" is up to rounding: only the mass is compared.
-            assert!((ours[4] / theirs[4] - 1.0).abs() < 0.01, "{} vs {}", ours[4], theirs[4]);
+            assert!(
+                (ours[4] / theirs[4] - 1.0).abs() < 0.01,
+                "{} vs {}",
+                ours[4],
+                theirs[4]
+            );
         }
         let fixed = point_cloud_laplacian(&cloud, &PointCloudOptions::default()).unwrap();
         let mass: f64 = fixed.mass.iter().sum();
         let four_pi = 4.0 * std::f64::consts::PI;
-        assert!((mass / four_pi - 1.0).abs() < 5e-3, "fibonacci {n}: mass {mass}");
+        assert!(
+            (mass / four_pi - 1.0).abs() < 5e-3,
+            "fibonacci {n}: mass {mass}"
+        );
         if n == 40_000 {
-            assert!((ours[4] / four_pi - 0.834).abs() < 0.01, "{}", ours[4] / four_pi);
+            assert!(
+                (ours[4] / four_pi - 0.834).abs() < 0.01,
+                "{}",
+                ours[4] / four_pi
+            );
         }
     }
 }

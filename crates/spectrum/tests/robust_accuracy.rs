@@ -55,7 +55,10 @@ fn max_relative_error(got: &[f64], want: &[f64]) -> f64 {
 fn check_fibonacci(n: usize) {
     let (values, mass, _) = cloud_spectrum(&fibonacci_sphere(n), 16, BoundaryCondition::Neumann);
     let err = max_relative_error(&values, &sphere_values(16));
-    eprintln!("fibonacci {n}: mass/4π = {:.5}, max rel err λ1..15 = {err:.2e}", mass / FOUR_PI);
+    eprintln!(
+        "fibonacci {n}: mass/4π = {:.5}, max rel err λ1..15 = {err:.2e}",
+        mass / FOUR_PI
+    );
     assert!((mass / FOUR_PI - 1.0).abs() < 5e-3, "mass {mass}");
     assert!(values[0].abs() < 1e-8);
     assert!(err < 0.01, "{values:?}");
@@ -99,7 +102,10 @@ fn random_sphere_10k_is_no_worse_than_the_peer() {
         .collect();
     let (values, mass, _) = cloud_spectrum(&points, 16, BoundaryCondition::Neumann);
     let err = max_relative_error(&values, &sphere_values(16));
-    eprintln!("random 10k: mass/4π = {:.5}, max rel err λ1..15 = {err:.3}", mass / FOUR_PI);
+    eprintln!(
+        "random 10k: mass/4π = {:.5}, max rel err λ1..15 = {err:.3}",
+        mass / FOUR_PI
+    );
     assert!((mass / FOUR_PI - 1.0).abs() < 0.01);
     assert!(err <= 0.0554 * 1.1, "{err}");
 }
@@ -125,12 +131,16 @@ const HEMISPHERE: [f64; 10] = [2.0, 6.0, 6.0, 12.0, 12.0, 12.0, 20.0, 20.0, 20.0
 fn hemisphere_cloud_with_detected_boundary() {
     let n = 8000;
     // The rim spacing matches the cap's (about √(2π / n)).
-    let rim = (2.0 * std::f64::consts::PI / (2.0 * std::f64::consts::PI / n as f64).sqrt()) as usize;
+    let rim =
+        (2.0 * std::f64::consts::PI / (2.0 * std::f64::consts::PI / n as f64).sqrt()) as usize;
     let points = fibonacci_hemisphere(n, rim);
     let (values, _, boundary) = cloud_spectrum(&points, 10, BoundaryCondition::Dirichlet);
     let err = max_relative_error(&values, &HEMISPHERE);
     eprintln!("hemisphere cloud: {boundary} boundary points (rim {rim}), max rel err {err:.4}");
-    assert!(boundary >= rim && boundary < rim + rim / 2, "{boundary} vs rim {rim}");
+    assert!(
+        boundary >= rim && boundary < rim + rim / 2,
+        "{boundary} vs rim {rim}"
+    );
     assert!(err < 0.03, "{values:?}");
 }
 

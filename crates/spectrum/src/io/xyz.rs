@@ -49,9 +49,8 @@ pub fn read(bytes: &[u8]) -> Result<PolygonSoup, LoadError> {
         }
         let mut p = [0.0; 3];
         for (c, token) in [first, rest[0], rest[1]].into_iter().enumerate() {
-            p[c] = parse_f64(token).ok_or_else(|| {
-                err(format!("line {number}: {} is not a number", show(token)))
-            })?;
+            p[c] = parse_f64(token)
+                .ok_or_else(|| err(format!("line {number}: {} is not a number", show(token))))?;
         }
         soup.positions.push(p);
     }
@@ -69,7 +68,10 @@ mod tests {
     fn pts_count_extra_columns_and_comments() {
         let text = b"3\n0 0 0 17 255 0 0\n1,2,3\n# comment\n\n4;5;6 // trailing\n";
         let soup = read(text).unwrap();
-        assert_eq!(soup.positions, vec![[0.0; 3], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
+        assert_eq!(
+            soup.positions,
+            vec![[0.0; 3], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
+        );
         assert_eq!(soup.polygon_count(), 0);
         let nan = read(b"nan 0 0\n1 1 1\n").unwrap();
         assert!(nan.positions[0][0].is_nan());
