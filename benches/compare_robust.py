@@ -1,0 +1,122 @@
+#!/usr/bin/env python3
+"""Speed of specunion's point-cloud Laplacian against robust-laplacian 1.1.0 (its C++ via
+pybind11), building S and M only (no eigensolve), on Fibonacci spheres of 10k and 100k points.
+
+  robust-laplacian  robust_laplacian.point_cloud_laplacian(points) from an in-memory array
+                    (single-threaded C++), best and median of N repeats
+  specunion         target/release/examples/robust_laplacian_time FILE THREADS N: reads the XYZ
+                    file once, then times PointCloud::new + point_cloud_laplacian N times in a rayon
+                    pool of 1 or 2 threads (kNN and fans in parallel; the tufted cover and the flips
+                    are sequential)
+Also reports the total mass / 4π of each (the peer's is wrong at 100k; see
+crates/spectrum/src/pointcloud.rs). Writes its table into benches/RESULTS.md between
+`<!-- compare_robust.py begin -->` and `<!-- compare_robust.py end -->` (other text kept).
+
+Run from the repository root:
+    pip install robust-laplacian==1.1.0 numpy==2.4.6
+    cargo build --release --example robust_laplacian_time
+    python benches/compare_robust.py [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import robust_laplacian
+
+ROOT = Path(__file__).resolve().parents[1]
+BEGIN, END = "<!-- compare_robust.py begin -->", "<!-- compare_robust.py end -->"
+
+
+def fibonacci_sphere(n: int) -> np.ndarray:
+    i = np.arange(n, dtype=np.float64) + 0.5
+    z = 1.0 - 2.0 * i / n
+    r = np.sqrt(1.0 - z * z)
+    phi = np.pi * (1.0 + np.sqrt(5.0)) * i
+    return np.c_[r * np.cos(phi), r * np.sin(phi), z]
+
+
+def time_peer(points: np.ndarray, repeats: int) -> tuple[float, float, float]:
+    times, mass = [], 0.0
+    for _ in range(repeats):
+        t = time.perf_counter()
+        _, M = robust_laplacian.point_cloud_laplacian(points)
+        times.append(time.perf_counter() - t)
+        mass = float(M.diagonal().sum())
+    times.sort()
+    return times[0], times[len(times) // 2], mass
+
+
+def time_ours(binary: Path, path: Path, threads: int, repeats: int) -> tuple[float, float, float]:
+    out = subprocess.run([str(binary), str(path), str(threads), str(repeats)],
+                         check=True, capture_output=True, text=True).stdout
+    r = json.loads(out)
+    return r["best"], r["median"], r["mass"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--bin", type=Path,
+                    default=ROOT / "target" / "release" / "examples" / "robust_laplacian_time")
+    ap.add_argument("--no-write", action="store_true", help="print only, leave RESULTS.md alone")
+    args = ap.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in (10_000, 100_000):
+            pts = fibonacci_sphere(n)
+            path = Path(tmp) / f"fib{n}.xyz"
+            np.savetxt(path, pts, fmt="%.17g")
+            peer = time_peer(pts, args.repeats)
+            one = time_ours(args.bin, path, 1, args.repeats)
+            two = time_ours(args.bin, path, 2, args.repeats)
+            rows.append((n, peer, one, two))
+            print(n, peer, one, two, file=sys.stderr)
+    four_pi = 4 * np.pi
+    lines = [
+        BEGIN,
+        "",
+        "### Point-cloud Laplacian: specunion vs robust-laplacian 1.1.0 (S and M, no eigensolve)",
+        "",
+        f"`python benches/compare_robust.py --repeats {args.repeats}` on {platform.machine()}, "
+        f"{os.cpu_count()} cores (best / median of {args.repeats}; seconds). Fibonacci spheres, "
+        "k = 30 neighbours, mollify 1e-5. The machine was shared with other builds, so the "
+        "2-thread column is noisy.",
+        "",
+        "| points | robust-laplacian (1 thread) | specunion 1 thread | specunion 2 threads "
+        "| speed-up vs peer (1 / 2 threads) | mass / 4π peer | mass / 4π ours |",
+        "|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for n, peer, one, two in rows:
+        lines.append(
+            f"| {n:,} | {peer[0]:.3f} / {peer[1]:.3f} | {one[0]:.3f} / {one[1]:.3f} | "
+            f"{two[0]:.3f} / {two[1]:.3f} | {peer[0] / one[0]:.2f}× / {peer[0] / two[0]:.2f}× | "
+            f"{peer[2] / four_pi:.4f} | {one[2] / four_pi:.4f} |"
+        )
+    lines += ["", END]
+    block = "\n".join(lines)
+    print(block)
+    if args.no_write:
+        return
+    results = ROOT / "benches" / "RESULTS.md"
+    text = results.read_text() if results.exists() else ""
+    if BEGIN in text and END in text:
+        head, rest = text.split(BEGIN, 1)
+        _, tail = rest.split(END, 1)
+        text = head + block + tail
+    else:
+        text = text.rstrip("\n") + "\n\n" + block + "\n"
+    results.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
