@@ -13,7 +13,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         _ => return Err("usage: robust_laplacian_time FILE THREADS REPEATS".into()),
     };
     let soup = spectrum::io::read_path(path.as_ref())?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
     let options = PointCloudOptions {
         parallel: threads > 1,
         ..Default::default()

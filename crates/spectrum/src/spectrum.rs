@@ -64,10 +64,21 @@ pub enum SpectrumError {
     ZeroK,
     #[error(transparent)]
     Eigen(#[from] EigenError),
+    #[error("the tufted and point-cloud Laplacians have lumped mass only")]
+    LumpedOnly,
+    #[error(transparent)]
+    Tufted(#[from] crate::tufted::TuftedError),
+    #[error(transparent)]
+    PointCloud(#[from] crate::pointcloud::PointCloudError),
 }
 
 /// Computes the spectrum of `mesh` by `recipe`; with `want_vectors`, also the eigenfunctions as
 /// columns of a (vertices × count) matrix, M-orthonormal, zero on the boundary under Dirichlet.
+///
+/// `recipe.laplacian` picks the operator: tufted (mollification 1e-5) or the point-cloud
+/// Laplacian of the mesh's vertices (default [`crate::PointCloudOptions`]) work on a clean mesh too;
+/// for other options use [`Laplacian::tufted`] / [`Laplacian::point_cloud`] and
+/// [`spectrum_of_laplacian`].
 pub fn compute_spectrum(
     mesh: &Mesh,
     recipe: &Recipe,
@@ -76,6 +87,26 @@ pub fn compute_spectrum(
 ) -> Result<(Spectrum, Option<Mat<f64>>), SpectrumError> {
     if recipe.k == 0 {
         return Err(SpectrumError::ZeroK);
+    }
+    if recipe.laplacian != LaplacianKind::Cotan {
+        if recipe.mass != MassKind::Lumped {
+            return Err(SpectrumError::LumpedOnly);
+        }
+        let shape = ShapeCounts {
+            vertices: mesh.vertex_count(),
+            faces: mesh.face_count(),
+            area: mesh.area(),
+            components: mesh.component_count(),
+        };
+        let laplacian = if recipe.laplacian == LaplacianKind::Tufted {
+            let raw = crate::tufted::RawMesh::from_mesh(mesh);
+            Laplacian::tufted(&raw, 1e-5, recipe.bc)?.0
+        } else {
+            let (cloud, _) = crate::pointcloud::PointCloud::new(mesh.positions())?;
+            let options = crate::pointcloud::PointCloudOptions::default();
+            Laplacian::point_cloud(&cloud, &options, recipe.bc)?.0
+        };
+        return spectrum_of_laplacian(&laplacian, recipe, options, want_vectors, shape);
     }
     let laplacian = Laplacian::assemble(mesh, recipe.mass, recipe.bc);
     if laplacian.dim() == 0 {

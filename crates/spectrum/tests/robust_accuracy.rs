@@ -188,3 +188,26 @@ fn tufted_equals_cotan_on_a_good_mesh_and_honours_dirichlet() {
         }
     }
 }
+
+#[test]
+fn compute_spectrum_honours_the_recipes_laplacian() {
+    let mesh = hemisphere(24);
+    let mut values = Vec::new();
+    for kind in [
+        LaplacianKind::Cotan,
+        LaplacianKind::Tufted,
+        LaplacianKind::PointCloud,
+    ] {
+        let r = recipe(6, BoundaryCondition::Dirichlet, kind);
+        let (s, _) = compute_spectrum(&mesh, &r, &EigenOptions::default(), false).unwrap();
+        assert_eq!(s.recipe.laplacian, kind);
+        values.push(s.eigenvalues);
+    }
+    assert!(max_relative_error(&values[1], &values[0]) < 1e-4);
+    assert!(max_relative_error(&values[2], &values[0]) < 0.02);
+    let consistent = Recipe {
+        mass: MassKind::Consistent,
+        ..recipe(6, BoundaryCondition::Dirichlet, LaplacianKind::Tufted)
+    };
+    assert!(compute_spectrum(&mesh, &consistent, &EigenOptions::default(), false).is_err());
+}
