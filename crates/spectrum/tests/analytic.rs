@@ -186,6 +186,7 @@ fn narrow_blocks_find_every_copy_and_the_inertia_count_agrees() {
         k: 12,
         bc: BoundaryCondition::Dirichlet,
         mass: MassKind::Lumped,
+        ..Default::default()
     };
     let single = compute_spectrum(
         &one,
