@@ -205,7 +205,7 @@ def spectrum_cmd(binary: Path, files: list[Path], jobs: int, fmt: str, out: Path
     cmd = [str(binary), "spectrum", "-k", str(K), "--bc", "dirichlet", "--mass", "lumped",
            "--format", fmt, "-j", str(jobs)]
     if out is not None:
-        cmd += ["-o", str(out)]
+        cmd += ["-o", str(out), "--force"]  # repeated runs rewrite the same scratch file
     return cmd + [str(p) for p in files]
 
 
