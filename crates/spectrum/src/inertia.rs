@@ -14,7 +14,7 @@ use faer::{Par, Side};
 
 use crate::eigen::EigenError;
 use crate::mass::Mass;
-use crate::sparse::{add_diagonal, add_scaled, Csc};
+use crate::sparse::Csc;
 
 /// The number of eigenvalues of `S φ = λ M φ` strictly below `tau`.
 pub fn count_eigenvalues_below(
@@ -23,12 +23,7 @@ pub fn count_eigenvalues_below(
     tau: f64,
 ) -> Result<usize, EigenError> {
     let fail = |reason: String| EigenError::Factorization { shift: tau, reason };
-    let shifted = match mass {
-        Mass::Lumped(d) => {
-            add_diagonal(stiffness, &d.iter().map(|&m| -tau * m).collect::<Vec<_>>())
-        }
-        Mass::Consistent(m) => add_scaled(stiffness, -tau, m),
-    };
+    let shifted = mass.shifted(stiffness, tau);
     let symbolic = factorize_symbolic_cholesky(
         shifted.symbolic(),
         Side::Lower,

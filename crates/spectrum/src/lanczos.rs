@@ -24,7 +24,7 @@ use faer::{Accum, Conj, Mat, MatMut, MatRef, Par, Side};
 
 use crate::eigen::{EigenError, EigenOptions, Eigenpairs, SolverStats};
 use crate::mass::Mass;
-use crate::sparse::{add_diagonal, add_scaled, Csc};
+use crate::sparse::Csc;
 
 /// Columns of the basis whose operator image is known, before a restart: `3k + 2b`.
 pub(crate) fn basis_columns(k: usize, block: usize) -> usize {
@@ -337,13 +337,7 @@ pub(crate) fn smallest_eigenpairs(
     options: &EigenOptions,
 ) -> Result<Eigenpairs, EigenError> {
     let n = stiffness.nrows();
-    let shifted = match mass {
-        Mass::Lumped(d) => add_diagonal(
-            stiffness,
-            &d.iter().map(|&m| -shift * m).collect::<Vec<_>>(),
-        ),
-        Mass::Consistent(m) => add_scaled(stiffness, -shift, m),
-    };
+    let shifted = mass.shifted(stiffness, shift);
     let mut factor = Factor::new(&shifted, shift, block)?;
     drop(shifted);
 

@@ -5,7 +5,7 @@
 //! Both have total `Σ_ij M_ij = area`.
 
 use crate::mesh::{triangle_area, Mesh};
-use crate::sparse::{principal_submatrix, Csc, TripletBuilder};
+use crate::sparse::{add_diagonal, add_scaled, principal_submatrix, Csc, TripletBuilder};
 
 /// Which mass matrix the eigenproblem uses.
 #[derive(
@@ -90,6 +90,17 @@ impl Mass {
         match self {
             Mass::Lumped(d) => d.iter().sum(),
             Mass::Consistent(m) => m.val().iter().sum(),
+        }
+    }
+
+    /// `S − σ M`, the matrix a shift-invert solver or an inertia count factors.
+    pub fn shifted(&self, stiffness: &Csc, shift: f64) -> Csc {
+        match self {
+            Mass::Lumped(d) => add_diagonal(
+                stiffness,
+                &d.iter().map(|&m| -shift * m).collect::<Vec<_>>(),
+            ),
+            Mass::Consistent(m) => add_scaled(stiffness, -shift, m),
         }
     }
 
