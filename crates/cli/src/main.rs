@@ -1,11 +1,14 @@
-//! `specunion`: Laplace–Beltrami spectra of meshes from the command line.
+//! `specunion`: Laplace–Beltrami spectra of meshes, and their unions, from the command line.
 //!
 //! A thin binary: it parses flags, builds a plan, hands the work to the library crates and prints.
 //! Exit codes: 0 success, 1 some input failed (the others' results are still written), 2 bad usage.
 
+mod chain_cmd;
 mod inputs;
 mod output;
+mod parts;
 mod spectrum_cmd;
+mod union_cmd;
 
 use std::process::ExitCode;
 
@@ -26,12 +29,18 @@ struct Cli {
 enum Command {
     /// Compute the k smallest Laplace–Beltrami eigenvalues of meshes (linear FEM).
     Spectrum(spectrum_cmd::SpectrumArgs),
+    /// The spectrum of the union of two shapes (meshes or spectrum JSON files), by the learned model.
+    Union(union_cmd::UnionArgs),
+    /// The union of two or more parts, folded left: U(...U(U(λ1, λ2), λ3)..., λm).
+    Chain(chain_cmd::ChainArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Spectrum(args) => spectrum_cmd::run(args),
+        Command::Union(args) => union_cmd::run(args),
+        Command::Chain(args) => chain_cmd::run(args),
     };
     match result {
         Ok(code) => code,
@@ -45,7 +54,9 @@ fn main() -> ExitCode {
 /// The message for an error: the library's errors already name the file and the cause in one line;
 /// other errors get their context chain.
 pub fn describe(error: &anyhow::Error) -> String {
-    if error.downcast_ref::<spectrum::Error>().is_some() {
+    if error.downcast_ref::<spectrum::Error>().is_some()
+        || error.downcast_ref::<union::UnionError>().is_some()
+    {
         error.to_string()
     } else {
         format!("{error:#}")

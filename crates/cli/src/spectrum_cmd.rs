@@ -281,15 +281,15 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
 }
 
 /// How point clouds and tufted meshes are handled.
-struct Robust {
+pub(crate) struct Robust {
     /// `--points`: every input is a point cloud.
-    force_points: bool,
-    cloud: PointCloudOptions,
+    pub force_points: bool,
+    pub cloud: PointCloudOptions,
 }
 
 /// What was computed for one input, before it becomes a [`Record`].
-struct Computed {
-    spectrum: spectrum::Spectrum,
+pub(crate) struct Computed {
+    pub spectrum: spectrum::Spectrum,
     vectors: Option<faer::Mat<f64>>,
     cleaning: CleanReport,
     neighbors: Option<usize>,
@@ -298,7 +298,8 @@ struct Computed {
     isolated_points: Option<usize>,
 }
 
-fn compute(
+/// One file's spectrum by `recipe` (a point cloud when the file has no faces or `--points`).
+pub(crate) fn compute(
     path: &Path,
     recipe: &Recipe,
     robust: &Robust,

@@ -1,0 +1,149 @@
+//! `specunion chain`: the union of two or more parts, folded left (the paper's eq. 5).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::output::Sink;
+use crate::parts::{self, InputRecord, MeshOptions};
+use crate::union_cmd::{describe_model, numbers, thread_pool, Format};
+
+#[derive(Args)]
+pub struct ChainArgs {
+    /// Two or more parts, each a mesh or a spectrum JSON file (`specunion spectrum --format json`).
+    #[arg(num_args = 2.., required = true, value_name = "PART")]
+    parts: Vec<PathBuf>,
+    /// Folding order: as given, or the largest part first (area from Weyl's law on its spectrum).
+    #[arg(long, value_enum, default_value_t = OrderArg::Given)]
+    order: OrderArg,
+    /// Print every intermediate union (text); JSON always has them under `steps`.
+    #[arg(short, long)]
+    verbose: bool,
+    /// An ONNX union model instead of the embedded one.
+    #[arg(long, value_name = "FILE")]
+    model: Option<PathBuf>,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+    /// Write the result to this file instead of stdout.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    force: bool,
+    /// Worker threads for the parts' spectra (default: all cores).
+    #[arg(short, long)]
+    jobs: Option<usize>,
+    /// Do not weld mesh vertices with identical coordinates.
+    #[arg(long)]
+    no_weld: bool,
+    /// No warnings on stderr (errors are still printed).
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum OrderArg {
+    Given,
+    Area,
+}
+
+#[derive(Serialize)]
+struct Step<'a> {
+    /// The parts folded so far, in order.
+    parts: Vec<&'a str>,
+    eigenvalues: &'a [f64],
+}
+
+#[derive(Serialize)]
+struct Record<'a> {
+    eigenvalues: &'a [f64],
+    k: usize,
+    order: union::Order,
+    /// The parts' paths in folding order.
+    folded: Vec<&'a str>,
+    /// Weyl-law area estimate of each input, as given.
+    weyl_areas: Vec<Option<f64>>,
+    inputs: Vec<&'a InputRecord>,
+    steps: Vec<Step<'a>>,
+    model: &'a union::ModelInfo,
+}
+
+pub fn run(args: ChainArgs) -> Result<ExitCode> {
+    let pool = thread_pool(args.jobs)?;
+    let model = parts::model(args.model.as_deref(), args.quiet)?;
+    let options = MeshOptions {
+        clean: spectrum::CleanOptions {
+            weld: !args.no_weld,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let recipe = model.contract().recipe;
+    let loaded: Vec<_> = pool.install(|| {
+        args.parts
+            .par_iter()
+            .map(|p| parts::load(p, &recipe, &options))
+            .collect::<Result<Vec<_>>>()
+    })?;
+    let (spectra, records): (Vec<_>, Vec<_>) = loaded.into_iter().unzip();
+    let order = match args.order {
+        OrderArg::Given => union::Order::Given,
+        OrderArg::Area => union::Order::Area,
+    };
+    let chain = pool.install(|| union::chain(&model, &spectra, order))?;
+    let paths: Vec<&str> = records.iter().map(|r| r.path.as_str()).collect();
+    let folded: Vec<&str> = chain.order.iter().map(|&i| paths[i]).collect();
+    let mut sink = Sink::open(args.output.as_deref(), args.force)?;
+    let text = match args.format {
+        Format::Json => {
+            let record = Record {
+                eigenvalues: &chain.union.eigenvalues,
+                k: recipe.k,
+                order,
+                folded: folded.clone(),
+                weyl_areas: spectra.iter().map(|s| s.weyl_area()).collect(),
+                inputs: records.iter().collect(),
+                steps: chain
+                    .steps
+                    .iter()
+                    .enumerate()
+                    .map(|(i, s)| Step {
+                        parts: folded[..i + 2].to_vec(),
+                        eigenvalues: &s.eigenvalues,
+                    })
+                    .collect(),
+                model: model.info(),
+            };
+            serde_json::to_string_pretty(&record)? + "\n"
+        }
+        Format::Text => {
+            let mut out = format!(
+                "{}\n  model: {}\n",
+                chain.union.label(),
+                describe_model(model.info())
+            );
+            if args.verbose {
+                for (i, s) in chain.steps.iter().enumerate() {
+                    out.push_str(&format!("  step {}: {}\n    λ:{}\n", i + 1, s.label(), numbers(&s.eigenvalues)));
+                }
+            }
+            out.push_str(&format!(
+                "  λ (k = {}, {}, {}, {}):{}\n",
+                recipe.k,
+                recipe.bc.name(),
+                recipe.mass.name(),
+                recipe.laplacian.name(),
+                numbers(&chain.union.eigenvalues)
+            ));
+            out
+        }
+    };
+    sink.write(&text)?;
+    sink.finish()?;
+    Ok(ExitCode::SUCCESS)
+}

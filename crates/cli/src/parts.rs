@@ -1,0 +1,173 @@
+//! The inputs of `union` and `chain`: a mesh (its spectrum computed with the model's recipe) or a
+//! spectrum JSON file written by `specunion spectrum --format json`.
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use spectrum::{
+    BoundaryCondition, CleanOptions, EigenOptions, LaplacianKind, MassKind, PointCloudOptions,
+    Recipe,
+};
+
+use crate::spectrum_cmd::{compute, Robust};
+
+/// How mesh inputs are turned into spectra.
+pub struct MeshOptions {
+    pub clean: CleanOptions,
+    pub eigen: EigenOptions,
+}
+
+impl Default for MeshOptions {
+    fn default() -> Self {
+        MeshOptions {
+            clean: CleanOptions::default(),
+            eigen: EigenOptions::default(),
+        }
+    }
+}
+
+/// One input as reported in JSON `inputs`.
+#[derive(Debug, Clone, Serialize)]
+pub struct InputRecord {
+    pub path: String,
+    /// `mesh` (computed here) or `spectrum-json` (read).
+    pub source: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vertices: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub faces: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub area: Option<f64>,
+    pub eigenvalues: Vec<f64>,
+}
+
+/// The fields of a `specunion spectrum --format json` record that a union needs.
+#[derive(Deserialize)]
+struct SpectrumJson {
+    k: usize,
+    bc: BoundaryCondition,
+    mass: MassKind,
+    #[serde(default)]
+    laplacian: LaplacianKind,
+    eigenvalues: Vec<f64>,
+    vertices: Option<usize>,
+    faces: Option<usize>,
+    area: Option<f64>,
+    #[serde(default)]
+    truncated: bool,
+    error: Option<String>,
+}
+
+/// True for a path read as a spectrum JSON rather than a mesh.
+pub fn is_spectrum_json(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+}
+
+/// Reads or computes one input's spectrum; a mesh gets `recipe` (the model's).
+pub fn load(
+    path: &Path,
+    recipe: &Recipe,
+    options: &MeshOptions,
+) -> Result<(union::Spectrum, InputRecord)> {
+    let label = path.display().to_string();
+    if is_spectrum_json(path) {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{label}: cannot read"))?;
+        let value: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{label}: not JSON"))?;
+        let value = match value {
+            serde_json::Value::Array(mut items) if items.len() == 1 => items.remove(0),
+            serde_json::Value::Array(items) => bail!(
+                "{label}: holds {} spectra; give a file with one (specunion spectrum --format json MESH)",
+                items.len()
+            ),
+            other => other,
+        };
+        if let Some(error) = value.get("error").and_then(|e| e.as_str()) {
+            bail!("{label}: records a failed spectrum: {error}");
+        }
+        let record: SpectrumJson = serde_json::from_value(value).with_context(|| {
+            format!("{label}: not a spectrum written by `specunion spectrum --format json`")
+        })?;
+        if let Some(error) = record.error {
+            bail!("{label}: records a failed spectrum: {error}");
+        }
+        if record.truncated {
+            bail!(
+                "{label}: a truncated spectrum ({} of {} eigenvalues: the mesh has too few \
+                 unknowns); the model needs all of them",
+                record.eigenvalues.len(),
+                record.k
+            );
+        }
+        let recipe = Recipe {
+            k: record.k,
+            bc: record.bc,
+            mass: record.mass,
+            laplacian: record.laplacian,
+        };
+        let spectrum = union::Spectrum {
+            eigenvalues: record.eigenvalues.clone(),
+            recipe,
+            provenance: union::Provenance::Shape {
+                label: label.clone(),
+                vertices: record.vertices,
+                faces: record.faces,
+                area: record.area,
+            },
+        };
+        return Ok((
+            spectrum,
+            InputRecord {
+                path: label,
+                source: "spectrum-json",
+                vertices: record.vertices,
+                faces: record.faces,
+                area: record.area,
+                eigenvalues: record.eigenvalues,
+            },
+        ));
+    }
+    let robust = Robust {
+        force_points: recipe.laplacian == LaplacianKind::PointCloud,
+        cloud: PointCloudOptions::default(),
+    };
+    let computed = compute(path, recipe, &robust, &options.clean, &options.eigen, false)?;
+    let s = computed.spectrum;
+    if s.is_truncated() {
+        bail!(
+            "{label}: only {} of the {} eigenvalues exist (too few unknowns); the model needs all \
+             of them: use a finer mesh",
+            s.eigenvalues.len(),
+            recipe.k
+        );
+    }
+    let record = InputRecord {
+        path: label.clone(),
+        source: "mesh",
+        vertices: Some(s.vertices),
+        faces: Some(s.faces),
+        area: Some(s.area),
+        eigenvalues: s.eigenvalues.clone(),
+    };
+    Ok((union::Spectrum::from_computed(&s, label), record))
+}
+
+/// Loads the model named by `--model`, or the embedded one; warns on stderr (unless `quiet`) when
+/// it is a placeholder.
+pub fn model(path: Option<&Path>, quiet: bool) -> Result<union::UnionModel> {
+    let model = match path {
+        Some(p) => union::UnionModel::from_file(p)?,
+        None => union::UnionModel::embedded()?,
+    };
+    if let (Some(reason), false) = (&model.info().placeholder, quiet) {
+        eprintln!(
+            "warning: the union model ({}) is a placeholder, its outputs are meaningless: {reason}",
+            model.info().source
+        );
+    }
+    Ok(model)
+}

@@ -1,0 +1,249 @@
+//! The model's contract: which spectra it was trained on, read from the ONNX `metadata_props`.
+//!
+//! Keys (written by `python_train/specunion_train/export.py`): `k`, `bc` (`dirichlet`|`neumann`),
+//! `mass` (`lumped`|`consistent`), `normalization` (`shared-scale: ...` or `none ...`), `variant`,
+//! `version`, `train_hash`, and informational ones (`parameters`, `epochs`, `units`, `placeholder`).
+//! `laplacian` (`cotan`|`tufted`|`point-cloud`) is optional and means `cotan` when absent: the
+//! training data are linear-FEM spectra of meshes.
+
+use std::collections::BTreeMap;
+
+use spectrum::{BoundaryCondition, LaplacianKind, MassKind, Recipe};
+
+/// How the network expects its inputs scaled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Normalization {
+    /// Inputs divided by s = max(λA_k, λB_k) inside the network, the output multiplied by s, so
+    /// U(cλA, cλB) = c U(λA, λB). The Rust side also divides by s in f64 before the f32 cast and
+    /// multiplies back after, so the equivariance is exact up to f64 rounding, whatever the units.
+    SharedScale,
+    /// Raw eigenvalues (the paper's faithful variant): the answer depends on the mesh units.
+    None,
+}
+
+/// What the model was trained on and who made it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Contract {
+    /// The recipe every input spectrum must have.
+    pub recipe: Recipe,
+    pub normalization: Normalization,
+    pub variant: String,
+    pub version: String,
+    pub train_hash: String,
+    /// `Some(reason)` when the file says it is a placeholder (untrained; outputs meaningless).
+    pub placeholder: Option<String>,
+    /// Every metadata_props entry, as written.
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// The metadata is missing a key or has a value this crate does not know.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ContractError {
+    #[error("metadata_props has no `{0}` (export the model with python_train's export.py)")]
+    Missing(&'static str),
+    #[error("metadata_props `{key}` = {value:?} is not one of: {allowed}")]
+    Invalid {
+        key: &'static str,
+        value: String,
+        allowed: &'static str,
+    },
+}
+
+impl Contract {
+    /// Reads the contract from ONNX metadata_props entries.
+    pub fn from_metadata(metadata: BTreeMap<String, String>) -> Result<Self, ContractError> {
+        let get = |key: &'static str| {
+            metadata
+                .get(key)
+                .map(|v| v.trim())
+                .ok_or(ContractError::Missing(key))
+        };
+        let invalid = |key: &'static str, value: &str, allowed: &'static str| ContractError::Invalid {
+            key,
+            value: value.to_owned(),
+            allowed,
+        };
+        let k = get("k")?;
+        let k = k
+            .parse::<usize>()
+            .ok()
+            .filter(|&k| k > 0)
+            .ok_or_else(|| invalid("k", k, "a positive integer"))?;
+        let bc = match get("bc")? {
+            "dirichlet" => BoundaryCondition::Dirichlet,
+            "neumann" => BoundaryCondition::Neumann,
+            other => return Err(invalid("bc", other, "dirichlet, neumann")),
+        };
+        let mass = match get("mass")? {
+            "lumped" => MassKind::Lumped,
+            "consistent" => MassKind::Consistent,
+            other => return Err(invalid("mass", other, "lumped, consistent")),
+        };
+        let laplacian = match metadata.get("laplacian").map(|v| v.trim()) {
+            None | Some("cotan") => LaplacianKind::Cotan,
+            Some("tufted") => LaplacianKind::Tufted,
+            Some("point-cloud") => LaplacianKind::PointCloud,
+            Some(other) => return Err(invalid("laplacian", other, "cotan, tufted, point-cloud")),
+        };
+        let normalization = get("normalization")?;
+        let normalization = if normalization.starts_with("shared-scale") {
+            Normalization::SharedScale
+        } else if normalization.starts_with("none") {
+            Normalization::None
+        } else {
+            return Err(invalid(
+                "normalization",
+                normalization,
+                "\"shared-scale: ...\", \"none ...\"",
+            ));
+        };
+        Ok(Contract {
+            recipe: Recipe {
+                k,
+                bc,
+                mass,
+                laplacian,
+            },
+            normalization,
+            variant: get("variant")?.to_owned(),
+            version: get("version")?.to_owned(),
+            train_hash: get("train_hash")?.to_owned(),
+            placeholder: metadata.get("placeholder").cloned(),
+            metadata,
+        })
+    }
+
+    /// Refuses a spectrum computed with another recipe, naming the flags that would match.
+    pub fn check(&self, found: &Recipe) -> Result<(), RecipeMismatch> {
+        let want = &self.recipe;
+        if want == found {
+            return Ok(());
+        }
+        let mut differences = Vec::new();
+        let mut flags = Vec::new();
+        if want.k != found.k {
+            differences.push(format!("k = {} (the model takes k = {})", found.k, want.k));
+            flags.push(format!("-k {}", want.k));
+        }
+        if want.bc != found.bc {
+            differences.push(format!(
+                "{} boundary (the model expects {})",
+                found.bc.name(),
+                want.bc.name()
+            ));
+            flags.push(format!("--bc {}", want.bc.name()));
+        }
+        if want.mass != found.mass {
+            differences.push(format!(
+                "{} mass (the model expects {})",
+                found.mass.name(),
+                want.mass.name()
+            ));
+            flags.push(format!("--mass {}", want.mass.name()));
+        }
+        if want.laplacian != found.laplacian {
+            differences.push(format!(
+                "the {} Laplacian (the model expects {})",
+                found.laplacian.name(),
+                want.laplacian.name()
+            ));
+            flags.push(match want.laplacian {
+                LaplacianKind::PointCloud => "--points".to_owned(),
+                other => format!("--laplacian {} (a mesh, without --points)", other.name()),
+            });
+        }
+        Err(RecipeMismatch {
+            expected: *want,
+            found: *found,
+            differences: differences.join(", "),
+            flags: flags.join(" "),
+        })
+    }
+
+    /// The `specunion spectrum` flags that produce this contract's recipe.
+    pub fn flags(&self) -> String {
+        let r = &self.recipe;
+        let mut flags = format!("-k {} --bc {} --mass {}", r.k, r.bc.name(), r.mass.name());
+        match r.laplacian {
+            LaplacianKind::PointCloud => flags.push_str(" --points"),
+            other => flags.push_str(&format!(" --laplacian {}", other.name())),
+        }
+        flags
+    }
+}
+
+/// A spectrum whose recipe is not the model's.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "computed with {differences}; recompute it with `specunion spectrum {flags}` (the model expects {flags})"
+)]
+pub struct RecipeMismatch {
+    pub expected: Recipe,
+    pub found: Recipe,
+    /// What differs, in words.
+    pub differences: String,
+    /// The flags that would match.
+    pub flags: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn metadata(pairs: &[(&str, &str)]) -> BTreeMap<String, String> {
+        pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect()
+    }
+
+    fn shipped() -> BTreeMap<String, String> {
+        metadata(&[
+            ("k", "20"),
+            ("bc", "dirichlet"),
+            ("mass", "lumped"),
+            ("normalization", "shared-scale: inputs divided by s"),
+            ("variant", "default"),
+            ("version", "0.1.0"),
+            ("train_hash", "abc"),
+        ])
+    }
+
+    #[test]
+    fn reads_the_shipped_keys() {
+        let c = Contract::from_metadata(shipped()).unwrap();
+        assert_eq!(c.recipe, Recipe::default());
+        assert_eq!(c.normalization, Normalization::SharedScale);
+        assert!(c.placeholder.is_none());
+        assert_eq!(c.flags(), "-k 20 --bc dirichlet --mass lumped --laplacian cotan");
+    }
+
+    #[test]
+    fn refuses_missing_and_unknown_values() {
+        let mut m = shipped();
+        m.remove("mass");
+        assert_eq!(
+            Contract::from_metadata(m).unwrap_err(),
+            ContractError::Missing("mass")
+        );
+        let mut m = shipped();
+        m.insert("bc".into(), "robin".into());
+        let e = Contract::from_metadata(m).unwrap_err().to_string();
+        assert!(e.contains("robin") && e.contains("dirichlet, neumann"), "{e}");
+    }
+
+    #[test]
+    fn a_mismatch_names_the_matching_flags() {
+        let c = Contract::from_metadata(shipped()).unwrap();
+        let found = Recipe {
+            k: 30,
+            mass: MassKind::Consistent,
+            ..Recipe::default()
+        };
+        let e = c.check(&found).unwrap_err().to_string();
+        assert!(e.contains("k = 30") && e.contains("consistent mass"), "{e}");
+        assert!(e.contains("-k 20 --mass lumped"), "{e}");
+        assert!(c.check(&Recipe::default()).is_ok());
+    }
+}

@@ -1,0 +1,267 @@
+//! The ONNX union model: loading, its contract, and inference with tract.
+//!
+//! The network runs in f32 on (batch, k) inputs `lambda_a`, `lambda_b` and returns `lambda_union`;
+//! everything outside it is f64. Cost: one forward pass is about 1.9 MFLOP per pair (two T_A passes
+//! and one T_B over 20 tokens of width 32); see the crate docs for measured throughput.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::{Arc, OnceLock};
+
+use rayon::prelude::*;
+use tract_onnx::prelude::*;
+
+use crate::contract::{Contract, Normalization};
+use crate::error::UnionError;
+use crate::spectra::{Provenance, Spectrum};
+
+/// The model compiled into the binary (`crates/union/models/union.onnx`; see the README there).
+pub static EMBEDDED_ONNX: &[u8] = include_bytes!("../models/union.onnx");
+
+/// Pairs per tract run in [`UnionModel::union_batch`]; chunks run in parallel on rayon's pool.
+pub const CHUNK: usize = 256;
+
+type Plan = TypedRunnableModel;
+
+/// A loaded union model: its tract plan and its contract. Cheap to clone and share across threads.
+#[derive(Clone)]
+pub struct UnionModel {
+    plan: Arc<Plan>,
+    contract: Arc<Contract>,
+    info: Arc<ModelInfo>,
+}
+
+/// What identifies a model in provenance and output.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ModelInfo {
+    /// `embedded` or the file's path.
+    pub source: String,
+    pub version: String,
+    pub variant: String,
+    pub train_hash: String,
+    /// The recipe its inputs must have.
+    pub recipe: spectrum::Recipe,
+    pub normalization: Normalization,
+    /// Set when the file says it is an untrained placeholder: its outputs are meaningless.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub placeholder: Option<String>,
+}
+
+impl std::fmt::Debug for UnionModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("UnionModel").field("info", &self.info).finish()
+    }
+}
+
+impl UnionModel {
+    /// The model compiled into the binary; parsed and optimized once per process, then shared.
+    pub fn embedded() -> Result<Self, UnionError> {
+        static EMBEDDED: OnceLock<Result<UnionModel, String>> = OnceLock::new();
+        EMBEDDED
+            .get_or_init(|| Self::from_bytes(EMBEDDED_ONNX, "embedded").map_err(|e| e.to_string()))
+            .clone()
+            .map_err(|message| UnionError::Load {
+                model: "embedded".into(),
+                message,
+            })
+    }
+
+    /// A model from an ONNX file written by `python_train`'s export.
+    pub fn from_file(path: &Path) -> Result<Self, UnionError> {
+        let bytes = std::fs::read(path).map_err(|source| UnionError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        Self::from_bytes(&bytes, &path.display().to_string())
+    }
+
+    /// A model from ONNX bytes; `source` names it in messages and provenance.
+    pub fn from_bytes(bytes: &[u8], source: &str) -> Result<Self, UnionError> {
+        let load = |e: TractError| UnionError::Load {
+            model: source.to_owned(),
+            message: format!("{e:#}"),
+        };
+        let onnx = tract_onnx::onnx();
+        let proto = onnx.proto_model_for_read(&mut &bytes[..]).map_err(load)?;
+        let metadata: BTreeMap<String, String> = proto
+            .metadata_props
+            .iter()
+            .map(|e| (e.key.clone(), e.value.clone()))
+            .collect();
+        let contract =
+            Contract::from_metadata(metadata).map_err(|source_error| UnionError::Contract {
+                model: source.to_owned(),
+                source: source_error,
+            })?;
+        let k = contract.recipe.k;
+        let mut model = onnx.model_for_proto_model(&proto).map_err(load)?;
+        let batch = model.symbols.sym("batch");
+        for input in 0..2 {
+            model
+                .set_input_fact(input, f32::fact([batch.to_dim(), k.to_dim()]).into())
+                .map_err(load)?;
+        }
+        let plan = model
+            .into_optimized()
+            .and_then(|m| m.into_runnable())
+            .map_err(load)?;
+        let info = ModelInfo {
+            source: source.to_owned(),
+            version: contract.version.clone(),
+            variant: contract.variant.clone(),
+            train_hash: contract.train_hash.clone(),
+            recipe: contract.recipe,
+            normalization: contract.normalization,
+            placeholder: contract.placeholder.clone(),
+        };
+        Ok(UnionModel {
+            plan,
+            contract: Arc::new(contract),
+            info: Arc::new(info),
+        })
+    }
+
+    pub fn contract(&self) -> &Contract {
+        &self.contract
+    }
+
+    pub fn info(&self) -> &ModelInfo {
+        &self.info
+    }
+
+    /// The network itself on `n` pairs: `a` and `b` are row-major (n, k) f32, exactly as the ONNX
+    /// graph takes them (no checks, no rescaling). Returns (n, k) row-major.
+    pub fn run_f32(&self, a: &[f32], b: &[f32], n: usize) -> Result<Vec<f32>, UnionError> {
+        let k = self.contract.recipe.k;
+        let fail = |e: TractError| UnionError::Inference(format!("{e:#}"));
+        let ta = Tensor::from_shape(&[n, k], a).map_err(fail)?;
+        let tb = Tensor::from_shape(&[n, k], b).map_err(fail)?;
+        let out = self.plan.run(tvec!(ta.into(), tb.into())).map_err(fail)?;
+        let view = out[0].to_plain_array_view::<f32>().map_err(fail)?;
+        if view.len() != n * k {
+            return Err(UnionError::Inference(format!(
+                "the model returned shape {:?}, expected [{n}, {k}]",
+                view.shape()
+            )));
+        }
+        Ok(view.iter().copied().collect())
+    }
+
+    /// Checks that `s` is something the model can take: its recipe, k eigenvalues, finite, ascending.
+    pub fn check(&self, s: &Spectrum) -> Result<(), UnionError> {
+        let label = || s.label();
+        self.contract
+            .check(&s.recipe)
+            .map_err(|source| UnionError::Recipe {
+                label: label(),
+                source,
+            })?;
+        let k = self.contract.recipe.k;
+        if s.eigenvalues.len() != k {
+            return Err(UnionError::Length {
+                label: label(),
+                expected: k,
+                found: s.eigenvalues.len(),
+                hint: if s.eigenvalues.len() < k {
+                    " (the mesh has fewer unknowns than k: use a finer mesh)"
+                } else {
+                    ""
+                },
+            });
+        }
+        for (i, &v) in s.eigenvalues.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(UnionError::NonFinite {
+                    label: label(),
+                    index: i + 1,
+                    value: v,
+                });
+            }
+            if i > 0 && v < s.eigenvalues[i - 1] {
+                return Err(UnionError::NotAscending {
+                    label: label(),
+                    index: i,
+                    previous: s.eigenvalues[i - 1],
+                    value: v,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// U(a, b): the spectrum of the union of the two shapes, with provenance (both inputs, this
+    /// model). Exactly commutative: `union(a, b)` and `union(b, a)` are bitwise equal.
+    pub fn union(&self, a: &Spectrum, b: &Spectrum) -> Result<Spectrum, UnionError> {
+        let mut out = self.union_batch(&[(a, b)])?;
+        Ok(out.remove(0))
+    }
+
+    /// Many unions at once: chunks of [`CHUNK`] pairs, run in parallel on the current rayon pool.
+    /// Every pair is checked first; the first bad one is the error. A pair's result does not
+    /// depend on the batch it is in (checked in the tests).
+    pub fn union_batch(&self, pairs: &[(&Spectrum, &Spectrum)]) -> Result<Vec<Spectrum>, UnionError> {
+        for (a, b) in pairs {
+            self.check(a)?;
+            self.check(b)?;
+        }
+        let k = self.contract.recipe.k;
+        let scales = pairs
+            .iter()
+            .map(|(a, b)| self.scale(a, b))
+            .collect::<Result<Vec<f64>, UnionError>>()?;
+        let indices: Vec<usize> = (0..pairs.len()).collect();
+        let chunks: Vec<Vec<f64>> = indices
+            .par_chunks(CHUNK)
+            .map(|chunk| {
+                let n = chunk.len();
+                let mut a = Vec::with_capacity(n * k);
+                let mut b = Vec::with_capacity(n * k);
+                for &i in chunk {
+                    let s = scales[i];
+                    a.extend(pairs[i].0.eigenvalues.iter().map(|&v| (v / s) as f32));
+                    b.extend(pairs[i].1.eigenvalues.iter().map(|&v| (v / s) as f32));
+                }
+                let out = self.run_f32(&a, &b, n)?;
+                Ok(out
+                    .chunks(k)
+                    .zip(chunk)
+                    .flat_map(|(row, &i)| row.iter().map(move |&v| v as f64 * scales[i]))
+                    .collect())
+            })
+            .collect::<Result<_, UnionError>>()?;
+        let model = Box::new((*self.info).clone());
+        Ok(chunks
+            .iter()
+            .flat_map(|c| c.chunks(k))
+            .zip(pairs)
+            .map(|(row, (a, b))| Spectrum {
+                eigenvalues: row.to_vec(),
+                recipe: self.contract.recipe,
+                provenance: Provenance::Union {
+                    model: model.clone(),
+                    inputs: Box::new([a.provenance.clone(), b.provenance.clone()]),
+                },
+            })
+            .collect())
+    }
+
+    /// The f64 factor taken out before the f32 network and put back after: the larger λ_k under
+    /// shared-scale normalization (so the network sees numbers in [0, 1] whatever the units), 1
+    /// for a model that takes raw eigenvalues.
+    fn scale(&self, a: &Spectrum, b: &Spectrum) -> Result<f64, UnionError> {
+        if self.contract.normalization == Normalization::None {
+            return Ok(1.0);
+        }
+        let k = self.contract.recipe.k;
+        let s = a.eigenvalues[k - 1].max(b.eigenvalues[k - 1]);
+        if s > 0.0 {
+            Ok(s)
+        } else {
+            Err(UnionError::ZeroScale {
+                a: a.label(),
+                b: b.label(),
+                scale: s,
+            })
+        }
+    }
+}

@@ -1,0 +1,119 @@
+//! A spectrum as the union model sees it: eigenvalues, the recipe that made them, and where they
+//! came from (a shape, or a union of two spectra by a named model).
+
+use spectrum::Recipe;
+
+use crate::model::ModelInfo;
+
+/// k eigenvalues, ascending, in (shape units)⁻², with their recipe and provenance. Made from a
+/// computed [`spectrum::Spectrum`] with [`Spectrum::from_computed`], from numbers with
+/// [`Spectrum::new`], or returned by [`crate::UnionModel::union`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Spectrum {
+    pub eigenvalues: Vec<f64>,
+    pub recipe: Recipe,
+    pub provenance: Provenance,
+}
+
+/// Where a spectrum came from.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum Provenance {
+    /// A shape's own spectrum: `label` is usually its path; the sizes when known.
+    Shape {
+        label: String,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        vertices: Option<usize>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        faces: Option<usize>,
+        /// Surface area, shape units².
+        #[serde(skip_serializing_if = "Option::is_none")]
+        area: Option<f64>,
+    },
+    /// U(inputs[0], inputs[1]) by `model`.
+    Union {
+        model: Box<ModelInfo>,
+        inputs: Box<[Provenance; 2]>,
+    },
+}
+
+impl Provenance {
+    /// A short name: a shape's label, or `U(a, b)` for a union.
+    pub fn label(&self) -> String {
+        match self {
+            Provenance::Shape { label, .. } => label.clone(),
+            Provenance::Union { inputs, .. } => {
+                format!("U({}, {})", inputs[0].label(), inputs[1].label())
+            }
+        }
+    }
+}
+
+impl Spectrum {
+    /// Eigenvalues from anywhere (a file, a database), labelled for messages and provenance.
+    pub fn new(eigenvalues: Vec<f64>, recipe: Recipe, label: impl Into<String>) -> Self {
+        Spectrum {
+            eigenvalues,
+            recipe,
+            provenance: Provenance::Shape {
+                label: label.into(),
+                vertices: None,
+                faces: None,
+                area: None,
+            },
+        }
+    }
+
+    /// A spectrum computed by the spectrum crate, keeping its sizes and area.
+    pub fn from_computed(computed: &spectrum::Spectrum, label: impl Into<String>) -> Self {
+        Spectrum {
+            eigenvalues: computed.eigenvalues.clone(),
+            recipe: computed.recipe,
+            provenance: Provenance::Shape {
+                label: label.into(),
+                vertices: Some(computed.vertices),
+                faces: Some(computed.faces),
+                area: Some(computed.area),
+            },
+        }
+    }
+
+    /// The provenance's short name.
+    pub fn label(&self) -> String {
+        self.provenance.label()
+    }
+
+    /// The surface area implied by the spectrum through Weyl's law λ_n ≈ 4πn / A: the
+    /// least-squares slope c of λ_n against n through the origin, A = 4π / c = 4π Σn² / Σ nλ_n
+    /// (shape units²). Dirichlet spectra lie above the Weyl line (boundary term ∝ √n), so this
+    /// underestimates the area of a part with a long boundary; it orders parts, it does not
+    /// measure them. `None` for an empty or all-zero spectrum.
+    pub fn weyl_area(&self) -> Option<f64> {
+        let (mut nn, mut nl) = (0.0, 0.0);
+        for (i, &l) in self.eigenvalues.iter().enumerate() {
+            let n = (i + 1) as f64;
+            nn += n * n;
+            nl += n * l;
+        }
+        (nl > 0.0 && nl.is_finite()).then(|| 4.0 * std::f64::consts::PI * nn / nl)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weyl_area_inverts_weyls_law() {
+        let area = 3.0;
+        let l: Vec<f64> = (1..=20)
+            .map(|n| 4.0 * std::f64::consts::PI * n as f64 / area)
+            .collect();
+        let s = Spectrum::new(l, Recipe::default(), "weyl");
+        assert!((s.weyl_area().unwrap() - area).abs() < 1e-12);
+        assert_eq!(
+            Spectrum::new(vec![0.0; 20], Recipe::default(), "zero").weyl_area(),
+            None
+        );
+    }
+}
