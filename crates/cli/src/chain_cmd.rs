@@ -129,7 +129,12 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
             );
             if args.verbose {
                 for (i, s) in chain.steps.iter().enumerate() {
-                    out.push_str(&format!("  step {}: {}\n    λ:{}\n", i + 1, s.label(), numbers(&s.eigenvalues)));
+                    out.push_str(&format!(
+                        "  step {}: {}\n    λ:{}\n",
+                        i + 1,
+                        s.label(),
+                        numbers(&s.eigenvalues)
+                    ));
                 }
             }
             out.push_str(&format!(

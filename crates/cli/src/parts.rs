@@ -74,10 +74,10 @@ pub fn load(
 ) -> Result<(union::Spectrum, InputRecord)> {
     let label = path.display().to_string();
     if is_spectrum_json(path) {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("{label}: cannot read"))?;
-        let value: serde_json::Value = serde_json::from_str(&text)
-            .with_context(|| format!("{label}: not JSON"))?;
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("{label}: cannot read"))?;
+        let value: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("{label}: not JSON"))?;
         let value = match value {
             serde_json::Value::Array(mut items) if items.len() == 1 => items.remove(0),
             serde_json::Value::Array(items) => bail!(

@@ -296,7 +296,12 @@ fn run_pairs(
             .iter()
             .map(|&i| (spectrum_of(&pairs[i].0), spectrum_of(&pairs[i].1)))
             .collect();
-        unions.extend(model.union_batch(&batch)?.into_iter().map(|s| s.eigenvalues));
+        unions.extend(
+            model
+                .union_batch(&batch)?
+                .into_iter()
+                .map(|s| s.eigenvalues),
+        );
         bar.inc(group.len() as u64);
     }
     bar.finish_and_clear();
@@ -325,7 +330,11 @@ fn run_pairs(
                     .iter()
                     .find_map(|p| loaded[p].as_ref().err().cloned())
                     .unwrap_or_default();
-                PairLine::Failed { a: sa, b: sb, error }
+                PairLine::Failed {
+                    a: sa,
+                    b: sb,
+                    error,
+                }
             }
         };
         out.push_str(&serde_json::to_string(&line)?);
@@ -347,6 +356,9 @@ mod tests {
     #[test]
     fn csv_rows_split_with_quotes() {
         assert_eq!(csv_fields("a.obj, b.obj"), ["a.obj", "b.obj"]);
-        assert_eq!(csv_fields("\"x,1.obj\",\"y\"\"2.obj\""), ["x,1.obj", "y\"2.obj"]);
+        assert_eq!(
+            csv_fields("\"x,1.obj\",\"y\"\"2.obj\""),
+            ["x,1.obj", "y\"2.obj"]
+        );
     }
 }

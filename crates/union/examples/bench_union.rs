@@ -34,14 +34,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     println!("{{\"load_seconds\": {load_s:.3}}}");
     for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()?;
         for batch in [1usize, 1024] {
             let (a, b) = inputs(batch);
             let run_once = || -> Result<(), union::UnionError> {
                 if batch == 1 {
-                    (0..threads).into_par_iter().try_for_each(|_| {
-                        model.run_f32(&a, &b, 1).map(|_| ())
-                    })
+                    (0..threads)
+                        .into_par_iter()
+                        .try_for_each(|_| model.run_f32(&a, &b, 1).map(|_| ()))
                 } else {
                     a.par_chunks(chunk * k)
                         .zip(b.par_chunks(chunk * k))

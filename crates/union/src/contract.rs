@@ -59,11 +59,12 @@ impl Contract {
                 .map(|v| v.trim())
                 .ok_or(ContractError::Missing(key))
         };
-        let invalid = |key: &'static str, value: &str, allowed: &'static str| ContractError::Invalid {
-            key,
-            value: value.to_owned(),
-            allowed,
-        };
+        let invalid =
+            |key: &'static str, value: &str, allowed: &'static str| ContractError::Invalid {
+                key,
+                value: value.to_owned(),
+                allowed,
+            };
         let k = get("k")?;
         let k = k
             .parse::<usize>()
@@ -216,7 +217,10 @@ mod tests {
         assert_eq!(c.recipe, Recipe::default());
         assert_eq!(c.normalization, Normalization::SharedScale);
         assert!(c.placeholder.is_none());
-        assert_eq!(c.flags(), "-k 20 --bc dirichlet --mass lumped --laplacian cotan");
+        assert_eq!(
+            c.flags(),
+            "-k 20 --bc dirichlet --mass lumped --laplacian cotan"
+        );
     }
 
     #[test]
@@ -230,7 +234,10 @@ mod tests {
         let mut m = shipped();
         m.insert("bc".into(), "robin".into());
         let e = Contract::from_metadata(m).unwrap_err().to_string();
-        assert!(e.contains("robin") && e.contains("dirichlet, neumann"), "{e}");
+        assert!(
+            e.contains("robin") && e.contains("dirichlet, neumann"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -49,7 +49,9 @@ pub struct ModelInfo {
 
 impl std::fmt::Debug for UnionModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("UnionModel").field("info", &self.info).finish()
+        f.debug_struct("UnionModel")
+            .field("info", &self.info)
+            .finish()
     }
 }
 
@@ -199,7 +201,10 @@ impl UnionModel {
     /// Many unions at once: chunks of [`CHUNK`] pairs, run in parallel on the current rayon pool.
     /// Every pair is checked first; the first bad one is the error. A pair's result does not
     /// depend on the batch it is in (checked in the tests).
-    pub fn union_batch(&self, pairs: &[(&Spectrum, &Spectrum)]) -> Result<Vec<Spectrum>, UnionError> {
+    pub fn union_batch(
+        &self,
+        pairs: &[(&Spectrum, &Spectrum)],
+    ) -> Result<Vec<Spectrum>, UnionError> {
         for (a, b) in pairs {
             self.check(a)?;
             self.check(b)?;
@@ -225,7 +230,10 @@ impl UnionModel {
                 Ok(out
                     .chunks(k)
                     .zip(chunk)
-                    .flat_map(|(row, &i)| row.iter().map(move |&v| v as f64 * scales[i]))
+                    .flat_map(|(row, &i)| {
+                        let s = scales[i];
+                        row.iter().map(move |&v| v as f64 * s)
+                    })
                     .collect())
             })
             .collect::<Result<_, UnionError>>()?;

@@ -6,10 +6,17 @@ use spectrum::{MassKind, Recipe};
 use union::{Spectrum, UnionError, UnionModel};
 
 fn vectors() -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/union_test_vectors.json");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models/union_test_vectors.json"
+    );
     let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let numbers = |x: &Value| -> Vec<f64> {
-        x.as_array().unwrap().iter().map(|n| n.as_f64().unwrap()).collect()
+        x.as_array()
+            .unwrap()
+            .iter()
+            .map(|n| n.as_f64().unwrap())
+            .collect()
     };
     v["pairs"]
         .as_array()
@@ -37,8 +44,14 @@ fn parity_with_pytorch() {
     let model = UnionModel::embedded().unwrap();
     let v = vectors();
     let k = model.contract().recipe.k;
-    let a: Vec<f32> = v.iter().flat_map(|p| p.0.iter().map(|&x| x as f32)).collect();
-    let b: Vec<f32> = v.iter().flat_map(|p| p.1.iter().map(|&x| x as f32)).collect();
+    let a: Vec<f32> = v
+        .iter()
+        .flat_map(|p| p.0.iter().map(|&x| x as f32))
+        .collect();
+    let b: Vec<f32> = v
+        .iter()
+        .flat_map(|p| p.1.iter().map(|&x| x as f32))
+        .collect();
     let out = model.run_f32(&a, &b, v.len()).unwrap();
     let (mut worst_abs, mut worst_scaled) = (0.0f64, 0.0f64);
     for (i, p) in v.iter().enumerate() {
@@ -52,9 +65,14 @@ fn parity_with_pytorch() {
     assert!(worst_scaled <= 1e-5, "{worst_scaled:e}");
     // Through the f64 API (inputs pre-divided by the shared scale): the same to f32 rounding.
     for p in v.iter().take(10) {
-        let u = model.union(&spectrum(&p.0, "a"), &spectrum(&p.1, "b")).unwrap();
+        let u = model
+            .union(&spectrum(&p.0, "a"), &spectrum(&p.1, "b"))
+            .unwrap();
         for (got, want) in u.eigenvalues.iter().zip(&p.2) {
-            assert!((got - want).abs() / want.abs().max(1.0) <= 1e-5, "{got} vs {want}");
+            assert!(
+                (got - want).abs() / want.abs().max(1.0) <= 1e-5,
+                "{got} vs {want}"
+            );
         }
     }
 }
@@ -79,7 +97,10 @@ fn commutative_bitwise_ascending_and_batch_independent() {
             x.eigenvalues
         );
         let alone = model.union(pairs[i].0, pairs[i].1).unwrap();
-        assert_eq!(alone.eigenvalues, x.eigenvalues, "pair {i}: depends on its batch");
+        assert_eq!(
+            alone.eigenvalues, x.eigenvalues,
+            "pair {i}: depends on its batch"
+        );
     }
     assert_eq!(ab[0].label(), "U(a, b)");
 }
@@ -88,7 +109,9 @@ fn commutative_bitwise_ascending_and_batch_independent() {
 fn scale_equivariant() {
     let model = UnionModel::embedded().unwrap();
     for p in vectors().iter().take(10) {
-        let u = model.union(&spectrum(&p.0, "a"), &spectrum(&p.1, "b")).unwrap();
+        let u = model
+            .union(&spectrum(&p.0, "a"), &spectrum(&p.1, "b"))
+            .unwrap();
         // A mesh scaled by 1000 has eigenvalues divided by 1e6.
         let scaled = |x: &[f64]| x.iter().map(|v| v / 1e6).collect::<Vec<_>>();
         let us = model
@@ -106,45 +129,75 @@ fn other_recipes_and_bad_spectra_are_refused() {
     let good = spectrum(&(1..=20).map(f64::from).collect::<Vec<_>>(), "good.obj");
     let k30 = Spectrum::new(
         (1..=30).map(f64::from).collect(),
-        Recipe { k: 30, ..Recipe::default() },
+        Recipe {
+            k: 30,
+            ..Recipe::default()
+        },
         "k30.json",
     );
     let e = model.union(&good, &k30).unwrap_err();
     assert!(matches!(e, UnionError::Recipe { .. }), "{e:?}");
     let message = e.to_string();
-    assert!(message.contains("k30.json") && message.contains("k = 30"), "{message}");
+    assert!(
+        message.contains("k30.json") && message.contains("k = 30"),
+        "{message}"
+    );
     assert!(message.contains("-k 20"), "{message}");
 
     let consistent = Spectrum::new(
         good.eigenvalues.clone(),
-        Recipe { mass: MassKind::Consistent, ..Recipe::default() },
+        Recipe {
+            mass: MassKind::Consistent,
+            ..Recipe::default()
+        },
         "consistent.json",
     );
     let message = model.union(&consistent, &good).unwrap_err().to_string();
-    assert!(message.contains("consistent mass") && message.contains("--mass lumped"), "{message}");
+    assert!(
+        message.contains("consistent mass") && message.contains("--mass lumped"),
+        "{message}"
+    );
 
     let mut unsorted = good.clone();
     unsorted.eigenvalues.swap(3, 4);
-    assert!(matches!(model.union(&good, &unsorted), Err(UnionError::NotAscending { .. })));
+    assert!(matches!(
+        model.union(&good, &unsorted),
+        Err(UnionError::NotAscending { .. })
+    ));
     let short = spectrum(&[1.0, 2.0], "short");
-    assert!(matches!(model.union(&good, &short), Err(UnionError::Length { .. })));
+    assert!(matches!(
+        model.union(&good, &short),
+        Err(UnionError::Length { .. })
+    ));
     let mut nan = good.clone();
     nan.eigenvalues[0] = f64::NAN;
-    assert!(matches!(model.union(&good, &nan), Err(UnionError::NonFinite { .. })));
+    assert!(matches!(
+        model.union(&good, &nan),
+        Err(UnionError::NonFinite { .. })
+    ));
     let zero = spectrum(&[0.0; 20], "zero");
-    assert!(matches!(model.union(&zero, &zero), Err(UnionError::ZeroScale { .. })));
+    assert!(matches!(
+        model.union(&zero, &zero),
+        Err(UnionError::ZeroScale { .. })
+    ));
 }
 
 #[test]
 fn the_placeholder_says_so_and_files_load_too() {
     let model = UnionModel::embedded().unwrap();
-    assert!(model.info().placeholder.is_some(), "update this test when the trained model lands");
+    assert!(
+        model.info().placeholder.is_some(),
+        "update this test when the trained model lands"
+    );
     assert_eq!(model.contract().recipe, Recipe::default());
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/union.onnx");
     let from_file = UnionModel::from_file(path.as_ref()).unwrap();
     assert_eq!(from_file.info().source, path);
     let missing = UnionModel::from_file("no/such/model.onnx".as_ref()).unwrap_err();
-    assert!(missing.to_string().contains("no/such/model.onnx"), "{missing}");
+    assert!(
+        missing.to_string().contains("no/such/model.onnx"),
+        "{missing}"
+    );
     let garbage = UnionModel::from_bytes(b"not a model", "garbage.onnx").unwrap_err();
     assert!(garbage.to_string().starts_with("garbage.onnx"), "{garbage}");
 }
@@ -153,7 +206,11 @@ fn the_placeholder_says_so_and_files_load_too() {
 fn chain_folds_left_in_the_asked_order() {
     let model = UnionModel::embedded().unwrap();
     let v = vectors();
-    let parts = vec![spectrum(&v[0].0, "p0"), spectrum(&v[0].1, "p1"), spectrum(&v[1].0, "p2")];
+    let parts = vec![
+        spectrum(&v[0].0, "p0"),
+        spectrum(&v[0].1, "p1"),
+        spectrum(&v[1].0, "p2"),
+    ];
     let c = union::chain(&model, &parts, union::Order::Given).unwrap();
     assert_eq!(c.order, [0, 1, 2]);
     assert_eq!(c.steps.len(), 2);
@@ -163,7 +220,11 @@ fn chain_folds_left_in_the_asked_order() {
     assert_eq!(c.union.eigenvalues, by_hand.eigenvalues);
     assert_eq!(c.union.label(), "U(U(p0, p1), p2)");
     let c = union::chain(&model, &parts, union::Order::Area).unwrap();
-    let areas: Vec<f64> = c.order.iter().map(|&i| parts[i].weyl_area().unwrap()).collect();
+    let areas: Vec<f64> = c
+        .order
+        .iter()
+        .map(|&i| parts[i].weyl_area().unwrap())
+        .collect();
     assert!(areas.windows(2).all(|w| w[0] >= w[1]), "{areas:?}");
     assert!(matches!(
         union::chain(&model, &parts[..1], union::Order::Given),

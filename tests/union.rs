@@ -1,0 +1,280 @@
+//! End-to-end tests of `specunion union` and `specunion chain`: the real binary on real meshes,
+//! with the embedded (placeholder) model. They test the contract, not accuracy.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn specunion(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_specunion"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn mesh(name: &str) -> String {
+    repo()
+        .join("tests/data/peer")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("specunion-union-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn ok(output: &Output) -> &Output {
+    assert!(
+        output.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+fn json(output: &Output) -> Value {
+    serde_json::from_slice(&ok(output).stdout).unwrap_or_else(|e| {
+        panic!(
+            "not JSON ({e}): {}",
+            String::from_utf8_lossy(&output.stdout)
+        )
+    })
+}
+
+fn eigenvalues(v: &Value) -> Vec<f64> {
+    v["eigenvalues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+/// An OFF file with every coordinate multiplied by `s`.
+fn scaled_off(src: &str, s: f64, dst: &Path) {
+    let text = std::fs::read_to_string(src).unwrap();
+    let mut lines = text
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+    let header = lines.next().unwrap();
+    let counts = lines.next().unwrap();
+    let nv: usize = counts.split_whitespace().next().unwrap().parse().unwrap();
+    let mut out = format!("{header}\n{counts}\n");
+    for _ in 0..nv {
+        let xyz: Vec<String> = lines
+            .next()
+            .unwrap()
+            .split_whitespace()
+            .map(|x| format!("{:e}", x.parse::<f64>().unwrap() * s))
+            .collect();
+        out.push_str(&xyz.join(" "));
+        out.push('\n');
+    }
+    for l in lines {
+        out.push_str(l);
+        out.push('\n');
+    }
+    std::fs::write(dst, out).unwrap();
+}
+
+#[test]
+fn union_of_two_meshes_is_commutative_ascending_and_says_placeholder() {
+    let (a, b) = (mesh("bumpy_cap.off"), mesh("hemisphere.off"));
+    let ab = specunion(&["union", "--format", "json", &a, &b]);
+    let ba = specunion(&["union", "--format", "json", &b, &a]);
+    let (ab, ba) = (json(&ab), json(&ba));
+    assert_eq!(
+        eigenvalues(&ab),
+        eigenvalues(&ba),
+        "U(A, B) != U(B, A) bitwise"
+    );
+    let l = eigenvalues(&ab);
+    assert_eq!(l.len(), 20);
+    assert!(l.windows(2).all(|w| w[0] <= w[1]), "{l:?}");
+    assert_eq!(ab["inputs"][0]["path"], a.as_str());
+    assert_eq!(ab["inputs"][0]["source"], "mesh");
+    assert_eq!(ab["model"]["source"], "embedded");
+    assert!(ab["model"]["placeholder"].is_string());
+    let text = specunion(&["union", &a, &b]);
+    let stdout = String::from_utf8_lossy(&ok(&text).stdout).into_owned();
+    assert!(
+        stdout.contains("PLACEHOLDER") && stdout.contains("λ (k = 20"),
+        "{stdout}"
+    );
+    assert!(String::from_utf8_lossy(&text.stderr).contains("placeholder"));
+}
+
+#[test]
+fn meshes_scaled_by_1000_divide_the_union_by_a_million() {
+    let dir = scratch("scale");
+    let (a, b) = (mesh("bumpy_cap.off"), mesh("disk.off"));
+    let (sa, sb) = (dir.join("a_mm.off"), dir.join("b_mm.off"));
+    scaled_off(&a, 1000.0, &sa);
+    scaled_off(&b, 1000.0, &sb);
+    let u = eigenvalues(&json(&specunion(&["union", "--format", "json", &a, &b])));
+    let us = eigenvalues(&json(&specunion(&[
+        "union",
+        "--format",
+        "json",
+        sa.to_str().unwrap(),
+        sb.to_str().unwrap(),
+    ])));
+    for (x, y) in u.iter().zip(&us) {
+        assert!((x / 1e6 - y).abs() <= 1e-5 * y.abs(), "{x} / 1e6 vs {y}");
+    }
+}
+
+#[test]
+fn spectrum_json_inputs_match_meshes_and_other_recipes_are_refused() {
+    let dir = scratch("json");
+    let (a, b) = (mesh("bumpy_cap.off"), mesh("hemisphere.off"));
+    let ja = dir.join("a.json");
+    ok(&specunion(&[
+        "spectrum",
+        "--format",
+        "json",
+        "-o",
+        ja.to_str().unwrap(),
+        &a,
+    ]));
+    let from_mesh = eigenvalues(&json(&specunion(&["union", "--format", "json", &a, &b])));
+    let mixed = json(&specunion(&[
+        "union",
+        "--format",
+        "json",
+        ja.to_str().unwrap(),
+        &b,
+    ]));
+    assert_eq!(eigenvalues(&mixed), from_mesh);
+    assert_eq!(mixed["inputs"][0]["source"], "spectrum-json");
+
+    let k30 = dir.join("k30.json");
+    ok(&specunion(&[
+        "spectrum",
+        "--format",
+        "json",
+        "-k",
+        "30",
+        "-o",
+        k30.to_str().unwrap(),
+        &a,
+    ]));
+    let refused = specunion(&["union", k30.to_str().unwrap(), &b]);
+    assert!(!refused.status.success());
+    let message = String::from_utf8_lossy(&refused.stderr).into_owned();
+    assert!(
+        message.contains("k = 30") && message.contains("-k 20"),
+        "{message}"
+    );
+
+    let consistent = dir.join("consistent.json");
+    ok(&specunion(&[
+        "spectrum",
+        "--format",
+        "json",
+        "--mass",
+        "consistent",
+        "-o",
+        consistent.to_str().unwrap(),
+        &a,
+    ]));
+    let refused = specunion(&["union", &b, consistent.to_str().unwrap()]);
+    assert!(!refused.status.success());
+    let message = String::from_utf8_lossy(&refused.stderr).into_owned();
+    assert!(
+        message.contains("consistent mass") && message.contains("--mass lumped"),
+        "{message}"
+    );
+}
+
+#[test]
+fn pairs_from_csv_and_jsonl_match_single_unions() {
+    let dir = scratch("pairs");
+    let (a, b, c) = (
+        mesh("bumpy_cap.off"),
+        mesh("hemisphere.off"),
+        mesh("disk.off"),
+    );
+    let csv = dir.join("pairs.csv");
+    std::fs::write(&csv, format!("a,b\n{a},{b}\n{b},{c}\nmissing.off,{a}\n")).unwrap();
+    let jsonl = dir.join("pairs.jsonl");
+    std::fs::write(
+        &jsonl,
+        format!("{{\"a\": \"{a}\", \"b\": \"{b}\"}}\n{{\"a\": \"{b}\", \"b\": \"{c}\"}}\n"),
+    )
+    .unwrap();
+    let out = specunion(&["union", "--pairs", csv.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1), "one pair has a missing file");
+    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3);
+    assert!(lines[2]["error"].as_str().unwrap().contains("missing.off"));
+    let single = eigenvalues(&json(&specunion(&["union", "--format", "json", &b, &c])));
+    assert_eq!(eigenvalues(&lines[1]), single);
+    let out = json_lines(&specunion(&["union", "--pairs", jsonl.to_str().unwrap()]));
+    assert_eq!(eigenvalues(&out[0]), eigenvalues(&lines[0]));
+    assert_eq!(eigenvalues(&out[1]), single);
+}
+
+fn json_lines(output: &Output) -> Vec<Value> {
+    String::from_utf8_lossy(&ok(output).stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn chain_folds_left_and_reports_its_order() {
+    let (a, b, c) = (
+        mesh("disk.off"),
+        mesh("bumpy_cap.off"),
+        mesh("hemisphere.off"),
+    );
+    let chain = json(&specunion(&["chain", "--format", "json", &a, &b, &c]));
+    assert_eq!(chain["folded"], serde_json::json!([a, b, c]));
+    assert_eq!(chain["steps"].as_array().unwrap().len(), 2);
+    // The first step is U(a, b); the chain's result is the last step.
+    let ab = eigenvalues(&json(&specunion(&["union", "--format", "json", &a, &b])));
+    assert_eq!(eigenvalues(&chain["steps"][0]), ab);
+    assert_eq!(eigenvalues(&chain["steps"][1]), eigenvalues(&chain));
+    let by_area = json(&specunion(&[
+        "chain", "--format", "json", "--order", "area", &a, &b, &c,
+    ]));
+    let areas: Vec<f64> = by_area["weyl_areas"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let folded: Vec<&str> = by_area["folded"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    let area_of = |p: &str| areas[[&a, &b, &c].iter().position(|q| q.as_str() == p).unwrap()];
+    assert!(
+        folded.windows(2).all(|w| area_of(w[0]) >= area_of(w[1])),
+        "{folded:?} {areas:?}"
+    );
+    let verbose = specunion(&["chain", "--verbose", &a, &b, &c]);
+    let text = String::from_utf8_lossy(&ok(&verbose).stdout).into_owned();
+    assert!(text.contains("step 1") && text.contains("step 2"), "{text}");
+    let one = specunion(&["chain", &a]);
+    assert_eq!(
+        one.status.code(),
+        Some(2),
+        "a chain of one part is a usage error"
+    );
+}
