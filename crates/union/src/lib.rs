@@ -25,9 +25,40 @@
 //! # Ok::<(), union::UnionError>(())
 //! ```
 //!
-//! # Speed: tract or a native forward pass
+//! # Chain and associativity
 //!
-//! See the section at the end of this comment (filled from `benches/compare_union.py`).
+//! The operator is commutative by construction (z = T_A(x1, x2) + T_A(x2, x1); float addition
+//! commutes, so U(A, B) and U(B, A) are bitwise equal, tested) but nothing makes it associative:
+//! U(U(A, B), C) and U(A, U(B, C)) differ. No trained model exists yet, so there are no measured
+//! associativity numbers; the training report is to give the gap between fold orders on its test
+//! sets, and this section is to quote it. [`Order::Area`] (largest part first) is offered because
+//! each step then adds a smaller part to a larger whole.
+//!
+//! # Speed: tract or a native forward pass (decision pending)
+//!
+//! Measured by `benches/compare_union.py` (tables in `benches/RESULTS.md`) on the placeholder,
+//! which has the shipped graph: 7369 ONNX nodes (nn.Transformer exported without the fused fast
+//! path), 1774 after tract's declutter (45 Softmax over rows of 20, 258 EinSum, 81 LayerNorm).
+//! On the shared 2-core development machine (load average 4–5, so absolute numbers are low and the
+//! 2-thread rows unreliable), pairs per second, tract / onnxruntime 1.32:
+//!
+//! | batch | threads | tract | onnxruntime |
+//! |---:|---:|---:|---:|
+//! | 1 | 1 | 60–88 | 211–318 |
+//! | 1024 | 1 | 78–125 | 606–688 |
+//!
+//! tract 0.23 is 3.5–8× slower, as the prototype found. Tried: tract's `into_optimized` (used);
+//! a fixed batch instead of the symbolic one (batch 1 and 256 concretized before optimizing:
+//! 80 pairs/s both, no gain); batching itself barely helps tract (1.4×) while it gives
+//! onnxruntime 2–3×, so the cost is per-node work that does not amortize over rows. Loading and
+//! optimizing the graph takes 1.5–2.4 s, paid once per process ([`UnionModel::embedded`] caches it).
+//! Decision: tract misses the target by far, so the plan is the native forward pass of this
+//! fixed architecture (f32, weights read from the ONNX initializers, tested against tract to 1e-5);
+//! it is not written yet. Until then inference runs on tract and is correct but slow.
+//!
+//! Parity (tests/contract.rs): tract reproduces the committed PyTorch vectors to 3.1e-4 absolute,
+//! 3.4e-6 relative (outputs up to 456, where one f32 ulp is 3e-5; onnxruntime itself is 6.1e-5
+//! absolute, 5e-7 relative from PyTorch), so the test bounds |Δ| / max(1, |λ|) by 1e-5.
 
 pub mod chain;
 pub mod contract;
