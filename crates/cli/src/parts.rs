@@ -13,18 +13,10 @@ use spectrum::{
 use crate::spectrum_cmd::{compute, Robust};
 
 /// How mesh inputs are turned into spectra.
+#[derive(Default)]
 pub struct MeshOptions {
     pub clean: CleanOptions,
     pub eigen: EigenOptions,
-}
-
-impl Default for MeshOptions {
-    fn default() -> Self {
-        MeshOptions {
-            clean: CleanOptions::default(),
-            eigen: EigenOptions::default(),
-        }
-    }
 }
 
 /// One input as reported in JSON `inputs`.

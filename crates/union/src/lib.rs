@@ -9,7 +9,7 @@
 //! with another recipe is refused with the `specunion spectrum` flags that would match.
 //!
 //! [`UnionModel::union`] and [`UnionModel::union_batch`] return spectra whose provenance names
-//! both inputs and the model; [`chain`] folds many parts (the paper's eq. 5). The network is f32;
+//! both inputs and the model; [`chain()`] folds many parts (the paper's eq. 5). The network is f32;
 //! everything around it is f64, and under shared-scale normalization the inputs are divided by
 //! s = max(λA_k, λB_k) in f64 before the cast, so U(cλA, cλB) = c U(λA, λB) to f64 rounding.
 //!

@@ -30,7 +30,7 @@ pub enum Provenance {
         #[serde(skip_serializing_if = "Option::is_none")]
         area: Option<f64>,
     },
-    /// U(inputs[0], inputs[1]) by `model`.
+    /// U(`inputs[0]`, `inputs[1]`) by `model`.
     Union {
         model: Box<ModelInfo>,
         inputs: Box<[Provenance; 2]>,
