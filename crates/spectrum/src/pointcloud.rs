@@ -27,6 +27,14 @@
 //!   boundary gap that straddles the tangent basis's −x direction is never seen and the fan wraps
 //!   across the boundary. We use `θ_first + 2π − θ_last`.
 //!
+//! The sign of a normal is arbitrary but not harmless: it mirrors the tangent frame, which
+//! reverses that point's fan triangles and their order, and around an edge shared by repeated
+//! triangles the tufted cover's gluing and the flips then break ties differently (with the gap
+//! above, a mirrored frame can also see a different gap). On the 2000-point peer cloud, where
+//! 990 normals of a symmetric eigensolver have the other sign than robust-laplacian's, 4 % of
+//! the L entries differ. Reference mode therefore takes the normal from [`crate::svd3`], Eigen's
+//! JacobiSVD as the peer calls it, signs included; the default keeps a 3 × 3 Jacobi eigensolve.
+//!
 //! **Boundary** (for Dirichlet): a point is on the boundary when its fan does not close, which we
 //! decide from the same tangent-plane angles: the neighbours leave an empty angular sector wider than
 //! [`BOUNDARY_GAP`] (120°). On a straight or convex rim the gap is ≥ 180°; one row inside a rim
@@ -244,6 +252,51 @@ pub fn point_cloud_laplacian(
 ) -> Result<CloudLaplacian, PointCloudError> {
     let points = cloud.positions();
     let n = points.len();
+    let LocalFans {
+        triangles,
+        on_boundary,
+        neighbors: k,
+    } = local_fans(cloud, options)?;
+    let tufted = tufted_laplacian(points, &triangles, options.mollify, 1.0 / 3.0)?;
+    let isolated_points = tufted.mass.iter().filter(|&&m| m <= 0.0).count();
+    let mut forest = DisjointSets::new(n);
+    for t in &triangles {
+        forest.union(t[0], t[1]);
+        forest.union(t[1], t[2]);
+    }
+    let components = (0..n)
+        .filter(|&v| tufted.mass[v] > 0.0 && forest.find(v) == v)
+        .count();
+    Ok(CloudLaplacian {
+        stiffness: tufted.stiffness,
+        mass: tufted.mass,
+        on_boundary,
+        neighbors: k,
+        triangles: triangles.len(),
+        isolated_points,
+        components,
+        flips: tufted.stats.flips,
+    })
+}
+
+/// The union of the local Delaunay fans (steps 1–3 of the module documentation).
+#[derive(Debug, Clone)]
+pub struct LocalFans {
+    /// Triangles (i, j, l) of point i's fan, by point and then in fan order (with repeats).
+    pub triangles: Vec<[usize; 3]>,
+    /// Points whose fan does not close.
+    pub on_boundary: Vec<bool>,
+    /// Neighbours used per point (the option, clamped to n − 1).
+    pub neighbors: usize,
+}
+
+/// The local Delaunay fan of every point and their union as a triangle soup.
+pub fn local_fans(
+    cloud: &PointCloud,
+    options: &PointCloudOptions,
+) -> Result<LocalFans, PointCloudError> {
+    let points = cloud.positions();
+    let n = points.len();
     if options.neighbors < 2 {
         return Err(PointCloudError::TooFewNeighbors(options.neighbors));
     }
@@ -267,25 +320,10 @@ pub fn point_cloud_laplacian(
     if triangles.is_empty() {
         return Err(PointCloudError::NoSurface { points: n });
     }
-    let tufted = tufted_laplacian(points, &triangles, options.mollify, 1.0 / 3.0)?;
-    let isolated_points = tufted.mass.iter().filter(|&&m| m <= 0.0).count();
-    let mut forest = DisjointSets::new(n);
-    for t in &triangles {
-        forest.union(t[0], t[1]);
-        forest.union(t[1], t[2]);
-    }
-    let components = (0..n)
-        .filter(|&v| tufted.mass[v] > 0.0 && forest.find(v) == v)
-        .count();
-    Ok(CloudLaplacian {
-        stiffness: tufted.stiffness,
-        mass: tufted.mass,
+    Ok(LocalFans {
+        triangles,
         on_boundary,
         neighbors: k,
-        triangles: triangles.len(),
-        isolated_points,
-        components,
-        flips: tufted.stats.flips,
     })
 }
 
@@ -333,7 +371,9 @@ struct Fan {
     open: bool,
 }
 
-/// The normal at `points[i]` by PCA over its neighbours (see the module documentation).
+/// The normal at `points[i]` by PCA over its neighbours (see the module documentation): the
+/// smallest eigenvector of the covariance, or in reference mode the last left singular vector of
+/// the centred neighbours as Eigen's JacobiSVD gives it.
 fn normal(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool) -> [f64; 3] {
     let k = neighbors.len() as f64;
     let mut c = if reference { [0.0; 3] } else { points[i] };
@@ -343,6 +383,14 @@ fn normal(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool) -
         }
     }
     let c = c.map(|x| x / (k + 1.0));
+    if reference {
+        let columns: Vec<[f64; 3]> = neighbors.iter().map(|&j| sub(points[j], c)).collect();
+        if let Some(u) = crate::svd3::left_singular_vectors(&columns) {
+            let e = [u[0][2], u[1][2], u[2][2]];
+            let len = dot(e, e).sqrt();
+            return e.map(|x| x / len);
+        }
+    }
     let mut cov = [[0.0; 3]; 3];
     for &j in neighbors {
         let v = sub(points[j], c);

@@ -36,8 +36,8 @@ fn reference() -> PointCloudOptions {
 }
 
 /// Compares S (upper triangle, both stored) and the lumped mass with the peer's, entry by entry;
-/// returns (L entries, L entries off by more than 1e-9, M entries off by more than 1e-9 relative).
-fn compare_matrices(s: &Csc, mass: &[f64], peer: &Value, what: &str) -> (usize, usize, usize) {
+/// returns (L entries off by more than 1e-9, M entries off by more than 1e-9 relative).
+fn compare_matrices(s: &Csc, mass: &[f64], peer: &Value, what: &str) -> (usize, usize) {
     let mut ours: Vec<(usize, usize, f64)> = Vec::new();
     let s = s.as_ref();
     for c in 0..s.ncols() {
@@ -93,11 +93,11 @@ fn compare_matrices(s: &Csc, mass: &[f64], peer: &Value, what: &str) -> (usize, 
         .filter(|(x, y)| (*x - *y).abs() > 1e-9 * y.abs())
         .count();
     eprintln!("{what}: {mismatched} of {} L entries and {mass_off} of {} M entries differ (worst L {worst:e})", both.len(), mass.len());
-    (both.len(), mismatched, mass_off)
+    (mismatched, mass_off)
 }
 
 fn assert_matrices_match(s: &Csc, mass: &[f64], peer: &Value, what: &str) {
-    let (_, l_off, m_off) = compare_matrices(s, mass, peer, what);
+    let (l_off, m_off) = compare_matrices(s, mass, peer, what);
     assert_eq!(
         (l_off, m_off),
         (0, 0),
@@ -139,6 +139,11 @@ fn assert_eigenvalues_match(ours: &[f64], peer: &Value, tolerance: f64, what: &s
     }
 }
 
+/// Every L entry and mass agrees with the peer to 1e-9 on this irregular cloud. Before the normals
+/// were taken from Eigen's JacobiSVD (`spectrum::svd3`), 353 of 8004 L entries and 164 of 2000
+/// masses differed: the kNN lists, the normals up to sign and the tufted flips were the peer's
+/// (the peer's `mesh_laplacian` on our triangle soup gave our L exactly), but 990 normals had the
+/// other sign, which reverses those fans and changes how ties among repeated triangles are broken.
 #[test]
 fn cloud_matches_the_peer_entry_by_entry() {
     let peer = &vectors()["cloud"];
@@ -146,11 +151,7 @@ fn cloud_matches_the_peer_entry_by_entry() {
     let (cloud, report) = PointCloud::new(&soup.positions).unwrap();
     assert_eq!(report.duplicate_points + report.non_finite_points, 0);
     let l = point_cloud_laplacian(&cloud, &reference()).unwrap();
-    // The fans and the tufted cover are the peer's; the intrinsic flips on this irregular cloud
-    // (4100 of them, among repeated triangles glued in folds) end in a slightly different
-    // triangulation: 4.4 % of the L entries and 8 % of the masses differ. Not yet explained.
-    let (total, l_off, _) = compare_matrices(&l.stiffness, &l.mass, peer, "cloud");
-    assert!(l_off * 16 < total, "{l_off} of {total} entries differ");
+    assert_matrices_match(&l.stiffness, &l.mass, peer, "cloud");
     let area = l.mass.iter().sum();
     let lap = Laplacian::from_lumped(
         l.stiffness,
@@ -160,7 +161,7 @@ fn cloud_matches_the_peer_entry_by_entry() {
     );
     let ours = neumann(lap, area, 20, LaplacianKind::PointCloud);
     eprintln!("cloud reference λ: {:?}", &ours[..6]);
-    assert_eigenvalues_match(&ours, &peer["neumann"], 2e-3, "cloud");
+    assert_eigenvalues_match(&ours, &peer["neumann"], 1e-8, "cloud");
 
     // The default (translation-invariant normals) is within 0.5 % of the peer on this cloud.
     let (lap, stats) = Laplacian::point_cloud(
