@@ -6,8 +6,8 @@ pybind11), building S and M only (no eigensolve), on Fibonacci spheres of 10k an
                     (single-threaded C++), best and median of N repeats
   specunion         target/release/examples/robust_laplacian_time FILE THREADS N: reads the XYZ
                     file once, then times PointCloud::new + point_cloud_laplacian N times in a rayon
-                    pool of 1 or 2 threads (kNN and fans in parallel; the tufted cover and the flips
-                    are sequential)
+                    pool of 1 or 2 threads (kNN, fans, the tufted cover's gluing, the flip test
+                    and the assembly in parallel; the flips themselves are sequential)
 Also reports the total mass / 4π of each (the peer's is wrong at 100k; see
 crates/spectrum/src/pointcloud.rs). Writes its table into benches/RESULTS.md between
 `<!-- compare_robust.py begin -->` and `<!-- compare_robust.py end -->` (other text kept).
@@ -71,6 +71,7 @@ def main() -> None:
     ap.add_argument("--no-write", action="store_true", help="print only, leave RESULTS.md alone")
     args = ap.parse_args()
     rows = []
+    load_start = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         for n in (10_000, 100_000):
             pts = fibonacci_sphere(n)
@@ -81,6 +82,7 @@ def main() -> None:
             two = time_ours(args.bin, path, 2, args.repeats)
             rows.append((n, peer, one, two))
             print(n, peer, one, two, file=sys.stderr)
+    load_end = os.getloadavg()[0]
     four_pi = 4 * np.pi
     lines = [
         BEGIN,
@@ -89,18 +91,19 @@ def main() -> None:
         "",
         f"`python benches/compare_robust.py --repeats {args.repeats}` on {platform.machine()}, "
         f"{os.cpu_count()} cores (best / median of {args.repeats}; seconds). Fibonacci spheres, "
-        "k = 30 neighbours, mollify 1e-5. The machine was shared with other builds, so the "
-        "2-thread column is noisy.",
+        "k = 30 neighbours, mollify 1e-5. 1-minute load average "
+        f"{load_start:.2f} at the start and {load_end:.2f} at the end (a load above 0 means "
+        "other work shared the cores).",
         "",
         "| points | robust-laplacian (1 thread) | specunion 1 thread | specunion 2 threads "
-        "| speed-up vs peer (1 / 2 threads) | mass / 4π peer | mass / 4π ours |",
-        "|---:|---:|---:|---:|---:|---:|---:|",
+        "| speed-up vs peer (1 / 2 threads) | 2 threads vs 1 | mass / 4π peer | mass / 4π ours |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for n, peer, one, two in rows:
         lines.append(
             f"| {n:,} | {peer[0]:.3f} / {peer[1]:.3f} | {one[0]:.3f} / {one[1]:.3f} | "
             f"{two[0]:.3f} / {two[1]:.3f} | {peer[0] / one[0]:.2f}× / {peer[0] / two[0]:.2f}× | "
-            f"{peer[2] / four_pi:.4f} | {one[2] / four_pi:.4f} |"
+            f"{one[0] / two[0]:.2f}× | {peer[2] / four_pi:.4f} | {one[2] / four_pi:.4f} |"
         )
     lines += ["", END]
     block = "\n".join(lines)

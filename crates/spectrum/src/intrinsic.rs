@@ -14,7 +14,9 @@
 
 use std::collections::VecDeque;
 
-use crate::sparse::{Csc, TripletBuilder};
+use rayon::prelude::*;
+
+use crate::sparse::{from_compressed, Csc};
 
 /// See the module documentation.
 #[derive(Debug, Clone)]
@@ -52,6 +54,31 @@ impl CoverMesh {
             edge: vec![usize::MAX; h],
             edge_halfedge: Vec::with_capacity(h / 2),
             length: Vec::with_capacity(h / 2),
+        }
+    }
+
+    /// A glued mesh: halfedge `3f + j` is corner j of face f and runs from `tail[3f + j]`;
+    /// `twin`, `edge` per halfedge, one halfedge and the length per edge.
+    pub fn from_parts(
+        tail: Vec<usize>,
+        twin: Vec<usize>,
+        edge: Vec<usize>,
+        edge_halfedge: Vec<usize>,
+        length: Vec<f64>,
+    ) -> Self {
+        debug_assert!(tail.len() % 3 == 0 && twin.len() == tail.len() && edge.len() == tail.len());
+        debug_assert!(edge_halfedge.len() == length.len());
+        let next = (0..tail.len())
+            .into_par_iter()
+            .map(|h| h - h % 3 + (h % 3 + 1) % 3)
+            .collect();
+        Self {
+            next,
+            tail,
+            twin,
+            edge,
+            edge_halfedge,
+            length,
         }
     }
 
@@ -159,14 +186,31 @@ impl CoverMesh {
 
     /// Flips edges until every weight is at least `−eps` (a FIFO queue over all edges, refilled
     /// with the four neighbours of each flipped edge). Returns the number of flips.
+    ///
+    /// The queue starts with every edge in index order. Which of them fail the test before any
+    /// flip is decided in parallel; the serial pass then re-tests only those and the edges next
+    /// to a flip since (their weight may have changed), so the flips and their order are those of
+    /// the plain serial queue.
     pub fn flip_to_delaunay(&mut self, eps: f64) -> usize {
         let m = self.edge_count();
-        let mut queue: VecDeque<usize> = (0..m).collect();
+        let mut suspect: Vec<bool> = (0..m)
+            .into_par_iter()
+            .map(|e| self.weight(e) < -eps)
+            .collect();
+        let mut queue: VecDeque<usize> = VecDeque::new();
         let mut queued = vec![true; m];
         let mut flips = 0;
-        while let Some(e) = queue.pop_front() {
+        let mut first_pass = 0..m;
+        loop {
+            let e = match first_pass.next() {
+                Some(e) => e,
+                None => match queue.pop_front() {
+                    Some(e) => e,
+                    None => break,
+                },
+            };
             queued[e] = false;
-            if !self.flip_if_not_delaunay(e, eps) {
+            if !suspect[e] || !self.flip_if_not_delaunay(e, eps) {
                 continue;
             }
             flips += 1;
@@ -180,6 +224,7 @@ impl CoverMesh {
             ];
             for n in around {
                 let ne = self.edge[n];
+                suspect[ne] = true;
                 if !queued[ne] {
                     queued[ne] = true;
                     queue.push_back(ne);
@@ -191,38 +236,146 @@ impl CoverMesh {
 
     /// The cotan Laplacian and lumped mass on `vertex_count` vertices, both times `scale`;
     /// `None` if a face has zero area or a weight is not finite.
+    ///
+    /// Faces and edges are evaluated in parallel; every sum is taken in a fixed order (masses
+    /// by face in order of their smallest halfedge, matrix entries by edge index), so the result
+    /// does not depend on the number of threads. Self-loops add nothing (`w − w + w − w = 0`).
     pub fn assemble(&self, vertex_count: usize, scale: f64) -> Option<(Csc, Vec<f64>)> {
+        let h_count = self.next.len();
+        // A face is listed at its smallest halfedge.
+        let thirds: Vec<f64> = (0..h_count)
+            .into_par_iter()
+            .map(|h| {
+                let h1 = self.next[h];
+                if h < h1 && h < self.next[h1] {
+                    self.area_at(h) / 3.0
+                } else {
+                    f64::NAN // not a face's first halfedge (NaN is never > 0 below)
+                }
+            })
+            .collect();
         let mut mass = vec![0.0; vertex_count];
-        let mut seen = vec![false; self.next.len()];
-        for h in 0..self.next.len() {
-            if seen[h] {
+        for (h, &third) in thirds.iter().enumerate() {
+            let h1 = self.next[h];
+            if !(h < h1 && h < self.next[h1]) {
                 continue;
             }
-            let third = self.area_at(h) / 3.0;
             if !(third > 0.0) {
                 return None;
             }
             let mut g = h;
             for _ in 0..3 {
-                seen[g] = true;
                 mass[self.tail[g]] += scale * third;
                 g = self.next[g];
             }
         }
-        let mut builder = TripletBuilder::new(vertex_count, 4 * self.edge_count());
-        for e in 0..self.edge_count() {
-            let w = scale * self.weight(e);
-            if !w.is_finite() {
-                return None;
-            }
-            let h = self.edge_halfedge[e];
-            let (i, j) = (self.tail[h], self.tail[self.twin[h]]);
-            builder.push(i, i, w);
-            builder.push(j, j, w);
-            builder.push(i, j, -w);
-            builder.push(j, i, -w);
+        let weights: Vec<f64> = (0..self.edge_count())
+            .into_par_iter()
+            .map(|e| scale * self.weight(e))
+            .collect();
+        if !weights.iter().all(|w| w.is_finite()) {
+            return None;
         }
-        Some((builder.build(), mass))
+        // Off-diagonal entries grouped by column, by edge index within a column: a counting
+        // sort, split over ranges of columns (each range scans all edges).
+        let ends: Vec<(usize, usize)> = self
+            .edge_halfedge
+            .par_iter()
+            .map(|&h| (self.tail[h], self.tail[self.twin[h]]))
+            .collect();
+        let parts = rayon::current_num_threads().clamp(1, vertex_count.max(1));
+        let bounds: Vec<usize> = (0..=parts).map(|p| p * vertex_count / parts).collect();
+        let counts: Vec<Vec<usize>> = (0..parts)
+            .into_par_iter()
+            .map(|p| {
+                let range = bounds[p]..bounds[p + 1];
+                let mut count = vec![0usize; range.len()];
+                for &(i, j) in ends.iter().filter(|(i, j)| i != j) {
+                    for v in [i, j] {
+                        if range.contains(&v) {
+                            count[v - range.start] += 1;
+                        }
+                    }
+                }
+                count
+            })
+            .collect();
+        let mut start = Vec::with_capacity(vertex_count + 1);
+        start.push(0usize);
+        for &c in counts.iter().flatten() {
+            start.push(start[start.len() - 1] + c);
+        }
+        drop(counts);
+        let mut entries = vec![(0usize, 0.0f64); start[vertex_count]];
+        let mut ranges: Vec<&mut [(usize, f64)]> = Vec::with_capacity(parts);
+        let mut rest = entries.as_mut_slice();
+        for p in 0..parts {
+            let (range, tail) = rest.split_at_mut(start[bounds[p + 1]] - start[bounds[p]]);
+            ranges.push(range);
+            rest = tail;
+        }
+        ranges.into_par_iter().enumerate().for_each(|(p, out)| {
+            let range = bounds[p]..bounds[p + 1];
+            let base = start[range.start];
+            let mut fill: Vec<usize> = start[range.clone()].iter().map(|s| s - base).collect();
+            for (e, &(i, j)) in ends.iter().enumerate().filter(|(_, (i, j))| i != j) {
+                for (v, other) in [(i, j), (j, i)] {
+                    if range.contains(&v) {
+                        out[fill[v - range.start]] = (other, weights[e]);
+                        fill[v - range.start] += 1;
+                    }
+                }
+            }
+        });
+        // Each column: rows sorted (stable), duplicates summed in edge order, the diagonal
+        // Σ w inserted in place.
+        let mut slices: Vec<&mut [(usize, f64)]> = Vec::with_capacity(vertex_count);
+        let mut rest = entries.as_mut_slice();
+        for v in 0..vertex_count {
+            let (column, tail) = rest.split_at_mut(start[v + 1] - start[v]);
+            slices.push(column);
+            rest = tail;
+        }
+        let columns: Vec<Vec<(usize, f64)>> = slices
+            .into_par_iter()
+            .enumerate()
+            .map(|(c, column)| {
+                let diagonal: f64 = column.iter().map(|&(_, w)| w).sum();
+                column.sort_by_key(|&(r, _)| r);
+                let mut out: Vec<(usize, f64)> = Vec::with_capacity(column.len() + 1);
+                let mut diagonal_done = column.is_empty();
+                for &(r, w) in column.iter() {
+                    if !diagonal_done && r > c {
+                        out.push((c, diagonal));
+                        diagonal_done = true;
+                    }
+                    match out.last_mut() {
+                        Some(last) if last.0 == r => last.1 -= w,
+                        _ => out.push((r, -w)),
+                    }
+                }
+                if !diagonal_done {
+                    out.push((c, diagonal));
+                }
+                out
+            })
+            .collect();
+        let mut col_ptr = Vec::with_capacity(vertex_count + 1);
+        col_ptr.push(0);
+        let nnz: usize = columns.iter().map(Vec::len).sum();
+        let mut row_idx = Vec::with_capacity(nnz);
+        let mut values = Vec::with_capacity(nnz);
+        for column in &columns {
+            for &(r, v) in column {
+                row_idx.push(r);
+                values.push(v);
+            }
+            col_ptr.push(row_idx.len());
+        }
+        Some((
+            from_compressed(vertex_count, col_ptr, row_idx, values),
+            mass,
+        ))
     }
 }
 

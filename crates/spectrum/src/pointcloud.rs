@@ -132,7 +132,7 @@ impl PointCloud {
         report.non_finite_points = points.len() - finite.len();
         let key = |p: &[f64; 3]| p.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
         let mut order = finite.clone();
-        order.sort_unstable_by_key(|&i| (key(&points[i]), i));
+        order.par_sort_unstable_by_key(|&i| (key(&points[i]), i));
         let mut keep = vec![false; points.len()];
         for (w, &i) in order.iter().enumerate() {
             keep[i] = w == 0 || key(&points[order[w - 1]]) != key(&points[i]);
@@ -629,6 +629,60 @@ mod tests {
             assert_eq!(l.on_boundary[v], rim.contains(&v), "point {v}");
         }
         assert_eq!(l.components, 1);
+    }
+
+    #[test]
+    fn the_result_does_not_depend_on_the_thread_count() {
+        // A jittered sphere (irregular, so the flips and the repeated-triangle ties are exercised).
+        let mut state = 99u64;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pts: Vec<[f64; 3]> = (0..6000)
+            .map(|_| {
+                let z = 2.0 * uniform() - 1.0;
+                let phi = 2.0 * std::f64::consts::PI * uniform();
+                let r = (1.0 - z * z).sqrt();
+                [r * phi.cos(), r * phi.sin(), z]
+            })
+            .collect();
+        let (cloud, _) = PointCloud::new(&pts).unwrap();
+        let run = |threads: usize, reference: bool| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let options = PointCloudOptions {
+                reference,
+                parallel: threads > 1,
+                ..Default::default()
+            };
+            let l = pool
+                .install(|| point_cloud_laplacian(&cloud, &options))
+                .unwrap();
+            let s = l.stiffness.as_ref();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            (
+                s.col_ptr().to_vec(),
+                s.row_idx().to_vec(),
+                bits(s.val()),
+                bits(&l.mass),
+                l.flips,
+            )
+        };
+        for reference in [false, true] {
+            let one = run(1, reference);
+            assert!(one.4 > 0, "no flips to test");
+            for threads in [2, 3] {
+                assert!(
+                    one == run(threads, reference),
+                    "{threads} threads, {reference}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -92,6 +92,17 @@ impl TripletBuilder {
     }
 }
 
+/// The `n × n` matrix with the given compressed columns (row indices sorted within each column).
+pub fn from_compressed(
+    n: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+) -> Csc {
+    let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+    SparseColMat::new(symbolic, values)
+}
+
 /// The principal submatrix `A[keep, keep]`, where `new_index[i]` is `Some(j)` for the kept rows and
 /// columns (renumbered `j`) and `None` for the dropped ones.
 pub fn principal_submatrix(a: &Csc, new_index: &[Option<usize>], new_n: usize) -> Csc {

@@ -17,6 +17,8 @@
 //! Cost O(F log F) plus the flips (a few per edge in practice). On a clean manifold mesh of
 //! Delaunay triangles the result is the cotangent Laplacian with lumped mass.
 
+use rayon::prelude::*;
+
 use crate::boundary::boundary_vertices;
 use crate::intrinsic::{tangent_basis, CoverMesh};
 use crate::io::PolygonSoup;
@@ -264,10 +266,10 @@ pub fn tufted_laplacian(
             }
         }
     }
-    let edges = SoupEdges::new(triangles);
+    let edges = SoupEdges::new(positions.len(), triangles);
     let mut lengths: Vec<f64> = edges
         .vertices
-        .iter()
+        .par_iter()
         .map(|&[a, b]| norm(sub(positions[a], positions[b])))
         .collect();
     let mollification = if mollify > 0.0 {
@@ -296,29 +298,72 @@ struct SoupEdges {
     vertices: Vec<[usize; 2]>,
     /// `of_corner[3t + i]` is the edge from `triangles[t][i]` to `triangles[t][(i + 1) % 3]`.
     of_corner: Vec<usize>,
+    /// The corners of edge e, ascending, are `corners[corner_start[e]..corner_start[e + 1]]`.
+    corners: Vec<usize>,
+    corner_start: Vec<usize>,
 }
 
 impl SoupEdges {
-    fn new(triangles: &[[usize; 3]]) -> Self {
-        let mut keyed: Vec<([usize; 2], usize)> = Vec::with_capacity(3 * triangles.len());
-        for (t, tri) in triangles.iter().enumerate() {
-            for i in 0..3 {
-                let (a, b) = (tri[i], tri[(i + 1) % 3]);
-                keyed.push(([a.min(b), a.max(b)], 3 * t + i));
+    /// A counting sort of the corners by their edge's smaller vertex, then a sort by the larger
+    /// one within each bucket (in parallel); O(F).
+    fn new(vertex_count: usize, triangles: &[[usize; 3]]) -> Self {
+        let key = |corner: usize| {
+            let tri = &triangles[corner / 3];
+            let (a, b) = (tri[corner % 3], tri[(corner % 3 + 1) % 3]);
+            (a.min(b), a.max(b))
+        };
+        let corners = 3 * triangles.len();
+        let mut start = vec![0usize; vertex_count + 1];
+        for corner in 0..corners {
+            start[key(corner).0 + 1] += 1;
+        }
+        for v in 0..vertex_count {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut bucketed = vec![(0usize, 0usize); corners]; // (larger vertex, corner)
+        for corner in 0..corners {
+            let (a, b) = key(corner);
+            bucketed[fill[a]] = (b, corner);
+            fill[a] += 1;
+        }
+        drop(fill);
+        // Within a bucket corners are ascending; a stable sort by the larger vertex keeps that.
+        let mut buckets: Vec<&mut [(usize, usize)]> = Vec::with_capacity(vertex_count);
+        let mut rest = bucketed.as_mut_slice();
+        for v in 0..vertex_count {
+            let (bucket, tail) = rest.split_at_mut(start[v + 1] - start[v]);
+            buckets.push(bucket);
+            rest = tail;
+        }
+        buckets
+            .into_par_iter()
+            .for_each(|bucket| bucket.sort_by_key(|&(b, _)| b));
+        let mut vertices: Vec<[usize; 2]> = Vec::with_capacity(corners / 2 + 1);
+        let mut of_corner = vec![0; corners];
+        let mut corner_start = Vec::with_capacity(corners / 2 + 2);
+        for a in 0..vertex_count {
+            let mut last = usize::MAX;
+            for (at, &(b, corner)) in bucketed
+                .iter()
+                .enumerate()
+                .take(start[a + 1])
+                .skip(start[a])
+            {
+                if b != last {
+                    vertices.push([a, b]);
+                    corner_start.push(at);
+                    last = b;
+                }
+                of_corner[corner] = vertices.len() - 1;
             }
         }
-        keyed.sort_unstable();
-        let mut vertices: Vec<[usize; 2]> = Vec::with_capacity(keyed.len() / 2 + 1);
-        let mut of_corner = vec![0; keyed.len()];
-        for (key, corner) in keyed {
-            if vertices.last() != Some(&key) {
-                vertices.push(key);
-            }
-            of_corner[corner] = vertices.len() - 1;
-        }
+        corner_start.push(corners);
         Self {
             vertices,
             of_corner,
+            corners: bucketed.into_iter().map(|(_, corner)| corner).collect(),
+            corner_start,
         }
     }
 }
@@ -327,20 +372,20 @@ impl SoupEdges {
 fn mollify_lengths(lengths: &mut [f64], of_corner: &[usize], factor: f64) -> f64 {
     let mean = lengths.iter().sum::<f64>() / lengths.len() as f64;
     let delta = factor * mean;
-    let mut eps = 0.0f64;
-    for corners in of_corner.chunks_exact(3) {
-        let l = [
-            lengths[corners[0]],
-            lengths[corners[1]],
-            lengths[corners[2]],
-        ];
-        for i in 0..3 {
-            eps = eps.max(l[(i + 2) % 3] - l[i] - l[(i + 1) % 3] + delta);
-        }
-    }
-    for l in lengths.iter_mut() {
-        *l += eps;
-    }
+    let eps = of_corner
+        .par_chunks_exact(3)
+        .map(|corners| {
+            let l = [
+                lengths[corners[0]],
+                lengths[corners[1]],
+                lengths[corners[2]],
+            ];
+            (0..3).fold(0.0f64, |eps, i| {
+                eps.max(l[(i + 2) % 3] - l[i] - l[(i + 1) % 3] + delta)
+            })
+        })
+        .reduce(|| 0.0, f64::max);
+    lengths.par_iter_mut().for_each(|l| *l += eps);
     eps
 }
 
@@ -352,105 +397,173 @@ fn build_cover(
     edges: &SoupEdges,
     lengths: &[f64],
 ) -> CoverMesh {
-    let f = triangles.len();
-    let mut faces = Vec::with_capacity(2 * f);
-    for t in triangles {
-        faces.push(*t);
-        faces.push([t[0], t[2], t[1]]);
+    // Cover face 2t is triangle t, face 2t + 1 is (t0, t2, t1): halfedge 6t + r.
+    let tail: Vec<usize> = (0..6 * triangles.len())
+        .into_par_iter()
+        .map(|h| {
+            let t = &triangles[h / 6];
+            [t[0], t[1], t[2], t[0], t[2], t[1]][h % 6]
+        })
+        .collect();
+    let (by_edge, start) = (&edges.corners, &edges.corner_start);
+    // geometry-central numbers edges by first use (`by_edge` lists each edge's corners in
+    // ascending order, so that is the edge's first corner).
+    let order: Vec<usize> = (0..edges.of_corner.len())
+        .filter_map(|corner| {
+            let e = edges.of_corner[corner];
+            (by_edge[start[e]] == corner).then_some(e)
+        })
+        .collect();
+    // The gluing around each edge is independent of the others: chunks of a fixed size (so the
+    // result does not depend on the thread count) in parallel.
+    const CHUNK: usize = 4096;
+    let chunks: Vec<(Vec<Glue>, Vec<Glue>)> = order
+        .par_chunks(CHUNK)
+        .map(|chunk| {
+            let mut finals = Vec::with_capacity(chunk.len());
+            let mut later = Vec::with_capacity(2 * chunk.len());
+            let mut scratch = (Vec::new(), Vec::new());
+            for &e in chunk {
+                let corners = &by_edge[start[e]..start[e + 1]];
+                glue_around_edge(
+                    positions,
+                    triangles,
+                    corners,
+                    lengths[e],
+                    &mut scratch,
+                    &mut finals,
+                    &mut later,
+                );
+            }
+            (finals, later)
+        })
+        .collect();
+    // Edge numbers: the final glue of the edge at position p in `order` is edge p; the other
+    // glues follow, by position and then in gluing order.
+    let mut position = vec![0usize; order.len()];
+    let mut later_start = Vec::with_capacity(order.len() + 1);
+    later_start.push(0usize);
+    for (p, &e) in order.iter().enumerate() {
+        position[e] = p;
+        let m = start[e + 1] - start[e];
+        later_start.push(later_start[p] + m - 1);
     }
-    let mut cover = CoverMesh::with_faces(&faces);
-    // Soup corners grouped by edge (a counting sort on the edge index).
-    let edge_count = edges.vertices.len();
-    let mut start = vec![0usize; edge_count + 1];
-    for &e in &edges.of_corner {
-        start[e + 1] += 1;
-    }
-    for e in 0..edge_count {
-        start[e + 1] += start[e];
-    }
-    let mut fill = start.clone();
-    let mut by_edge = vec![0usize; edges.of_corner.len()];
-    for (corner, &e) in edges.of_corner.iter().enumerate() {
-        by_edge[fill[e]] = corner;
-        fill[e] += 1;
-    }
-    // A soup corner (t, i) is the front halfedge 6t + i and the back halfedge 6t + 3 + (2 − i),
-    // which runs the other way.
+    // Each cover halfedge finds its partner among its soup edge's glues (a gather, in parallel).
+    let corner_of = |h: usize| {
+        let r = h % 6;
+        3 * (h / 6) + if r < 3 { r } else { 2 - (r - 3) }
+    };
+    let glued: Vec<(usize, usize)> = (0..tail.len())
+        .into_par_iter()
+        .map(|h| {
+            let p = position[edges.of_corner[corner_of(h)]];
+            let (finals, later) = &chunks[p / CHUNK];
+            let g = finals[p % CHUNK];
+            if g.0 == h {
+                return (g.1, p);
+            }
+            if g.1 == h {
+                return (g.0, p);
+            }
+            let base = later_start[(p / CHUNK) * CHUNK];
+            let own = &later[later_start[p] - base..later_start[p + 1] - base];
+            let (j, g) = own
+                .iter()
+                .enumerate()
+                .find(|(_, g)| g.0 == h || g.1 == h)
+                .expect("every cover halfedge is glued once");
+            let other = if g.0 == h { g.1 } else { g.0 };
+            (other, order.len() + later_start[p] + j)
+        })
+        .collect();
+    let (twin, edge): (Vec<usize>, Vec<usize>) = glued.into_par_iter().unzip();
+    let glues = || {
+        chunks
+            .iter()
+            .flat_map(|(finals, _)| finals)
+            .chain(chunks.iter().flat_map(|(_, later)| later))
+    };
+    let edge_halfedge: Vec<usize> = glues().map(|g| g.0).collect();
+    let length: Vec<f64> = glues().map(|g| g.2).collect();
+    CoverMesh::from_parts(tail, twin, edge, edge_halfedge, length)
+}
+
+/// Two cover halfedges to make one edge, and its length.
+type Glue = (usize, usize, f64);
+
+/// The gluing around one soup edge with the given corners (ascending): the pair glued last goes
+/// to `finals` (it keeps the edge's number in geometry-central), the others to `later`.
+///
+/// A soup corner (t, i) is the front halfedge 6t + i and the back halfedge 6t + 3 + (2 − i),
+/// which runs the other way. geometry-central visits the faces around an edge as (first, last,
+/// last − 1, ..., second) before a stable (insertion) sort by descending angle; the pair glued
+/// last keeps the edge's number, the others get new numbers in order. We follow it so that ties
+/// (repeated triangles, as in point clouds) are broken the same way.
+fn glue_around_edge(
+    positions: &[[f64; 3]],
+    triangles: &[[usize; 3]],
+    corners: &[usize],
+    length: f64,
+    (around, cycle): &mut (Vec<(f64, usize)>, Vec<usize>),
+    finals: &mut Vec<Glue>,
+    later: &mut Vec<Glue>,
+) {
     let front = |corner: usize| 6 * (corner / 3) + corner % 3;
     let back = |corner: usize| 6 * (corner / 3) + 3 + (2 - corner % 3);
-    // geometry-central numbers edges by first use and, around an edge, visits the faces as
-    // (first, last, last − 1, ..., second) before a stable (insertion) sort by descending angle;
-    // the pair glued last keeps the edge's number, the others get new numbers in order. We follow
-    // it so that ties (repeated triangles, as in point clouds) are broken the same way.
-    let mut first_use: Vec<usize> = (0..edge_count).map(|e| by_edge[start[e]]).collect();
-    let mut order: Vec<usize> = (0..edge_count).collect();
-    order.sort_unstable_by_key(|&e| first_use[e]);
-    first_use.clear();
-    let mut glues: Vec<(usize, usize, f64)> = Vec::with_capacity(edges.of_corner.len());
-    let mut later: Vec<(usize, usize, f64)> = Vec::with_capacity(edges.of_corner.len());
-    let mut around: Vec<(f64, usize)> = Vec::new();
-    let mut cycle: Vec<usize> = Vec::new();
-    for &e in &order {
-        let corners = &by_edge[start[e]..start[e + 1]];
-        let first = corners[0];
-        let tri = triangles[first / 3];
-        let (tail, tip) = (tri[first % 3], tri[(first % 3 + 1) % 3]);
-        let (bx, by) = tangent_basis(sub(positions[tip], positions[tail]));
-        around.clear();
-        let visit = std::iter::once(first).chain(corners[1..].iter().rev().copied());
-        for corner in visit {
-            let tri = triangles[corner / 3];
-            let opposite = tri[(corner % 3 + 2) % 3];
-            let out = sub(positions[opposite], positions[tail]);
-            let len = norm(out);
-            let out = [out[0] / len, out[1] / len, out[2] / len];
-            let angle = crate::mesh::dot(by, out).atan2(crate::mesh::dot(bx, out));
-            around.push((angle, corner));
-        }
-        around.sort_by(|x, y| y.0.total_cmp(&x.0));
-        // The copy of a corner whose halfedge runs tail → tip ("positive"), and the other one.
-        let runs_forward = |corner: usize| triangles[corner / 3][corner % 3] == tail;
-        let positive = |c: usize| if runs_forward(c) { front(c) } else { back(c) };
-        let negative = |c: usize| if runs_forward(c) { back(c) } else { front(c) };
-        let m = around.len();
-        // geometry-central's sibling cycle around the edge (each front followed by its back) and
-        // the edge's representative halfedge, which each separation moves to the next survivor.
-        cycle.clear();
-        for corner in std::iter::once(first).chain(corners[1..].iter().rev().copied()) {
-            cycle.push(front(corner));
-            cycle.push(back(corner));
-        }
-        let mut representative = 0; // position in `cycle`
-        let mut current = negative(around[0].1);
-        for i in 0..m {
-            let next = around[(i + 1) % m].1;
-            let pair = (current, positive(next));
-            if i + 1 == m {
-                let keep = cycle[representative];
-                let (a, b) = if keep == pair.1 {
-                    (pair.1, pair.0)
-                } else {
-                    pair
-                };
-                glues.push((a, b, lengths[e]));
+    let first = corners[0];
+    let tri = triangles[first / 3];
+    let (tail, tip) = (tri[first % 3], tri[(first % 3 + 1) % 3]);
+    let (bx, by) = tangent_basis(sub(positions[tip], positions[tail]));
+    around.clear();
+    let visit = std::iter::once(first).chain(corners[1..].iter().rev().copied());
+    for corner in visit {
+        let tri = triangles[corner / 3];
+        let opposite = tri[(corner % 3 + 2) % 3];
+        let out = sub(positions[opposite], positions[tail]);
+        let len = norm(out);
+        let out = [out[0] / len, out[1] / len, out[2] / len];
+        let angle = crate::mesh::dot(by, out).atan2(crate::mesh::dot(bx, out));
+        around.push((angle, corner));
+    }
+    around.sort_by(|x, y| y.0.total_cmp(&x.0));
+    // The copy of a corner whose halfedge runs tail → tip ("positive"), and the other one.
+    let runs_forward = |corner: usize| triangles[corner / 3][corner % 3] == tail;
+    let positive = |c: usize| if runs_forward(c) { front(c) } else { back(c) };
+    let negative = |c: usize| if runs_forward(c) { back(c) } else { front(c) };
+    let m = around.len();
+    // geometry-central's sibling cycle around the edge (each front followed by its back) and
+    // the edge's representative halfedge, which each separation moves to the next survivor.
+    cycle.clear();
+    for corner in std::iter::once(first).chain(corners[1..].iter().rev().copied()) {
+        cycle.push(front(corner));
+        cycle.push(back(corner));
+    }
+    let mut representative = 0; // position in `cycle`
+    let mut current = negative(around[0].1);
+    for i in 0..m {
+        let next = around[(i + 1) % m].1;
+        let pair = (current, positive(next));
+        if i + 1 == m {
+            let keep = cycle[representative];
+            let (a, b) = if keep == pair.1 {
+                (pair.1, pair.0)
             } else {
-                later.push((pair.0, pair.1, lengths[e]));
-                let len = cycle.len();
-                let survivor = (0..len)
-                    .map(|s| (representative + s) % len)
-                    .find(|&s| cycle[s] != pair.0 && cycle[s] != pair.1)
-                    .expect("four or more halfedges");
-                let keep = cycle[survivor];
-                cycle.retain(|&h| h != pair.0 && h != pair.1);
-                representative = cycle.iter().position(|&h| h == keep).expect("kept");
-            }
-            current = negative(next);
+                pair
+            };
+            finals.push((a, b, length));
+        } else {
+            later.push((pair.0, pair.1, length));
+            let len = cycle.len();
+            let survivor = (0..len)
+                .map(|s| (representative + s) % len)
+                .find(|&s| cycle[s] != pair.0 && cycle[s] != pair.1)
+                .expect("four or more halfedges");
+            let keep = cycle[survivor];
+            cycle.retain(|&h| h != pair.0 && h != pair.1);
+            representative = cycle.iter().position(|&h| h == keep).expect("kept");
         }
+        current = negative(next);
     }
-    for (a, b, l) in glues.into_iter().chain(later) {
-        cover.glue(a, b, l);
-    }
-    cover
 }
 
 #[cfg(test)]
