@@ -32,7 +32,7 @@ pub mod pointcloud;
 pub mod shapes;
 pub mod sparse;
 pub mod spectrum;
-mod svd3;
+pub mod svd3;
 pub mod tufted;
 
 use std::path::{Path, PathBuf};
