@@ -318,6 +318,14 @@ fn csv_text_and_vectors() {
     let first: f64 = rows[1].split(',').nth(6).unwrap().parse().unwrap();
     assert!(first.abs() < 1e-9, "Neumann λ1 = 0, got {first}");
 
+    let plain = json(&specunion(&["spectrum", "--format", "json", &disk]));
+    let verified = json(&specunion(&[
+        "spectrum", "--format", "json", "--verify", &disk,
+    ]));
+    assert_eq!(verified["solver"]["verified"], true, "{verified}");
+    assert_eq!(plain["solver"]["verified"], false);
+    assert_eq!(eigenvalues(&plain), eigenvalues(&verified));
+
     let text = specunion(&["spectrum", "-k", "3", &disk]);
     let text = String::from_utf8(text.stdout).unwrap();
     assert!(

@@ -8,9 +8,10 @@ use clap::{Args, ValueEnum};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::common::{thread_pool, Common};
 use crate::output::Sink;
 use crate::parts::{self, InputRecord, MeshOptions};
-use crate::union_cmd::{describe_model, numbers, thread_pool, Format};
+use crate::union_cmd::{describe_model, numbers, Format};
 
 #[derive(Args)]
 pub struct ChainArgs {
@@ -29,21 +30,8 @@ pub struct ChainArgs {
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
-    /// Write the result to this file instead of stdout.
-    #[arg(short, long)]
-    output: Option<PathBuf>,
-    /// Overwrite an existing output file.
-    #[arg(long)]
-    force: bool,
-    /// Worker threads for the parts' spectra (default: all cores).
-    #[arg(short, long)]
-    jobs: Option<usize>,
-    /// Do not weld mesh vertices with identical coordinates.
-    #[arg(long)]
-    no_weld: bool,
-    /// No warnings on stderr (errors are still printed).
-    #[arg(short, long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: Common,
 }
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
@@ -74,11 +62,11 @@ struct Record<'a> {
 }
 
 pub fn run(args: ChainArgs) -> Result<ExitCode> {
-    let pool = thread_pool(args.jobs)?;
-    let model = parts::model(args.model.as_deref(), args.quiet)?;
+    let pool = thread_pool(args.common.jobs)?;
+    let model = parts::model(args.model.as_deref(), args.common.quiet)?;
     let options = MeshOptions {
         clean: spectrum::CleanOptions {
-            weld: !args.no_weld,
+            weld: !args.common.no_weld,
             ..Default::default()
         },
         ..Default::default()
@@ -98,7 +86,7 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
     let chain = pool.install(|| union::chain(&model, &spectra, order))?;
     let paths: Vec<&str> = records.iter().map(|r| r.path.as_str()).collect();
     let folded: Vec<&str> = chain.order.iter().map(|&i| paths[i]).collect();
-    let mut sink = Sink::open(args.output.as_deref(), args.force)?;
+    let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let text = match args.format {
         Format::Json => {
             let record = Record {

@@ -4,6 +4,7 @@
 //! Exit codes: 0 success, 1 some input failed (the others' results are still written), 2 bad usage.
 
 mod chain_cmd;
+mod common;
 mod inputs;
 mod output;
 mod parts;

@@ -1,13 +1,11 @@
 //! `specunion spectrum`: files in, eigenvalues out, many files in parallel.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
 use spectrum::{
@@ -16,6 +14,7 @@ use spectrum::{
     PointCloudOptions, RawMesh, Recipe, ShapeCounts, SolverStats,
 };
 
+use crate::common::{progress_bar, thread_pool, Common};
 use crate::inputs;
 use crate::output::{refuse_existing, write_npy, Sink};
 
@@ -51,21 +50,9 @@ pub struct SpectrumArgs {
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
-    /// Write the results to this file instead of stdout.
-    #[arg(short, long)]
-    output: Option<PathBuf>,
-    /// Overwrite existing output files.
-    #[arg(long)]
-    force: bool,
-    /// Meshes processed at once (default: all cores).
-    #[arg(short, long)]
-    jobs: Option<usize>,
     /// Also write the eigenfunctions (vertices × k, M-orthonormal) as a NumPy .npy file; one input only.
     #[arg(long, value_name = "FILE")]
     vectors: Option<PathBuf>,
-    /// Do not weld vertices with identical coordinates.
-    #[arg(long)]
-    no_weld: bool,
     /// Eigensolver residual tolerance (eigenvalue error ≈ tolerance²).
     #[arg(long, default_value_t = 1e-8)]
     tolerance: f64,
@@ -75,9 +62,8 @@ pub struct SpectrumArgs {
     /// Seed of the eigensolver's random start; results are deterministic given the seed.
     #[arg(long, default_value_t = 0x5eed_5eed)]
     seed: u64,
-    /// No progress bar and no warnings on stderr (errors are still printed).
-    #[arg(short, long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: Common,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -162,7 +148,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         );
     }
     if let Some(v) = &args.vectors {
-        refuse_existing(v, args.force)?;
+        refuse_existing(v, args.common.force)?;
     }
     if !(args.tolerance > 0.0 && args.tolerance < 1e-2) {
         bail!("--tolerance must be in (0, 0.01), got {}", args.tolerance);
@@ -170,7 +156,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     if !(args.mollify >= 0.0 && args.mollify < 1.0) {
         bail!("--mollify must be in [0, 1), got {}", args.mollify);
     }
-    let mut sink = Sink::open(args.output.as_deref(), args.force)?;
+    let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let recipe = Recipe {
         k: args.k as usize,
         bc: match args.bc {
@@ -202,41 +188,19 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         },
     };
     let clean = CleanOptions {
-        weld: !args.no_weld,
+        weld: !args.common.no_weld,
         ..Default::default()
     };
     let eigen = EigenOptions {
         tolerance: args.tolerance,
         seed: args.seed,
+        verify: args.verify,
         ..Default::default()
     };
 
-    let progress = if !args.quiet && files.len() > 1 && std::io::stderr().is_terminal() {
-        let bar = ProgressBar::new(files.len() as u64);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} meshes, {elapsed} elapsed, {eta} left",
-            )
-            .expect("a valid progress template"),
-        );
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
-    progress.set_draw_target(if progress.is_hidden() {
-        ProgressDrawTarget::hidden()
-    } else {
-        ProgressDrawTarget::stderr()
-    });
+    let progress = progress_bar(files.len(), "meshes", args.common.quiet || files.len() <= 1);
 
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .context("starting worker threads")?;
+    let pool = thread_pool(args.common.jobs)?;
     let vectors_path = args.vectors.as_deref();
     let outcomes: Vec<Outcome> = pool.install(|| {
         files
@@ -244,7 +208,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             .map(|path| {
                 let outcome = match process(path, &recipe, &robust, &clean, &eigen, vectors_path) {
                     Ok(record) => {
-                        if !args.quiet {
+                        if !args.common.quiet {
                             for warning in warnings(&record) {
                                 progress
                                     .suspend(|| eprintln!("warning: {}: {warning}", record.path));

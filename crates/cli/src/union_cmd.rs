@@ -1,16 +1,15 @@
 //! `specunion union`: the spectrum of the union of two shapes, or of many pairs from a list.
 
 use std::collections::HashMap;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::common::{progress_bar, thread_pool, Common};
 use crate::output::Sink;
 use crate::parts::{self, InputRecord, MeshOptions};
 
@@ -31,21 +30,8 @@ pub struct UnionArgs {
     /// Output format (--pairs always writes JSONL).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
-    /// Write the results to this file instead of stdout.
-    #[arg(short, long)]
-    output: Option<PathBuf>,
-    /// Overwrite an existing output file.
-    #[arg(long)]
-    force: bool,
-    /// Worker threads for spectra and inference (default: all cores).
-    #[arg(short, long)]
-    jobs: Option<usize>,
-    /// Do not weld mesh vertices with identical coordinates.
-    #[arg(long)]
-    no_weld: bool,
-    /// No progress bar and no warnings on stderr (errors are still printed).
-    #[arg(short, long)]
-    quiet: bool,
+    #[command(flatten)]
+    common: Common,
 }
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
@@ -64,11 +50,11 @@ struct Record<'a> {
 }
 
 pub fn run(args: UnionArgs) -> Result<ExitCode> {
-    let pool = thread_pool(args.jobs)?;
-    let model = parts::model(args.model.as_deref(), args.quiet)?;
+    let pool = thread_pool(args.common.jobs)?;
+    let model = parts::model(args.model.as_deref(), args.common.quiet)?;
     let options = MeshOptions {
         clean: spectrum::CleanOptions {
-            weld: !args.no_weld,
+            weld: !args.common.no_weld,
             ..Default::default()
         },
         ..Default::default()
@@ -85,7 +71,7 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     })?;
     let [(a, ra), (b, rb)] = <[_; 2]>::try_from(loaded).expect("clap requires two inputs");
     let u = model.union(&a, &b)?;
-    let mut sink = Sink::open(args.output.as_deref(), args.force)?;
+    let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let text = match args.format {
         Format::Json => {
             let record = Record {
@@ -131,31 +117,6 @@ pub fn describe_model(info: &union::ModelInfo) -> String {
             ""
         }
     )
-}
-
-pub fn thread_pool(jobs: Option<usize>) -> Result<rayon::ThreadPool> {
-    let jobs = jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .context("starting worker threads")
-}
-
-fn progress_bar(len: usize, what: &str, quiet: bool) -> ProgressBar {
-    if quiet || !std::io::stderr().is_terminal() {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(len as u64);
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "{{bar:40}} {{pos}}/{{len}} {what}, {{elapsed}} elapsed, {{eta}} left"
-        ))
-        .expect("a valid progress template"),
-    );
-    bar.set_draw_target(ProgressDrawTarget::stderr());
-    bar
 }
 
 /// Reads a pairs list: CSV (two columns; a first row neither of whose fields is an existing file
@@ -261,13 +222,13 @@ fn run_pairs(
     args: &UnionArgs,
 ) -> Result<ExitCode> {
     let pairs = read_pairs(list)?;
-    let mut sink = Sink::open(args.output.as_deref(), args.force)?;
+    let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let recipe = model.contract().recipe;
     // Each distinct input once, in parallel.
     let mut unique: Vec<&PathBuf> = pairs.iter().flat_map(|(a, b)| [a, b]).collect();
     unique.sort();
     unique.dedup();
-    let bar = progress_bar(unique.len(), "spectra", args.quiet);
+    let bar = progress_bar(unique.len(), "spectra", args.common.quiet);
     let loaded: HashMap<&PathBuf, Result<(union::Spectrum, InputRecord), String>> = unique
         .par_iter()
         .map(|&p| {
@@ -288,7 +249,7 @@ fn run_pairs(
         .filter(|&i| loaded[&pairs[i].0].is_ok() && loaded[&pairs[i].1].is_ok())
         .collect();
     let spectrum_of = |p: &PathBuf| &loaded[p].as_ref().expect("checked above").0;
-    let bar = progress_bar(good.len(), "unions", args.quiet);
+    let bar = progress_bar(good.len(), "unions", args.common.quiet);
     let mut unions: Vec<Vec<f64>> = Vec::with_capacity(good.len());
     // Groups of 16 chunks: rayon runs a group's chunks in parallel, the bar moves between groups.
     for group in good.chunks(16 * union::CHUNK) {

@@ -68,6 +68,9 @@ pub struct SolverStats {
     pub restarts: usize,
     /// Krylov block width.
     pub block_size: usize,
+    /// An inertia count confirmed that no eigenvalue below the top cluster was missed
+    /// ([`EigenOptions::verify`]; the dense solver needs no check and leaves this false).
+    pub verified: bool,
 }
 
 /// Why the eigenproblem could not be solved.
@@ -138,6 +141,8 @@ pub fn smallest_eigenpairs(
         let (threshold, found) = below_top_cluster(&pairs.values);
         let expected = count_eigenvalues_below(stiffness, mass, threshold)?;
         if expected == found {
+            let mut pairs = pairs;
+            pairs.stats.verified = true;
             return Ok(pairs);
         }
         if block >= 32 {
