@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use crate::common::{thread_pool, Common};
 use crate::output::Sink;
-use crate::parts::{self, InputRecord, MeshOptions};
+use crate::parts::{self, InputRecord};
 use crate::union_cmd::{describe_model, numbers, Format};
 
 #[derive(Args)]
@@ -64,13 +64,7 @@ struct Record<'a> {
 pub fn run(args: ChainArgs) -> Result<ExitCode> {
     let pool = thread_pool(args.common.jobs)?;
     let model = parts::model(args.model.as_deref(), args.common.quiet)?;
-    let options = MeshOptions {
-        clean: spectrum::CleanOptions {
-            weld: !args.common.no_weld,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
+    let options = args.common.mesh_options();
     let recipe = model.contract().recipe;
     let loaded: Vec<_> = pool.install(|| {
         args.parts

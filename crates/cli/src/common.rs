@@ -27,6 +27,19 @@ pub struct Common {
     pub quiet: bool,
 }
 
+impl Common {
+    /// How the union commands read meshes: the model's recipe, welding as asked.
+    pub fn mesh_options(&self) -> crate::parts::MeshOptions {
+        crate::parts::MeshOptions {
+            clean: spectrum::CleanOptions {
+                weld: !self.no_weld,
+                ..Default::default()
+            },
+            ..Default::default()
+        }
+    }
+}
+
 /// A rayon pool of `jobs` threads (default: all cores).
 pub fn thread_pool(jobs: Option<usize>) -> Result<rayon::ThreadPool> {
     let jobs = jobs

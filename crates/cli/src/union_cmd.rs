@@ -52,13 +52,7 @@ struct Record<'a> {
 pub fn run(args: UnionArgs) -> Result<ExitCode> {
     let pool = thread_pool(args.common.jobs)?;
     let model = parts::model(args.model.as_deref(), args.common.quiet)?;
-    let options = MeshOptions {
-        clean: spectrum::CleanOptions {
-            weld: !args.common.no_weld,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
+    let options = args.common.mesh_options();
     if let Some(list) = &args.pairs {
         return pool.install(|| run_pairs(list, &model, &options, &args));
     }

@@ -7,12 +7,11 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::supernodal::SupernodalLdltRef;
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, SymbolicCholeskyRaw, SymmetricOrdering,
-};
+use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 use faer::{Par, Side};
 
 use crate::eigen::EigenError;
+use crate::lanczos::amd_symbolic;
 use crate::mass::Mass;
 use crate::sparse::Csc;
 
@@ -24,13 +23,7 @@ pub fn count_eigenvalues_below(
 ) -> Result<usize, EigenError> {
     let fail = |reason: String| EigenError::Factorization { shift: tau, reason };
     let shifted = mass.shifted(stiffness, tau);
-    let symbolic = factorize_symbolic_cholesky(
-        shifted.symbolic(),
-        Side::Lower,
-        SymmetricOrdering::Amd,
-        Default::default(),
-    )
-    .map_err(|e| fail(format!("{e:?}")))?;
+    let symbolic = amd_symbolic(&shifted, tau)?;
     let mut values = vec![0.0; symbolic.len_val()];
     let mut buffer = MemBuffer::new(
         symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),

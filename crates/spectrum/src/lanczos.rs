@@ -42,13 +42,7 @@ struct Factor {
 impl Factor {
     fn new(k: &Csc, shift: f64, block: usize) -> Result<Self, EigenError> {
         let fail = |reason: String| EigenError::Factorization { shift, reason };
-        let symbolic = factorize_symbolic_cholesky(
-            k.symbolic(),
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            Default::default(),
-        )
-        .map_err(|e| fail(format!("{e:?}")))?;
+        let symbolic = amd_symbolic(k, shift)?;
         let mut values = vec![0.0; symbolic.len_val()];
         let mut buffer = MemBuffer::new(
             symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
@@ -98,6 +92,24 @@ fn apply_mass(mass: &Mass, x: MatRef<'_, f64>, mut out: MatMut<'_, f64>) {
             sparse_dense_matmul(out, Accum::Replace, m.as_ref(), x, 1.0, Par::Seq)
         }
     }
+}
+
+/// The symbolic Cholesky analysis (AMD ordering, lower triangle) of `S − σM`, shared by the LLᵀ of
+/// shift-invert and the LDLᵀ of the inertia count.
+pub(crate) fn amd_symbolic(
+    matrix: &Csc,
+    shift: f64,
+) -> Result<SymbolicCholesky<usize>, EigenError> {
+    factorize_symbolic_cholesky(
+        matrix.symbolic(),
+        Side::Lower,
+        SymmetricOrdering::Amd,
+        Default::default(),
+    )
+    .map_err(|e| EigenError::Factorization {
+        shift,
+        reason: format!("{e:?}"),
+    })
 }
 
 /// `a b`, single-threaded (faer's operators use the global thread pool, which a batch of meshes
