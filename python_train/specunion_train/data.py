@@ -42,11 +42,11 @@ class DataConfig:
     n_unknown: int = 12  # identities never seen in training
     n_poses: int = 15
     n_test_poses: int = 3  # per identity, never seen in training
-    n_pair_types: int = 260
+    n_pair_types: int = 1200  # many, so that enough survive the TEST B exclusion (IoU ≤ 0.7)
     p_scenario1: float = 0.4
     n_test_b_types: int = 30
     n_test_a_types: int = 20
-    pairs_per_train_body: int = 8
+    pairs_per_train_body: int = 10
     pairs_per_test_body: int = 2
     p_augment: float = 0.5
     n_triples: int = 100
@@ -157,7 +157,7 @@ def make_pair_types(cfg: DataConfig, g: M.Geometry, rng: np.random.Generator) ->
 def split_pair_types(cfg: DataConfig, g: M.Geometry, types: list[PairType],
                      rng: np.random.Generator) -> dict[str, list[int]]:
     """test_b: unions unseen in training; test_a: held out, but their union is seen; train: the rest."""
-    ious = np.array([[M.iou(s.u, t.u, g.areas) for t in types] for s in types])
+    ious = M.iou_matrix(np.stack([t.u for t in types]), g.areas)
     cand = [i for i, t in enumerate(types) if t.scenario == 2 and g.area(t.u) <= 0.65]
     rng.shuffle(cand)
     test_b: list[int] = []
@@ -324,7 +324,8 @@ def build(cfg: DataConfig) -> dict:
     triples = make_triples(cfg, g, rng)
     timings["masks_s"] = time.time() - t
     print(f"pair types: {len(types)} (scenario 1: {sum(t.scenario == 1 for t in types)}); "
-          f"train {len(split['train'])}, test_a {len(split['test_a'])}, test_b {len(split['test_b'])}; "
+          f"train {len(split['train'])} (scenario 2: {sum(types[i].scenario == 2 for i in split['train'])}), "
+          f"test_a {len(split['test_a'])}, test_b {len(split['test_b'])}; "
           f"{timings['masks_s']:.0f} s")
 
     # Every mesh whose spectrum is needed, by key; spectra computed in batches.

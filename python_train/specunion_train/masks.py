@@ -233,4 +233,14 @@ def smooth(g: Geometry, mask: np.ndarray, basis: np.ndarray, mass: np.ndarray, t
 
 
 def iou(a: np.ndarray, b: np.ndarray, areas: np.ndarray) -> float:
+    """Area-weighted intersection over union of two face masks."""
     return float(areas[a & b].sum() / max(areas[a | b].sum(), 1e-30))
+
+
+def iou_matrix(masks: np.ndarray, areas: np.ndarray) -> np.ndarray:
+    """iou(masks[s], masks[t], areas) for every pair of rows of a (n, faces) boolean array, as one
+    product: |s ∩ t| = s·diag(w)·tᵀ and |s ∪ t| = |s| + |t| − |s ∩ t|."""
+    m = masks.astype(np.float64)
+    inter = (m * areas) @ m.T
+    size = np.diag(inter)
+    return inter / np.maximum(size[:, None] + size[None, :] - inter, 1e-30)
