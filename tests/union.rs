@@ -1,21 +1,13 @@
 //! End-to-end tests of `specunion union` and `specunion chain`: the real binary on real meshes,
 //! with the embedded (placeholder) model. They test the contract, not accuracy.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
+use std::path::Path;
+use std::process::Output;
+
+use common::{eigenvalues, json, ok, repo, scratch, specunion};
 use serde_json::Value;
-
-fn specunion(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_specunion"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 fn mesh(name: &str) -> String {
     repo()
@@ -23,40 +15,6 @@ fn mesh(name: &str) -> String {
         .join(name)
         .display()
         .to_string()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("specunion-union-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn ok(output: &Output) -> &Output {
-    assert!(
-        output.status.success(),
-        "failed: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    output
-}
-
-fn json(output: &Output) -> Value {
-    serde_json::from_slice(&ok(output).stdout).unwrap_or_else(|e| {
-        panic!(
-            "not JSON ({e}): {}",
-            String::from_utf8_lossy(&output.stdout)
-        )
-    })
-}
-
-fn eigenvalues(v: &Value) -> Vec<f64> {
-    v["eigenvalues"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
 }
 
 /// An OFF file with every coordinate multiplied by `s`.

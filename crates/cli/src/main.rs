@@ -5,9 +5,11 @@
 
 mod chain_cmd;
 mod common;
+mod index_cmd;
 mod inputs;
 mod output;
 mod parts;
+mod retrieve_cmd;
 mod spectrum_cmd;
 mod union_cmd;
 
@@ -34,6 +36,10 @@ enum Command {
     Union(union_cmd::UnionArgs),
     /// The union of two or more parts, folded left: U(...U(U(λ1, λ2), λ3)..., λm).
     Chain(chain_cmd::ChainArgs),
+    /// Build and inspect a shape index: complete shapes' spectra in one SQLite file.
+    Index(index_cmd::IndexArgs),
+    /// The indexed shapes nearest to a query: one shape, or the union of partial views.
+    Retrieve(retrieve_cmd::RetrieveArgs),
 }
 
 fn main() -> ExitCode {
@@ -42,6 +48,8 @@ fn main() -> ExitCode {
         Command::Spectrum(args) => spectrum_cmd::run(args),
         Command::Union(args) => union_cmd::run(args),
         Command::Chain(args) => chain_cmd::run(args),
+        Command::Index(args) => index_cmd::run(args),
+        Command::Retrieve(args) => retrieve_cmd::run(args),
     };
     match result {
         Ok(code) => code,
@@ -57,6 +65,7 @@ fn main() -> ExitCode {
 pub fn describe(error: &anyhow::Error) -> String {
     if error.downcast_ref::<spectrum::Error>().is_some()
         || error.downcast_ref::<union::UnionError>().is_some()
+        || error.downcast_ref::<retrieve::IndexError>().is_some()
     {
         error.to_string()
     } else {

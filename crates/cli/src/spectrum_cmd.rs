@@ -244,7 +244,8 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// How point clouds and tufted meshes are handled.
+/// How point clouds and tufted meshes are handled (default: by the file, default options).
+#[derive(Default)]
 pub(crate) struct Robust {
     /// `--points`: every input is a point cloud.
     pub force_points: bool,

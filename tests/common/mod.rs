@@ -1,0 +1,65 @@
+//! Helpers shared by the end-to-end tests (`mod common;` in each): run the real binary, give each
+//! test a scratch folder, read JSON output.
+
+#![allow(dead_code)] // each test crate uses some of them
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+/// Runs `specunion` with `args` to completion.
+pub fn specunion(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_specunion"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// The workspace root.
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// A fresh, empty directory for one test of this test crate.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "specunion-{}-{}-{name}",
+        env!("CARGO_CRATE_NAME"),
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+pub fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+/// `output`, after asserting that the command succeeded.
+pub fn ok(output: &Output) -> &Output {
+    assert!(output.status.success(), "failed: {}", stderr(output));
+    output
+}
+
+/// Stdout as JSON (panics with stdout and stderr when it is not).
+pub fn json(output: &Output) -> Value {
+    serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
+        panic!(
+            "not JSON ({e}): {}\nstderr: {}",
+            String::from_utf8_lossy(&output.stdout),
+            stderr(output)
+        )
+    })
+}
+
+/// A record's `eigenvalues` array.
+pub fn eigenvalues(record: &Value) -> Vec<f64> {
+    record["eigenvalues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect()
+}
