@@ -35,7 +35,7 @@ use serde::Serialize;
 use spectrum::{BoundaryCondition, LaplacianKind, MassKind, Recipe};
 
 use crate::error::{sql, IndexError, BUSY_SECONDS};
-use crate::search::{f64_bytes, f64_values, Packed, QuerySignature};
+use crate::search::{f64_bytes, f64_values, Hit, Nearest, Packed, QuerySignature};
 use crate::signature::Signature;
 
 /// The schema this code reads and writes.
@@ -660,8 +660,8 @@ impl ShapeIndex {
     /// condition, mass and Laplacian with at least as many eigenvalues (one per content).
     ///
     /// Everything is read in one read transaction (one consistent state, whatever a writer does
-    /// meanwhile). The signature matrix comes from the `packed` cache when it is current; else it
-    /// is rebuilt from the rows (O(rows)) and stored for the next query if no writer holds the
+    /// meanwhile). The signature matrix is scanned from the `packed` cache when it is current; else
+    /// it is rebuilt from the rows (O(rows)) and stored for the next query if no writer holds the
     /// lock at that moment.
     pub fn search(&mut self, query: &Query, top: usize) -> Result<SearchResult, IndexError> {
         let width = query.eigenvalues.len();
@@ -675,14 +675,18 @@ impl ShapeIndex {
         let e = sql(&path, "searching the index");
         let tx = self.conn.transaction().map_err(&e)?;
         let generation = generation(&tx).map_err(&e)?;
-        let (packed, rebuilt) = match load_pack(&tx, &key, generation).map_err(&e)? {
-            Some(p) => (p, false),
+        let (hits, searched, built) = match stored_pack(&tx, &key, generation).map_err(&e)? {
+            Some((rowid, rows)) => (
+                scan_stored(&tx, rowid, rows, &q, top).map_err(&e)?,
+                rows,
+                None,
+            ),
             None => {
-                let mut built = build_packs(&tx, key.group, width, &[key.signature], &path)?;
-                (built.remove(0), true)
+                let packed = build_packs(&tx, key.group, width, &[key.signature], &path)?.remove(0);
+                (packed.nearest(&q, top), packed.len(), Some(packed))
             }
         };
-        if packed.is_empty() {
+        if searched == 0 {
             return Err(IndexError::NothingComparable {
                 path: path.clone(),
                 wanted: format!(
@@ -693,7 +697,7 @@ impl ShapeIndex {
             });
         }
         let mut matches = Vec::new();
-        for (rank, hit) in packed.nearest(&q, top).into_iter().enumerate() {
+        for (rank, hit) in hits.into_iter().enumerate() {
             let shape = get(&tx, hit.id, &path)?.ok_or_else(|| IndexError::BadRow {
                 path: path.clone(),
                 id: hit.id,
@@ -706,14 +710,15 @@ impl ShapeIndex {
             });
         }
         tx.finish().map_err(&e)?;
-        if rebuilt {
+        let rebuilt = built.is_some();
+        if let Some(packed) = built {
             // Best effort: a busy or read-only file only means the next query rebuilds too.
             let _ = self.store_packs(key.group, &[&packed], generation, false);
         }
         Ok(SearchResult {
             signature: query.signature,
             width,
-            searched: packed.len(),
+            searched,
             rebuilt,
             matches,
         })
@@ -1005,26 +1010,67 @@ fn shape(row: &Row, path: &Path) -> Result<Shape, IndexError> {
     })
 }
 
-fn load_pack(c: &Connection, key: &PackKey, generation: i64) -> rusqlite::Result<Option<Packed>> {
-    c.query_row(
-        "SELECT ids, matrix FROM packed WHERE bc = ?1 AND mass = ?2 AND laplacian = ?3 \
-         AND width = ?4 AND signature = ?5 AND generation = ?6",
-        params![
-            key.group.bc.name(),
-            key.group.mass.name(),
-            key.group.laplacian.name(),
-            key.width as i64,
-            key.signature.name(),
-            generation
-        ],
-        |r| {
-            let (ids, values) = (r.get_ref(0)?.as_blob()?, r.get_ref(1)?.as_blob()?);
-            // A damaged cache entry is rebuilt, not trusted.
-            Ok(Packed::from_bytes(key.signature, key.width, ids, values))
-        },
-    )
-    .optional()
-    .map(Option::flatten)
+/// The cached matrix for `key` built at `generation`: its rowid in `packed` and its row count;
+/// `None` when there is none or its blobs do not agree in size (a damaged entry is rebuilt).
+fn stored_pack(c: &Connection, key: &PackKey, generation: i64) -> rusqlite::Result<Option<(i64, usize)>> {
+    let found: Option<(i64, i64, i64)> = c
+        .query_row(
+            "SELECT rowid, length(ids), length(matrix) FROM packed WHERE bc = ?1 AND mass = ?2 \
+             AND laplacian = ?3 AND width = ?4 AND signature = ?5 AND generation = ?6",
+            params![
+                key.group.bc.name(),
+                key.group.mass.name(),
+                key.group.laplacian.name(),
+                key.width as i64,
+                key.signature.name(),
+                generation
+            ],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+        )
+        .optional()?;
+    Ok(found.and_then(|(rowid, ids, matrix)| {
+        let rows = (ids / 8) as usize;
+        (ids % 8 == 0 && matrix as usize == rows * key.width * 8).then_some((rowid, rows))
+    }))
+}
+
+/// The `top` nearest of a stored matrix, read chunk by chunk (64 KiB) through SQLite's blob
+/// handle, so that the query touches little fresh memory; then the ids of the hits alone.
+fn scan_stored(
+    c: &Connection,
+    rowid: i64,
+    rows: usize,
+    query: &QuerySignature,
+    top: usize,
+) -> rusqlite::Result<Vec<Hit>> {
+    let width = query.values.len();
+    let matrix = c.blob_open("main", "packed", "matrix", rowid, true)?;
+    let chunk_rows = (65536 / (8 * width)).max(1);
+    let mut bytes = vec![0u8; chunk_rows * width * 8];
+    let mut values = vec![0f64; chunk_rows * width];
+    let mut nearest = Nearest::new(query, top);
+    for first in (0..rows).step_by(chunk_rows) {
+        let n = chunk_rows.min(rows - first);
+        let (bytes, values) = (&mut bytes[..n * width * 8], &mut values[..n * width]);
+        matrix.read_at_exact(bytes, first * width * 8)?;
+        for (v, b) in values.iter_mut().zip(bytes.chunks_exact(8)) {
+            *v = f64::from_le_bytes(b.try_into().expect("8 bytes"));
+        }
+        nearest.scan(values, first);
+    }
+    let ids = c.blob_open("main", "packed", "ids", rowid, true)?;
+    nearest
+        .into_sorted()
+        .into_iter()
+        .map(|(i, distance)| {
+            let mut id = [0u8; 8];
+            ids.read_at_exact(&mut id, i * 8)?;
+            Ok(Hit {
+                id: i64::from_le_bytes(id),
+                distance,
+            })
+        })
+        .collect()
 }
 
 /// Signature matrices of `group`'s rows with at least `width` eigenvalues, the lowest id per
@@ -1305,7 +1351,8 @@ mod tests {
     fn search_finds_the_shape_and_caches_the_matrix() {
         let path = scratch("search.db");
         let mut index = ShapeIndex::create(&path).unwrap();
-        let shapes: Vec<Owned> = (0..40).map(|i| Owned::new(i, 0.5 + 0.05 * i as f64)).collect();
+        // More rows than one 64 KiB chunk of the stored scan holds (409 at n = 20).
+        let shapes: Vec<Owned> = (0..1000).map(|i| Owned::new(i, 0.5 + 0.01 * i as f64)).collect();
         let all: Vec<NewShape> = shapes.iter().map(Owned::shape).collect();
         index.add_all(&all).unwrap();
         assert_eq!(index.refresh_packs(&PackKey::defaults(&all[0].recipe)).unwrap(), 2);
@@ -1322,17 +1369,20 @@ mod tests {
             assert_eq!(found.matches.len(), 5);
             assert!(found.matches.windows(2).all(|w| w[0].distance <= w[1].distance));
         }
-        let raw = index.search(&query(&scaled, None, Signature::Raw), 1).unwrap();
-        assert!(raw.rebuilt && raw.matches[0].distance > 1.0);
-        // The raw matrix was stored by the query: the next one reads it.
-        assert!(!index.search(&query(&scaled, None, Signature::Raw), 1).unwrap().rebuilt);
+        let raw = index.search(&query(&scaled, None, Signature::Raw), 5).unwrap();
+        // Raw keeps the size: the copy at another scale is not the nearest.
+        assert!(raw.rebuilt && raw.matches[0].shape.id != 18);
+        // The raw matrix was stored by the query: the next one scans it, with the same answer.
+        let again = index.search(&query(&scaled, None, Signature::Raw), 5).unwrap();
+        assert!(!again.rebuilt);
+        assert_eq!(again.matches, raw.matches);
         // A change makes every matrix stale; refresh rebuilds all three.
         index.remove(Target::Id(18)).unwrap();
         assert_eq!(index.refresh_packs(&[]).unwrap(), 3);
         let found = index.search(&query(&scaled, Some(target.area * 4.0), Signature::Log), 1).unwrap();
         assert!(!found.rebuilt);
         assert_ne!(found.matches[0].shape.id, 18);
-        assert_eq!(found.searched, 39);
+        assert_eq!(found.searched, 999);
         // A union has no area.
         let err = index.search(&query(&scaled, None, Signature::Area), 1).unwrap_err();
         assert!(err.to_string().contains("--signature log"), "{err}");

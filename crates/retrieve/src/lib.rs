@@ -26,11 +26,11 @@
 //!
 //! # Cost
 //!
-//! A query reads one cached matrix (rows × n f64: 16 MB for 100,000 shapes at n = 20, memory-mapped)
-//! and scans it (rows·n flops), then reads its `top` rows. `benches/retrieve.rs` measures the whole
+//! A query streams one cached matrix (rows × n f64: 16 MB for 100,000 shapes at n = 20) through a
+//! 64 KiB buffer and scans it (rows·n flops), then reads its `top` rows. `benches/retrieve.rs` measures the whole
 //! query, opening the file included, over 100,000 shapes; `benches/RESULTS.md` has the numbers.
-//! The first query after a change rebuilds the matrix from the rows (O(rows), about 10× a query);
-//! `specunion index add` and `remove` rebuild the default ones before they exit.
+//! The first query after a change rebuilds the matrix from the rows (O(rows): 0.35 s at 100,000
+//! rows, 30× a query); `specunion index add` and `remove` rebuild the default ones before they exit.
 //!
 //! # Past one machine
 //!
@@ -58,5 +58,5 @@ pub use db::{
     SCHEMA_VERSION,
 };
 pub use error::IndexError;
-pub use search::{Hit, Packed, QuerySignature};
+pub use search::{Hit, Nearest, Packed, QuerySignature};
 pub use signature::{zero_modes, Signature, SignatureError, ZERO_MODE};

@@ -1,16 +1,19 @@
-//! Nearest neighbours by a full scan of a packed signature matrix.
+//! Nearest neighbours by a full scan of a signature matrix.
 //!
 //! [`Packed`] holds, for one signature and one width n, every comparable row's signature vector
-//! back to back (rows × n f64, row-major) with its id and its count of leading zero modes.
-//! [`Packed::nearest`] computes the distance to every row (O(rows·n) flops, one pass over
-//! rows·n·8 bytes: 16 MB for 100,000 rows at n = 20) and keeps the `top` smallest by a partial
-//! selection (O(rows)) and a sort of those (O(top log top)). An exact scan needs no index
-//! structure and no tuning, and at this size costs a few milliseconds; past millions of rows see
-//! the crate docs on moving to an approximate index.
+//! back to back (rows × n f64, row-major) with its id. [`Nearest`] scans such rows, in one slice
+//! or chunk by chunk as they are read from the file, computing the distance to each (O(rows·n)
+//! flops over rows·n·8 bytes: 16 MB for 100,000 rows at n = 20) and keeping the `top` smallest in
+//! a bounded max-heap (O(rows·log top)). Chunks keep the memory touched small: on a cold process a
+//! fresh 16 MB buffer costs more in page faults than the scan itself. An exact scan needs no index
+//! structure and no tuning; past millions of rows see the crate docs on an approximate index.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
 
 use crate::signature::{Signature, SignatureError};
 
-/// One signature for every comparable row of an index, ready to scan.
+/// One signature for every comparable row of an index, in memory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Packed {
     pub signature: Signature,
@@ -18,10 +21,8 @@ pub struct Packed {
     pub width: usize,
     /// Row ids, in the order of `values`.
     pub ids: Vec<i64>,
-    /// rows × width signature values, row-major.
+    /// rows × width signature values, row-major (log: NaN for a zero mode).
     pub values: Vec<f64>,
-    /// Leading zero modes per row.
-    pub zeros: Vec<u8>,
 }
 
 /// One row near the query.
@@ -56,6 +57,70 @@ impl QuerySignature {
     }
 }
 
+/// A row position and its distance, ordered by (distance, position).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Entry(f64, usize);
+
+impl Eq for Entry {}
+
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Entry {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.0.total_cmp(&other.0).then(self.1.cmp(&other.1))
+    }
+}
+
+/// The `top` rows nearest to a query among those scanned so far.
+pub struct Nearest<'q> {
+    query: &'q QuerySignature,
+    top: usize,
+    heap: BinaryHeap<Entry>,
+}
+
+impl<'q> Nearest<'q> {
+    pub fn new(query: &'q QuerySignature, top: usize) -> Self {
+        Nearest {
+            query,
+            top,
+            heap: BinaryHeap::with_capacity(top + 1),
+        }
+    }
+
+    /// Scans consecutive rows (`values`: rows × the query's width) whose first has position
+    /// `first`. A row's zero modes are its leading NaNs (log signature).
+    pub fn scan(&mut self, values: &[f64], first: usize) {
+        let (q, width) = (&self.query.values, self.query.values.len());
+        if width == 0 || self.top == 0 {
+            return;
+        }
+        let s = self.query.signature;
+        for (i, row) in values.chunks_exact(width).enumerate() {
+            let zeros = row.iter().take_while(|v| v.is_nan()).count();
+            let e = Entry(s.distance(q, self.query.zeros, row, zeros), first + i);
+            if self.heap.len() < self.top {
+                self.heap.push(e);
+            } else if self.heap.peek().is_some_and(|worst| e < *worst) {
+                self.heap.pop();
+                self.heap.push(e);
+            }
+        }
+    }
+
+    /// (position, distance), nearest first (ties by position).
+    pub fn into_sorted(self) -> Vec<(usize, f64)> {
+        self.heap
+            .into_sorted_vec()
+            .into_iter()
+            .map(|Entry(d, i)| (i, d))
+            .collect()
+    }
+}
+
 impl Packed {
     /// An empty matrix of `width` columns.
     pub fn new(signature: Signature, width: usize) -> Self {
@@ -64,7 +129,6 @@ impl Packed {
             width,
             ids: Vec::new(),
             values: Vec::new(),
-            zeros: Vec::new(),
         }
     }
 
@@ -89,9 +153,8 @@ impl Packed {
             Some(area),
             &mut self.values[start..],
         ) {
-            Ok(z) => {
+            Ok(_) => {
                 self.ids.push(id);
-                self.zeros.push(z.min(u8::MAX as usize) as u8);
                 Ok(())
             }
             Err(e) => {
@@ -109,31 +172,20 @@ impl Packed {
         self.ids.is_empty()
     }
 
-    /// The `top` rows nearest to `query`, nearest first (ties by id).
+    /// The `top` rows nearest to `query`, nearest first (ties by position).
     pub fn nearest(&self, query: &QuerySignature, top: usize) -> Vec<Hit> {
         assert_eq!(query.signature, self.signature, "signatures differ");
         assert_eq!(query.values.len(), self.width, "widths differ");
-        if self.width == 0 || top == 0 {
-            return Vec::new();
-        }
-        let s = self.signature;
-        let mut all: Vec<Hit> = self
-            .values
-            .chunks_exact(self.width)
-            .zip(&self.ids)
-            .zip(&self.zeros)
-            .map(|((row, &id), &z)| Hit {
-                id,
-                distance: s.distance(&query.values, query.zeros, row, z as usize),
+        let mut nearest = Nearest::new(query, top);
+        nearest.scan(&self.values, 0);
+        nearest
+            .into_sorted()
+            .into_iter()
+            .map(|(i, distance)| Hit {
+                id: self.ids[i],
+                distance,
             })
-            .collect();
-        let order = |a: &Hit, b: &Hit| a.distance.total_cmp(&b.distance).then(a.id.cmp(&b.id));
-        if top < all.len() {
-            all.select_nth_unstable_by(top, order);
-            all.truncate(top);
-        }
-        all.sort_by(order);
-        all
+            .collect()
     }
 
     /// The ids as little-endian i64 bytes (the packed cache's storage).
@@ -144,30 +196,6 @@ impl Packed {
     /// The values as little-endian f64 bytes (the packed cache's storage).
     pub fn values_bytes(&self) -> Vec<u8> {
         f64_bytes(&self.values)
-    }
-
-    /// Rebuilds a matrix from [`Packed::ids_bytes`] and [`Packed::values_bytes`]; `None` when the
-    /// lengths do not agree. Zero modes are read back from the NaNs of the log signature.
-    pub fn from_bytes(signature: Signature, width: usize, ids: &[u8], values: &[u8]) -> Option<Self> {
-        if width == 0 || ids.len() % 8 != 0 || values.len() != ids.len() * width {
-            return None;
-        }
-        let ids: Vec<i64> = ids
-            .chunks_exact(8)
-            .map(|b| i64::from_le_bytes(b.try_into().expect("8 bytes")))
-            .collect();
-        let values = f64_values(values)?;
-        let zeros = values
-            .chunks_exact(width)
-            .map(|row| row.iter().take_while(|v| v.is_nan()).count().min(255) as u8)
-            .collect();
-        Some(Packed {
-            signature,
-            width,
-            ids,
-            values,
-            zeros,
-        })
     }
 }
 
@@ -236,15 +264,28 @@ mod tests {
     }
 
     #[test]
-    fn bytes_round_trip() {
+    fn chunked_scans_equal_one_scan() {
         let mut p = Packed::new(Signature::Log, 20);
-        let mut l = spectrum(2.0, 0.1);
-        l[0] = 0.0;
-        p.push(5, &l, 1.0).unwrap();
-        p.push(9, &spectrum(3.0, 0.2), 1.0).unwrap();
-        let back = Packed::from_bytes(Signature::Log, 20, &p.ids_bytes(), &p.values_bytes()).unwrap();
-        assert_eq!(back.ids, p.ids);
-        assert_eq!(back.zeros, [1, 0]);
-        assert!(Packed::from_bytes(Signature::Log, 20, &p.ids_bytes(), &[0; 7]).is_none());
+        for i in 0..97 {
+            let mut l = spectrum(1.0 + 0.01 * i as f64, (i % 13) as f64 * 0.02);
+            if i % 2 == 0 {
+                l[0] = 0.0;
+            }
+            p.push(i, &l, 1.0).unwrap();
+        }
+        let q = QuerySignature::new(Signature::Log, &spectrum(3.0, 0.13), None).unwrap();
+        let whole = p.nearest(&q, 7);
+        let mut chunked = Nearest::new(&q, 7);
+        for (c, chunk) in p.values.chunks(20 * 10).enumerate() {
+            chunked.scan(chunk, c * 10);
+        }
+        let chunked: Vec<Hit> = chunked
+            .into_sorted()
+            .into_iter()
+            .map(|(i, distance)| Hit { id: p.ids[i], distance })
+            .collect();
+        assert_eq!(whole, chunked);
+        assert_eq!(whole.len(), 7);
+        assert!(Nearest::new(&q, 0).into_sorted().is_empty());
     }
 }
