@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use retrieve::{content_hash, NewShape, PackKey, Query, QuerySignature, ShapeIndex, Signature};
+use retrieve::{content_hash, PackKey, Query, QuerySignature, ShapeData, ShapeIndex, Signature};
 use spectrum::Recipe;
 
 const ROWS: usize = 100_000;
@@ -57,33 +57,23 @@ fn index_path() -> PathBuf {
     let started = Instant::now();
     let mut index = ShapeIndex::create(&path).expect("a new index");
     for chunk in (0..ROWS).collect::<Vec<_>>().chunks(10_000) {
-        let owned: Vec<(String, String, String, f64, Vec<f64>)> = chunk
+        let shapes: Vec<ShapeData> = chunk
             .iter()
             .map(|&j| {
-                let (area, l) = synthetic(j, 50);
-                (
-                    format!("/synthetic/{j:06}.ply"),
-                    format!("identity{:04}", j % 1000),
-                    content_hash(&j.to_le_bytes()),
+                let (area, eigenvalues) = synthetic(j, 50);
+                ShapeData {
+                    path: format!("/synthetic/{j:06}.ply"),
+                    label: Some(format!("identity{:04}", j % 1000)),
+                    content_hash: content_hash(&j.to_le_bytes()),
+                    recipe: recipe(),
+                    weld: true,
+                    vertices: 10_000,
+                    faces: 19_996,
                     area,
-                    l,
-                )
-            })
-            .collect();
-        let shapes: Vec<NewShape> = owned
-            .iter()
-            .map(|(path, label, hash, area, l)| NewShape {
-                path,
-                label: Some(label),
-                content_hash: hash,
-                recipe: recipe(),
-                weld: true,
-                vertices: 10_000,
-                faces: 19_996,
-                area: *area,
-                boundary_vertices: 0,
-                components: 1,
-                eigenvalues: l,
+                    boundary_vertices: 0,
+                    components: 1,
+                    eigenvalues,
+                }
             })
             .collect();
         index.add_all(&shapes).expect("rows added");

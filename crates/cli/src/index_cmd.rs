@@ -10,7 +10,7 @@ use std::sync::{mpsc, Mutex};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use rayon::prelude::*;
-use retrieve::{Added, IndexError, NewShape, PackKey, ShapeIndex, Target};
+use retrieve::{Added, IndexError, PackKey, ShapeData, ShapeIndex, Target};
 use spectrum::Recipe;
 
 use crate::common::{progress_bar, thread_pool, Common};
@@ -269,10 +269,10 @@ fn commit(
             s.eigenvalues.len()
         );
     }
-    let added = match index.add(&NewShape {
-        path: &path,
-        label,
-        content_hash: &hash,
+    let data = ShapeData {
+        path,
+        label: label.map(str::to_owned),
+        content_hash: hash,
         recipe: s.recipe,
         weld,
         vertices: s.vertices,
@@ -280,8 +280,10 @@ fn commit(
         area: s.area,
         boundary_vertices: s.boundary_vertices,
         components: s.components,
-        eigenvalues: &s.eigenvalues,
-    }) {
+        eigenvalues: s.eigenvalues,
+    };
+    let path = &data.path;
+    let added = match index.add(&data) {
         Ok(added) => added,
         Err(error @ IndexError::InvalidShape { .. }) => {
             tally.failed += 1;
@@ -301,7 +303,7 @@ fn commit(
         }
         Added::Exists { id, path: stored } => {
             tally.existing += 1;
-            existing_line(id, &path, &stored)
+            existing_line(id, path, &stored)
         }
     }))
 }
@@ -326,11 +328,11 @@ fn list(args: ListArgs) -> Result<ExitCode> {
                 out.push_str(&format!(
                     "{:>6}  {:<16}  {:>8} vertices  area {:<12.6}  k = {:<3}  {}\n",
                     s.id,
-                    s.label.as_deref().unwrap_or("-"),
-                    s.vertices,
-                    s.area,
-                    s.eigenvalues.len(),
-                    s.path
+                    s.data.label.as_deref().unwrap_or("-"),
+                    s.data.vertices,
+                    s.data.area,
+                    s.data.eigenvalues.len(),
+                    s.data.path
                 ));
             }
             sink.write(&out)?;

@@ -185,8 +185,8 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
                     m.rank,
                     m.distance,
                     m.shape.id,
-                    m.shape.label.as_deref().unwrap_or("-"),
-                    m.shape.path
+                    m.shape.data.label.as_deref().unwrap_or("-"),
+                    m.shape.data.path
                 ));
             }
             out

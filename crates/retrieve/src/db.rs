@@ -99,12 +99,14 @@ pub fn content_hash(bytes: &[u8]) -> String {
         .collect()
 }
 
-/// A shape to add: where it is, what it is, and its spectrum.
-#[derive(Debug, Clone, PartialEq)]
-pub struct NewShape<'a> {
-    pub path: &'a str,
-    pub label: Option<&'a str>,
-    pub content_hash: &'a str,
+/// What a row holds besides its id: where the shape is, what it is, and its spectrum. Given to
+/// [`ShapeIndex::add`]; read back inside a [`Shape`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ShapeData {
+    pub path: String,
+    pub label: Option<String>,
+    pub content_hash: String,
+    #[serde(flatten)]
     pub recipe: Recipe,
     /// Whether vertices with equal coordinates were welded when the mesh was read.
     pub weld: bool,
@@ -115,25 +117,15 @@ pub struct NewShape<'a> {
     pub boundary_vertices: usize,
     pub components: usize,
     /// Ascending, at most `recipe.k` (fewer when the mesh has fewer unknowns).
-    pub eigenvalues: &'a [f64],
+    pub eigenvalues: Vec<f64>,
 }
 
 /// One row of the index.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Shape {
     pub id: i64,
-    pub path: String,
-    pub label: Option<String>,
-    pub content_hash: String,
     #[serde(flatten)]
-    pub recipe: Recipe,
-    pub weld: bool,
-    pub vertices: usize,
-    pub faces: usize,
-    pub area: f64,
-    pub boundary_vertices: usize,
-    pub components: usize,
-    pub eigenvalues: Vec<f64>,
+    pub data: ShapeData,
     /// When it was added (UTC, ISO 8601).
     pub added: String,
 }
@@ -430,12 +422,12 @@ impl ShapeIndex {
     }
 
     /// Adds one shape in its own transaction.
-    pub fn add(&mut self, shape: &NewShape) -> Result<Added, IndexError> {
+    pub fn add(&mut self, shape: &ShapeData) -> Result<Added, IndexError> {
         Ok(self.add_all(std::slice::from_ref(shape))?.remove(0))
     }
 
     /// Adds shapes in one transaction: all of them or, on an error, none.
-    pub fn add_all(&mut self, shapes: &[NewShape]) -> Result<Vec<Added>, IndexError> {
+    pub fn add_all(&mut self, shapes: &[ShapeData]) -> Result<Vec<Added>, IndexError> {
         for s in shapes {
             validate(s)?;
         }
@@ -840,10 +832,10 @@ impl ShapeIndex {
 }
 
 /// Refuses a shape that could not be read back as a spectrum.
-fn validate(s: &NewShape) -> Result<(), IndexError> {
+fn validate(s: &ShapeData) -> Result<(), IndexError> {
     let refuse = |reason: String| {
         Err(IndexError::InvalidShape {
-            shape: s.path.to_owned(),
+            shape: s.path.clone(),
             reason,
         })
     };
@@ -873,8 +865,8 @@ fn validate(s: &NewShape) -> Result<(), IndexError> {
     Ok(())
 }
 
-fn insert(tx: &Connection, s: &NewShape) -> rusqlite::Result<Added> {
-    if let Some((id, path)) = find(tx, s.content_hash, &s.recipe, s.weld)? {
+fn insert(tx: &Connection, s: &ShapeData) -> rusqlite::Result<Added> {
+    if let Some((id, path)) = find(tx, &s.content_hash, &s.recipe, s.weld)? {
         return Ok(Added::Exists { id, path });
     }
     let r = &s.recipe;
@@ -908,7 +900,7 @@ fn insert(tx: &Connection, s: &NewShape) -> rusqlite::Result<Added> {
             s.boundary_vertices as i64,
             s.components as i64,
             s.eigenvalues.len() as i64,
-            f64_bytes(s.eigenvalues)
+            f64_bytes(&s.eigenvalues)
         ],
     )?;
     let id = tx.last_insert_rowid();
@@ -995,17 +987,19 @@ fn shape(row: &Row, path: &Path) -> Result<Shape, IndexError> {
     let size = |i: usize| row.get::<_, i64>(i).map(|v| v.max(0) as usize).map_err(&e);
     Ok(Shape {
         id,
-        path: text(1)?,
-        label: row.get(2).map_err(&e)?,
-        content_hash: text(3)?,
-        recipe,
-        weld: row.get(8).map_err(&e)?,
-        vertices: size(9)?,
-        faces: size(10)?,
-        area: row.get(11).map_err(&e)?,
-        boundary_vertices: size(12)?,
-        components: size(13)?,
-        eigenvalues,
+        data: ShapeData {
+            path: text(1)?,
+            label: row.get(2).map_err(&e)?,
+            content_hash: text(3)?,
+            recipe,
+            weld: row.get(8).map_err(&e)?,
+            vertices: size(9)?,
+            faces: size(10)?,
+            area: row.get(11).map_err(&e)?,
+            boundary_vertices: size(12)?,
+            components: size(13)?,
+            eigenvalues,
+        },
         added: text(15)?,
     })
 }
@@ -1187,11 +1181,11 @@ mod tests {
             }
         }
 
-        fn shape(&self) -> NewShape<'_> {
-            NewShape {
-                path: &self.path,
-                label: self.label.as_deref(),
-                content_hash: &self.hash,
+        fn shape(&self) -> ShapeData {
+            ShapeData {
+                path: self.path.clone(),
+                label: self.label.clone(),
+                content_hash: self.hash.clone(),
                 recipe: Recipe {
                     k: 50,
                     ..Recipe::default()
@@ -1202,7 +1196,7 @@ mod tests {
                 area: self.area,
                 boundary_vertices: 0,
                 components: 1,
-                eigenvalues: &self.l,
+                eigenvalues: self.l.clone(),
             }
         }
     }
@@ -1228,7 +1222,7 @@ mod tests {
         // The same content and recipe again, even from another path: nothing changes.
         let mut again = shapes[2].shape();
         let other = "/elsewhere/copy.ply".to_string();
-        again.path = &other;
+        again.path = other;
         assert_eq!(
             index.add(&again).unwrap(),
             Added::Exists {
@@ -1242,7 +1236,7 @@ mod tests {
         let mut k20 = shapes[2].shape();
         k20.recipe.k = 20;
         let l20 = shapes[2].l[..20].to_vec();
-        k20.eigenvalues = &l20;
+        k20.eigenvalues = l20;
         assert_eq!(index.add(&k20).unwrap(), Added::New { id: 6 });
         // The same path with new content replaces its row.
         let edited = Owned {
@@ -1259,10 +1253,10 @@ mod tests {
         let rows = index.list().unwrap();
         assert_eq!(rows.iter().map(|r| r.id).collect::<Vec<_>>(), [1, 3, 4, 5, 6, 7]);
         let r = index.get(4).unwrap().unwrap();
-        assert_eq!(r.eigenvalues, shapes[3].l);
-        assert_eq!(r.label.as_deref(), Some("person0"));
-        assert_eq!((r.area, r.recipe.k, r.weld), (4.0, 50, true));
-        assert_eq!(rows[5].eigenvalues, edited.l);
+        assert_eq!(r.data.eigenvalues, shapes[3].l);
+        assert_eq!(r.data.label.as_deref(), Some("person0"));
+        assert_eq!((r.data.area, r.data.recipe.k, r.data.weld), (4.0, 50, true));
+        assert_eq!(rows[5].data.eigenvalues, edited.l);
         let info = index.info(true).unwrap();
         assert_eq!((info.shapes, info.labels, info.distinct_contents), (6, 3, 5));
         assert_eq!(info.integrity.as_deref(), Some("ok"));
@@ -1277,10 +1271,10 @@ mod tests {
         let mut bad = s.l.clone();
         bad[3] = f64::NAN;
         let mut shape = s.shape();
-        shape.eigenvalues = &bad;
+        shape.eigenvalues = bad;
         assert!(matches!(index.add(&shape), Err(IndexError::InvalidShape { .. })));
         let descending: Vec<f64> = s.l.iter().rev().copied().collect();
-        shape.eigenvalues = &descending;
+        shape.eigenvalues = descending;
         let message = index.add(&shape).unwrap_err().to_string();
         assert!(message.contains("not ascending"), "{message}");
         // A batch with one bad shape writes none of them.
@@ -1353,7 +1347,7 @@ mod tests {
         let mut index = ShapeIndex::create(&path).unwrap();
         // More rows than one 64 KiB chunk of the stored scan holds (409 at n = 20).
         let shapes: Vec<Owned> = (0..1000).map(|i| Owned::new(i, 0.5 + 0.01 * i as f64)).collect();
-        let all: Vec<NewShape> = shapes.iter().map(Owned::shape).collect();
+        let all: Vec<ShapeData> = shapes.iter().map(Owned::shape).collect();
         index.add_all(&all).unwrap();
         assert_eq!(index.refresh_packs(&PackKey::defaults(&all[0].recipe)).unwrap(), 2);
         let target = &shapes[17];

@@ -19,7 +19,7 @@
 //!     10,
 //! )?;
 //! for m in &found.matches {
-//!     println!("{} {:.4} {}", m.rank, m.distance, m.shape.path);
+//!     println!("{} {:.4} {}", m.rank, m.distance, m.shape.data.path);
 //! }
 //! # Ok::<(), retrieve::IndexError>(())
 //! ```
@@ -34,9 +34,9 @@
 //!
 //! # Past one machine
 //!
-//! The exact scan is linear in the rows: at n = 20 one core scans about 10⁸ rows/s of signature,
-//! so one file serves millions of shapes at interactive speed; one SQLite blob caps a matrix near
-//! 6 million rows (1 GB). Beyond that, the parts move apart without changing the interfaces:
+//! The exact scan is linear in the rows: at n = 20 one core scans 2–4·10⁷ rows/s (100,000 in
+//! 2.5–5 ms), so one file serves a few million shapes at interactive speed; one SQLite blob caps a
+//! matrix near 6 million rows (1 GB). Beyond that, the parts move apart without changing the interfaces:
 //! - Shard the rows by content hash across files or machines (uniform, stable under adds); a
 //!   query fans out to every shard, each returns its local top N, a coordinator merges them
 //!   (exact: the global top N is within the union of the local ones).
@@ -53,8 +53,8 @@ pub mod search;
 pub mod signature;
 
 pub use db::{
-    content_hash, Added, Group, Info, Match, NewShape, PackInfo, PackKey, Query, RecipeCount,
-    SearchResult, Shape, ShapeIndex, Target, DEFAULT_K, DEFAULT_WIDTH, MAX_EIGENVALUES,
+    content_hash, Added, Group, Info, Match, PackInfo, PackKey, Query, RecipeCount, SearchResult,
+    Shape, ShapeData, ShapeIndex, Target, DEFAULT_K, DEFAULT_WIDTH, MAX_EIGENVALUES,
     SCHEMA_VERSION,
 };
 pub use error::IndexError;
