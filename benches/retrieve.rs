@@ -17,9 +17,13 @@ const ROWS: usize = 100_000;
 
 /// A closed shape's Weyl-like spectrum: λ_1 = 0, λ_n ≈ 4π(n − 1)/A with a shape-specific wobble.
 fn synthetic(j: usize, k: usize) -> (f64, Vec<f64>) {
-    let mut state = (j as u64).wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    let mut state = (j as u64)
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
     let mut uniform = || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (state >> 11) as f64 / (1u64 << 53) as f64
     };
     let area = 1.5 + uniform();
@@ -45,7 +49,8 @@ fn recipe() -> Recipe {
 
 /// The 100,000-row index, built on first use.
 fn index_path() -> PathBuf {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/bench-retrieve-100k.db");
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/bench-retrieve-100k.db");
     if let Ok(index) = ShapeIndex::open(&path) {
         if index.len().ok() == Some(ROWS) {
             return path;

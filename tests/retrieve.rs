@@ -26,7 +26,8 @@ fn write_off(mesh: &spectrum::Mesh, path: &Path) {
 
 /// An icosphere (10·4^level + 2 vertices) with axes `a`, as an OFF file.
 fn ellipsoid(level: usize, a: [f64; 3], path: &Path) -> String {
-    let mesh = spectrum::shapes::icosphere(level).map_positions(|p| [a[0] * p[0], a[1] * p[1], a[2] * p[2]]);
+    let mesh = spectrum::shapes::icosphere(level)
+        .map_positions(|p| [a[0] * p[0], a[1] * p[1], a[2] * p[2]]);
     write_off(&mesh, path);
     path.display().to_string()
 }
@@ -42,10 +43,12 @@ fn s(p: &Path) -> String {
 }
 
 fn rows(db: &str) -> Vec<Value> {
-    json(ok(&specunion(&["index", "list", "--db", db, "--format", "json"])))
-        .as_array()
-        .unwrap()
-        .clone()
+    json(ok(&specunion(&[
+        "index", "list", "--db", db, "--format", "json",
+    ])))
+    .as_array()
+    .unwrap()
+    .clone()
 }
 
 fn lines_starting(output: &std::process::Output, word: &str) -> usize {
@@ -60,7 +63,10 @@ fn assert_whole(row: &Value, k: usize) {
     let l = eigenvalues(row);
     assert_eq!(l.len(), k, "{row}");
     assert!(l.iter().all(|x| x.is_finite()), "{row}");
-    assert!(l.windows(2).all(|w| w[0] <= w[1] + 1e-9 * w[1].abs()), "{row}");
+    assert!(
+        l.windows(2).all(|w| w[0] <= w[1] + 1e-9 * w[1].abs()),
+        "{row}"
+    );
     assert!(row["vertices"].as_u64().unwrap() > 0 && row["area"].as_f64().unwrap() > 0.0);
     assert_eq!(row["content_hash"].as_str().unwrap().len(), 64);
 }
@@ -71,7 +77,11 @@ fn add_list_retrieve_remove() {
     let shapes = dir.join("shapes");
     std::fs::create_dir_all(shapes.join("sub")).unwrap();
     for i in 0..6 {
-        let folder = if i < 4 { shapes.clone() } else { shapes.join("sub") };
+        let folder = if i < 4 {
+            shapes.clone()
+        } else {
+            shapes.join("sub")
+        };
         ellipsoid(3, axes(i), &folder.join(format!("shape_{i}.off")));
     }
     std::fs::write(shapes.join("notes.txt"), "not a mesh, not listed").unwrap();
@@ -79,10 +89,24 @@ fn add_list_retrieve_remove() {
     let db = s(&dir.join("index.db"));
 
     // The directory is walked; the broken file is reported with its path and skipped.
-    let add = specunion(&["index", "add", "--db", &db, "--label", "ellipsoid", "-k", "30", &s(&shapes)]);
+    let add = specunion(&[
+        "index",
+        "add",
+        "--db",
+        &db,
+        "--label",
+        "ellipsoid",
+        "-k",
+        "30",
+        &s(&shapes),
+    ]);
     assert_eq!(add.status.code(), Some(1), "{}", stderr(&add));
     assert!(stderr(&add).contains("broken.off"), "{}", stderr(&add));
-    assert!(stderr(&add).contains("6 added") && stderr(&add).contains("1 failed"), "{}", stderr(&add));
+    assert!(
+        stderr(&add).contains("6 added") && stderr(&add).contains("1 failed"),
+        "{}",
+        stderr(&add)
+    );
     assert_eq!(lines_starting(&add, "added"), 6);
     let listed = rows(&db);
     assert_eq!(listed.len(), 6);
@@ -106,15 +130,29 @@ fn add_list_retrieve_remove() {
     // Adding the same content again, under its own path or as a copy, changes nothing.
     let copy = dir.join("copy_of_2.off");
     std::fs::copy(shapes.join("shape_2.off"), &copy).unwrap();
-    let again = specunion(&["index", "add", "--db", &db, "-k", "30", &s(&shapes.join("shape_2.off")), &s(&copy)]);
+    let again = specunion(&[
+        "index",
+        "add",
+        "--db",
+        &db,
+        "-k",
+        "30",
+        &s(&shapes.join("shape_2.off")),
+        &s(&copy),
+    ]);
     ok(&again);
     assert_eq!(lines_starting(&again, "exists"), 2);
     assert_eq!(rows(&db), listed, "a duplicate add changed the index");
 
     // The query: shape 3 at twice the size, a file the index has never seen.
     let query = ellipsoid(3, axes(3).map(|a| 2.0 * a), &dir.join("query.off"));
-    let found = json(ok(&specunion(&["retrieve", "--db", &db, "--format", "json", "--top", "4", &query])));
-    assert_eq!(found["signature"], "area", "one mesh has an area: auto is area");
+    let found = json(ok(&specunion(&[
+        "retrieve", "--db", &db, "--format", "json", "--top", "4", &query,
+    ])));
+    assert_eq!(
+        found["signature"], "area",
+        "one mesh has an area: auto is area"
+    );
     assert_eq!(found["query"]["source"], "shape");
     assert_eq!(found["compared"], 20);
     assert_eq!(found["searched"], 6);
@@ -123,25 +161,59 @@ fn add_list_retrieve_remove() {
     assert_eq!(matches.len(), 4);
     assert_eq!(matches[0]["id"].as_i64().unwrap(), id_of("shape_3.off"));
     assert_eq!(matches[0]["label"], "ellipsoid");
-    let d: Vec<f64> = matches.iter().map(|m| m["distance"].as_f64().unwrap()).collect();
+    let d: Vec<f64> = matches
+        .iter()
+        .map(|m| m["distance"].as_f64().unwrap())
+        .collect();
     assert!(d.windows(2).all(|w| w[0] <= w[1]), "{d:?}");
-    assert!(d[0] < 1e-6 * d[1], "the scaled copy is not much nearer: {d:?}");
+    assert!(
+        d[0] < 1e-6 * d[1],
+        "the scaled copy is not much nearer: {d:?}"
+    );
     // Log is scale-robust too; raw keeps the size, so the copy at twice the size is far.
-    let log = json(ok(&specunion(&["retrieve", "--db", &db, "--format", "json", "--signature", "log", &query])));
-    assert_eq!(log["matches"][0]["id"].as_i64().unwrap(), id_of("shape_3.off"));
+    let log = json(ok(&specunion(&[
+        "retrieve",
+        "--db",
+        &db,
+        "--format",
+        "json",
+        "--signature",
+        "log",
+        &query,
+    ])));
+    assert_eq!(
+        log["matches"][0]["id"].as_i64().unwrap(),
+        id_of("shape_3.off")
+    );
     assert!(log["matches"][0]["distance"].as_f64().unwrap() < 1e-6);
-    let raw = json(ok(&specunion(&["retrieve", "--db", &db, "--format", "json", "--signature", "raw", &query])));
+    let raw = json(ok(&specunion(&[
+        "retrieve",
+        "--db",
+        &db,
+        "--format",
+        "json",
+        "--signature",
+        "raw",
+        &query,
+    ])));
     assert!(raw["matches"][0]["distance"].as_f64().unwrap() > 1.0);
-    let text = ok(&specunion(&["retrieve", "--db", &db, &query])).stdout.clone();
+    let text = ok(&specunion(&["retrieve", "--db", &db, &query]))
+        .stdout
+        .clone();
     let text = String::from_utf8_lossy(&text);
-    assert!(text.contains("rank") && text.contains("shape_3.off") && text.contains("signature area"), "{text}");
+    assert!(
+        text.contains("rank") && text.contains("shape_3.off") && text.contains("signature area"),
+        "{text}"
+    );
 
     // Two parts: folded by the (placeholder) model; a union has no area, so auto is log.
     let (a, b) = (
         s(&repo().join("tests/data/peer/bumpy_cap.off")),
         s(&repo().join("tests/data/peer/hemisphere.off")),
     );
-    let union = json(ok(&specunion(&["retrieve", "--db", &db, "--format", "json", "-q", &a, &b])));
+    let union = json(ok(&specunion(&[
+        "retrieve", "--db", &db, "--format", "json", "-q", &a, &b,
+    ])));
     assert_eq!(union["query"]["source"], "union");
     assert_eq!(union["signature"], "log");
     assert_eq!(union["query"]["parts"].as_array().unwrap().len(), 2);
@@ -149,36 +221,70 @@ fn add_list_retrieve_remove() {
     assert_eq!(union["matches"].as_array().unwrap().len(), 6);
     let area = specunion(&["retrieve", "--db", &db, "--signature", "area", "-q", &a, &b]);
     assert_eq!(area.status.code(), Some(1));
-    assert!(stderr(&area).contains("--signature log"), "{}", stderr(&area));
+    assert!(
+        stderr(&area).contains("--signature log"),
+        "{}",
+        stderr(&area)
+    );
     // More eigenvalues than the index holds.
     let long = specunion(&["retrieve", "--db", &db, "--eigenvalues", "40", &query]);
     assert_eq!(long.status.code(), Some(1));
-    assert!(stderr(&long).contains("at least 40 eigenvalues"), "{}", stderr(&long));
+    assert!(
+        stderr(&long).contains("at least 40 eigenvalues"),
+        "{}",
+        stderr(&long)
+    );
 
     // Info, then remove by id and by directory.
-    let info = ok(&specunion(&["index", "info", "--db", &db])).stdout.clone();
+    let info = ok(&specunion(&["index", "info", "--db", &db]))
+        .stdout
+        .clone();
     let info = String::from_utf8_lossy(&info);
-    assert!(info.contains("6 shapes") && info.contains("integrity: ok"), "{info}");
+    assert!(
+        info.contains("6 shapes") && info.contains("integrity: ok"),
+        "{info}"
+    );
     let id0 = id_of("shape_0.off").to_string();
-    let removed = specunion(&["index", "remove", "--db", &db, &id0, &s(&shapes.join("sub"))]);
+    let removed = specunion(&[
+        "index",
+        "remove",
+        "--db",
+        &db,
+        &id0,
+        &s(&shapes.join("sub")),
+    ]);
     ok(&removed);
     assert_eq!(lines_starting(&removed, "removed"), 3);
-    let left: Vec<i64> = rows(&db).iter().map(|r| r["id"].as_i64().unwrap()).collect();
+    let left: Vec<i64> = rows(&db)
+        .iter()
+        .map(|r| r["id"].as_i64().unwrap())
+        .collect();
     assert_eq!(left.len(), 3);
     assert!(!left.contains(&id_of("shape_0.off")) && !left.contains(&id_of("shape_5.off")));
     let nothing = specunion(&["index", "remove", "--db", &db, "9999"]);
     assert_eq!(nothing.status.code(), Some(1));
     // The removed shape is no longer found.
-    let found = json(ok(&specunion(&["retrieve", "--db", &db, "--format", "json", &s(&shapes.join("shape_0.off"))])));
+    let found = json(ok(&specunion(&[
+        "retrieve",
+        "--db",
+        &db,
+        "--format",
+        "json",
+        &s(&shapes.join("shape_0.off")),
+    ])));
     assert_eq!(found["searched"], 3);
-    assert_ne!(found["matches"][0]["id"].as_i64().unwrap(), id_of("shape_0.off"));
+    assert_ne!(
+        found["matches"][0]["id"].as_i64().unwrap(),
+        id_of("shape_0.off")
+    );
 }
 
 /// Rows in the index, read directly (a second connection, as any reader).
 fn count(db: &str) -> i64 {
     let c = rusqlite::Connection::open_with_flags(db, rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY)
         .unwrap();
-    c.query_row("SELECT count(*) FROM shapes", [], |r| r.get(0)).unwrap_or(0)
+    c.query_row("SELECT count(*) FROM shapes", [], |r| r.get(0))
+        .unwrap_or(0)
 }
 
 #[test]
@@ -200,8 +306,14 @@ fn a_killed_writer_loses_nothing_committed_and_leaves_no_half_row() {
         .unwrap();
     let started = Instant::now();
     while !Path::new(&db).exists() || count(&db) < 3 {
-        assert!(started.elapsed() < Duration::from_secs(300), "the writer made no progress");
-        assert!(writer.try_wait().unwrap().is_none(), "the writer ended before the kill");
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "the writer made no progress"
+        );
+        assert!(
+            writer.try_wait().unwrap().is_none(),
+            "the writer ended before the kill"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     // A reader while the writer works: a consistent list of whole rows.
@@ -212,23 +324,38 @@ fn a_killed_writer_loses_nothing_committed_and_leaves_no_half_row() {
     writer.wait().unwrap();
 
     let info = specunion(&["index", "info", "--db", &db]);
-    assert!(String::from_utf8_lossy(&info.stdout).contains("integrity: ok"), "{}", stderr(&info));
+    assert!(
+        String::from_utf8_lossy(&info.stdout).contains("integrity: ok"),
+        "{}",
+        stderr(&info)
+    );
     ok(&info);
     let after = rows(&db);
-    assert!(after.len() >= during.len() && after.len() < n, "{} rows", after.len());
+    assert!(
+        after.len() >= during.len() && after.len() < n,
+        "{} rows",
+        after.len()
+    );
     assert_eq!(after[..during.len()], during[..], "a committed row changed");
     for row in &after {
         assert_whole(row, 50);
     }
     // A committed spectrum is the one the engine computes.
     let first = after[0]["path"].as_str().unwrap();
-    let fresh = json(ok(&specunion(&["spectrum", "-k", "50", "--format", "json", first])));
+    let fresh = json(ok(&specunion(&[
+        "spectrum", "-k", "50", "--format", "json", first,
+    ])));
     let (stored, computed) = (eigenvalues(&after[0]), eigenvalues(&fresh));
     for (a, b) in stored.iter().zip(&computed) {
-        assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{stored:?} vs {computed:?}");
+        assert!(
+            (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+            "{stored:?} vs {computed:?}"
+        );
     }
     // The killed writer never refreshed the cached signatures: a query rebuilds them.
-    let found = json(ok(&specunion(&["retrieve", "--db", &db, "--format", "json", "--top", "1", first])));
+    let found = json(ok(&specunion(&[
+        "retrieve", "--db", &db, "--format", "json", "--top", "1", first,
+    ])));
     assert_eq!(found["matches"][0]["id"], after[0]["id"]);
     // Adding the batch again completes it: the committed rows are reported, not recomputed.
     let resumed = specunion(&["index", "add", "--db", &db, "-q", &s(&shapes)]);
@@ -246,7 +373,14 @@ fn small_index(dir: &Path, n: usize) -> String {
         ellipsoid(2, axes(i), &shapes.join(format!("e{i:03}.off")));
     }
     let db = s(&dir.join("index.db"));
-    ok(&specunion(&["index", "add", "--db", &db, "-q", &s(&shapes)]));
+    ok(&specunion(&[
+        "index",
+        "add",
+        "--db",
+        &db,
+        "-q",
+        &s(&shapes),
+    ]));
     db
 }
 
@@ -263,41 +397,66 @@ fn damaged_foreign_missing_and_newer_files_are_refused() {
         ] {
             let out = specunion(&args);
             assert_eq!(out.status.code(), Some(1), "{args:?}: {}", stderr(&out));
-            assert!(stderr(&out).contains(needle) && stderr(&out).contains(db), "{args:?}: {}", stderr(&out));
+            assert!(
+                stderr(&out).contains(needle) && stderr(&out).contains(db),
+                "{args:?}: {}",
+                stderr(&out)
+            );
         }
     };
     // Random bytes.
     let junk = s(&dir.join("junk.db"));
-    let bytes: Vec<u8> = (0..16384u32).map(|i| (i.wrapping_mul(2654435761) >> 11) as u8).collect();
+    let bytes: Vec<u8> = (0..16384u32)
+        .map(|i| (i.wrapping_mul(2654435761) >> 11) as u8)
+        .collect();
     std::fs::write(&junk, &bytes).unwrap();
     refused(&junk, "not an SQLite database");
-    assert_eq!(std::fs::read(&junk).unwrap(), bytes, "a refused file was modified");
+    assert_eq!(
+        std::fs::read(&junk).unwrap(),
+        bytes,
+        "a refused file was modified"
+    );
 
     // A truncated index.
     let db = small_index(&dir.join("good"), 80);
     let whole = std::fs::read(&db).unwrap();
     let truncated = s(&dir.join("truncated.db"));
     std::fs::write(&truncated, &whole[..whole.len() / 2]).unwrap();
-    for args in [["index", "list", "--db", &truncated], ["index", "info", "--db", &truncated]] {
+    for args in [
+        ["index", "list", "--db", &truncated],
+        ["index", "info", "--db", &truncated],
+    ] {
         let out = specunion(&args);
         assert_eq!(out.status.code(), Some(1), "{args:?}: {}", stderr(&out));
-        assert!(stderr(&out).contains("damaged") || String::from_utf8_lossy(&out.stdout).contains("integrity: ***"),
-            "{args:?}: {}", stderr(&out));
+        assert!(
+            stderr(&out).contains("damaged")
+                || String::from_utf8_lossy(&out.stdout).contains("integrity: ***"),
+            "{args:?}: {}",
+            stderr(&out)
+        );
     }
 
     // Another program's SQLite file.
     let other = s(&dir.join("other.db"));
-    rusqlite::Connection::open(&other).unwrap().execute_batch("CREATE TABLE t (x)").unwrap();
+    rusqlite::Connection::open(&other)
+        .unwrap()
+        .execute_batch("CREATE TABLE t (x)")
+        .unwrap();
     refused(&other, "not a specunion index");
 
     // A newer schema: refused, and left as it was.
     let newer = s(&dir.join("newer.db"));
     std::fs::copy(&db, &newer).unwrap();
-    rusqlite::Connection::open(&newer).unwrap().pragma_update(None, "user_version", 99).unwrap();
+    rusqlite::Connection::open(&newer)
+        .unwrap()
+        .pragma_update(None, "user_version", 99)
+        .unwrap();
     refused(&newer, "schema version 99");
     assert_eq!(
-        rusqlite::Connection::open(&newer).unwrap()
-            .query_row("SELECT count(*) FROM shapes", [], |r| r.get::<_, i64>(0)).unwrap(),
+        rusqlite::Connection::open(&newer)
+            .unwrap()
+            .query_row("SELECT count(*) FROM shapes", [], |r| r.get::<_, i64>(0))
+            .unwrap(),
         80
     );
 

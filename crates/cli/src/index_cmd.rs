@@ -380,7 +380,11 @@ fn info(args: ListArgs) -> Result<ExitCode> {
                     p.group.mass.name(),
                     p.group.laplacian.name(),
                     p.rows,
-                    if p.current { "current" } else { "stale (the next query rebuilds it)" }
+                    if p.current {
+                        "current"
+                    } else {
+                        "stale (the next query rebuilds it)"
+                    }
                 ));
             }
             out.push_str(&format!(

@@ -133,12 +133,20 @@ pub struct Shape {
 /// What [`ShapeIndex::add`] did.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Added {
-    New { id: i64 },
+    New {
+        id: i64,
+    },
     /// The same content with the same recipe was already there (under `path`): nothing changed.
-    Exists { id: i64, path: String },
+    Exists {
+        id: i64,
+        path: String,
+    },
     /// The same path and recipe held other content (the file was edited): row `previous` was
     /// replaced by row `id`.
-    Replaced { id: i64, previous: i64 },
+    Replaced {
+        id: i64,
+        previous: i64,
+    },
 }
 
 /// What to remove.
@@ -523,7 +531,8 @@ impl ShapeIndex {
             .transaction_with_behavior(TransactionBehavior::Immediate)
             .map_err(&e)?;
         let removed: Vec<(i64, String)> = {
-            let pair = |r: &Row<'_>| -> rusqlite::Result<(i64, String)> { Ok((r.get(0)?, r.get(1)?)) };
+            let pair =
+                |r: &Row<'_>| -> rusqlite::Result<(i64, String)> { Ok((r.get(0)?, r.get(1)?)) };
             match target {
                 Target::Id(id) => tx
                     .query_row("SELECT id, path FROM shapes WHERE id = ?1", [id], pair)
@@ -575,14 +584,19 @@ impl ShapeIndex {
                 .map_err(&e)?;
             let mut rows = stmt.query([]).map_err(&e)?;
             while let Some(r) = rows.next().map_err(&e)? {
-                let names: (i64, String, String, String) =
-                    (r.get(0).map_err(&e)?, r.get(1).map_err(&e)?, r.get(2).map_err(&e)?, r.get(3).map_err(&e)?);
-                let recipe = parse_recipe(names.0, &names.1, &names.2, &names.3).ok_or_else(|| {
-                    IndexError::Corrupt {
-                        path: self.path.clone(),
-                        detail: format!("an unknown recipe {names:?}"),
-                    }
-                })?;
+                let names: (i64, String, String, String) = (
+                    r.get(0).map_err(&e)?,
+                    r.get(1).map_err(&e)?,
+                    r.get(2).map_err(&e)?,
+                    r.get(3).map_err(&e)?,
+                );
+                let recipe =
+                    parse_recipe(names.0, &names.1, &names.2, &names.3).ok_or_else(|| {
+                        IndexError::Corrupt {
+                            path: self.path.clone(),
+                            detail: format!("an unknown recipe {names:?}"),
+                        }
+                    })?;
                 recipes.push(RecipeCount {
                     recipe,
                     weld: r.get(4).map_err(&e)?,
@@ -601,8 +615,11 @@ impl ShapeIndex {
                 .map_err(&e)?;
             let mut rows = stmt.query([]).map_err(&e)?;
             while let Some(r) = rows.next().map_err(&e)? {
-                let (bc, mass, laplacian): (String, String, String) =
-                    (r.get(0).map_err(&e)?, r.get(1).map_err(&e)?, r.get(2).map_err(&e)?);
+                let (bc, mass, laplacian): (String, String, String) = (
+                    r.get(0).map_err(&e)?,
+                    r.get(1).map_err(&e)?,
+                    r.get(2).map_err(&e)?,
+                );
                 let signature: String = r.get(4).map_err(&e)?;
                 let (Some(recipe), Some(signature)) = (
                     parse_recipe(1, &bc, &mass, &laplacian),
@@ -681,10 +698,7 @@ impl ShapeIndex {
         if searched == 0 {
             return Err(IndexError::NothingComparable {
                 path: path.clone(),
-                wanted: format!(
-                    "{} with at least {width} eigenvalues",
-                    key.group.describe()
-                ),
+                wanted: format!("{} with at least {width} eigenvalues", key.group.describe()),
                 held: held(&tx).map_err(&e)?,
             });
         }
@@ -752,7 +766,10 @@ impl ShapeIndex {
                 };
                 existing.insert(key);
                 if r.get::<_, i64>(5).map_err(&e)? != generation {
-                    stale.entry((key.group, key.width)).or_default().push(signature);
+                    stale
+                        .entry((key.group, key.width))
+                        .or_default()
+                        .push(signature);
                 }
             }
         }
@@ -849,7 +866,12 @@ fn validate(s: &ShapeData) -> Result<(), IndexError> {
             s.recipe.k
         ));
     }
-    if let Some((i, v)) = s.eigenvalues.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+    if let Some((i, v)) = s
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !v.is_finite())
+    {
         return refuse(format!("eigenvalue {} is {v}", i + 1));
     }
     let tolerance = 1e-9 * s.eigenvalues[n - 1].abs();
@@ -874,7 +896,14 @@ fn insert(tx: &Connection, s: &ShapeData) -> rusqlite::Result<Added> {
         .query_row(
             "SELECT id FROM shapes WHERE path = ?1 AND k = ?2 AND bc = ?3 AND mass = ?4 \
              AND laplacian = ?5 AND weld = ?6",
-            params![s.path, r.k as i64, r.bc.name(), r.mass.name(), r.laplacian.name(), s.weld],
+            params![
+                s.path,
+                r.k as i64,
+                r.bc.name(),
+                r.mass.name(),
+                r.laplacian.name(),
+                s.weld
+            ],
             |row| row.get(0),
         )
         .optional()?;
@@ -919,18 +948,30 @@ fn find(
     c.query_row(
         "SELECT id, path FROM shapes WHERE content_hash = ?1 AND k = ?2 AND bc = ?3 AND mass = ?4 \
          AND laplacian = ?5 AND weld = ?6",
-        params![content_hash, r.k as i64, r.bc.name(), r.mass.name(), r.laplacian.name(), weld],
+        params![
+            content_hash,
+            r.k as i64,
+            r.bc.name(),
+            r.mass.name(),
+            r.laplacian.name(),
+            weld
+        ],
         |row| Ok((row.get(0)?, row.get(1)?)),
     )
     .optional()
 }
 
 fn generation(c: &Connection) -> rusqlite::Result<i64> {
-    c.query_row("SELECT value FROM meta WHERE key = 'generation'", [], |r| r.get(0))
+    c.query_row("SELECT value FROM meta WHERE key = 'generation'", [], |r| {
+        r.get(0)
+    })
 }
 
 fn bump_generation(c: &Connection) -> rusqlite::Result<usize> {
-    c.execute("UPDATE meta SET value = value + 1 WHERE key = 'generation'", [])
+    c.execute(
+        "UPDATE meta SET value = value + 1 WHERE key = 'generation'",
+        [],
+    )
 }
 
 fn get(c: &Connection, id: i64, path: &Path) -> Result<Option<Shape>, IndexError> {
@@ -975,7 +1016,12 @@ fn shape(row: &Row, path: &Path) -> Result<Shape, IndexError> {
         reason,
     };
     let text = |i: usize| row.get::<_, String>(i).map_err(&e);
-    let (k, bc, mass, laplacian) = (row.get::<_, i64>(4).map_err(&e)?, text(5)?, text(6)?, text(7)?);
+    let (k, bc, mass, laplacian) = (
+        row.get::<_, i64>(4).map_err(&e)?,
+        text(5)?,
+        text(6)?,
+        text(7)?,
+    );
     let recipe = parse_recipe(k, &bc, &mass, &laplacian)
         .ok_or_else(|| bad(format!("unknown recipe k = {k}, {bc}, {mass}, {laplacian}")))?;
     let blob = row.get_ref(14).map_err(&e)?;
@@ -1006,7 +1052,11 @@ fn shape(row: &Row, path: &Path) -> Result<Shape, IndexError> {
 
 /// The cached matrix for `key` built at `generation`: its rowid in `packed` and its row count;
 /// `None` when there is none or its blobs do not agree in size (a damaged entry is rebuilt).
-fn stored_pack(c: &Connection, key: &PackKey, generation: i64) -> rusqlite::Result<Option<(i64, usize)>> {
+fn stored_pack(
+    c: &Connection,
+    key: &PackKey,
+    generation: i64,
+) -> rusqlite::Result<Option<(i64, usize)>> {
     let found: Option<(i64, i64, i64)> = c
         .query_row(
             "SELECT rowid, length(ids), length(matrix) FROM packed WHERE bc = ?1 AND mass = ?2 \
@@ -1097,15 +1147,15 @@ fn build_packs(
         let id: i64 = r.get(0).map_err(&e)?;
         let area: f64 = r.get(1).map_err(&e)?;
         let blob = r.get_ref(2).map_err(&e)?;
-        let eigenvalues = blob
-            .as_blob()
-            .ok()
-            .and_then(f64_values)
-            .ok_or_else(|| IndexError::BadRow {
-                path: path.to_owned(),
-                id,
-                reason: "the spectrum is not a blob of f64s".into(),
-            })?;
+        let eigenvalues =
+            blob.as_blob()
+                .ok()
+                .and_then(f64_values)
+                .ok_or_else(|| IndexError::BadRow {
+                    path: path.to_owned(),
+                    id,
+                    reason: "the spectrum is not a blob of f64s".into(),
+                })?;
         for p in &mut packs {
             let _ = p.push(id, &eigenvalues, area);
         }
@@ -1216,7 +1266,10 @@ mod tests {
         let mut index = ShapeIndex::create(&path).unwrap();
         let shapes: Vec<Owned> = (0..5).map(|i| Owned::new(i, 1.0 + i as f64)).collect();
         for (i, s) in shapes.iter().enumerate() {
-            assert_eq!(index.add(&s.shape()).unwrap(), Added::New { id: i as i64 + 1 });
+            assert_eq!(
+                index.add(&s.shape()).unwrap(),
+                Added::New { id: i as i64 + 1 }
+            );
         }
         let generation_before = generation(&index.conn).unwrap();
         // The same content and recipe again, even from another path: nothing changes.
@@ -1251,14 +1304,20 @@ mod tests {
         // Everything reads back bit for bit after reopening.
         let index = ShapeIndex::open(&path).unwrap();
         let rows = index.list().unwrap();
-        assert_eq!(rows.iter().map(|r| r.id).collect::<Vec<_>>(), [1, 3, 4, 5, 6, 7]);
+        assert_eq!(
+            rows.iter().map(|r| r.id).collect::<Vec<_>>(),
+            [1, 3, 4, 5, 6, 7]
+        );
         let r = index.get(4).unwrap().unwrap();
         assert_eq!(r.data.eigenvalues, shapes[3].l);
         assert_eq!(r.data.label.as_deref(), Some("person0"));
         assert_eq!((r.data.area, r.data.recipe.k, r.data.weld), (4.0, 50, true));
         assert_eq!(rows[5].data.eigenvalues, edited.l);
         let info = index.info(true).unwrap();
-        assert_eq!((info.shapes, info.labels, info.distinct_contents), (6, 3, 5));
+        assert_eq!(
+            (info.shapes, info.labels, info.distinct_contents),
+            (6, 3, 5)
+        );
         assert_eq!(info.integrity.as_deref(), Some("ok"));
         assert_eq!(info.journal_mode, "wal");
     }
@@ -1272,7 +1331,10 @@ mod tests {
         bad[3] = f64::NAN;
         let mut shape = s.shape();
         shape.eigenvalues = bad;
-        assert!(matches!(index.add(&shape), Err(IndexError::InvalidShape { .. })));
+        assert!(matches!(
+            index.add(&shape),
+            Err(IndexError::InvalidShape { .. })
+        ));
         let descending: Vec<f64> = s.l.iter().rev().copied().collect();
         shape.eigenvalues = descending;
         let message = index.add(&shape).unwrap_err().to_string();
@@ -1287,7 +1349,9 @@ mod tests {
     fn a_reader_sees_one_committed_state_while_a_write_is_open() {
         let path = scratch("concurrent.db");
         let mut writer = ShapeIndex::create(&path).unwrap();
-        let shapes: Vec<Owned> = (0..6).map(|i| Owned::new(i, 1.0 + 0.1 * i as f64)).collect();
+        let shapes: Vec<Owned> = (0..6)
+            .map(|i| Owned::new(i, 1.0 + 0.1 * i as f64))
+            .collect();
         for s in &shapes[..3] {
             writer.add(&s.shape()).unwrap();
         }
@@ -1306,7 +1370,9 @@ mod tests {
             assert_eq!(reader.list().unwrap(), before);
             assert!(reader.get(4).unwrap().is_none());
             let l = &shapes[4].l[..20];
-            let found = reader.search(&query(l, Some(shapes[4].area), Signature::Area), 10).unwrap();
+            let found = reader
+                .search(&query(l, Some(shapes[4].area), Signature::Area), 10)
+                .unwrap();
             assert_eq!(found.searched, 3);
             // A second writer waits for the lock rather than interleaving.
             let mut second = ShapeIndex::open(&path).unwrap();
@@ -1318,7 +1384,9 @@ mod tests {
         }
         assert_eq!(reader.list().unwrap().len(), 6);
         let l = &shapes[4].l[..20];
-        let found = reader.search(&query(l, Some(shapes[4].area), Signature::Area), 1).unwrap();
+        let found = reader
+            .search(&query(l, Some(shapes[4].area), Signature::Area), 1)
+            .unwrap();
         assert_eq!((found.searched, found.matches[0].shape.id), (6, 5));
         assert!(found.rebuilt);
     }
@@ -1346,10 +1414,17 @@ mod tests {
         let path = scratch("search.db");
         let mut index = ShapeIndex::create(&path).unwrap();
         // More rows than one 64 KiB chunk of the stored scan holds (409 at n = 20).
-        let shapes: Vec<Owned> = (0..1000).map(|i| Owned::new(i, 0.5 + 0.01 * i as f64)).collect();
+        let shapes: Vec<Owned> = (0..1000)
+            .map(|i| Owned::new(i, 0.5 + 0.01 * i as f64))
+            .collect();
         let all: Vec<ShapeData> = shapes.iter().map(Owned::shape).collect();
         index.add_all(&all).unwrap();
-        assert_eq!(index.refresh_packs(&PackKey::defaults(&all[0].recipe)).unwrap(), 2);
+        assert_eq!(
+            index
+                .refresh_packs(&PackKey::defaults(&all[0].recipe))
+                .unwrap(),
+            2
+        );
         let target = &shapes[17];
         // The same shape at twice the size: λ / 4, A · 4. Area and log see through it, raw not.
         let scaled: Vec<f64> = target.l[..20].iter().map(|x| x / 4.0).collect();
@@ -1357,34 +1432,51 @@ mod tests {
             let found = index
                 .search(&query(&scaled, Some(target.area * 4.0), signature), 5)
                 .unwrap();
-            assert!(!found.rebuilt, "{signature:?}: the refreshed matrix is current");
+            assert!(
+                !found.rebuilt,
+                "{signature:?}: the refreshed matrix is current"
+            );
             assert_eq!(found.matches[0].shape.id, 18, "{signature:?}");
             assert!(found.matches[0].distance < 1e-9);
             assert_eq!(found.matches.len(), 5);
-            assert!(found.matches.windows(2).all(|w| w[0].distance <= w[1].distance));
+            assert!(found
+                .matches
+                .windows(2)
+                .all(|w| w[0].distance <= w[1].distance));
         }
-        let raw = index.search(&query(&scaled, None, Signature::Raw), 5).unwrap();
+        let raw = index
+            .search(&query(&scaled, None, Signature::Raw), 5)
+            .unwrap();
         // Raw keeps the size: the copy at another scale is not the nearest.
         assert!(raw.rebuilt && raw.matches[0].shape.id != 18);
         // The raw matrix was stored by the query: the next one scans it, with the same answer.
-        let again = index.search(&query(&scaled, None, Signature::Raw), 5).unwrap();
+        let again = index
+            .search(&query(&scaled, None, Signature::Raw), 5)
+            .unwrap();
         assert!(!again.rebuilt);
         assert_eq!(again.matches, raw.matches);
         // A change makes every matrix stale; refresh rebuilds all three.
         index.remove(Target::Id(18)).unwrap();
         assert_eq!(index.refresh_packs(&[]).unwrap(), 3);
-        let found = index.search(&query(&scaled, Some(target.area * 4.0), Signature::Log), 1).unwrap();
+        let found = index
+            .search(&query(&scaled, Some(target.area * 4.0), Signature::Log), 1)
+            .unwrap();
         assert!(!found.rebuilt);
         assert_ne!(found.matches[0].shape.id, 18);
         assert_eq!(found.searched, 999);
         // A union has no area.
-        let err = index.search(&query(&scaled, None, Signature::Area), 1).unwrap_err();
+        let err = index
+            .search(&query(&scaled, None, Signature::Area), 1)
+            .unwrap_err();
         assert!(err.to_string().contains("--signature log"), "{err}");
         // More eigenvalues than any row holds.
         let long = spectrum(1.0, 0.5, 60);
-        let err = index.search(&query(&long, None, Signature::Log), 1).unwrap_err();
+        let err = index
+            .search(&query(&long, None, Signature::Log), 1)
+            .unwrap_err();
         assert!(
-            err.to_string().contains("at least 60 eigenvalues") && err.to_string().contains("k = 50"),
+            err.to_string().contains("at least 60 eigenvalues")
+                && err.to_string().contains("k = 50"),
             "{err}"
         );
     }
@@ -1394,30 +1486,47 @@ mod tests {
         let path = scratch("remove.db");
         let mut index = ShapeIndex::create(&path).unwrap();
         let shapes: Vec<Owned> = (0..4).map(|i| Owned::new(i, 1.0)).collect();
-        index.add_all(&shapes.iter().map(Owned::shape).collect::<Vec<_>>()).unwrap();
+        index
+            .add_all(&shapes.iter().map(Owned::shape).collect::<Vec<_>>())
+            .unwrap();
         let mut elsewhere = Owned::new(9, 1.0);
         elsewhere.path = "/shapesx/009.ply".into();
         index.add(&elsewhere.shape()).unwrap();
-        assert_eq!(index.remove(Target::Id(2)).unwrap(), [(2, "/shapes/001.ply".to_string())]);
+        assert_eq!(
+            index.remove(Target::Id(2)).unwrap(),
+            [(2, "/shapes/001.ply".to_string())]
+        );
         assert!(index.remove(Target::Id(2)).unwrap().is_empty());
         let removed = index.remove(Target::Path("/shapes/")).unwrap();
         assert_eq!(removed.iter().map(|r| r.0).collect::<Vec<_>>(), [1, 3, 4]);
         // "/shapes" is not a prefix of "/shapesx/...".
         assert_eq!(index.len().unwrap(), 1);
-        assert_eq!(index.remove(Target::Path("/shapesx/009.ply")).unwrap().len(), 1);
+        assert_eq!(
+            index
+                .remove(Target::Path("/shapesx/009.ply"))
+                .unwrap()
+                .len(),
+            1
+        );
     }
 
     #[test]
     fn foreign_damaged_and_newer_files_are_refused() {
         // Not SQLite at all.
         let junk = scratch("junk.db");
-        let bytes: Vec<u8> = (0..8192u32).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect();
+        let bytes: Vec<u8> = (0..8192u32)
+            .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+            .collect();
         std::fs::write(&junk, &bytes).unwrap();
         for result in [ShapeIndex::open(&junk), ShapeIndex::create(&junk)] {
             let err = result.err().unwrap();
             assert!(matches!(err, IndexError::NotADatabase { .. }), "{err}");
         }
-        assert_eq!(std::fs::read(&junk).unwrap(), bytes, "a refused file is left alone");
+        assert_eq!(
+            std::fs::read(&junk).unwrap(),
+            bytes,
+            "a refused file is left alone"
+        );
         // Another program's SQLite database.
         let other = scratch("other.db");
         Connection::open(&other)
@@ -1428,9 +1537,15 @@ mod tests {
         assert!(matches!(err, IndexError::Foreign { .. }), "{err}");
         // Missing and empty.
         let missing = scratch("missing.db");
-        assert!(matches!(ShapeIndex::open(&missing), Err(IndexError::Missing { .. })));
+        assert!(matches!(
+            ShapeIndex::open(&missing),
+            Err(IndexError::Missing { .. })
+        ));
         std::fs::write(&missing, b"").unwrap();
-        assert!(matches!(ShapeIndex::open(&missing), Err(IndexError::Foreign { .. })));
+        assert!(matches!(
+            ShapeIndex::open(&missing),
+            Err(IndexError::Foreign { .. })
+        ));
         assert!(ShapeIndex::create(&missing).is_ok());
         // A newer schema.
         let newer = scratch("newer.db");
@@ -1442,7 +1557,14 @@ mod tests {
         for result in [ShapeIndex::open(&newer), ShapeIndex::create(&newer)] {
             let err = result.err().unwrap();
             assert!(
-                matches!(err, IndexError::NewerSchema { found: 2, known: 1, .. }),
+                matches!(
+                    err,
+                    IndexError::NewerSchema {
+                        found: 2,
+                        known: 1,
+                        ..
+                    }
+                ),
                 "{err}"
             );
             assert!(err.to_string().contains("use a newer specunion"));
@@ -1455,12 +1577,17 @@ mod tests {
         {
             let mut index = ShapeIndex::create(&path).unwrap();
             let shapes: Vec<Owned> = (0..300).map(|i| Owned::new(i, 1.0)).collect();
-            index.add_all(&shapes.iter().map(Owned::shape).collect::<Vec<_>>()).unwrap();
+            index
+                .add_all(&shapes.iter().map(Owned::shape).collect::<Vec<_>>())
+                .unwrap();
         } // closed: the WAL is checkpointed into the file
         let bytes = std::fs::read(&path).unwrap();
         assert!(bytes.len() > 100_000);
         std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
-        let err = ShapeIndex::open(&path).and_then(|i| i.list()).err().unwrap();
+        let err = ShapeIndex::open(&path)
+            .and_then(|i| i.list())
+            .err()
+            .unwrap();
         assert!(matches!(err, IndexError::Corrupt { .. }), "{err}");
         assert!(err.to_string().contains("damaged"), "{err}");
     }

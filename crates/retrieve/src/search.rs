@@ -134,12 +134,7 @@ impl Packed {
 
     /// Appends a row from the first `width` of its eigenvalues. Errors for a spectrum the
     /// signature cannot take (too short, non-finite, all zero).
-    pub fn push(
-        &mut self,
-        id: i64,
-        eigenvalues: &[f64],
-        area: f64,
-    ) -> Result<(), SignatureError> {
+    pub fn push(&mut self, id: i64, eigenvalues: &[f64], area: f64) -> Result<(), SignatureError> {
         if eigenvalues.len() < self.width {
             return Err(SignatureError::TooShort {
                 found: eigenvalues.len(),
@@ -228,11 +223,15 @@ mod tests {
     fn nearest_ranks_by_distance_and_keeps_top() {
         let mut p = Packed::new(Signature::Raw, 20);
         for i in 0..50 {
-            p.push(100 + i, &spectrum(1.0, i as f64 * 0.01), 1.0).unwrap();
+            p.push(100 + i, &spectrum(1.0, i as f64 * 0.01), 1.0)
+                .unwrap();
         }
         let q = QuerySignature::new(Signature::Raw, &spectrum(1.0, 0.204), None).unwrap();
         let hits = p.nearest(&q, 3);
-        assert_eq!(hits.iter().map(|h| h.id).collect::<Vec<_>>(), [120, 121, 119]);
+        assert_eq!(
+            hits.iter().map(|h| h.id).collect::<Vec<_>>(),
+            [120, 121, 119]
+        );
         assert!(hits.windows(2).all(|w| w[0].distance <= w[1].distance));
         assert_eq!(p.nearest(&q, 500).len(), 50);
         // The same ranking as distances computed one by one.
@@ -282,7 +281,10 @@ mod tests {
         let chunked: Vec<Hit> = chunked
             .into_sorted()
             .into_iter()
-            .map(|(i, distance)| Hit { id: p.ids[i], distance })
+            .map(|(i, distance)| Hit {
+                id: p.ids[i],
+                distance,
+            })
             .collect();
         assert_eq!(whole, chunked);
         assert_eq!(whole.len(), 7);

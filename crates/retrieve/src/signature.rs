@@ -102,10 +102,7 @@ impl Signature {
         let Some(&last) = eigenvalues.last() else {
             return Err(SignatureError::Empty);
         };
-        if let Some((index, &value)) = eigenvalues
-            .iter()
-            .enumerate()
-            .find(|(_, v)| !v.is_finite())
+        if let Some((index, &value)) = eigenvalues.iter().enumerate().find(|(_, v)| !v.is_finite())
         {
             return Err(SignatureError::NonFinite {
                 index: index + 1,
@@ -190,7 +187,13 @@ mod tests {
         (out, z)
     }
 
-    fn distance(s: Signature, a: &[f64], area_a: Option<f64>, b: &[f64], area_b: Option<f64>) -> f64 {
+    fn distance(
+        s: Signature,
+        a: &[f64],
+        area_a: Option<f64>,
+        b: &[f64],
+        area_b: Option<f64>,
+    ) -> f64 {
         let (qa, za) = signature(s, a, area_a);
         let (qb, zb) = signature(s, b, area_b);
         s.distance(&qa, za, &qb, zb)
@@ -211,7 +214,9 @@ mod tests {
 
     #[test]
     fn area_normalization_removes_the_scale_and_raw_keeps_it() {
-        let l: Vec<f64> = (1..=20).map(|n| n as f64 * (1.0 + 0.01 * n as f64)).collect();
+        let l: Vec<f64> = (1..=20)
+            .map(|n| n as f64 * (1.0 + 0.01 * n as f64))
+            .collect();
         // The shape scaled by s: λ / s², A·s².
         let s2 = 9.0;
         let scaled: Vec<f64> = l.iter().map(|x| x / s2).collect();
@@ -222,7 +227,9 @@ mod tests {
 
     #[test]
     fn log_distance_is_scale_invariant_and_is_the_residual_of_the_best_scale() {
-        let a: Vec<f64> = (1..=20).map(|n| 4.0 * n as f64 + (n as f64).sqrt()).collect();
+        let a: Vec<f64> = (1..=20)
+            .map(|n| 4.0 * n as f64 + (n as f64).sqrt())
+            .collect();
         let b: Vec<f64> = a
             .iter()
             .enumerate()
