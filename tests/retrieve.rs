@@ -58,6 +58,13 @@ fn lines_starting(output: &std::process::Output, word: &str) -> usize {
         .count()
 }
 
+/// `specunion retrieve --db DB --format json ARGS...`, which must succeed.
+fn retrieve_json(db: &str, args: &[&str]) -> Value {
+    let mut all = vec!["retrieve", "--db", db, "--format", "json"];
+    all.extend_from_slice(args);
+    json(ok(&specunion(&all)))
+}
+
 /// A row is whole: k eigenvalues as asked, finite, ascending, with its sizes.
 fn assert_whole(row: &Value, k: usize) {
     let l = eigenvalues(row);
@@ -146,9 +153,7 @@ fn add_list_retrieve_remove() {
 
     // The query: shape 3 at twice the size, a file the index has never seen.
     let query = ellipsoid(3, axes(3).map(|a| 2.0 * a), &dir.join("query.off"));
-    let found = json(ok(&specunion(&[
-        "retrieve", "--db", &db, "--format", "json", "--top", "4", &query,
-    ])));
+    let found = retrieve_json(&db, &["--top", "4", &query]);
     assert_eq!(
         found["signature"], "area",
         "one mesh has an area: auto is area"
@@ -171,31 +176,13 @@ fn add_list_retrieve_remove() {
         "the scaled copy is not much nearer: {d:?}"
     );
     // Log is scale-robust too; raw keeps the size, so the copy at twice the size is far.
-    let log = json(ok(&specunion(&[
-        "retrieve",
-        "--db",
-        &db,
-        "--format",
-        "json",
-        "--signature",
-        "log",
-        &query,
-    ])));
+    let log = retrieve_json(&db, &["--signature", "log", &query]);
     assert_eq!(
         log["matches"][0]["id"].as_i64().unwrap(),
         id_of("shape_3.off")
     );
     assert!(log["matches"][0]["distance"].as_f64().unwrap() < 1e-6);
-    let raw = json(ok(&specunion(&[
-        "retrieve",
-        "--db",
-        &db,
-        "--format",
-        "json",
-        "--signature",
-        "raw",
-        &query,
-    ])));
+    let raw = retrieve_json(&db, &["--signature", "raw", &query]);
     assert!(raw["matches"][0]["distance"].as_f64().unwrap() > 1.0);
     let text = ok(&specunion(&["retrieve", "--db", &db, &query]))
         .stdout
@@ -211,9 +198,7 @@ fn add_list_retrieve_remove() {
         s(&repo().join("tests/data/peer/bumpy_cap.off")),
         s(&repo().join("tests/data/peer/hemisphere.off")),
     );
-    let union = json(ok(&specunion(&[
-        "retrieve", "--db", &db, "--format", "json", "-q", &a, &b,
-    ])));
+    let union = retrieve_json(&db, &["-q", &a, &b]);
     assert_eq!(union["query"]["source"], "union");
     assert_eq!(union["signature"], "log");
     assert_eq!(union["query"]["parts"].as_array().unwrap().len(), 2);
@@ -264,14 +249,7 @@ fn add_list_retrieve_remove() {
     let nothing = specunion(&["index", "remove", "--db", &db, "9999"]);
     assert_eq!(nothing.status.code(), Some(1));
     // The removed shape is no longer found.
-    let found = json(ok(&specunion(&[
-        "retrieve",
-        "--db",
-        &db,
-        "--format",
-        "json",
-        &s(&shapes.join("shape_0.off")),
-    ])));
+    let found = retrieve_json(&db, &[&s(&shapes.join("shape_0.off"))]);
     assert_eq!(found["searched"], 3);
     assert_ne!(
         found["matches"][0]["id"].as_i64().unwrap(),
@@ -353,9 +331,7 @@ fn a_killed_writer_loses_nothing_committed_and_leaves_no_half_row() {
         );
     }
     // The killed writer never refreshed the cached signatures: a query rebuilds them.
-    let found = json(ok(&specunion(&[
-        "retrieve", "--db", &db, "--format", "json", "--top", "1", first,
-    ])));
+    let found = retrieve_json(&db, &["--top", "1", first]);
     assert_eq!(found["matches"][0]["id"], after[0]["id"]);
     // Adding the batch again completes it: the committed rows are reported, not recomputed.
     let resumed = specunion(&["index", "add", "--db", &db, "-q", &s(&shapes)]);
