@@ -4,8 +4,9 @@ As the paper: loss = MSE between predicted and true eigenvalues (the network pre
 cumulative sum is compared), averaged over both input orders; Adam (lr 2e-4, weight decay 1e-5);
 CosineAnnealingWarmRestarts(T_0 = 10, T_mult = 2) stepped once per epoch; batch 32; gradient norm
 clipped at 10. A random 5 % of the training pairs (by body) is held out for validation.
-With `--minutes`, training stops at the last restart-cycle end (10, 30, 70, 150, ... epochs) that the
-measured epoch time lets it reach; otherwise it runs `--epochs`.
+With `--minutes`, training stops at a restart-cycle end (10, 30, 70, 150, ... epochs): at each one it goes
+on to the next only if the mean epoch time so far says that one fits the budget; otherwise it runs
+`--epochs`.
 """
 
 from __future__ import annotations
@@ -60,6 +61,15 @@ def cycle_ends(t0: int, t_mult: int, upto: int = 100_000) -> list[int]:
         ends.append(total)
         length *= t_mult
     return ends
+
+
+def next_stop(epoch: int, per_epoch_s: float, cfg: TrainConfig) -> int:
+    """The next restart-cycle end if the mean epoch time so far says it fits the budget, else stop here
+    (at epoch 1: the first cycle end, whatever it costs)."""
+    ahead = [e for e in cycle_ends(cfg.t0, cfg.t_mult) if e > epoch]
+    if epoch == 1:
+        return ahead[0]
+    return ahead[0] if ahead[0] * per_epoch_s <= cfg.minutes * 60 else epoch
 
 
 def split_train_val(d: dict[str, np.ndarray], frac: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -121,11 +131,10 @@ def train(cfg: TrainConfig) -> dict:
         history.append({"epoch": epoch, "train_mse": tot / n, "val_mse": val, "lr": opt.param_groups[0]["lr"],
                         "elapsed_s": elapsed})
         print(f"epoch {epoch:4d}/{epochs}  train {tot / n:10.4f}  val {val:10.4f}  {elapsed:7.0f} s", flush=True)
-        if cfg.minutes is not None and epoch == 1:
-            per_epoch = elapsed
-            fits = [e for e in cycle_ends(cfg.t0, cfg.t_mult) if e * per_epoch <= cfg.minutes * 60]
-            epochs = fits[-1] if fits else 1
-            print(f"  {per_epoch:.1f} s per epoch: training for {epochs} epochs (a restart-cycle end)")
+        if cfg.minutes is not None and (epoch == 1 or epoch in cycle_ends(cfg.t0, cfg.t_mult)):
+            epochs = next_stop(epoch, elapsed / epoch, cfg)
+            if epochs > epoch:
+                print(f"  {elapsed / epoch:.1f} s per epoch: going on to epoch {epochs} (a restart-cycle end)")
         if epoch % 10 == 0 or epoch == epochs:
             save(out, model, mcfg, cfg, history, summary, n_params)
     result = save(out, model, mcfg, cfg, history, summary, n_params)

@@ -61,3 +61,13 @@ def test_training_steps_lower_the_loss():
     with torch.no_grad():
         after = union_loss(m, a, b, u).item()
     assert after < 0.2 * before, (before, after)
+
+
+def test_time_budget_stops_at_a_cycle_end() -> None:
+    from specunion_train.train import TrainConfig, cycle_ends, next_stop
+
+    cfg = TrainConfig(minutes=20.0)  # 1200 s; cycle ends 10, 30, 70, 150
+    assert cycle_ends(10, 2, 200) == [10, 30, 70, 150]
+    assert next_stop(1, 500.0, cfg) == 10  # the first cycle always runs
+    assert next_stop(10, 30.0, cfg) == 30  # 30 × 30 s = 900 s fits
+    assert next_stop(30, 30.0, cfg) == 30  # 70 × 30 s = 2100 s does not: stop here
