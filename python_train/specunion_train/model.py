@@ -36,6 +36,9 @@ class ModelConfig:
     b_layers: int = 3  # T_B
     b_ff: int = 32
     dropout: float = 0.1
+    # default variant: the shared scale is s = max(λA_k, λB_k) / input_gain, so that the normalized
+    # offsets are O(1) (with gain 1 they are ~1/k, and the value channel drowns under the positional code)
+    input_gain: float = 1.0
 
 
 def offsets(lam: torch.Tensor) -> torch.Tensor:
@@ -98,7 +101,7 @@ class UnionTransformer(nn.Module):
     def forward(self, lam_a: torch.Tensor, lam_b: torch.Tensor) -> torch.Tensor:
         if self.cfg.variant == "default":
             # One shared positive scale from both inputs: the larger λ_k.
-            s = torch.maximum(lam_a[..., -1:], lam_b[..., -1:]).clamp_min(1e-12)
+            s = torch.maximum(lam_a[..., -1:], lam_b[..., -1:]).clamp_min(1e-12) / self.cfg.input_gain
             lam_a, lam_b = lam_a / s, lam_b / s
         x1, x2 = self.embed(offsets(lam_a)), self.embed(offsets(lam_b))
         z = self.t_a(x1, x2) + self.t_a(x2, x1)

@@ -42,16 +42,34 @@ class TrainConfig:
     val_frac: float = 0.05
     threads: int = 1
     both_orders: bool = True
+    loss: str = "mse"  # "mse" (the paper: raw eigenvalues) or "rel_mse" (see union_loss)
+    input_gain: float = 1.0  # ModelConfig.input_gain (default variant)
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
-               both_orders: bool = True) -> torch.Tensor:
-    """MSE on eigenvalues, averaged over both input orders (as the paper). The model is commutative by
+               both_orders: bool = True, loss: str = "mse") -> torch.Tensor:
+    """The training loss, averaged over both input orders (as the paper). The model is commutative by
     construction, so the two orders differ only in their dropout masks; `both_orders=False` computes
-    one order, half the cost."""
+    one order, half the cost.
+
+    - `mse` (the paper): mean (pred_i − true_i)² on raw eigenvalues; a pair weighs as s² where
+      s = max(λA_k, λB_k), and within a pair the top eigenvalues dominate.
+    - `rel_mse`: mean ((pred_i − true_i) / max(true_i, 1e-3 s))², the square of the relative error
+      that the report measures, so that λ_2 counts as much as λ_20; an eigenvalue that is zero (a
+      closed union) is held to 1e-3 s.
+    """
+    def one(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        pred = model(x, y)
+        if loss == "mse":
+            return F.mse_loss(pred, u)
+        if loss == "rel_mse":
+            floor = 1e-3 * torch.maximum(x[:, -1:], y[:, -1:])
+            return (((pred - u) / torch.maximum(u, floor)) ** 2).mean()
+        raise ValueError(f"unknown loss {loss!r}; use 'mse' or 'rel_mse'")
+
     if not both_orders:
-        return F.mse_loss(model(a, b), u)
-    return 0.5 * (F.mse_loss(model(a, b), u) + F.mse_loss(model(b, a), u))
+        return one(a, b)
+    return 0.5 * (one(a, b) + one(b, a))
 
 
 def cycle_ends(t0: int, t_mult: int, upto: int = 100_000) -> list[int]:
@@ -81,12 +99,18 @@ def split_train_val(d: dict[str, np.ndarray], frac: float, rng: np.random.Genera
 
 
 @torch.no_grad()
-def evaluate_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor) -> float:
+def evaluate_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor) -> tuple[float, float]:
+    """(raw MSE over both orders, mean relative error over eigenvalues above 1e-6) in eval mode."""
     model.eval()
-    tot = 0.0
+    mse, rel = 0.0, 0.0
     for i in range(0, len(a), 512):
-        tot += union_loss(model, a[i:i + 512], b[i:i + 512], u[i:i + 512]).item() * len(a[i:i + 512])
-    return tot / max(len(a), 1)
+        ai, bi, ui = a[i:i + 512], b[i:i + 512], u[i:i + 512]
+        mse += union_loss(model, ai, bi, ui).item() * len(ai)
+        ok = ui > 1e-6
+        err = torch.where(ok, (model(ai, bi) - ui).abs() / torch.where(ok, ui, 1.0), 0.0)
+        rel += (err.sum(1) / ok.sum(1)).sum().item()
+    n = max(len(a), 1)
+    return mse / n, rel / n
 
 
 def train(cfg: TrainConfig) -> dict:
@@ -100,7 +124,7 @@ def train(cfg: TrainConfig) -> dict:
     tr, va = split_train_val(d, cfg.val_frac, rng)
     a, b, u = (torch.tensor(d[k], dtype=torch.float32) for k in ("lam_a", "lam_b", "lam_u"))
 
-    mcfg = ModelConfig(variant=cfg.variant, k=a.shape[1])
+    mcfg = ModelConfig(variant=cfg.variant, k=a.shape[1], input_gain=cfg.input_gain)
     model = UnionTransformer(mcfg)
     n_params = count_parameters(model)
     print(f"{cfg.variant}: {n_params:,} parameters; {len(tr)} training pairs, {len(va)} validation pairs")
@@ -117,7 +141,7 @@ def train(cfg: TrainConfig) -> dict:
         tot, n = 0.0, 0
         for i in range(0, len(perm), cfg.batch_size):
             idx = perm[i:i + cfg.batch_size]
-            loss = union_loss(model, a[idx], b[idx], u[idx], cfg.both_orders)
+            loss = union_loss(model, a[idx], b[idx], u[idx], cfg.both_orders, cfg.loss)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.clip)
@@ -126,11 +150,12 @@ def train(cfg: TrainConfig) -> dict:
             n += len(idx)
         sched.step()
         epoch += 1
-        val = evaluate_loss(model, a[va], b[va], u[va])
+        val, val_rel = evaluate_loss(model, a[va], b[va], u[va])
         elapsed = time.time() - t_start
-        history.append({"epoch": epoch, "train_mse": tot / n, "val_mse": val, "lr": opt.param_groups[0]["lr"],
+        history.append({"epoch": epoch, "train_mse": tot / n, "val_mse": val, "val_rel": val_rel, "lr": opt.param_groups[0]["lr"],
                         "elapsed_s": elapsed})
-        print(f"epoch {epoch:4d}/{epochs}  train {tot / n:10.4f}  val {val:10.4f}  {elapsed:7.0f} s", flush=True)
+        print(f"epoch {epoch:4d}/{epochs}  train {tot / n:10.4f}  val {val:10.4f}  val rel {val_rel:7.2%}  "
+              f"{elapsed:7.0f} s", flush=True)
         if cfg.minutes is not None and (epoch == 1 or epoch in cycle_ends(cfg.t0, cfg.t_mult)):
             epochs = next_stop(epoch, elapsed / epoch, cfg)
             if epochs > epoch:

@@ -30,9 +30,10 @@ def test_exactly_commutative(variant):
         assert torch.equal(m(a, b), m(b, a))
 
 
-def test_default_scale_equivariant_and_ascending():
+@pytest.mark.parametrize("gain", [1.0, 20.0])
+def test_default_scale_equivariant_and_ascending(gain):
     torch.manual_seed(0)
-    m = UnionTransformer(ModelConfig(variant="default")).eval()
+    m = UnionTransformer(ModelConfig(variant="default", input_gain=gain)).eval()
     a, b = spectra(8, 3), spectra(8, 4, 300.0)
     with torch.no_grad():
         base = m(a, b)
@@ -41,25 +42,40 @@ def test_default_scale_equivariant_and_ascending():
     assert (torch.diff(base, dim=1) >= 0).all() and (base > 0).all()
 
 
-def test_training_steps_lower_the_loss():
+def test_relative_loss_is_scale_invariant():
     torch.manual_seed(0)
-    m = UnionTransformer(ModelConfig(variant="faithful"))
+    m = UnionTransformer(ModelConfig(variant="default", input_gain=20.0)).eval()
+    a, b = spectra(8, 7), spectra(8, 8)
+    u = torch.minimum(a, b) * 0.6
+    u[:, 0] = 0.0  # a closed union: λ_1 = 0 is held to 1e-3 s
+    with torch.no_grad():
+        base = union_loss(m, a, b, u, loss="rel_mse").item()
+        for c in (1e-6, 1e3):
+            assert union_loss(m, a * c, b * c, u * c, loss="rel_mse").item() == pytest.approx(base, rel=1e-4)
+    with pytest.raises(ValueError):
+        union_loss(m, a, b, u, loss="nope")
+
+
+@pytest.mark.parametrize("variant,loss", [("faithful", "mse"), ("default", "rel_mse")])
+def test_training_steps_lower_the_loss(variant, loss):
+    torch.manual_seed(0)
+    m = UnionTransformer(ModelConfig(variant=variant, input_gain=20.0))
     a, b = spectra(16, 5), spectra(16, 6)
     u = torch.minimum(a, b) * 0.6
     opt = torch.optim.Adam(m.parameters(), lr=2e-3)
     m.eval()
     with torch.no_grad():
-        before = union_loss(m, a, b, u).item()
+        before = union_loss(m, a, b, u, loss=loss).item()
     m.train()
     for _ in range(10):
-        loss = union_loss(m, a, b, u, both_orders=False)
+        value = union_loss(m, a, b, u, both_orders=False, loss=loss)
         opt.zero_grad()
-        loss.backward()
+        value.backward()
         torch.nn.utils.clip_grad_norm_(m.parameters(), 10.0)
         opt.step()
     m.eval()
     with torch.no_grad():
-        after = union_loss(m, a, b, u).item()
+        after = union_loss(m, a, b, u, loss=loss).item()
     assert after < 0.2 * before, (before, after)
 
 

@@ -1,0 +1,169 @@
+"""Retrieval from partial views, the paper's Table 4 protocol, run through the Rust binary:
+`python -m specunion_train.retrieval --data data/full`.
+
+Database: 44 identities × 10 poses of complete anny bodies (the 12 identities the union model never saw,
+then the first 32 it did; poses 5–14 of each, so the three poses held out of training are in), added with
+`specunion index add --label <identity>`. Queries: for each body, 10 pairs of partial shapes (A, B) whose
+union is the whole body, from fresh scenario-1 masks (seed `--seed`, not the training seed): 4,400 pairs.
+Top-1/5/10 identity accuracy, always leaving the query's own body out of the ranking, for
+
+- (a) ShapeDNA on the complete bodies themselves (leave-one-out): the reference;
+- (b) ShapeDNA on one partial shape (part A of each pair);
+- (c) ours: `specunion retrieve A B`, the union spectrum predicted by the embedded model, then searched;
+
+each under every signature that applies (area: λ·A/i; raw: λ/i; log: scale-robust), so the default can
+be chosen by these numbers. Writes `results_retrieval.json` and a section file `RESULTS_retrieval.md`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from . import masks as M
+from .data import DataConfig, make_pair_types
+from .spectra import SpectrumCache, find_binary, ply_bytes, submesh
+
+TOPS = (1, 5, 10)
+
+
+def pick_bodies(n_identities: int, n_unknown: int, total: int, n_poses: int, poses: int) -> list[tuple[int, int]]:
+    unknown = list(range(n_identities - n_unknown, n_identities))
+    known = list(range(total - len(unknown)))
+    return [(i, p) for i in unknown + known for p in range(n_poses - poses, n_poses)]
+
+
+def body_name(i: int, p: int) -> str:
+    return f"id{i:02d}_pose{p:02d}"
+
+
+def retrieve(binary: Path, db: Path, parts: list[Path], signature: str, top: int) -> list[dict]:
+    cmd = [str(binary), "retrieve", "--db", str(db), "--top", str(top), "--format", "json", "--quiet",
+           "--signature", signature, *map(str, parts)]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)}: exit {out.returncode}: {out.stderr.strip()}")
+    return json.loads(out.stdout)["matches"]
+
+
+def accuracy(ranked: list[list[str]], truth: list[str]) -> dict[str, float]:
+    return {f"top{t}": float(np.mean([y in r[:t] for r, y in zip(ranked, truth)])) for t in TOPS}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default="data/full")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--identities", type=int, default=44)
+    ap.add_argument("--poses", type=int, default=10)
+    ap.add_argument("--pairs-per-body", type=int, default=10)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", default=".")
+    args = ap.parse_args()
+    t0 = time.time()
+    data = Path(args.data)
+    summary = json.loads((data / "summary.json").read_text())
+    cfg = DataConfig(**{k: v for k, v in summary["config"].items() if k != "recipe"})
+    from .bodies import AnnyBodies
+
+    tpl = AnnyBodies().template
+    g = M.build_geometry(tpl)
+    bodies = np.load(data / "bodies.npy", mmap_mode="r")
+    chosen = pick_bodies(cfg.n_identities, cfg.n_unknown, args.identities, cfg.n_poses, args.poses)
+    binary = find_binary()
+    rng = np.random.default_rng(args.seed)
+    pool = make_pair_types(DataConfig(n_pair_types=200, p_scenario1=1.0), g, rng)
+
+    work = Path(tempfile.mkdtemp(prefix="specunion-retrieval-"))
+    (work / "db").mkdir()
+    (work / "parts").mkdir()
+    db = work / "index.sqlite"
+    # The database: complete bodies, one `index add` per identity (its label).
+    for i in sorted({i for i, _ in chosen}):
+        files = []
+        for j, p in chosen:
+            if j == i:
+                f = work / "db" / f"{body_name(i, p)}.ply"
+                f.write_bytes(ply_bytes(bodies[i, p].astype(np.float64), tpl.faces))
+                files.append(str(f))
+        subprocess.run([str(binary), "index", "add", "--db", str(db), "--label", f"id{i:02d}", "--quiet",
+                        "-j", str(args.jobs), *files], check=True)
+    print(f"database: {len(chosen)} bodies, {time.time() - t0:.0f} s", flush=True)
+
+    # Query parts: spectra in one batch (content-hash cache), written as spectrum JSON files.
+    cache = SpectrumCache(data / "cache", cfg.recipe, jobs=args.jobs)
+    meshes, names, owners = [], [], []
+    for i, p in chosen:
+        v = bodies[i, p].astype(np.float64)
+        meshes.append((v, tpl.faces))
+        names.append(f"{body_name(i, p)}_full")
+        owners.append((i, p))
+        for q, t in enumerate(rng.choice(len(pool), size=args.pairs_per_body, replace=False)):
+            for side, mask in (("a", pool[t].a), ("b", pool[t].b)):
+                meshes.append(submesh(v, tpl.faces, mask))
+                names.append(f"{body_name(i, p)}_q{q}{side}")
+                owners.append((i, p))
+    recipe = {"k": cfg.recipe.k, "bc": cfg.recipe.bc, "mass": cfg.recipe.mass}
+    for j in range(0, len(meshes), 400):
+        lams = cache.compute(meshes[j:j + 400])
+        for name, lam, (v, f) in zip(names[j:j + 400], lams, meshes[j:j + 400]):
+            rec = {"path": name, **recipe, "eigenvalues": lam.tolist(), "vertices": len(v), "faces": len(f),
+                   "area": float(M.face_areas(v, f).sum())}
+            (work / "parts" / f"{name}.json").write_text(json.dumps(rec))
+        print(f"  query spectra {min(j + 400, len(meshes))}/{len(meshes)}, {time.time() - t0:.0f} s", flush=True)
+
+    # The three methods under each signature; the query's own body is left out of its ranking.
+    part = lambda name: work / "parts" / f"{name}.json"  # noqa: E731
+    queries = {
+        "a_complete": [([part(f"{body_name(i, p)}_full")], (i, p)) for i, p in chosen],
+        "b_one_part": [([part(f"{body_name(i, p)}_q{q}a")], (i, p)) for i, p in chosen
+                       for q in range(args.pairs_per_body)],
+        "c_ours": [([part(f"{body_name(i, p)}_q{q}a"), part(f"{body_name(i, p)}_q{q}b")], (i, p))
+                   for i, p in chosen for q in range(args.pairs_per_body)],
+    }
+    signatures = {"a_complete": ["area", "raw", "log"], "b_one_part": ["area", "raw", "log"],
+                  "c_ours": ["raw", "log"]}
+    rows: dict[str, dict] = {}
+    for method, qs in queries.items():
+        for sig in signatures[method]:
+            t = time.time()
+
+            def one(q: tuple[list[Path], tuple[int, int]]) -> list[str]:
+                own = body_name(*q[1])
+                ms = retrieve(binary, db, q[0], sig, max(TOPS) + 1)
+                return [m["label"] for m in ms if Path(m["path"]).stem != own][: max(TOPS)]
+
+            with ThreadPoolExecutor(args.jobs) as ex:
+                ranked = list(ex.map(one, qs))
+            truth = [f"id{i:02d}" for _, (i, _) in qs]
+            rows[f"{method}/{sig}"] = {**accuracy(ranked, truth), "n": len(qs),
+                                       "seconds_per_query": (time.time() - t) / len(qs) * args.jobs}
+            print(f"{method}/{sig}: {rows[f'{method}/{sig}']}", flush=True)
+
+    res = {"rows": rows, "database": {"identities": args.identities, "poses": args.poses, "bodies": len(chosen)},
+           "pairs_per_body": args.pairs_per_body, "seed": args.seed, "binary": str(binary),
+           "train_hash": summary["train_hash"], "wall_s": time.time() - t0}
+    out = Path(args.out)
+    (out / "results_retrieval.json").write_text(json.dumps(res, indent=2))
+    lines = ["## Retrieval from partial views (the paper's Table 4 protocol)", "",
+             f"Regenerate with `python -m specunion_train.retrieval --data {args.data} --seed {args.seed}`. "
+             f"{len(chosen)} complete bodies ({args.identities} identities × {args.poses} poses) indexed by "
+             f"`specunion index add`; every query by `specunion retrieve`, its own body left out. "
+             "Paper (SMPL bodies): ours 86.14 / 97.75 / 99.20 %, ShapeDNA on complete shapes "
+             "86.59 / 96.81 / 97.72 %.", "",
+             "| method / signature | n | top-1 | top-5 | top-10 |", "|---|---:|---:|---:|---:|"]
+    for name, r in rows.items():
+        lines.append(f"| {name} | {r['n']} | " + " | ".join(f"{r[f'top{t}']:.2%}" for t in TOPS) + " |")
+    (out / "RESULTS_retrieval.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
