@@ -1,5 +1,5 @@
 //! End-to-end tests of `specunion union` and `specunion chain`: the real binary on real meshes,
-//! with the embedded (placeholder) model. They test the contract, not accuracy.
+//! with the embedded model. They test the contract, not accuracy (python_train/RESULTS.md does).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -87,7 +87,7 @@ fn scaled_off(src: &str, s: f64, dst: &Path) {
 }
 
 #[test]
-fn union_of_two_meshes_is_commutative_ascending_and_says_placeholder() {
+fn union_of_two_meshes_is_commutative_and_ascending() {
     let (a, b) = (mesh("bumpy_cap.off"), mesh("hemisphere.off"));
     let ab = specunion(&["union", "--format", "json", &a, &b]);
     let ba = specunion(&["union", "--format", "json", &b, &a]);
@@ -103,14 +103,14 @@ fn union_of_two_meshes_is_commutative_ascending_and_says_placeholder() {
     assert_eq!(ab["inputs"][0]["path"], a.as_str());
     assert_eq!(ab["inputs"][0]["source"], "mesh");
     assert_eq!(ab["model"]["source"], "embedded");
-    assert!(ab["model"]["placeholder"].is_string());
+    assert!(ab["model"]["placeholder"].is_null(), "{}", ab["model"]);
     let text = specunion(&["union", &a, &b]);
     let stdout = String::from_utf8_lossy(&ok(&text).stdout).into_owned();
     assert!(
-        stdout.contains("PLACEHOLDER") && stdout.contains("λ (k = 20"),
+        !stdout.contains("PLACEHOLDER") && stdout.contains("λ (k = 20"),
         "{stdout}"
     );
-    assert!(String::from_utf8_lossy(&text.stderr).contains("placeholder"));
+    assert!(!String::from_utf8_lossy(&text.stderr).contains("placeholder"));
 }
 
 #[test]

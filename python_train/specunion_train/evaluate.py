@@ -112,7 +112,7 @@ def targets(res: dict) -> list[str]:
 
 
 def markdown(res: dict, cmd: str) -> str:
-    cols = [c for c in ("ours", "faithful", "larger", "merge", "nearest") if any(c in r for r in res["rows"].values())]
+    cols = list(res["models"]) + ["larger", "merge", "nearest"]
     lines = ["# Union model results", "", f"Regenerate with `{cmd}`.", "",
              "Mean relative error per pair (mean_i |pred_i − true_i| / true_i over true eigenvalues > 1e-6), "
              "then mae / mse in 1/m² (the paper's Table 1 columns). Eigenvalues: Dirichlet, k = 20, lumped mass.", "",
@@ -123,7 +123,9 @@ def markdown(res: dict, cmd: str) -> str:
     lines += ["", "| row | " + " | ".join(f"{c} mae / mse" for c in cols) + " |", "|---|" + "---:|" * len(cols)]
     for row, r in res["rows"].items():
         lines.append(f"| {row} | " + " | ".join(f"{r[c]['mae']:.2f} / {r[c]['mse']:.1f}" for c in cols) + " |")
-    lines += ["", "## Associativity (triples A, B, C on test poses)", "",
+    lines += ["", "The paper's Table 1 (SMPL bodies, its own data and splits, not ours): mae 2.09–5.23 on TEST A "
+              "and 2.59–6.78 on TEST B.",
+              "", "## Associativity (triples A, B, C on test poses)", "",
               "| model | U(U(a,b),c) vs truth | U(a,U(b,c)) vs truth | left vs right |", "|---|---:|---:|---:|"]
     for name, r in res["associativity"].items():
         if "right_vs_truth" in r:
@@ -154,14 +156,18 @@ def main() -> None:
     ap.add_argument("--data", default="data/full")
     ap.add_argument("--ours", default="runs/default")
     ap.add_argument("--faithful", default="runs/faithful")
+    ap.add_argument("--also", action="append", default=[], metavar="NAME=RUN",
+                    help="another run to report as a column (an ablation)")
     ap.add_argument("--out", default=".")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    runs = {n: p for n, p in (("ours", args.ours), ("faithful", args.faithful)) if (Path(p) / "model.pt").exists()}
+    named = [("ours", args.ours), ("faithful", args.faithful)] + [tuple(a.split("=", 1)) for a in args.also]
+    runs = {n: p for n, p in named if (Path(p) / "model.pt").exists()}
     res = evaluate(args.data, runs)
     out = Path(args.out)
     (out / "results.json").write_text(json.dumps(res, indent=2))
-    cmd = (f"python -m specunion_train.evaluate --data {args.data} --ours {args.ours} --faithful {args.faithful}")
+    cmd = (f"python -m specunion_train.evaluate --data {args.data} --ours {args.ours} --faithful {args.faithful}"
+           + "".join(f" --also {a}" for a in args.also))
     (out / "RESULTS.md").write_text(markdown(res, cmd))
     print(markdown(res, cmd))
 

@@ -24,7 +24,8 @@ from .train import load_model
 
 MODEL_VERSION = "0.1.0"
 NORMALIZATION = {
-    "default": "shared-scale: inputs divided by s = max(lambda_a[k-1], lambda_b[k-1]), output multiplied by s",
+    "default": "shared-scale: inputs divided by s = max(lambda_a[k-1], lambda_b[k-1]) / input_gain, "
+               "output multiplied by s",
     "faithful": "none (raw eigenvalues)",
 }
 
@@ -50,6 +51,7 @@ def export_onnx(model: torch.nn.Module, info: dict, path: Path) -> None:
         "normalization": NORMALIZATION[info["model_config"]["variant"]],
         "variant": info["model_config"]["variant"], "version": MODEL_VERSION,
         "train_hash": info["train_hash"], "parameters": str(info["parameters"]), "epochs": str(info["epochs"]),
+        "input_gain": repr(float(info["model_config"].get("input_gain", 1.0))),
         "units": "eigenvalues in (mesh units)^-2, ascending; inputs must be ascending",
     }
     del m.metadata_props[:]

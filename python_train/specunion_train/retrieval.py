@@ -66,6 +66,7 @@ def main() -> None:
     ap.add_argument("--pairs-per-body", type=int, default=10)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default=".")
+    ap.add_argument("--spectra-only", action="store_true", help="fill the spectrum cache and stop")
     args = ap.parse_args()
     t0 = time.time()
     data = Path(args.data)
@@ -85,6 +86,28 @@ def main() -> None:
     (work / "db").mkdir()
     (work / "parts").mkdir()
     db = work / "index.sqlite"
+    # Query parts: spectra in one batch (content-hash cache), written as spectrum JSON files.
+    cache = SpectrumCache(data / "cache", cfg.recipe, jobs=args.jobs)
+    meshes, names = [], []
+    for i, p in chosen:
+        v = bodies[i, p].astype(np.float64)
+        meshes.append((v, tpl.faces))
+        names.append(f"{body_name(i, p)}_full")
+        for q, t in enumerate(rng.choice(len(pool), size=args.pairs_per_body, replace=False)):
+            for side, mask in (("a", pool[t].a), ("b", pool[t].b)):
+                meshes.append(submesh(v, tpl.faces, mask))
+                names.append(f"{body_name(i, p)}_q{q}{side}")
+    recipe = {"k": cfg.recipe.k, "bc": cfg.recipe.bc, "mass": cfg.recipe.mass}
+    for j in range(0, len(meshes), 400):
+        lams = cache.compute(meshes[j:j + 400])
+        for name, lam, (v, f) in zip(names[j:j + 400], lams, meshes[j:j + 400]):
+            rec = {"path": name, **recipe, "eigenvalues": lam.tolist(), "vertices": len(v), "faces": len(f),
+                   "area": float(M.face_areas(v, f).sum())}
+            (work / "parts" / f"{name}.json").write_text(json.dumps(rec))
+        print(f"  query spectra {min(j + 400, len(meshes))}/{len(meshes)}, {time.time() - t0:.0f} s", flush=True)
+
+    if args.spectra_only:
+        return
     # The database: complete bodies, one `index add` per identity (its label).
     for i in sorted({i for i, _ in chosen}):
         files = []
@@ -96,28 +119,6 @@ def main() -> None:
         subprocess.run([str(binary), "index", "add", "--db", str(db), "--label", f"id{i:02d}", "--quiet",
                         "-j", str(args.jobs), *files], check=True)
     print(f"database: {len(chosen)} bodies, {time.time() - t0:.0f} s", flush=True)
-
-    # Query parts: spectra in one batch (content-hash cache), written as spectrum JSON files.
-    cache = SpectrumCache(data / "cache", cfg.recipe, jobs=args.jobs)
-    meshes, names, owners = [], [], []
-    for i, p in chosen:
-        v = bodies[i, p].astype(np.float64)
-        meshes.append((v, tpl.faces))
-        names.append(f"{body_name(i, p)}_full")
-        owners.append((i, p))
-        for q, t in enumerate(rng.choice(len(pool), size=args.pairs_per_body, replace=False)):
-            for side, mask in (("a", pool[t].a), ("b", pool[t].b)):
-                meshes.append(submesh(v, tpl.faces, mask))
-                names.append(f"{body_name(i, p)}_q{q}{side}")
-                owners.append((i, p))
-    recipe = {"k": cfg.recipe.k, "bc": cfg.recipe.bc, "mass": cfg.recipe.mass}
-    for j in range(0, len(meshes), 400):
-        lams = cache.compute(meshes[j:j + 400])
-        for name, lam, (v, f) in zip(names[j:j + 400], lams, meshes[j:j + 400]):
-            rec = {"path": name, **recipe, "eigenvalues": lam.tolist(), "vertices": len(v), "faces": len(f),
-                   "area": float(M.face_areas(v, f).sum())}
-            (work / "parts" / f"{name}.json").write_text(json.dumps(rec))
-        print(f"  query spectra {min(j + 400, len(meshes))}/{len(meshes)}, {time.time() - t0:.0f} s", flush=True)
 
     # The three methods under each signature; the query's own body is left out of its ranking.
     part = lambda name: work / "parts" / f"{name}.json"  # noqa: E731

@@ -44,6 +44,7 @@ class TrainConfig:
     both_orders: bool = True
     loss: str = "mse"  # "mse" (the paper: raw eigenvalues) or "rel_mse" (see union_loss)
     input_gain: float = 1.0  # ModelConfig.input_gain (default variant)
+    dropout: float = 0.1  # ModelConfig.dropout (the paper: 0.1)
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -124,7 +125,8 @@ def train(cfg: TrainConfig) -> dict:
     tr, va = split_train_val(d, cfg.val_frac, rng)
     a, b, u = (torch.tensor(d[k], dtype=torch.float32) for k in ("lam_a", "lam_b", "lam_u"))
 
-    mcfg = ModelConfig(variant=cfg.variant, k=a.shape[1], input_gain=cfg.input_gain)
+    mcfg = ModelConfig(variant=cfg.variant, k=a.shape[1], input_gain=cfg.input_gain,
+                       dropout=cfg.dropout)
     model = UnionTransformer(mcfg)
     n_params = count_parameters(model)
     print(f"{cfg.variant}: {n_params:,} parameters; {len(tr)} training pairs, {len(va)} validation pairs")

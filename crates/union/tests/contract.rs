@@ -183,12 +183,14 @@ fn other_recipes_and_bad_spectra_are_refused() {
 }
 
 #[test]
-fn the_placeholder_says_so_and_files_load_too() {
+fn the_embedded_model_is_trained_and_files_load_too() {
     let model = UnionModel::embedded().unwrap();
     assert!(
-        model.info().placeholder.is_some(),
-        "update this test when the trained model lands"
+        model.info().placeholder.is_none(),
+        "the embedded model says it is a placeholder"
     );
+    assert_eq!(model.contract().variant, "default");
+    assert_eq!(model.contract().train_hash.len(), 64);
     assert_eq!(model.contract().recipe, Recipe::default());
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/union.onnx");
     let from_file = UnionModel::from_file(path.as_ref()).unwrap();
