@@ -9,7 +9,9 @@ Top-1/5/10 identity accuracy, always leaving the query's own body out of the ran
 
 - (a) ShapeDNA on the complete bodies themselves (leave-one-out): the reference;
 - (b) ShapeDNA on one partial shape (part A of each pair);
-- (c) ours: `specunion retrieve A B`, the union spectrum predicted by the embedded model, then searched;
+- (c) ours: the union spectrum of A and B predicted by the embedded model (`specunion union --pairs`,
+  one batch), then searched with `specunion retrieve` (what `specunion retrieve A B` does per query,
+  without paying the model's load 4,400 times);
 
 each under every signature that applies (area: λ·A/i; raw: λ/i; log: scale-robust), so the default can
 be chosen by these numbers. Writes `results_retrieval.json` and a section file `RESULTS_retrieval.md`.
@@ -35,7 +37,7 @@ TOPS = (1, 5, 10)
 
 
 def pick_bodies(n_identities: int, n_unknown: int, total: int, n_poses: int, poses: int) -> list[tuple[int, int]]:
-    unknown = list(range(n_identities - n_unknown, n_identities))
+    unknown = list(range(n_identities - n_unknown, n_identities))[:total]
     known = list(range(total - len(unknown)))
     return [(i, p) for i in unknown + known for p in range(n_poses - poses, n_poses)]
 
@@ -120,14 +122,31 @@ def main() -> None:
                         "-j", str(args.jobs), *files], check=True)
     print(f"database: {len(chosen)} bodies, {time.time() - t0:.0f} s", flush=True)
 
-    # The three methods under each signature; the query's own body is left out of its ranking.
+    # (c)'s unions in one batch (`specunion union --pairs`), each written as a spectrum JSON file.
     part = lambda name: work / "parts" / f"{name}.json"  # noqa: E731
+    pair_names = [f"{body_name(i, p)}_q{q}" for i, p in chosen for q in range(args.pairs_per_body)]
+    (work / "pairs.csv").write_text("".join(f"{part(n + 'a')},{part(n + 'b')}\n" for n in pair_names))
+    t = time.time()
+    subprocess.run([str(binary), "union", "--pairs", str(work / "pairs.csv"), "-o", str(work / "unions.jsonl"),
+                    "--quiet", "-j", str(args.jobs)], check=True)
+    by_inputs = {}
+    for line in (work / "unions.jsonl").read_text().splitlines():
+        rec = json.loads(line)
+        by_inputs[(rec["inputs"][0]["path"], rec["inputs"][1]["path"])] = rec
+    for n in pair_names:
+        rec = by_inputs[(str(part(n + "a")), str(part(n + "b")))]
+        (work / "parts" / f"{n}_union.json").write_text(json.dumps({"path": f"{n}_union", **recipe,
+                                                                     "eigenvalues": rec["eigenvalues"]}))
+    union_s = time.time() - t
+    print(f"unions: {len(pair_names)} pairs in {union_s:.1f} s", flush=True)
+
+    # The three methods under each signature; the query's own body is left out of its ranking.
     queries = {
         "a_complete": [([part(f"{body_name(i, p)}_full")], (i, p)) for i, p in chosen],
         "b_one_part": [([part(f"{body_name(i, p)}_q{q}a")], (i, p)) for i, p in chosen
                        for q in range(args.pairs_per_body)],
-        "c_ours": [([part(f"{body_name(i, p)}_q{q}a"), part(f"{body_name(i, p)}_q{q}b")], (i, p))
-                   for i, p in chosen for q in range(args.pairs_per_body)],
+        "c_ours": [([part(f"{body_name(i, p)}_q{q}_union")], (i, p)) for i, p in chosen
+                   for q in range(args.pairs_per_body)],
     }
     signatures = {"a_complete": ["area", "raw", "log"], "b_one_part": ["area", "raw", "log"],
                   "c_ours": ["raw", "log"]}
@@ -150,11 +169,12 @@ def main() -> None:
 
     res = {"rows": rows, "database": {"identities": args.identities, "poses": args.poses, "bodies": len(chosen)},
            "pairs_per_body": args.pairs_per_body, "seed": args.seed, "binary": str(binary),
-           "train_hash": summary["train_hash"], "wall_s": time.time() - t0}
+           "train_hash": summary["train_hash"], "union_batch_s": union_s, "wall_s": time.time() - t0}
     out = Path(args.out)
     (out / "results_retrieval.json").write_text(json.dumps(res, indent=2))
     lines = ["## Retrieval from partial views (the paper's Table 4 protocol)", "",
-             f"Regenerate with `python -m specunion_train.retrieval --data {args.data} --seed {args.seed}`. "
+             f"Regenerate with `python -m specunion_train.retrieval --data {args.data} --seed {args.seed} "
+             f"--identities {args.identities} --poses {args.poses} --pairs-per-body {args.pairs_per_body}`. "
              f"{len(chosen)} complete bodies ({args.identities} identities × {args.poses} poses) indexed by "
              f"`specunion index add`; every query by `specunion retrieve`, its own body left out. "
              "Paper (SMPL bodies): ours 86.14 / 97.75 / 99.20 %, ShapeDNA on complete shapes "
