@@ -136,7 +136,7 @@ fn add_list_retrieve_remove() {
     let text = String::from_utf8_lossy(&text);
     assert!(text.contains("rank") && text.contains("shape_3.off") && text.contains("signature area"), "{text}");
 
-    // Two parts: folded by the (placeholder) model; a union has no area, so auto is log.
+    // Two parts: folded by the embedded model; a union has no area, so auto is log.
     let (a, b) = (
         s(&repo().join("tests/data/peer/bumpy_cap.off")),
         s(&repo().join("tests/data/peer/hemisphere.off")),
@@ -145,7 +145,7 @@ fn add_list_retrieve_remove() {
     assert_eq!(union["query"]["source"], "union");
     assert_eq!(union["signature"], "log");
     assert_eq!(union["query"]["parts"].as_array().unwrap().len(), 2);
-    assert!(union["query"]["model"]["placeholder"].is_string());
+    assert_eq!(union["query"]["model"]["source"], "embedded");
     assert_eq!(union["matches"].as_array().unwrap().len(), 6);
     let area = specunion(&["retrieve", "--db", &db, "--signature", "area", "-q", &a, &b]);
     assert_eq!(area.status.code(), Some(1));
