@@ -113,8 +113,12 @@ fn add_list_retrieve_remove() {
 
     // The query: shape 3 at twice the size, a file the index has never seen.
     let query = ellipsoid(3, axes(3).map(|a| 2.0 * a), &dir.join("query.off"));
-    let found = json(ok(&specunion(&["retrieve", "--db", &db, "--format", "json", "--top", "4", &query])));
-    assert_eq!(found["signature"], "area", "one mesh has an area: auto is area");
+    let auto = json(ok(&specunion(&["retrieve", "--db", &db, "--format", "json", "--top", "1", &query])));
+    assert_eq!(auto["signature"], "raw", "auto is raw");
+    let found = json(ok(&specunion(&[
+        "retrieve", "--db", &db, "--format", "json", "--top", "4", "--signature", "area", &query,
+    ])));
+    assert_eq!(found["signature"], "area");
     assert_eq!(found["query"]["source"], "shape");
     assert_eq!(found["compared"], 20);
     assert_eq!(found["searched"], 6);
@@ -132,18 +136,18 @@ fn add_list_retrieve_remove() {
     assert!(log["matches"][0]["distance"].as_f64().unwrap() < 1e-6);
     let raw = json(ok(&specunion(&["retrieve", "--db", &db, "--format", "json", "--signature", "raw", &query])));
     assert!(raw["matches"][0]["distance"].as_f64().unwrap() > 1.0);
-    let text = ok(&specunion(&["retrieve", "--db", &db, &query])).stdout.clone();
+    let text = ok(&specunion(&["retrieve", "--db", &db, "--signature", "area", &query])).stdout.clone();
     let text = String::from_utf8_lossy(&text);
     assert!(text.contains("rank") && text.contains("shape_3.off") && text.contains("signature area"), "{text}");
 
-    // Two parts: folded by the embedded model; a union has no area, so auto is log.
+    // Two parts: folded by the embedded model; auto is raw for a union too.
     let (a, b) = (
         s(&repo().join("tests/data/peer/bumpy_cap.off")),
         s(&repo().join("tests/data/peer/hemisphere.off")),
     );
     let union = json(ok(&specunion(&["retrieve", "--db", &db, "--format", "json", "-q", &a, &b])));
     assert_eq!(union["query"]["source"], "union");
-    assert_eq!(union["signature"], "log");
+    assert_eq!(union["signature"], "raw");
     assert_eq!(union["query"]["parts"].as_array().unwrap().len(), 2);
     assert_eq!(union["query"]["model"]["source"], "embedded");
     assert_eq!(union["matches"].as_array().unwrap().len(), 6);

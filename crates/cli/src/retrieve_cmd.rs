@@ -28,8 +28,9 @@ pub struct RetrieveArgs {
     /// How many matches.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
     top: u32,
-    /// The signature. auto: area when the query's area is known (one mesh, or a spectrum JSON
-    /// with its area), log for a union, whose area is unknown.
+    /// The signature. auto is raw (the query in the index's units), the best of the three on the
+    /// Table 4 evaluation for complete shapes and for unions (python_train/RESULTS_retrieval.md);
+    /// area or log when the units differ.
     #[arg(long, value_enum, default_value_t = SignatureArg::Auto)]
     signature: SignatureArg,
     /// Eigenvalues compared (default: 20, the model's k, or all of a spectrum JSON's).
@@ -47,7 +48,7 @@ pub struct RetrieveArgs {
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
 enum SignatureArg {
-    /// area for one part with a known area, log otherwise.
+    /// raw: the best signature on the Table 4 evaluation, for one shape and for a union.
     Auto,
     /// ShapeDNA: λ_i·A / i, Euclidean (LaPy's normalize_ev + reweight_ev).
     Area,
@@ -128,10 +129,9 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
         );
     }
     let signature = match args.signature {
-        SignatureArg::Auto if area.is_some() => Signature::Area,
-        SignatureArg::Auto | SignatureArg::Log => Signature::Log,
+        SignatureArg::Log => Signature::Log,
         SignatureArg::Area => Signature::Area,
-        SignatureArg::Raw => Signature::Raw,
+        SignatureArg::Auto | SignatureArg::Raw => Signature::Raw,
     };
     let found = index.search(
         &Query {
