@@ -194,9 +194,9 @@ pub struct PackKey {
 
 impl PackKey {
     /// The matrices a query of shapes added with `recipe` uses by default: the first
-    /// min(k, [`DEFAULT_WIDTH`]) eigenvalues, area and log signatures.
+    /// min(k, [`DEFAULT_WIDTH`]) eigenvalues, every signature (raw is the CLI's default).
     pub fn defaults(recipe: &Recipe) -> Vec<PackKey> {
-        [Signature::Area, Signature::Log]
+        [Signature::Raw, Signature::Area, Signature::Log]
             .into_iter()
             .map(|signature| PackKey {
                 group: Group::of(recipe),
@@ -1355,7 +1355,7 @@ mod tests {
         let shapes: Vec<Owned> = (0..1000).map(|i| Owned::new(i, 0.5 + 0.01 * i as f64)).collect();
         let all: Vec<NewShape> = shapes.iter().map(Owned::shape).collect();
         index.add_all(&all).unwrap();
-        assert_eq!(index.refresh_packs(&PackKey::defaults(&all[0].recipe)).unwrap(), 2);
+        assert_eq!(index.refresh_packs(&PackKey::defaults(&all[0].recipe)).unwrap(), 3);
         let target = &shapes[17];
         // The same shape at twice the size: λ / 4, A · 4. Area and log see through it, raw not.
         let scaled: Vec<f64> = target.l[..20].iter().map(|x| x / 4.0).collect();
@@ -1371,14 +1371,16 @@ mod tests {
         }
         let raw = index.search(&query(&scaled, None, Signature::Raw), 5).unwrap();
         // Raw keeps the size: the copy at another scale is not the nearest.
-        assert!(raw.rebuilt && raw.matches[0].shape.id != 18);
-        // The raw matrix was stored by the query: the next one scans it, with the same answer.
-        let again = index.search(&query(&scaled, None, Signature::Raw), 5).unwrap();
-        assert!(!again.rebuilt);
-        assert_eq!(again.matches, raw.matches);
-        // A change makes every matrix stale; refresh rebuilds all three.
+        assert!(!raw.rebuilt && raw.matches[0].shape.id != 18);
+        // A matrix that is not cached is built by the query and stored: the next one scans it.
+        let narrow = query(&scaled[..10], None, Signature::Raw);
+        let first = index.search(&narrow, 5).unwrap();
+        let again = index.search(&narrow, 5).unwrap();
+        assert!(first.rebuilt && !again.rebuilt);
+        assert_eq!(again.matches, first.matches);
+        // A change makes every matrix stale; refresh rebuilds all four.
         index.remove(Target::Id(18)).unwrap();
-        assert_eq!(index.refresh_packs(&[]).unwrap(), 3);
+        assert_eq!(index.refresh_packs(&[]).unwrap(), 4);
         let found = index.search(&query(&scaled, Some(target.area * 4.0), Signature::Log), 1).unwrap();
         assert!(!found.rebuilt);
         assert_ne!(found.matches[0].shape.id, 18);
