@@ -1,30 +1,28 @@
-"""Shape retrieval from partial views, the paper's Table 4 protocol, through the real commands.
+"""Retrieval from partial views, the paper's Table 4 protocol, run through the Rust binary:
+`python -m specunion_train.retrieval --data data/full`.
 
-`python -m specunion_train.retrieval --data data/full --model ../crates/union/models/union.onnx --out runs/retrieval`
+Database: 44 identities × 10 poses of complete anny bodies (the 12 identities the union model never saw,
+then the first 32 it did; poses 5–14 of each, so the three poses held out of training are in), added with
+`specunion index add --label <identity>`. Queries: for each body, 10 pairs of partial shapes (A, B) whose
+union is the whole body, from fresh scenario-1 masks (seed `--seed`, not the training seed): 4,400 pairs.
+Top-1/5/10 identity accuracy, always leaving the query's own body out of the ranking, for
 
-1. Database: `--identities` (44) × `--poses` (10) complete bodies from `data/full/bodies.npy`, written as PLY
-   and indexed by `specunion index add` (k = 50, label = the identity). Unknown identities (never seen in
-   training) come first, then known ones; a known identity's test poses (never seen in training) first.
-2. Queries: for every body, `--pairs` (10) pairs of partial shapes whose union is the whole body (data.py's
-   scenario 1: B is the complement of A widened by a geodesic band), from pair types drawn with `--seed`
-   (not the training types). Part spectra from `specunion spectrum` (cached by content, spectra.py).
-3. Methods, each under every signature of `specunion retrieve --signature` (area, raw, log):
-   (a) ShapeDNA on the complete body itself; (b) ShapeDNA on one partial shape (A of each pair);
-   (c) ours: U(A, B) by the model (`specunion union --pairs`), then retrieved.
-   In all three the query's own body is left out of the ranking (for (a) this is leave-one-out; with it in,
-   (a) would find itself at distance 0); the table "own body included" is given too.
-4. Top-1/5/10 identity accuracy: the fraction of queries with a body of the right identity among the first
-   1/5/10 matches. Writes retrieval.json and RETRIEVAL.md into `--out`.
+- (a) ShapeDNA on the complete bodies themselves (leave-one-out): the reference;
+- (b) ShapeDNA on one partial shape (part A of each pair);
+- (c) ours: the union spectrum of A and B predicted by the embedded model (`specunion union --pairs`,
+  one batch), then searched with `specunion retrieve` (what `specunion retrieve A B` does per query,
+  without paying the model's load 4,400 times);
 
-Targets (the issue): (c) within 2 points of (a) at top-1, and at least 30 points above (b).
+each under every signature that applies (area: λ·A/i; raw: λ/i; log: scale-robust), so the default can
+be chosen by these numbers. Writes `results_retrieval.json` and a section file `RESULTS_retrieval.md`.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import subprocess
+import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -32,220 +30,160 @@ from pathlib import Path
 import numpy as np
 
 from . import masks as M
-from .spectra import Recipe, SpectrumCache, find_binary, ply_bytes, submesh
+from .data import DataConfig, make_pair_types
+from .spectra import SpectrumCache, find_binary, ply_bytes, submesh
 
-SIGNATURES = ["area", "raw", "log"]
-METHODS = {"a": "ShapeDNA, complete body", "b": "ShapeDNA, one partial shape", "c": "ours, union of the pair"}
 TOPS = (1, 5, 10)
 
 
-def choose_bodies(n_total: int, n_poses_total: int, n_unknown: int, n_test_poses: int,
-                  identities: int, poses: int) -> list[tuple[int, int]]:
-    """(identity, pose) of the database bodies: unknown identities first, test poses first."""
-    unknown = list(range(n_total - n_unknown, n_total))
-    known = list(range(n_total - n_unknown))
-    test_poses = list(range(n_poses_total - n_test_poses, n_poses_total))
-    other = [p for p in range(n_poses_total) if p not in test_poses]
-    out = []
-    for i in (unknown + known)[:identities]:
-        order = list(range(n_poses_total)) if i in unknown else test_poses + other
-        out += [(i, p) for p in order[:poses]]
-    return out
+def pick_bodies(n_identities: int, n_unknown: int, total: int, n_poses: int, poses: int) -> list[tuple[int, int]]:
+    unknown = list(range(n_identities - n_unknown, n_identities))[:total]
+    known = list(range(total - len(unknown)))
+    return [(i, p) for i in unknown + known for p in range(n_poses - poses, n_poses)]
 
 
-def scenario1_types(g: M.Geometry, n: int, rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Pairs (A, B) with A ∪ B the whole body, as data.make_pair_types draws scenario 1."""
-    out: list[tuple[np.ndarray, np.ndarray]] = []
-    while len(out) < n:
-        _, a = M.random_region(g, rng)
-        b = M.dilate(g, ~a, rng.uniform(0.02, 0.08))
-        if M.largest_piece(g, b).sum() != b.sum() or not (M.AREA_RANGE[0] <= g.area(b) <= M.AREA_RANGE[1]):
-            continue
-        a, b = M.canonical_pair(g, a, b, mirror_b=False)
-        if (a | b).all():
-            out.append((a, b))
-    return out
+def body_name(i: int, p: int) -> str:
+    return f"id{i:02d}_pose{p:02d}"
 
 
-def run(cmd: list[str]) -> subprocess.CompletedProcess:
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd[:4])} ... failed ({proc.returncode}): {proc.stderr[-2000:]}")
-    return proc
-
-
-def spectrum_json(path: Path, eigenvalues: np.ndarray, area: float | None) -> str:
-    rec = {"path": path.name, "k": len(eigenvalues), "bc": "dirichlet", "mass": "lumped", "laplacian": "cotan",
-           "eigenvalues": [float(x) for x in eigenvalues]}
-    if area is not None:
-        rec["area"] = float(area)
-    path.write_text(json.dumps(rec))
-    return str(path)
-
-
-def retrieve(binary: Path, db: Path, query: str, signature: str, top: int) -> list[dict] | None:
-    """The matches of one query, or None when the signature cannot take it (area of a union)."""
-    proc = subprocess.run([str(binary), "retrieve", "--db", str(db), "--format", "json", "--signature", signature,
-                           "--top", str(top), "-q", query], capture_output=True, text=True)
-    if proc.returncode != 0:
-        if "needs the query's surface area" in proc.stderr:
-            return None
-        raise RuntimeError(f"retrieve {query} failed: {proc.stderr[-2000:]}")
-    return json.loads(proc.stdout)["matches"]
+def retrieve(binary: Path, db: Path, parts: list[Path], signature: str, top: int) -> list[dict]:
+    cmd = [str(binary), "retrieve", "--db", str(db), "--top", str(top), "--format", "json", "--quiet",
+           "--signature", signature, *map(str, parts)]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)}: exit {out.returncode}: {out.stderr.strip()}")
+    return json.loads(out.stdout)["matches"]
 
 
 def accuracy(ranked: list[list[str]], truth: list[str]) -> dict[str, float]:
-    return {f"top{k}": float(np.mean([t in r[:k] for r, t in zip(ranked, truth)])) for k in TOPS}
-
-
-def evaluate(args: argparse.Namespace) -> dict:
-    from .bodies import AnnyBodies
-
-    t0 = time.time()
-    out = Path(args.out)
-    (out / "bodies").mkdir(parents=True, exist_ok=True)
-    (out / "queries").mkdir(parents=True, exist_ok=True)
-    binary = find_binary()
-    data = Path(args.data)
-    bodies = np.load(data / "bodies.npy")  # (identities, poses, n, 3)
-    cfg = json.loads((data / "summary.json").read_text())["config"]
-    template = AnnyBodies().template
-    faces = template.faces
-    g = M.build_geometry(template)
-    chosen = choose_bodies(bodies.shape[0], bodies.shape[1], cfg["n_unknown"], cfg["n_test_poses"],
-                           args.identities, args.poses)
-    unknown = set(range(bodies.shape[0] - cfg["n_unknown"], bodies.shape[0]))
-    test_poses = set(range(bodies.shape[1] - cfg["n_test_poses"], bodies.shape[1]))
-
-    # 1. The database.
-    db = out / "index.db"
-    for suffix in ("", "-wal", "-shm"):
-        Path(f"{db}{suffix}").unlink(missing_ok=True)
-    by_identity: dict[int, list[str]] = {}
-    for i, p in chosen:
-        f = out / "bodies" / f"id{i:02d}_pose{p:02d}.ply"
-        f.write_bytes(ply_bytes(bodies[i, p].astype(np.float64), faces))
-        by_identity.setdefault(i, []).append(str(f))
-    for i, files in by_identity.items():
-        run([str(binary), "index", "add", "--db", str(db), "--label", f"id{i:02d}", "-j", str(args.jobs), "-q",
-             *files])
-    rows = json.loads(run([str(binary), "index", "list", "--db", str(db), "--format", "json"]).stdout)
-    body_row = {Path(r["path"]).name: r for r in rows}
-    print(f"database: {len(rows)} bodies indexed, {time.time() - t0:.0f} s", flush=True)
-
-    # 2. Query pairs and their part spectra.
-    rng = np.random.default_rng(args.seed)
-    types = scenario1_types(g, args.types, rng)
-    cache = SpectrumCache(out / "cache", Recipe(), jobs=args.jobs)
-    queries = []  # (identity, body file name, a spectrum, b spectrum, a area)
-    for i, p in chosen:
-        v = bodies[i, p].astype(np.float64)
-        picks = rng.choice(len(types), size=args.pairs, replace=False)
-        meshes = [submesh(v, faces, m) for t in picks for m in types[t]]
-        lam = cache.compute(meshes)
-        for j in range(args.pairs):
-            va, fa = meshes[2 * j]  # part A's area, for the area signature of (b)
-            area_a = float(M.face_areas(va, fa).sum())
-            queries.append((i, f"id{i:02d}_pose{p:02d}.ply", lam[2 * j], lam[2 * j + 1], area_a))
-    print(f"queries: {len(queries)} pairs, {cache.computed} part spectra computed, {time.time() - t0:.0f} s",
-          flush=True)
-
-    # 3. Query files: (a) the body's own spectrum (k = 20 of its 50, with its area), (b) part A, (c) the union.
-    qdir = out / "queries"
-    files: dict[str, list[str]] = {"a": [], "b": [], "c": []}
-    for name, r in body_row.items():
-        files["a"].append(spectrum_json(qdir / f"a_{name}.json", np.asarray(r["eigenvalues"][:20]), r["area"]))
-    pairs_csv = qdir / "pairs.csv"
-    with open(pairs_csv, "w", newline="") as fh:
-        w = csv.writer(fh)
-        for n, (_, _, la, lb, area_a) in enumerate(queries):
-            fa = spectrum_json(qdir / f"part{n:05d}_a.json", la, area_a)
-            fb = spectrum_json(qdir / f"part{n:05d}_b.json", lb, None)
-            files["b"].append(fa)
-            w.writerow([fa, fb])
-    model = ["--model", args.model] if args.model else []
-    unions = run([str(binary), "union", "--pairs", str(pairs_csv), "-q", *model]).stdout.splitlines()
-    for n, line in enumerate(unions):
-        files["c"].append(spectrum_json(qdir / f"union{n:05d}.json", np.asarray(json.loads(line)["eigenvalues"]), None))
-    print(f"unions: {len(unions)} by the model, {time.time() - t0:.0f} s", flush=True)
-
-    # 4. Retrieval: top 11 (one more than 10, for the query's own body).
-    truth = {"a": [body_row[n]["label"] for n in body_row], "b": [f"id{q[0]:02d}" for q in queries]}
-    truth["c"] = truth["b"]
-    own = {"a": [body_row[n]["id"] for n in body_row], "b": [body_row[q[1]]["id"] for q in queries]}
-    own["c"] = own["b"]
-    results: dict = {}
-    with ThreadPoolExecutor(args.jobs) as pool:
-        for method in METHODS:
-            for sig in SIGNATURES:
-                matches = list(pool.map(lambda f: retrieve(binary, db, f, sig, 11), files[method]))
-                if any(m is None for m in matches):
-                    results[f"{method}/{sig}"] = None
-                    continue
-                excluded = [[m["label"] for m in ms if m["id"] != o][:10] for ms, o in zip(matches, own[method])]
-                included = [[m["label"] for m in ms][:10] for ms in matches]
-                results[f"{method}/{sig}"] = {"own_body_excluded": accuracy(excluded, truth[method]),
-                                              "own_body_included": accuracy(included, truth[method]),
-                                              "n": len(matches)}
-                print(f"  {method}/{sig}: {results[f'{method}/{sig}']['own_body_excluded']}", flush=True)
-    unseen = [(i in unknown) or (p in test_poses) for i, p in chosen]
-    return {"results": results, "bodies": len(chosen), "identities": len(by_identity), "queries": len(queries),
-            "bodies_unseen_in_training": int(sum(unseen)), "types": args.types, "seed": args.seed,
-            "model": args.model or "embedded", "seconds": time.time() - t0}
-
-
-def markdown(res: dict, cmd: str) -> str:
-    lines = ["# Shape retrieval (the paper's Table 4 protocol)", "", f"Regenerate with `{cmd}`.", "",
-             f"{res['identities']} identities × {res['bodies'] // max(res['identities'], 1)} poses in the index "
-             f"({res['bodies_unseen_in_training']} of the {res['bodies']} bodies unseen in training); "
-             f"{res['queries']} query pairs whose union is the whole body; model: {res['model']}. "
-             "Identity accuracy; the query's own body is left out of the ranking.", "",
-             "| method | signature | top-1 | top-5 | top-10 |", "|---|---|---:|---:|---:|"]
-    for key in ("own_body_excluded", "own_body_included"):
-        if key == "own_body_included":
-            lines += ["", "Own body included (for (b) and (c), the complete version of the query's body is "
-                      "in the index):", "", "| method | signature | top-1 | top-5 | top-10 |", "|---|---|---:|---:|---:|"]
-        for method, name in METHODS.items():
-            for sig in SIGNATURES:
-                r = res["results"][f"{method}/{sig}"]
-                if r is None:
-                    lines.append(f"| ({method}) {name} | {sig} | n/a (no area) | | |")
-                else:
-                    a = r[key]
-                    lines.append(f"| ({method}) {name} | {sig} | {a['top1']:.2%} | {a['top5']:.2%} | {a['top10']:.2%} |")
-    lines += ["", "## Targets", ""]
-    for sig in SIGNATURES:
-        a, b, c = (res["results"][f"{m}/{sig}"] for m in "abc")
-        if a is None or b is None or c is None:
-            continue
-        ta, tb, tc = (x["own_body_excluded"]["top1"] for x in (a, b, c))
-        ok = tc >= ta - 0.02 and tc >= tb + 0.30
-        lines.append(f"- {sig}: (c) top-1 {tc:.2%} vs (a) {ta:.2%} (within 2 points: {tc >= ta - 0.02}) and (b) "
-                     f"{tb:.2%} (30 points above: {tc >= tb + 0.30}): {'met' if ok else 'missed'}")
-    return "\n".join(lines) + "\n"
+    return {f"top{t}": float(np.mean([y in r[:t] for r, y in zip(ranked, truth)])) for t in TOPS}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="data/full")
-    ap.add_argument("--model", default=None, help="an ONNX union model (default: the one embedded in the binary)")
-    ap.add_argument("--out", default="runs/retrieval")
+    ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--identities", type=int, default=44)
     ap.add_argument("--poses", type=int, default=10)
-    ap.add_argument("--pairs", type=int, default=10, help="query pairs per body")
-    ap.add_argument("--types", type=int, default=200, help="scenario-1 pair types to draw the pairs from")
-    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--pairs-per-body", type=int, default=10)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", default=".")
+    ap.add_argument("--spectra-only", action="store_true", help="fill the spectrum cache and stop")
     args = ap.parse_args()
-    res = evaluate(args)
+    t0 = time.time()
+    data = Path(args.data)
+    summary = json.loads((data / "summary.json").read_text())
+    cfg = DataConfig(**{k: v for k, v in summary["config"].items() if k != "recipe"})
+    from .bodies import AnnyBodies
+
+    tpl = AnnyBodies().template
+    g = M.build_geometry(tpl)
+    bodies = np.load(data / "bodies.npy", mmap_mode="r")
+    chosen = pick_bodies(cfg.n_identities, cfg.n_unknown, args.identities, cfg.n_poses, args.poses)
+    binary = find_binary()
+    rng = np.random.default_rng(args.seed)
+    pool = make_pair_types(DataConfig(n_pair_types=200, p_scenario1=1.0), g, rng)
+
+    work = Path(tempfile.mkdtemp(prefix="specunion-retrieval-"))
+    (work / "db").mkdir()
+    (work / "parts").mkdir()
+    db = work / "index.sqlite"
+    # Query parts: spectra in one batch (content-hash cache), written as spectrum JSON files.
+    cache = SpectrumCache(data / "cache", cfg.recipe, jobs=args.jobs)
+    meshes, names = [], []
+    for i, p in chosen:
+        v = bodies[i, p].astype(np.float64)
+        meshes.append((v, tpl.faces))
+        names.append(f"{body_name(i, p)}_full")
+        for q, t in enumerate(rng.choice(len(pool), size=args.pairs_per_body, replace=False)):
+            for side, mask in (("a", pool[t].a), ("b", pool[t].b)):
+                meshes.append(submesh(v, tpl.faces, mask))
+                names.append(f"{body_name(i, p)}_q{q}{side}")
+    recipe = {"k": cfg.recipe.k, "bc": cfg.recipe.bc, "mass": cfg.recipe.mass}
+    for j in range(0, len(meshes), 400):
+        lams = cache.compute(meshes[j:j + 400])
+        for name, lam, (v, f) in zip(names[j:j + 400], lams, meshes[j:j + 400]):
+            rec = {"path": name, **recipe, "eigenvalues": lam.tolist(), "vertices": len(v), "faces": len(f),
+                   "area": float(M.face_areas(v, f).sum())}
+            (work / "parts" / f"{name}.json").write_text(json.dumps(rec))
+        print(f"  query spectra {min(j + 400, len(meshes))}/{len(meshes)}, {time.time() - t0:.0f} s", flush=True)
+
+    if args.spectra_only:
+        return
+    # The database: complete bodies, one `index add` per identity (its label).
+    for i in sorted({i for i, _ in chosen}):
+        files = []
+        for j, p in chosen:
+            if j == i:
+                f = work / "db" / f"{body_name(i, p)}.ply"
+                f.write_bytes(ply_bytes(bodies[i, p].astype(np.float64), tpl.faces))
+                files.append(str(f))
+        subprocess.run([str(binary), "index", "add", "--db", str(db), "--label", f"id{i:02d}", "--quiet",
+                        "-j", str(args.jobs), *files], check=True)
+    print(f"database: {len(chosen)} bodies, {time.time() - t0:.0f} s", flush=True)
+
+    # (c)'s unions in one batch (`specunion union --pairs`), each written as a spectrum JSON file.
+    part = lambda name: work / "parts" / f"{name}.json"  # noqa: E731
+    pair_names = [f"{body_name(i, p)}_q{q}" for i, p in chosen for q in range(args.pairs_per_body)]
+    (work / "pairs.csv").write_text("".join(f"{part(n + 'a')},{part(n + 'b')}\n" for n in pair_names))
+    t = time.time()
+    subprocess.run([str(binary), "union", "--pairs", str(work / "pairs.csv"), "-o", str(work / "unions.jsonl"),
+                    "--quiet", "-j", str(args.jobs)], check=True)
+    by_inputs = {}
+    for line in (work / "unions.jsonl").read_text().splitlines():
+        rec = json.loads(line)
+        by_inputs[(rec["inputs"][0]["path"], rec["inputs"][1]["path"])] = rec
+    for n in pair_names:
+        rec = by_inputs[(str(part(n + "a")), str(part(n + "b")))]
+        (work / "parts" / f"{n}_union.json").write_text(json.dumps({"path": f"{n}_union", **recipe,
+                                                                     "eigenvalues": rec["eigenvalues"]}))
+    union_s = time.time() - t
+    print(f"unions: {len(pair_names)} pairs in {union_s:.1f} s", flush=True)
+
+    # The three methods under each signature; the query's own body is left out of its ranking.
+    queries = {
+        "a_complete": [([part(f"{body_name(i, p)}_full")], (i, p)) for i, p in chosen],
+        "b_one_part": [([part(f"{body_name(i, p)}_q{q}a")], (i, p)) for i, p in chosen
+                       for q in range(args.pairs_per_body)],
+        "c_ours": [([part(f"{body_name(i, p)}_q{q}_union")], (i, p)) for i, p in chosen
+                   for q in range(args.pairs_per_body)],
+    }
+    signatures = {"a_complete": ["area", "raw", "log"], "b_one_part": ["area", "raw", "log"],
+                  "c_ours": ["raw", "log"]}
+    rows: dict[str, dict] = {}
+    for method, qs in queries.items():
+        for sig in signatures[method]:
+            t = time.time()
+
+            def one(q: tuple[list[Path], tuple[int, int]]) -> list[str]:
+                own = body_name(*q[1])
+                ms = retrieve(binary, db, q[0], sig, max(TOPS) + 1)
+                return [m["label"] for m in ms if Path(m["path"]).stem != own][: max(TOPS)]
+
+            with ThreadPoolExecutor(args.jobs) as ex:
+                ranked = list(ex.map(one, qs))
+            truth = [f"id{i:02d}" for _, (i, _) in qs]
+            rows[f"{method}/{sig}"] = {**accuracy(ranked, truth), "n": len(qs),
+                                       "seconds_per_query": (time.time() - t) / len(qs) * args.jobs}
+            print(f"{method}/{sig}: {rows[f'{method}/{sig}']}", flush=True)
+
+    res = {"rows": rows, "database": {"identities": args.identities, "poses": args.poses, "bodies": len(chosen)},
+           "pairs_per_body": args.pairs_per_body, "seed": args.seed, "binary": str(binary),
+           "train_hash": summary["train_hash"], "union_batch_s": union_s, "wall_s": time.time() - t0}
     out = Path(args.out)
-    (out / "retrieval.json").write_text(json.dumps(res, indent=2))
-    cmd = (f"python -m specunion_train.retrieval --data {args.data} --out {args.out}"
-           + (f" --model {args.model}" if args.model else "")
-           + f" --identities {args.identities} --poses {args.poses} --pairs {args.pairs} --seed {args.seed}")
-    text = markdown(res, cmd)
-    (out / "RETRIEVAL.md").write_text(text)
-    print(text)
+    (out / "results_retrieval.json").write_text(json.dumps(res, indent=2))
+    lines = ["## Retrieval from partial views (the paper's Table 4 protocol)", "",
+             f"Regenerate with `python -m specunion_train.retrieval --data {args.data} --seed {args.seed} "
+             f"--identities {args.identities} --poses {args.poses} --pairs-per-body {args.pairs_per_body}`. "
+             f"{len(chosen)} complete bodies ({args.identities} identities × {args.poses} poses) indexed by "
+             f"`specunion index add`; every query by `specunion retrieve`, its own body left out. "
+             "Paper (SMPL bodies): ours 86.14 / 97.75 / 99.20 %, ShapeDNA on complete shapes "
+             "86.59 / 96.81 / 97.72 %.", "",
+             "| method / signature | n | top-1 | top-5 | top-10 |", "|---|---:|---:|---:|---:|"]
+    for name, r in rows.items():
+        lines.append(f"| {name} | {r['n']} | " + " | ".join(f"{r[f'top{t}']:.2%}" for t in TOPS) + " |")
+    (out / "RESULTS_retrieval.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
 
 
 if __name__ == "__main__":
