@@ -1,7 +1,8 @@
 //! Criterion benchmarks of retrieval over 100,000 synthetic spectra (k = 50 stored, n = 20
 //! compared): a whole query (open the file, read the cached signature matrix, scan, read the top
-//! 10 rows) for the area and log signatures, and the in-memory scan alone. The index is built
-//! once into `target/bench-retrieve-100k.db` and reused, with a query beside it
+//! 10 rows) for the raw (the CLI's default), area and log signatures, and the in-memory scan
+//! alone. The index is built once into `target/bench-retrieve-100k.db` and reused, with a query
+//! beside it
 //! (`target/bench-retrieve-query.json`), so that `specunion retrieve --db` can be timed end to end
 //! on the same file (see `benches/RESULTS.md`).
 
@@ -51,8 +52,12 @@ fn recipe() -> Recipe {
 fn index_path() -> PathBuf {
     let path =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/bench-retrieve-100k.db");
-    if let Ok(index) = ShapeIndex::open(&path) {
+    if let Ok(mut index) = ShapeIndex::open(&path) {
         if index.len().ok() == Some(ROWS) {
+            // A file from an older build may lack a default matrix.
+            index
+                .refresh_packs(&PackKey::defaults(&recipe()))
+                .expect("signatures cached");
             return path;
         }
     }
@@ -99,31 +104,36 @@ fn index_path() -> PathBuf {
 
 fn query_over_100k(c: &mut Criterion) {
     let path = index_path();
-    // A query near row 4242, at another scale.
+    // Row 4242 (id 4243) as the query: as it is for raw, which keeps the size; at another scale
+    // (λ / 2, area · 2) for area and log, which see through it.
     let (area, l) = synthetic(4242, 50);
-    let scaled: Vec<f64> = l[..20].iter().map(|x| x * 0.5).collect();
-    // The same query as a spectrum JSON file, for timing `specunion retrieve --db` end to end.
-    let numbers: Vec<String> = scaled.iter().map(|x| x.to_string()).collect();
+    let l = &l[..20];
+    let scaled: Vec<f64> = l.iter().map(|x| x * 0.5).collect();
+    // The query as a spectrum JSON file, for timing `specunion retrieve --db` end to end.
+    let numbers: Vec<String> = l.iter().map(|x| x.to_string()).collect();
     let _ = std::fs::write(
         path.with_file_name("bench-retrieve-query.json"),
         format!(
-            "{{\"k\": 20, \"bc\": \"dirichlet\", \"mass\": \"lumped\", \"area\": {}, \"eigenvalues\": [{}]}}\n",
-            area * 2.0,
+            "{{\"k\": 20, \"bc\": \"dirichlet\", \"mass\": \"lumped\", \"area\": {area}, \"eigenvalues\": [{}]}}\n",
             numbers.join(", ")
         ),
     );
     let mut group = c.benchmark_group("retrieve 100k shapes, n = 20, top 10");
     group.sample_size(30);
-    for signature in [Signature::Area, Signature::Log] {
+    for signature in [Signature::Raw, Signature::Area, Signature::Log] {
+        let (eigenvalues, area) = match signature {
+            Signature::Raw => (l, area),
+            _ => (&scaled[..], area * 2.0),
+        };
         group.bench_function(format!("open + query, {}", signature.name()), |b| {
             b.iter(|| {
                 let mut index = ShapeIndex::open(&path).expect("the index opens");
                 let found = index
                     .search(
                         &Query {
-                            eigenvalues: &scaled,
+                            eigenvalues,
                             recipe: Recipe::default(),
-                            area: Some(area * 2.0),
+                            area: Some(area),
                             signature,
                         },
                         10,
