@@ -114,6 +114,22 @@ fn union_of_two_meshes_is_commutative_ascending_and_says_placeholder() {
 }
 
 #[test]
+fn both_engines_give_the_same_union() {
+    let (a, b) = (mesh("bumpy_cap.off"), mesh("hemisphere.off"));
+    let native = json(&specunion(&["union", "--format", "json", &a, &b]));
+    let tract = json(&specunion(&[
+        "union", "--format", "json", "--engine", "tract", &a, &b,
+    ]));
+    assert_eq!(native["model"]["engine"], "native");
+    assert_eq!(tract["model"]["engine"], "tract");
+    for (x, y) in eigenvalues(&native).iter().zip(&eigenvalues(&tract)) {
+        assert!((x - y).abs() <= 1e-5 * y.abs().max(1.0), "{x} vs {y}");
+    }
+    let bad = specunion(&["union", "--engine", "onnx", &a, &b]);
+    assert!(!bad.status.success());
+}
+
+#[test]
 fn meshes_scaled_by_1000_divide_the_union_by_a_million() {
     let dir = scratch("scale");
     let (a, b) = (mesh("bumpy_cap.off"), mesh("disk.off"));

@@ -5,18 +5,33 @@
 `lambda_union`: float32 (batch, k); the batch dimension is dynamic) and
 `crates/union/models/union_test_vectors.json` (about 50 input pairs and PyTorch's outputs), and checks
 onnxruntime against PyTorch on them. metadata_props: k, bc, mass, normalization, variant, version,
-train_hash, parameters, epochs.
+train_hash, parameters, epochs, units, model_config (the ModelConfig as JSON), weights, and
+`placeholder` when `--placeholder TEXT` marks an untrained model.
+
+Initializer names (what `crates/union/src/native.rs` reads): every tensor of the model's state_dict,
+and the positional-encoding table as `embed.pe` (k, d_model), is an initializer named by its
+state_dict key when it holds the tensor as is, or `<key>.T` when it holds the transpose (a Linear
+weight as MatMul takes it, (in, out)). The exporter leaves some anonymous (`onnx::MatMul_1234`: a
+constant-folded W.T) and folds the table into Constant nodes; `name_tensors` finds each by exact
+value and renames it, every reference with it. The exporter also merges tensors that are equal by
+value (an untrained model's LayerNorm weights, all ones) into one initializer, the others being
+Identity nodes named by their keys; these become initializers of their own (copies), and a key still
+without one gets a copy read by no node. Exact duplicates are rare in a trained model. The graph is then compacted (no node names, doc strings
+or value_info; intermediate tensors renamed v0, v1, ...), which halves the file.
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import onnx
 import torch
+from onnx import numpy_helper
 
 from .data import load_split
 from .spectra import REPO_ROOT
@@ -27,23 +42,137 @@ NORMALIZATION = {
     "default": "shared-scale: inputs divided by s = max(lambda_a[k-1], lambda_b[k-1]), output multiplied by s",
     "faithful": "none (raw eigenvalues)",
 }
+BUFFERS = ("embed.pe",)  # tensors outside the state_dict, which the exporter folds into Constant nodes
+WEIGHTS = "initializers named by state_dict key, <key>.T when transposed; embed.pe the positional table"
 
 
-def export_onnx(model: torch.nn.Module, info: dict, path: Path) -> None:
+def native_tensors(model: torch.nn.Module) -> dict[str, np.ndarray]:
+    """Every tensor a forward pass needs, by state_dict key, plus the positional table `embed.pe`."""
+    tensors = {k: v.detach().cpu().numpy() for k, v in model.state_dict().items()}
+    tensors.update({k: v.detach().cpu().numpy() for k, v in model.named_buffers() if k in BUFFERS})
+    return tensors
+
+
+def named_tensor(m: onnx.ModelProto, key: str) -> np.ndarray | None:
+    """The tensor `key` as the naming scheme stores it (`key`, or `key.T` transposed back)."""
+    for t in m.graph.initializer:
+        if t.name == key:
+            return numpy_helper.to_array(t)
+        if t.name == key + ".T":
+            return numpy_helper.to_array(t).T
+    return None
+
+
+def name_tensors(m: onnx.ModelProto, tensors: dict[str, np.ndarray]) -> int:
+    """Gives every tensor in `tensors` an initializer named `key` or `key.T` (module docs); returns
+    how many had to be added as copies. Raises if a named initializer holds other values."""
+    g = m.graph
+    by_value: dict[tuple, list[str]] = {}
+    for key, arr in tensors.items():
+        by_value.setdefault((arr.dtype.str, arr.shape, arr.tobytes()), []).append(key)
+        if arr.ndim == 2:
+            t = np.ascontiguousarray(arr.T)
+            by_value.setdefault((t.dtype.str, t.shape, t.tobytes()), []).append(key + ".T")
+
+    def base(name: str) -> str:
+        return name[:-2] if name.endswith(".T") and name[:-2] in tensors else name
+
+    # A tensor merged into another's initializer is an Identity node named by its key: make it an
+    # initializer of its own, so that every key is one.
+    inits = {t.name: t for t in g.initializer}
+    merged = [n for n in g.node if n.op_type == "Identity" and n.input[0] in inits and base(n.output[0]) in tensors]
+    for n in merged:
+        g.initializer.append(numpy_helper.from_array(numpy_helper.to_array(inits[n.input[0]]), n.output[0]))
+        g.node.remove(n)
+    names = {t.name for t in g.initializer}
+    done = {base(n) for n in names if base(n) in tensors}
+    for t in g.initializer:
+        if base(t.name) in tensors:
+            want = tensors[base(t.name)]
+            got = numpy_helper.to_array(t)
+            if not np.array_equal(got.T if t.name.endswith(".T") else got, want):
+                raise ValueError(f"initializer {t.name} does not hold the model's {base(t.name)}")
+    renames: dict[str, str] = {}
+
+    def claim(old: str, arr: np.ndarray) -> str | None:
+        free = [c for c in by_value.get((arr.dtype.str, arr.shape, arr.tobytes()), []) if c not in names]
+        free.sort(key=lambda c: base(c) in done)  # a key with no initializer yet first
+        if not free:
+            return None
+        names.add(free[0])
+        done.add(base(free[0]))
+        renames[old] = free[0]
+        return free[0]
+
+    for t in g.initializer:
+        if base(t.name) not in tensors:
+            new = claim(t.name, numpy_helper.to_array(t))
+            if new is not None:
+                t.name = new
+    keep = []
+    for n in g.node:
+        if n.op_type == "Constant" and len(n.attribute) == 1 and n.attribute[0].name == "value":
+            arr = numpy_helper.to_array(n.attribute[0].t)
+            hits = by_value.get((arr.dtype.str, arr.shape, arr.tobytes()), []) if arr.size > 1 else []
+            hits = [h for h in hits if h in BUFFERS]
+            if hits:
+                if hits[0] not in names:
+                    g.initializer.append(numpy_helper.from_array(arr, hits[0]))
+                    names.add(hits[0])
+                    done.add(hits[0])
+                renames[n.output[0]] = hits[0]
+                continue
+        keep.append(n)
+    del g.node[:]
+    g.node.extend(keep)
+    for n in g.node:
+        n.input[:] = [renames.get(x, x) for x in n.input]
+    copies = [k for k in tensors if k not in done]
+    for k in copies:
+        g.initializer.append(numpy_helper.from_array(np.ascontiguousarray(tensors[k]), k))
+    return len(copies)
+
+
+def compact(m: onnx.ModelProto) -> None:
+    """Drops node names, doc strings and value_info and renames intermediate tensors v0, v1, ...
+    (the graph's inputs, outputs and initializers keep their names): about half the file."""
+    g = m.graph
+    keep = {i.name for i in g.input} | {o.name for o in g.output} | {t.name for t in g.initializer}
+    short: dict[str, str] = {}
+
+    def rename(name: str) -> str:
+        return name if name == "" or name in keep else short.setdefault(name, f"v{len(short)}")
+
+    for n in g.node:
+        n.name, n.doc_string = "", ""
+        n.input[:] = [rename(x) for x in n.input]
+        n.output[:] = [rename(x) for x in n.output]
+    m.doc_string = ""
+    del g.value_info[:]
+
+
+def export_onnx(model: torch.nn.Module, info: dict, path: Path, placeholder: str | None = None) -> None:
+    """Writes `path`: the graph with named initializers (module docs), compacted, with its contract
+    in metadata_props; `placeholder` (a reason) marks an untrained model."""
     k = info["model_config"]["k"]
     a = torch.linspace(1.0, 20.0, k)[None].repeat(2, 1)
     b = torch.linspace(2.0, 30.0, k)[None].repeat(2, 1)
     path.parent.mkdir(parents=True, exist_ok=True)
     fast = torch.backends.mha.get_fastpath_enabled()
     torch.backends.mha.set_fastpath_enabled(False)  # the fused encoder layer has no ONNX op
-    with torch.no_grad():
-        torch.onnx.export(
-            model, (a, b), str(path), opset_version=17, dynamo=False,
-            input_names=["lambda_a", "lambda_b"], output_names=["lambda_union"],
-            dynamic_axes={"lambda_a": {0: "batch"}, "lambda_b": {0: "batch"}, "lambda_union": {0: "batch"}},
-        )
-    torch.backends.mha.set_fastpath_enabled(fast)
-    m = onnx.load(str(path))
+    buf = io.BytesIO()
+    try:
+        with torch.no_grad():
+            torch.onnx.export(
+                model, (a, b), buf, opset_version=17, dynamo=False,
+                input_names=["lambda_a", "lambda_b"], output_names=["lambda_union"],
+                dynamic_axes={"lambda_a": {0: "batch"}, "lambda_b": {0: "batch"}, "lambda_union": {0: "batch"}},
+            )
+    finally:
+        torch.backends.mha.set_fastpath_enabled(fast)
+    m = onnx.load_from_string(buf.getvalue())
+    name_tensors(m, native_tensors(model))
+    compact(m)
     recipe = info["recipe"]
     meta = {
         "k": str(k), "bc": recipe["bc"], "mass": recipe["mass"],
@@ -51,7 +180,10 @@ def export_onnx(model: torch.nn.Module, info: dict, path: Path) -> None:
         "variant": info["model_config"]["variant"], "version": MODEL_VERSION,
         "train_hash": info["train_hash"], "parameters": str(info["parameters"]), "epochs": str(info["epochs"]),
         "units": "eigenvalues in (mesh units)^-2, ascending; inputs must be ascending",
+        "model_config": json.dumps(asdict(model.cfg)), "weights": WEIGHTS,
     }
+    if placeholder:
+        meta["placeholder"] = placeholder
     del m.metadata_props[:]
     for key, value in meta.items():
         p = m.metadata_props.add()
@@ -73,12 +205,14 @@ def main() -> None:
     ap.add_argument("--data", default="data/full")
     ap.add_argument("--out", default=str(REPO_ROOT / "crates" / "union" / "models"))
     ap.add_argument("--n-vectors", type=int, default=50)
+    ap.add_argument("--placeholder", metavar="TEXT", default=None,
+                    help="mark the model as an untrained placeholder (metadata `placeholder` = TEXT)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     model, info = load_model(Path(args.run) / "model.pt")
     out = Path(args.out)
     onnx_path = out / "union.onnx"
-    export_onnx(model, info, onnx_path)
+    export_onnx(model, info, onnx_path, args.placeholder)
 
     rng = np.random.default_rng(0)
     rows = []

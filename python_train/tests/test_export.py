@@ -1,8 +1,11 @@
+import json
+from dataclasses import asdict
+
 import numpy as np
 import onnx
 import torch
 
-from specunion_train.export import export_onnx, onnx_outputs
+from specunion_train.export import export_onnx, named_tensor, native_tensors, onnx_outputs
 from specunion_train.model import ModelConfig, UnionTransformer, count_parameters
 
 
@@ -26,3 +29,27 @@ def test_onnx_parity_and_metadata(tmp_path):
         meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
         assert meta["k"] == "20" and meta["bc"] == "dirichlet" and meta["mass"] == "lumped"
         assert {"normalization", "version", "train_hash"} <= meta.keys()
+
+
+def test_every_native_tensor_is_named(tmp_path):
+    """crates/union/src/native.rs reads each state_dict tensor (and `embed.pe`) by name, as `key` or
+    `key.T`; an untrained model is the hard case (the exporter merges its equal LayerNorm weights)."""
+    torch.manual_seed(0)
+    m = UnionTransformer(ModelConfig()).eval()
+    info = {"model_config": {"k": 20, "variant": "default"}, "recipe": {"bc": "dirichlet", "mass": "lumped"},
+            "train_hash": "0" * 64, "parameters": count_parameters(m), "epochs": 0}
+    path = tmp_path / "named.onnx"
+    export_onnx(m, info, path, placeholder="untrained, for a test")
+    g = onnx.load(str(path))
+    tensors = native_tensors(m)
+    assert set(tensors) == set(m.state_dict()) | {"embed.pe"}
+    for key, want in tensors.items():
+        got = named_tensor(g, key)
+        assert got is not None, f"{key} is not in the file by name"
+        np.testing.assert_array_equal(got, want, err_msg=key)
+    names = [t.name for t in g.graph.initializer]
+    assert not [n for n in names if n.startswith("onnx::")] and len(names) == len(set(names))
+    assert not any(n.name or n.doc_string for n in g.graph.node) and not g.graph.value_info
+    meta = {p.key: p.value for p in g.metadata_props}
+    assert json.loads(meta["model_config"]) == asdict(m.cfg)
+    assert meta["placeholder"] == "untrained, for a test"

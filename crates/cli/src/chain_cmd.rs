@@ -24,9 +24,8 @@ pub struct ChainArgs {
     /// Print every intermediate union (text); JSON always has them under `steps`.
     #[arg(short, long)]
     verbose: bool,
-    /// An ONNX union model instead of the embedded one.
-    #[arg(long, value_name = "FILE")]
-    model: Option<PathBuf>,
+    #[command(flatten)]
+    model: parts::ModelArgs,
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -63,7 +62,7 @@ struct Record<'a> {
 
 pub fn run(args: ChainArgs) -> Result<ExitCode> {
     let pool = thread_pool(args.common.jobs)?;
-    let model = parts::model(args.model.as_deref(), args.common.quiet)?;
+    let model = parts::model(&args.model, args.common.quiet)?;
     let options = args.common.mesh_options();
     let recipe = model.contract().recipe;
     let loaded: Vec<_> = pool.install(|| {

@@ -1,9 +1,10 @@
 //! The inputs of `union` and `chain`: a mesh (its spectrum computed with the model's recipe) or a
 //! spectrum JSON file written by `specunion spectrum --format json`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
 use serde::{Deserialize, Serialize};
 use spectrum::{
     BoundaryCondition, CleanOptions, EigenOptions, LaplacianKind, MassKind, PointCloudOptions,
@@ -148,12 +149,34 @@ pub fn load(
     Ok((union::Spectrum::from_computed(&s, label), record))
 }
 
-/// Loads the model named by `--model`, or the embedded one; warns on stderr (unless `quiet`) when
-/// it is a placeholder.
-pub fn model(path: Option<&Path>, quiet: bool) -> Result<union::UnionModel> {
-    let model = match path {
-        Some(p) => union::UnionModel::from_file(p)?,
-        None => union::UnionModel::embedded()?,
+/// Which union model, and what runs it (`union` and `chain`).
+#[derive(Args)]
+pub struct ModelArgs {
+    /// An ONNX union model instead of the embedded one.
+    #[arg(long, value_name = "FILE")]
+    model: Option<PathBuf>,
+    /// What runs the network: the native forward pass on the file's weights, or tract on its
+    /// ONNX graph (about 20x slower; for files the native engine cannot read, and for checking).
+    #[arg(long, value_enum, default_value_t = EngineArg::Native)]
+    engine: EngineArg,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum EngineArg {
+    Native,
+    Tract,
+}
+
+/// Loads the model named by `--model`, or the embedded one, on `--engine`; warns on stderr
+/// (unless `quiet`) when it is a placeholder.
+pub fn model(args: &ModelArgs, quiet: bool) -> Result<union::UnionModel> {
+    let engine = match args.engine {
+        EngineArg::Native => union::Engine::Native,
+        EngineArg::Tract => union::Engine::Tract,
+    };
+    let model = match &args.model {
+        Some(p) => union::UnionModel::from_file_with(p, engine)?,
+        None => union::UnionModel::embedded_with(engine)?,
     };
     if let (Some(reason), false) = (&model.info().placeholder, quiet) {
         eprintln!(

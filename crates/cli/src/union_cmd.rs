@@ -24,9 +24,8 @@ pub struct UnionArgs {
     /// Writes one JSON line per pair, in the list's order.
     #[arg(long, value_name = "FILE")]
     pairs: Option<PathBuf>,
-    /// An ONNX union model instead of the embedded one.
-    #[arg(long, value_name = "FILE")]
-    model: Option<PathBuf>,
+    #[command(flatten)]
+    model: parts::ModelArgs,
     /// Output format (--pairs always writes JSONL).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -51,7 +50,7 @@ struct Record<'a> {
 
 pub fn run(args: UnionArgs) -> Result<ExitCode> {
     let pool = thread_pool(args.common.jobs)?;
-    let model = parts::model(args.model.as_deref(), args.common.quiet)?;
+    let model = parts::model(&args.model, args.common.quiet)?;
     let options = args.common.mesh_options();
     if let Some(list) = &args.pairs {
         return pool.install(|| run_pairs(list, &model, &options, &args));
@@ -97,14 +96,19 @@ pub fn numbers(values: &[f64]) -> String {
     values.iter().map(|v| format!(" {v:.6}")).collect()
 }
 
-/// One line naming a model: source, version, variant, training hash, and a placeholder mark.
+/// One line naming a model: source, version, variant, training hash, engine, and a placeholder
+/// mark.
 pub fn describe_model(info: &union::ModelInfo) -> String {
     let hash: String = info.train_hash.chars().take(12).collect();
     format!(
-        "{} (version {}, variant {}, training data {hash}){}",
+        "{} (version {}, variant {}, training data {hash}, {} engine){}",
         info.source,
         info.version,
         info.variant,
+        match info.engine {
+            union::Engine::Native => "native",
+            union::Engine::Tract => "tract",
+        },
         if info.placeholder.is_some() {
             " [UNTRAINED PLACEHOLDER: outputs are meaningless]"
         } else {

@@ -1,26 +1,47 @@
-//! Throughput of the tract union model: pairs per second at batch 1 and 1024, on 1 and 2 threads.
+//! Throughput of the union model on both engines: pairs per second at batch 1 and 1024, on 1
+//! and 2 threads.
 //!
-//! `cargo run --release -p specunion-union --example bench_union -- [MODEL.onnx] [SECONDS]`
-//! prints one JSON line per (batch, threads). Batch 1 on t threads: t callers each running one
-//! pair at a time (tract has no intra-op threads here). Batch 1024: the batch split into
-//! chunks of `union::CHUNK` pairs run on a rayon pool of t threads, as `union_batch` does.
-//! Used by `benches/compare_union.py`.
+//! `cargo run --release -p specunion-union --example bench_union -- [MODEL.onnx] [SECONDS]
+//! [CHUNK] [ENGINES]` (ENGINES: `native,tract` by default) prints one JSON line per engine
+//! (its load time) and per (engine, batch, threads). Batch 1 on t threads: t callers each running
+//! one pair at a time. Batch 1024: the batch split into chunks of `union::CHUNK` pairs run on a
+//! rayon pool of t threads, as `union_batch` does (the native engine also splits each chunk into
+//! tasks of `union::native::PAIRS_PER_TASK` pairs). Used by `benches/compare_union.py`.
 
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
-use union::UnionModel;
+use union::{Engine, UnionModel};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let started = Instant::now();
-    let model = match args.get(1) {
-        Some(p) => UnionModel::from_file(p.as_ref())?,
-        None => UnionModel::embedded()?,
-    };
-    let load_s = started.elapsed().as_secs_f64();
     let seconds: f64 = args.get(2).map_or(Ok(2.0), |s| s.parse())?;
     let chunk: usize = args.get(3).map_or(Ok(union::CHUNK), |s| s.parse())?;
+    let engines = args.get(4).map_or("native,tract", |s| s.as_str());
+    for name in engines.split(',') {
+        let engine = match name {
+            "native" => Engine::Native,
+            "tract" => Engine::Tract,
+            other => return Err(format!("unknown engine {other:?}: native or tract").into()),
+        };
+        let started = Instant::now();
+        let model = match args.get(1) {
+            Some(p) => UnionModel::from_file_with(p.as_ref(), engine)?,
+            None => UnionModel::embedded_with(engine)?,
+        };
+        let load_s = started.elapsed().as_secs_f64();
+        println!("{{\"engine\": \"{name}\", \"load_seconds\": {load_s:.4}}}");
+        bench(&model, name, seconds, chunk)?;
+    }
+    Ok(())
+}
+
+fn bench(
+    model: &UnionModel,
+    name: &str,
+    seconds: f64,
+    chunk: usize,
+) -> Result<(), Box<dyn std::error::Error>> {
     let k = model.contract().recipe.k;
     let inputs = |n: usize| {
         let mut a = Vec::with_capacity(n * k);
@@ -32,7 +53,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         (a, b)
     };
-    println!("{{\"load_seconds\": {load_s:.3}}}");
     for threads in [1usize, 2] {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -61,7 +81,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
                 let dt = t0.elapsed().as_secs_f64();
                 println!(
-                    "{{\"engine\": \"tract\", \"batch\": {batch}, \"threads\": {threads}, \
+                    "{{\"engine\": \"{name}\", \"batch\": {batch}, \"threads\": {threads}, \
                      \"pairs_per_second\": {:.1}, \"seconds_per_call\": {:.3e}}}",
                     (calls * pairs_per_call) as f64 / dt,
                     dt / calls as f64

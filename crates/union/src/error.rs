@@ -15,6 +15,10 @@ pub enum UnionError {
     /// The bytes are not an ONNX model tract can run (the message is tract's, with its causes).
     #[error("{model}: not a usable ONNX union model: {message}")]
     Load { model: String, message: String },
+    /// The native engine cannot use the file's weights (a file from another exporter, or
+    /// another architecture); the tract engine may still run it.
+    #[error("{model}: {source} (the tract engine, `--engine tract`, runs any graph)")]
+    Weights { model: String, source: WeightsError },
     #[error("{model}: {source}")]
     Contract {
         model: String,
@@ -61,4 +65,26 @@ pub enum UnionError {
     Inference(String),
     #[error("a chain needs at least two parts, got {0}")]
     TooFewParts(usize),
+}
+
+/// Why the native forward pass cannot read a model file's weights.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WeightsError {
+    #[error(
+        "the weights have no initializer `{0}` (nor `{0}.T`); export the model with \
+         python_train's export.py, which names them"
+    )]
+    Missing(String),
+    #[error("initializer `{name}` has shape {found:?}, the architecture needs {expected:?}")]
+    Shape {
+        name: String,
+        expected: Vec<usize>,
+        found: Vec<usize>,
+    },
+    #[error("initializer `{name}` is {what}, not float32 data in the file")]
+    Data { name: String, what: String },
+    #[error("metadata_props `model_config` {0}")]
+    Config(String),
+    #[error("initializer `{0}` is a layer that `model_config` does not have")]
+    Extra(String),
 }

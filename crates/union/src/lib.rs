@@ -2,11 +2,14 @@
 //! union of the two shapes out (DESIGN.md §2–3).
 //!
 //! A [`UnionModel`] is an ONNX file exported by `python_train` (inputs `lambda_a`, `lambda_b`:
-//! f32 (batch, k); output `lambda_union`), run in-process by tract-onnx: no Python at run time.
+//! f32 (batch, k); output `lambda_union`), run in-process: no Python at run time. The default
+//! [`Engine::Native`] is this architecture's forward pass written out in Rust ([`native`]) on the
+//! file's named weights; [`Engine::Tract`] runs the ONNX graph itself with tract-onnx.
 //! [`UnionModel::embedded`] is the model compiled into the binary, [`UnionModel::from_file`]
-//! another one. The file carries its [`Contract`] in `metadata_props` (k, boundary condition,
-//! mass, normalization, version, training-data hash), read at load time; a [`Spectrum`] computed
-//! with another recipe is refused with the `specunion spectrum` flags that would match.
+//! another one (the `*_with` variants take the engine). The file carries its [`Contract`] in
+//! `metadata_props` (k, boundary condition, mass, normalization, version, training-data hash),
+//! read at load time; a [`Spectrum`] computed with another recipe is refused with the
+//! `specunion spectrum` flags that would match.
 //!
 //! [`UnionModel::union`] and [`UnionModel::union_batch`] return spectra whose provenance names
 //! both inputs and the model; [`chain()`] folds many parts (the paper's eq. 5). The network is f32;
@@ -34,40 +37,59 @@
 //! sets, and this section is to quote it. [`Order::Area`] (largest part first) is offered because
 //! each step then adds a smaller part to a larger whole.
 //!
-//! # Speed: tract or a native forward pass (decision pending)
+//! # Speed: a native forward pass; tract kept for checking
 //!
-//! Measured by `benches/compare_union.py` (tables in `benches/RESULTS.md`) on the placeholder,
-//! which has the shipped graph: 7369 ONNX nodes (nn.Transformer exported without the fused fast
-//! path), 1774 after tract's declutter (45 Softmax over rows of 20, 258 EinSum, 81 LayerNorm).
-//! On the shared 2-core development machine (load average 4–5, so absolute numbers are low and the
-//! 2-thread rows unreliable), pairs per second, tract / onnxruntime 1.32:
+//! The issue asked for at least onnxruntime's throughput at batch 1024 and its latency at batch
+//! 1. tract 0.23 on the exported graph (7369 ONNX nodes, nn.Transformer without its fused fast
+//! path; 1774 after tract's declutter: 45 Softmax over rows of 20, 258 EinSum, 81 LayerNorm) was
+//! 3.5–8× slower than onnxruntime 1.32, and neither a fixed batch (80 pairs/s at batch 1 and
+//! 256, no gain) nor batching (1.4× for tract, 2–3× for onnxruntime) closed the gap: the cost is
+//! per-node work that does not amortize over rows. So [`Engine::Native`], the default, is this
+//! fixed architecture's forward pass written out ([`native`]): f32, the weights read by name from
+//! the same ONNX file's initializers (export.py names them), every buffer allocated once per
+//! chunk of [`native::PAIRS_PER_TASK`] pairs, chunks in parallel on rayon's pool. Its kernels
+//! (y = x Wᵀ + b in 4 × 16 register tiles, attention, LayerNorm) are written in 8-lane vector
+//! operations, compiled for AVX2 + FMA when the CPU has them and portably otherwise; attention
+//! runs with the features in heads-minor order (the projections' weights permuted at load) so
+//! that its 8 heads fill one vector. Left to the auto-vectorizer, the first version ran at 300
+//! pairs/s: the short loops (20 tokens, 4 features per head) stayed scalar.
+//! [`Engine::Tract`] (`--engine tract`) runs the ONNX graph itself and is kept to check the
+//! native pass against (1.3–2.9 s to load and optimize; the native engine loads in 15–50 ms).
 //!
-//! | batch | threads | tract | onnxruntime |
-//! |---:|---:|---:|---:|
-//! | 1 | 1 | 60–88 | 211–318 |
-//! | 1024 | 1 | 78–125 | 606–688 |
+//! `benches/compare_union.py` (both engines and onnxruntime on the same file, one run, each cell
+//! the best of 3 rounds; `benches/RESULTS.md`), pairs per second on the shared 2-core development
+//! machine, Intel Xeon with AVX-512 (used here as AVX2). Other sessions' builds and tests ran on
+//! it during the run (1-minute load 1.4–2.4), so the numbers are indicative and the 2-thread rows
+//! least of all:
 //!
-//! tract 0.23 is 3.5–8× slower, as the prototype found. Tried: tract's `into_optimized` (used);
-//! a fixed batch instead of the symbolic one (batch 1 and 256 concretized before optimizing:
-//! 80 pairs/s both, no gain); batching itself barely helps tract (1.4×) while it gives
-//! onnxruntime 2–3×, so the cost is per-node work that does not amortize over rows. Loading and
-//! optimizing the graph takes 1.5–2.4 s, paid once per process ([`UnionModel::embedded`] caches it).
-//! Decision: tract misses the target by far, so the plan is the native forward pass of this
-//! fixed architecture (f32, weights read from the ONNX initializers, tested against tract to 1e-5);
-//! it is not written yet. Until then inference runs on tract and is correct but slow.
+//! | batch | threads | native | tract | onnxruntime | native / onnxruntime |
+//! |---:|---:|---:|---:|---:|---:|
+//! | 1 | 1 | 2,717 | 102 | 317 | 8.6× |
+//! | 1024 | 1 | 2,754 | 136 | 731 | 3.8× |
+//! | 1 | 2 | 4,589 | 194 | 258 | 17.8× |
+//! | 1024 | 2 | 4,974 | 267 | 773 | 6.4× |
 //!
-//! Parity (tests/contract.rs): tract reproduces the committed PyTorch vectors to 3.1e-4 absolute,
-//! 3.4e-6 relative (outputs up to 456, where one f32 ulp is 3e-5; onnxruntime itself is 6.1e-5
-//! absolute, 5e-7 relative from PyTorch), so the test bounds |Δ| / max(1, |λ|) by 1e-5.
+//! One pair takes about 0.4 ms of one core: 7.0 M multiply-adds (60 % of the time, at about
+//! 25 G/s), 45 attention blocks with 3 200 exponentials each (30 %), 81 LayerNorms over 20 rows.
+//!
+//! Parity (tests/contract.rs): on the committed PyTorch vectors the native engine is within
+//! 6.1e-5 absolute, 5.9e-7 relative of PyTorch, tract within 4.3e-4, 4.0e-6 (outputs up to 456,
+//! where one f32 ulp is 3e-5; onnxruntime itself is 6.1e-5 absolute, 5e-7 relative from PyTorch).
+//! Native against tract, |Δ| / max(1, |λ|): 4.0e-6 on the committed vectors, 2.8e-6, 3.0e-6 and
+//! 4.2e-6 on random ascending inputs at batch 1, 7 and 1024; the tests bound both by 1e-5. A
+//! pair's result is bitwise the same alone or in any batch, and U(A, B) = U(B, A) bitwise, on
+//! either engine; the AVX2 + FMA and portable kernels differ in the last bits (fused multiply-add
+//! rounds once).
 
 pub mod chain;
 pub mod contract;
 pub mod error;
 pub mod model;
+pub mod native;
 pub mod spectra;
 
 pub use chain::{chain, fold_order, Chain, Order};
 pub use contract::{Contract, ContractError, Normalization, RecipeMismatch};
-pub use error::UnionError;
-pub use model::{ModelInfo, UnionModel, CHUNK, EMBEDDED_ONNX};
+pub use error::{UnionError, WeightsError};
+pub use model::{Engine, ModelInfo, UnionModel, CHUNK, EMBEDDED_ONNX};
 pub use spectra::{Provenance, Spectrum};

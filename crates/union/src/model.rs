@@ -1,8 +1,8 @@
-//! The ONNX union model: loading, its contract, and inference with tract.
+//! The ONNX union model: loading, its contract, and inference by the native forward pass or tract.
 //!
 //! The network runs in f32 on (batch, k) inputs `lambda_a`, `lambda_b` and returns `lambda_union`;
-//! everything outside it is f64. Cost: one forward pass is about 1.9 MFLOP per pair (two T_A passes
-//! and one T_B over 20 tokens of width 32); see the crate docs for measured throughput.
+//! everything outside it is f64. Cost: one forward pass is about 7.0 M multiply-adds per pair (two
+//! T_A passes and one T_B over 20 tokens of width 32); see the crate docs for measured throughput.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -13,20 +13,37 @@ use tract_onnx::prelude::*;
 
 use crate::contract::{Contract, Normalization};
 use crate::error::UnionError;
+use crate::native::NativeNet;
 use crate::spectra::{Provenance, Spectrum};
 
 /// The model compiled into the binary (`crates/union/models/union.onnx`; see the README there).
 pub static EMBEDDED_ONNX: &[u8] = include_bytes!("../models/union.onnx");
 
-/// Pairs per tract run in [`UnionModel::union_batch`]; chunks run in parallel on rayon's pool.
+/// Pairs per network call in [`UnionModel::union_batch`]; chunks run in parallel on rayon's pool.
 pub const CHUNK: usize = 256;
 
-type Plan = TypedRunnableModel;
+/// What runs the network. Both read the same ONNX file and agree to 1e-5 (tests/contract.rs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Engine {
+    /// The forward pass of this architecture written out in Rust ([`crate::native`]), on the
+    /// file's named weights: about 20× faster than tract, loads in milliseconds.
+    #[default]
+    Native,
+    /// tract-onnx on the graph as exported: any graph with these inputs and outputs, but slow
+    /// (see the crate docs) and 1.3–2.9 s to load and optimize.
+    Tract,
+}
 
-/// A loaded union model: its tract plan and its contract. Cheap to clone and share across threads.
+enum Backend {
+    Native(NativeNet),
+    Tract(Arc<TypedRunnableModel>),
+}
+
+/// A loaded union model: its network and its contract. Cheap to clone and share across threads.
 #[derive(Clone)]
 pub struct UnionModel {
-    plan: Arc<Plan>,
+    backend: Arc<Backend>,
     contract: Arc<Contract>,
     info: Arc<ModelInfo>,
 }
@@ -42,6 +59,7 @@ pub struct ModelInfo {
     /// The recipe its inputs must have.
     pub recipe: spectrum::Recipe,
     pub normalization: Normalization,
+    pub engine: Engine,
     /// Set when the file says it is an untrained placeholder: its outputs are meaningless.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub placeholder: Option<String>,
@@ -56,29 +74,50 @@ impl std::fmt::Debug for UnionModel {
 }
 
 impl UnionModel {
-    /// The model compiled into the binary; parsed and optimized once per process, then shared.
+    /// The model compiled into the binary, on the native engine; loaded once per process.
     pub fn embedded() -> Result<Self, UnionError> {
-        static EMBEDDED: OnceLock<Result<UnionModel, String>> = OnceLock::new();
-        EMBEDDED
-            .get_or_init(|| Self::from_bytes(EMBEDDED_ONNX, "embedded").map_err(|e| e.to_string()))
-            .clone()
-            .map_err(|message| UnionError::Load {
-                model: "embedded".into(),
-                message,
-            })
+        Self::embedded_with(Engine::Native)
     }
 
-    /// A model from an ONNX file written by `python_train`'s export.
+    /// The model compiled into the binary on `engine`; loaded once per process and engine.
+    pub fn embedded_with(engine: Engine) -> Result<Self, UnionError> {
+        static NATIVE: OnceLock<Result<UnionModel, String>> = OnceLock::new();
+        static TRACT: OnceLock<Result<UnionModel, String>> = OnceLock::new();
+        let cell = match engine {
+            Engine::Native => &NATIVE,
+            Engine::Tract => &TRACT,
+        };
+        cell.get_or_init(|| {
+            Self::from_bytes_with(EMBEDDED_ONNX, "embedded", engine).map_err(|e| e.to_string())
+        })
+        .clone()
+        .map_err(|message| UnionError::Load {
+            model: "embedded".into(),
+            message,
+        })
+    }
+
+    /// A model from an ONNX file written by `python_train`'s export, on the native engine.
     pub fn from_file(path: &Path) -> Result<Self, UnionError> {
+        Self::from_file_with(path, Engine::Native)
+    }
+
+    /// A model from an ONNX file on `engine`.
+    pub fn from_file_with(path: &Path, engine: Engine) -> Result<Self, UnionError> {
         let bytes = std::fs::read(path).map_err(|source| UnionError::Read {
             path: path.to_owned(),
             source,
         })?;
-        Self::from_bytes(&bytes, &path.display().to_string())
+        Self::from_bytes_with(&bytes, &path.display().to_string(), engine)
     }
 
-    /// A model from ONNX bytes; `source` names it in messages and provenance.
+    /// A model from ONNX bytes on the native engine; `source` names it in messages and provenance.
     pub fn from_bytes(bytes: &[u8], source: &str) -> Result<Self, UnionError> {
+        Self::from_bytes_with(bytes, source, Engine::Native)
+    }
+
+    /// A model from ONNX bytes on `engine`.
+    pub fn from_bytes_with(bytes: &[u8], source: &str, engine: Engine) -> Result<Self, UnionError> {
         let load = |e: TractError| UnionError::Load {
             model: source.to_owned(),
             message: format!("{e:#}"),
@@ -95,18 +134,29 @@ impl UnionModel {
                 model: source.to_owned(),
                 source: source_error,
             })?;
-        let k = contract.recipe.k;
-        let mut model = onnx.model_for_proto_model(&proto).map_err(load)?;
-        let batch = model.symbols.sym("batch");
-        for input in 0..2 {
-            model
-                .set_input_fact(input, f32::fact([batch.to_dim(), k.to_dim()]).into())
-                .map_err(load)?;
-        }
-        let plan = model
-            .into_optimized()
-            .and_then(|m| m.into_runnable())
-            .map_err(load)?;
+        let backend = match engine {
+            Engine::Native => Backend::Native(NativeNet::from_proto(&proto, &contract).map_err(
+                |source_error| UnionError::Weights {
+                    model: source.to_owned(),
+                    source: source_error,
+                },
+            )?),
+            Engine::Tract => {
+                let k = contract.recipe.k;
+                let mut model = onnx.model_for_proto_model(&proto).map_err(load)?;
+                let batch = model.symbols.sym("batch");
+                for input in 0..2 {
+                    model
+                        .set_input_fact(input, f32::fact([batch.to_dim(), k.to_dim()]).into())
+                        .map_err(load)?;
+                }
+                let plan = model
+                    .into_optimized()
+                    .and_then(|m| m.into_runnable())
+                    .map_err(load)?;
+                Backend::Tract(plan)
+            }
+        };
         let info = ModelInfo {
             source: source.to_owned(),
             version: contract.version.clone(),
@@ -114,10 +164,11 @@ impl UnionModel {
             train_hash: contract.train_hash.clone(),
             recipe: contract.recipe,
             normalization: contract.normalization,
+            engine,
             placeholder: contract.placeholder.clone(),
         };
         Ok(UnionModel {
-            plan,
+            backend: Arc::new(backend),
             contract: Arc::new(contract),
             info: Arc::new(info),
         })
@@ -131,14 +182,33 @@ impl UnionModel {
         &self.info
     }
 
+    pub fn engine(&self) -> Engine {
+        self.info.engine
+    }
+
     /// The network itself on `n` pairs: `a` and `b` are row-major (n, k) f32, exactly as the ONNX
     /// graph takes them (no checks, no rescaling). Returns (n, k) row-major.
     pub fn run_f32(&self, a: &[f32], b: &[f32], n: usize) -> Result<Vec<f32>, UnionError> {
         let k = self.contract.recipe.k;
+        if a.len() != n * k || b.len() != n * k {
+            return Err(UnionError::Inference(format!(
+                "inputs of {} and {} values for {n} pairs of {k}",
+                a.len(),
+                b.len()
+            )));
+        }
+        let plan = match &*self.backend {
+            Backend::Native(net) => {
+                let mut out = vec![0.0; n * k];
+                net.run(a, b, &mut out);
+                return Ok(out);
+            }
+            Backend::Tract(plan) => plan,
+        };
         let fail = |e: TractError| UnionError::Inference(format!("{e:#}"));
         let ta = Tensor::from_shape(&[n, k], a).map_err(fail)?;
         let tb = Tensor::from_shape(&[n, k], b).map_err(fail)?;
-        let out = self.plan.run(tvec!(ta.into(), tb.into())).map_err(fail)?;
+        let out = plan.run(tvec!(ta.into(), tb.into())).map_err(fail)?;
         let view = out[0].to_plain_array_view::<f32>().map_err(fail)?;
         if view.len() != n * k {
             return Err(UnionError::Inference(format!(

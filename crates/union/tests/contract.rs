@@ -3,7 +3,7 @@
 
 use serde_json::Value;
 use spectrum::{MassKind, Recipe};
-use union::{Spectrum, UnionError, UnionModel};
+use union::{Engine, Spectrum, UnionError, UnionModel};
 
 fn vectors() -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
     let path = concat!(
@@ -36,14 +36,12 @@ fn spectrum(values: &[f64], label: &str) -> Spectrum {
     Spectrum::new(values.to_vec(), Recipe::default(), label)
 }
 
-/// tract reproduces PyTorch on the committed vectors. The tolerance is 1e-5 in units of
+/// Both engines reproduce PyTorch on the committed vectors. The tolerance is 1e-5 in units of
 /// max(1, |λ|): outputs reach 456 here, where one f32 ulp is 3e-5, and onnxruntime itself differs
 /// from PyTorch by 6.1e-5 absolute (5e-7 relative) on these vectors.
 #[test]
 fn parity_with_pytorch() {
-    let model = UnionModel::embedded().unwrap();
     let v = vectors();
-    let k = model.contract().recipe.k;
     let a: Vec<f32> = v
         .iter()
         .flat_map(|p| p.0.iter().map(|&x| x as f32))
@@ -52,28 +50,104 @@ fn parity_with_pytorch() {
         .iter()
         .flat_map(|p| p.1.iter().map(|&x| x as f32))
         .collect();
-    let out = model.run_f32(&a, &b, v.len()).unwrap();
-    let (mut worst_abs, mut worst_scaled) = (0.0f64, 0.0f64);
-    for (i, p) in v.iter().enumerate() {
-        for j in 0..k {
-            let (got, want) = (out[i * k + j] as f64, p.2[j]);
-            worst_abs = worst_abs.max((got - want).abs());
-            worst_scaled = worst_scaled.max((got - want).abs() / want.abs().max(1.0));
-        }
-    }
-    eprintln!("tract vs PyTorch: max |Δ| {worst_abs:.3e}, max |Δ|/max(1,|λ|) {worst_scaled:.3e}");
-    assert!(worst_scaled <= 1e-5, "{worst_scaled:e}");
-    // Through the f64 API (inputs pre-divided by the shared scale): the same to f32 rounding.
-    for p in v.iter().take(10) {
-        let u = model
-            .union(&spectrum(&p.0, "a"), &spectrum(&p.1, "b"))
-            .unwrap();
-        for (got, want) in u.eigenvalues.iter().zip(&p.2) {
+    let want: Vec<f64> = v.iter().flat_map(|p| p.2.iter().copied()).collect();
+    for engine in [Engine::Native, Engine::Tract] {
+        let model = UnionModel::embedded_with(engine).unwrap();
+        assert_eq!(model.engine(), engine);
+        let (worst_abs, worst_scaled) = worst(&network(&model, &a, &b, v.len()), &want);
+        eprintln!(
+            "{engine:?} vs PyTorch: max |Δ| {worst_abs:.3e}, max |Δ|/max(1,|λ|) {worst_scaled:.3e}"
+        );
+        assert!(worst_scaled <= 1e-5, "{engine:?}: {worst_scaled:e}");
+        // Through the f64 API (inputs pre-divided by the shared scale): the same to f32 rounding.
+        for p in v.iter().take(10) {
+            let u = model
+                .union(&spectrum(&p.0, "a"), &spectrum(&p.1, "b"))
+                .unwrap();
+            let (_, scaled) = worst(&u.eigenvalues, &p.2);
             assert!(
-                (got - want).abs() / want.abs().max(1.0) <= 1e-5,
-                "{got} vs {want}"
+                scaled <= 1e-5,
+                "{engine:?}: {:?} vs {:?}",
+                u.eigenvalues,
+                p.2
             );
         }
+    }
+}
+
+/// The network's f32 outputs on `n` pairs, as f64.
+fn network(model: &UnionModel, a: &[f32], b: &[f32], n: usize) -> Vec<f64> {
+    let out = model.run_f32(a, b, n).unwrap();
+    out.iter().map(|&x| x as f64).collect()
+}
+
+/// Max |Δ| and max |Δ| / max(1, |want|).
+fn worst(got: &[f64], want: &[f64]) -> (f64, f64) {
+    assert_eq!(got.len(), want.len());
+    got.iter()
+        .zip(want)
+        .fold((0.0f64, 0.0f64), |(abs, scaled), (g, w)| {
+            let d = (g - w).abs();
+            (abs.max(d), scaled.max(d / w.abs().max(1.0)))
+        })
+}
+
+/// `n` random ascending spectra pairs (cumulative sums of uniform steps, as the Python export
+/// test draws them), row-major f32.
+fn random_pairs(n: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
+    let mut state = seed;
+    let mut uniform = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut spectra = |step: f64| -> Vec<f32> {
+        (0..n)
+            .flat_map(|_| {
+                let mut total = 0.0;
+                (0..20)
+                    .map(|_| {
+                        total += step * uniform();
+                        total as f32
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    };
+    let a = spectra(10.0);
+    let b = spectra(30.0);
+    (a, b)
+}
+
+/// The native forward pass against tract on the same file: the committed vectors and random
+/// ascending inputs at batch 1, 7 and 1024, |Δ| / max(1, |λ|) ≤ 1e-5.
+#[test]
+fn native_matches_tract() {
+    let native = UnionModel::embedded().unwrap();
+    let tract = UnionModel::embedded_with(Engine::Tract).unwrap();
+    assert_eq!(native.engine(), Engine::Native);
+    let v = vectors();
+    let committed = (
+        v.iter()
+            .flat_map(|p| p.0.iter().map(|&x| x as f32))
+            .collect::<Vec<_>>(),
+        v.iter()
+            .flat_map(|p| p.1.iter().map(|&x| x as f32))
+            .collect::<Vec<_>>(),
+    );
+    let cases = [
+        ("committed", v.len(), committed),
+        ("random", 1, random_pairs(1, 1)),
+        ("random", 7, random_pairs(7, 2)),
+        ("random", 1024, random_pairs(1024, 3)),
+    ];
+    for (what, n, (a, b)) in cases {
+        let (abs, scaled) = worst(&network(&native, &a, &b, n), &network(&tract, &a, &b, n));
+        eprintln!(
+            "native vs tract, {what} batch {n}: max |Δ| {abs:.3e}, max |Δ|/max(1,|λ|) {scaled:.3e}"
+        );
+        assert!(scaled <= 1e-5, "{what} batch {n}: {scaled:e}");
     }
 }
 
