@@ -37,9 +37,9 @@ pub struct RetrieveArgs {
     #[arg(long, value_name = "N",
           value_parser = clap::value_parser!(u32).range(1..=retrieve::MAX_EIGENVALUES as i64))]
     eigenvalues: Option<u32>,
-    /// An ONNX union model instead of the embedded one (two or more parts).
-    #[arg(long, value_name = "FILE")]
-    model: Option<PathBuf>,
+    /// The union model (two or more parts).
+    #[command(flatten)]
+    model: parts::ModelArgs,
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
     #[command(flatten)]
@@ -98,7 +98,7 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
             ..Recipe::default()
         }
     } else {
-        let m = parts::model(args.model.as_deref(), args.common.quiet)?;
+        let m = parts::model(&args.model, args.common.quiet)?;
         let r = m.contract().recipe;
         model = Some(m);
         r
