@@ -262,22 +262,12 @@ impl Mesh {
 
     /// Surface area, file units squared.
     pub fn area(&self) -> f64 {
-        self.triangles
-            .iter()
-            .map(|t| triangle_area(&self.positions, t))
-            .sum()
+        surface_area(&self.positions, &self.triangles)
     }
 
     /// Number of connected components (vertices joined by triangle edges).
     pub fn component_count(&self) -> usize {
-        let mut forest = DisjointSets::new(self.vertex_count());
-        for t in &self.triangles {
-            forest.union(t[0], t[1]);
-            forest.union(t[1], t[2]);
-        }
-        (0..self.vertex_count())
-            .filter(|&v| forest.find(v) == v)
-            .count()
+        component_count(self.vertex_count(), &self.triangles)
     }
 
     /// The same mesh with every position mapped by `f` (a motion, a scaling, ...).
@@ -289,6 +279,22 @@ impl Mesh {
             triangles: self.triangles.clone(),
         }
     }
+}
+
+/// Total area of `triangles`, positions' units squared.
+pub(crate) fn surface_area(positions: &[[f64; 3]], triangles: &[[usize; 3]]) -> f64 {
+    triangles.iter().map(|t| triangle_area(positions, t)).sum()
+}
+
+/// Connected components of `vertices` vertices joined by the edges of `triangles` (a vertex in
+/// no triangle is a component of its own).
+pub(crate) fn component_count(vertices: usize, triangles: &[[usize; 3]]) -> usize {
+    let mut forest = DisjointSets::new(vertices);
+    for t in triangles {
+        forest.union(t[0], t[1]);
+        forest.union(t[1], t[2]);
+    }
+    (0..vertices).filter(|&v| forest.find(v) == v).count()
 }
 
 /// Area of triangle `t`, `|(p1 - p0) × (p2 - p0)| / 2`.

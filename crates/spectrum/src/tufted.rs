@@ -24,8 +24,8 @@ use crate::intrinsic::{tangent_basis, CoverMesh};
 use crate::io::PolygonSoup;
 use crate::laplacian::{BoundaryCondition, Laplacian};
 use crate::mesh::{
-    drop_duplicate_faces, norm, sub, triangulate, weld_map, CleanOptions, CleanReport,
-    DisjointSets, Mesh, MeshError,
+    drop_duplicate_faces, norm, sub, triangulate, weld_map, CleanOptions, CleanReport, Mesh,
+    MeshError,
 };
 use crate::sparse::Csc;
 
@@ -201,22 +201,12 @@ impl RawMesh {
 
     /// Surface area of the triangles, file units² (before mollification).
     pub fn area(&self) -> f64 {
-        self.triangles
-            .iter()
-            .map(|t| crate::mesh::triangle_area(&self.positions, t))
-            .sum()
+        crate::mesh::surface_area(&self.positions, &self.triangles)
     }
 
     /// Number of connected components (vertices joined by triangle edges).
     pub fn component_count(&self) -> usize {
-        let mut forest = DisjointSets::new(self.vertex_count());
-        for t in &self.triangles {
-            forest.union(t[0], t[1]);
-            forest.union(t[1], t[2]);
-        }
-        (0..self.vertex_count())
-            .filter(|&v| forest.find(v) == v)
-            .count()
+        crate::mesh::component_count(self.vertex_count(), &self.triangles)
     }
 
     /// The same mesh with every position mapped by `f`.
