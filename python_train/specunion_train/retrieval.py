@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import subprocess
 import tempfile
 import time
@@ -183,6 +184,7 @@ def main() -> None:
     for name, r in rows.items():
         lines.append(f"| {name} | {r['n']} | " + " | ".join(f"{r[f'top{t}']:.2%}" for t in TOPS) + " |")
     (out / "RESULTS_retrieval.md").write_text("\n".join(lines) + "\n")
+    shutil.rmtree(work)  # the body meshes and part spectra (kept when a step fails, to look at)
     print("\n".join(lines))
 
 
