@@ -289,11 +289,71 @@ def template_basis(cfg: DataConfig, v: np.ndarray, f: np.ndarray, out: Path) -> 
     return basis, mass
 
 
+def make_layout(cfg: DataConfig, g: M.Geometry, tpl, out: Path) -> tuple[list[PairType], dict[str, list[int]],
+                                                                  list[Sample], list]:
+    """Pair types, splits, samples and triples: everything drawn from the seed (the bodies use their own
+    stream), so that `--masks-only` reproduces a built dataset's masks exactly."""
+    rng = np.random.default_rng(cfg.seed)
+    basis, mass = template_basis(cfg, tpl.rest, tpl.faces, out)
+    types = make_pair_types(cfg, g, rng)
+    split = split_pair_types(cfg, g, types, rng)
+    samples = make_samples(cfg, g, types, split, basis, mass, rng)
+    triples = make_triples(cfg, g, rng)
+    return types, split, samples, triples
+
+
+def sample_meta(samples: list[Sample], types: list[PairType] | None = None) -> np.ndarray:
+    """(n, 5) identity, pose, type id, scenario, augmented: the `meta` array of dataset.npz."""
+    return np.array([[s.identity, s.pose, s.type_id, types[s.type_id].scenario if types else -1, int(s.augmented)]
+                     for s in samples], dtype=np.int64)
+
+
+def save_masks(out: Path, samples: list[Sample], tpl, g: M.Geometry) -> None:
+    """`masks.npz`: per split the face masks of A and B (bit-packed rows, aligned with dataset.npz) and
+    the template (rest vertices in metres, faces, the left/right vertex and face maps), for the
+    localization model."""
+    arrays: dict[str, np.ndarray] = {
+        "template/rest": tpl.rest.astype(np.float64), "template/faces": tpl.faces.astype(np.int32),
+        "template/vertex_sym": g.vertex_sym.astype(np.int64), "template/face_sym": g.face_sym.astype(np.int64),
+    }
+    for name in SPLITS:
+        sel = [s for s in samples if s.split == name]
+        arrays[f"{name}/a"] = np.packbits(np.stack([s.a for s in sel]), axis=1)
+        arrays[f"{name}/b"] = np.packbits(np.stack([s.b for s in sel]), axis=1)
+        arrays[f"{name}/meta"] = sample_meta(sel)
+    np.savez_compressed(out / "masks.npz", **arrays)
+
+
+def load_masks(path: str | Path, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """The (n, faces) boolean masks of A and B for the rows of split `name` (a `_remeshed` split shares
+    its original's masks)."""
+    name = name.replace("_remeshed", "")
+    with np.load(Path(path) / "masks.npz") as z:
+        nf = len(z["template/faces"])
+        return (np.unpackbits(z[f"{name}/a"], axis=1, count=nf).astype(bool),
+                np.unpackbits(z[f"{name}/b"], axis=1, count=nf).astype(bool))
+
+
+def masks_only(cfg: DataConfig) -> None:
+    """Write `masks.npz` for a dataset built before masks were saved; checks the rows against its meta."""
+    out = Path(cfg.out)
+    tpl = AnnyBodies().template
+    g = M.build_geometry(tpl)
+    _, _, samples, _ = make_layout(cfg, g, tpl, out)
+    with np.load(out / "dataset.npz") as z:
+        for name in SPLITS:
+            got = sample_meta([s for s in samples if s.split == name])
+            want = z[f"{name}/meta"]
+            if got.shape != want.shape or not (got[:, [0, 1, 2, 4]] == want[:, [0, 1, 2, 4]]).all():
+                raise SystemExit(f"{out}: the masks drawn from seed {cfg.seed} do not match the rows of {name}")
+    save_masks(out, samples, tpl, g)
+    print(f"wrote {out / 'masks.npz'} ({(out / 'masks.npz').stat().st_size / 1e6:.1f} MB)")
+
+
 def build(cfg: DataConfig) -> dict:
     t0 = time.time()
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(cfg.seed)
     anny = AnnyBodies()
     tpl = anny.template
     g = M.build_geometry(tpl)
@@ -317,11 +377,8 @@ def build(cfg: DataConfig) -> dict:
           f"({body_meta['poses_tried']} poses tried), {timings['bodies_s']:.0f} s")
 
     t = time.time()
-    basis, mass = template_basis(cfg, tpl.rest, tpl.faces, out)
-    types = make_pair_types(cfg, g, rng)
-    split = split_pair_types(cfg, g, types, rng)
-    samples = make_samples(cfg, g, types, split, basis, mass, rng)
-    triples = make_triples(cfg, g, rng)
+    types, split, samples, triples = make_layout(cfg, g, tpl, out)
+    save_masks(out, samples, tpl, g)
     timings["masks_s"] = time.time() - t
     print(f"pair types: {len(types)} (scenario 1: {sum(t.scenario == 1 for t in types)}); "
           f"train {len(split['train'])} (scenario 2: {sum(types[i].scenario == 2 for i in split['train'])}), "
@@ -418,6 +475,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--small", action="store_true", help="a small dataset for a quick end-to-end run")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--masks-only", action="store_true",
+                    help="only write masks.npz for the dataset already in --out (no spectra)")
     args = ap.parse_args()
     import torch
 
@@ -426,7 +485,10 @@ def main() -> None:
     if args.out:
         cfg.out = args.out
     cfg.jobs = args.jobs
-    build(cfg)
+    if args.masks_only:
+        masks_only(cfg)
+    else:
+        build(cfg)
 
 
 if __name__ == "__main__":

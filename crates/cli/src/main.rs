@@ -7,6 +7,7 @@ mod chain_cmd;
 mod common;
 mod index_cmd;
 mod inputs;
+mod localize_cmd;
 mod output;
 mod parts;
 mod retrieve_cmd;
@@ -40,6 +41,8 @@ enum Command {
     Index(index_cmd::IndexArgs),
     /// The indexed shapes nearest to a query: one shape, or the union of partial views.
     Retrieve(retrieve_cmd::RetrieveArgs),
+    /// Where on the template body the parts lie: a mask from their spectra (or their union's).
+    Localize(localize_cmd::LocalizeArgs),
 }
 
 fn main() -> ExitCode {
@@ -50,6 +53,7 @@ fn main() -> ExitCode {
         Command::Chain(args) => chain_cmd::run(args),
         Command::Index(args) => index_cmd::run(args),
         Command::Retrieve(args) => retrieve_cmd::run(args),
+        Command::Localize(args) => localize_cmd::run(args),
     };
     match result {
         Ok(code) => code,
@@ -66,6 +70,7 @@ pub fn describe(error: &anyhow::Error) -> String {
     if error.downcast_ref::<spectrum::Error>().is_some()
         || error.downcast_ref::<union::UnionError>().is_some()
         || error.downcast_ref::<retrieve::IndexError>().is_some()
+        || error.downcast_ref::<localize::LocalizeError>().is_some()
     {
         error.to_string()
     } else {

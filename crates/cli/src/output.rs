@@ -40,17 +40,21 @@ impl Sink {
 
     /// Writes all of `text`.
     pub fn write(&mut self, text: &str) -> Result<()> {
+        self.write_bytes(text.as_bytes())
+    }
+
+    /// Writes all of `bytes`.
+    pub fn write_bytes(&mut self, bytes: &[u8]) -> Result<()> {
         match self {
             Sink::Stdout => {
                 let mut out = std::io::stdout().lock();
-                out.write_all(text.as_bytes())
-                    .context("writing to stdout")?;
+                out.write_all(bytes).context("writing to stdout")?;
                 out.flush().context("writing to stdout")
             }
             Sink::File {
                 temporary, writer, ..
             } => writer
-                .write_all(text.as_bytes())
+                .write_all(bytes)
                 .with_context(|| format!("{}: write failed", temporary.display())),
         }
     }

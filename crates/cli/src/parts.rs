@@ -162,7 +162,7 @@ pub struct ModelArgs {
 }
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
-enum EngineArg {
+pub enum EngineArg {
     Native,
     Tract,
 }
@@ -170,11 +170,17 @@ enum EngineArg {
 /// Loads the model named by `--model`, or the embedded one, on `--engine`; warns on stderr
 /// (unless `quiet`) when it is a placeholder.
 pub fn model(args: &ModelArgs, quiet: bool) -> Result<union::UnionModel> {
-    let engine = match args.engine {
+    union_model(args.model.as_deref(), args.engine, quiet)
+}
+
+/// The union model in `path` (or the embedded one) on `engine`; warns on stderr (unless `quiet`)
+/// when it is a placeholder.
+pub fn union_model(path: Option<&Path>, engine: EngineArg, quiet: bool) -> Result<union::UnionModel> {
+    let engine = match engine {
         EngineArg::Native => union::Engine::Native,
         EngineArg::Tract => union::Engine::Tract,
     };
-    let model = match &args.model {
+    let model = match path {
         Some(p) => union::UnionModel::from_file_with(p, engine)?,
         None => union::UnionModel::embedded_with(engine)?,
     };

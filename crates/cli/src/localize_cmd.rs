@@ -1,0 +1,192 @@
+//! `specunion localize`: where on the template body the given parts lie, from their spectra alone.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::common::{thread_pool, Common};
+use crate::output::Sink;
+use crate::parts::{self, EngineArg, InputRecord};
+use crate::union_cmd::describe_model;
+
+#[derive(Args)]
+pub struct LocalizeArgs {
+    /// One or more parts, each a mesh or a spectrum JSON file; several are localized as their
+    /// union (folded left by the union model, as `chain`).
+    #[arg(num_args = 1.., required = true, value_name = "PART")]
+    parts: Vec<PathBuf>,
+    /// What to write: the template coloured by mask probability (PLY or GLB, by the extension
+    /// of -o, which is then required), or JSON (probabilities, covered area, the spectrum used).
+    #[arg(long, value_enum, default_value_t = Format::Mesh)]
+    format: Format,
+    /// A localization model (with its template) from `python -m specunion_train.localize --export`
+    /// instead of the embedded one.
+    #[arg(long, value_name = "FILE")]
+    model: Option<PathBuf>,
+    /// An ONNX union model instead of the embedded one (for two or more parts).
+    #[arg(long, value_name = "FILE")]
+    union_model: Option<PathBuf>,
+    /// What runs the union network.
+    #[arg(long, value_enum, default_value_t = EngineArg::Native)]
+    engine: EngineArg,
+    /// Folding order of several parts: as given, or the largest part first.
+    #[arg(long, value_enum, default_value_t = OrderArg::Given)]
+    order: OrderArg,
+    #[command(flatten)]
+    common: Common,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum Format {
+    Mesh,
+    Json,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum OrderArg {
+    Given,
+    Area,
+}
+
+#[derive(Clone, Copy)]
+enum MeshFormat {
+    Ply,
+    Glb,
+}
+
+fn mesh_format(path: &Path) -> Result<MeshFormat> {
+    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("ply") => Ok(MeshFormat::Ply),
+        Some("glb") => Ok(MeshFormat::Glb),
+        _ => bail!(
+            "{}: the template is written as .ply or .glb (by the extension); for the numbers use --format json",
+            path.display()
+        ),
+    }
+}
+
+#[derive(Serialize)]
+struct Record<'a> {
+    /// The spectrum localized: the part's own, or the union model's for several parts.
+    spectrum: String,
+    eigenvalues: &'a [f64],
+    inputs: Vec<&'a InputRecord>,
+    /// Area fraction of the template with probability ≥ 0.5.
+    covered_area_fraction: f64,
+    template: TemplateRecord,
+    model: &'a localize::ModelInfo,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    union_model: Option<&'a union::ModelInfo>,
+    /// One per template vertex, in the template's vertex order.
+    probabilities: &'a [f32],
+}
+
+#[derive(Serialize)]
+struct TemplateRecord {
+    vertices: usize,
+    faces: usize,
+    area_m2: f64,
+}
+
+pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
+    let target = match (args.format, args.common.output.as_deref()) {
+        (Format::Mesh, None) => bail!(
+            "give -o FILE.ply or -o FILE.glb for the coloured template, or --format json for the numbers"
+        ),
+        (Format::Mesh, Some(p)) => Some(mesh_format(p)?),
+        (Format::Json, _) => None,
+    };
+    if let Some(p) = args.common.output.as_deref() {
+        crate::output::refuse_existing(p, args.common.force)?;
+    }
+    let model = match &args.model {
+        Some(p) => localize::LocalizationModel::from_file(p)?,
+        None => localize::LocalizationModel::embedded()?,
+    };
+    let recipe = model.info().recipe;
+    let union_model = if args.parts.len() > 1 {
+        let u = parts::union_model(args.union_model.as_deref(), args.engine, args.common.quiet)?;
+        if u.contract().recipe != recipe {
+            bail!(
+                "the union model's recipe ({:?}) is not the localization model's ({recipe:?})",
+                u.contract().recipe
+            );
+        }
+        Some(u)
+    } else {
+        None
+    };
+    let pool = thread_pool(args.common.jobs)?;
+    let options = args.common.mesh_options();
+    let loaded: Vec<_> = pool.install(|| {
+        args.parts
+            .par_iter()
+            .map(|p| parts::load(p, &recipe, &options))
+            .collect::<Result<Vec<_>>>()
+    })?;
+    let (spectra, records): (Vec<_>, Vec<_>) = loaded.into_iter().unzip();
+    let spectrum = match &union_model {
+        None => spectra.into_iter().next().context("no part")?,
+        Some(u) => {
+            let order = match args.order {
+                OrderArg::Given => union::Order::Given,
+                OrderArg::Area => union::Order::Area,
+            };
+            pool.install(|| union::chain(u, &spectra, order))?.union
+        }
+    };
+    let label = spectrum.label();
+    let loc = model.localize(&spectrum.eigenvalues, &label)?;
+    let t = model.template();
+    let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
+    match target {
+        Some(kind) => {
+            let bytes = match kind {
+                MeshFormat::Ply => localize::write::ply(t, &loc.probabilities),
+                MeshFormat::Glb => localize::write::glb(t, &loc.probabilities),
+            };
+            sink.write_bytes(&bytes)?;
+            sink.finish()?;
+            if !args.common.quiet {
+                let out = args.common.output.as_deref().expect("checked above");
+                println!(
+                    "{}: {label} covers {:.1} % of the template ({} vertices, {:.3} m²); \
+                     colour = viridis(probability)\n  model: {} ({} parameters){}",
+                    out.display(),
+                    100.0 * loc.covered_area_fraction,
+                    t.vertices.len(),
+                    t.area(),
+                    model.info().source,
+                    model.info().parameters,
+                    union_model
+                        .as_ref()
+                        .map(|u| format!("\n  union model: {}", describe_model(u.info())))
+                        .unwrap_or_default()
+                );
+            }
+        }
+        None => {
+            let record = Record {
+                spectrum: label.clone(),
+                eigenvalues: &spectrum.eigenvalues,
+                inputs: records.iter().collect(),
+                covered_area_fraction: loc.covered_area_fraction,
+                template: TemplateRecord {
+                    vertices: t.vertices.len(),
+                    faces: t.faces.len(),
+                    area_m2: t.area(),
+                },
+                model: model.info(),
+                union_model: union_model.as_ref().map(|u| u.info()),
+                probabilities: &loc.probabilities,
+            };
+            sink.write(&(serde_json::to_string(&record)? + "\n"))?;
+            sink.finish()?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,356 @@
+//! The localization network: spectrum features → per-vertex mask probabilities on the template.
+//!
+//! File format: safetensors written by `python -m specunion_train.localize --export`. Tensors:
+//! `mean`, `std` (feature standardization, k); per hidden layer i `hidden.{i}.weight` (out × in),
+//! `.bias`, `.ln_weight`, `.ln_bias`; `output.weight`, `output.bias`; for a compact model the fixed
+//! upsampling map `upsample.index`, `upsample.weight` (n × 3: each template vertex's closest point
+//! on the coarse template, barycentric); the template `template.vertices` (n × 3, metres),
+//! `template.faces` (F × 3), `template.mirror` (n). Weights may be F16 or F32, indices U16, U32 or
+//! I64. Metadata: `format` = `specunion-localize/1`, `recipe` (JSON of the spectrum recipe), and
+//! free-form training provenance, kept in [`ModelInfo`].
+//!
+//! Forward pass (f32, as PyTorch): x = (f − mean) / std; per hidden layer h ← ELU(LayerNorm(W h + b))
+//! (LayerNorm ε = `layer_norm_eps`, default 1e-5); z = W_out h + b_out; for a compact model each
+//! template vertex v gets Σ_j w_vj z[idx_vj]; p = σ(z).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use safetensors::{Dtype, SafeTensors};
+use serde::Serialize;
+use spectrum::Recipe;
+
+use crate::error::LocalizeError;
+use crate::features::features;
+use crate::template::Template;
+
+/// The model compiled into the binary (`models/localize.safetensors`).
+pub static EMBEDDED_MODEL: &[u8] = include_bytes!("../models/localize.safetensors");
+
+/// The file's format tag.
+pub const FORMAT: &str = "specunion-localize/1";
+
+/// What a model file says about itself.
+#[derive(Debug, Clone, Serialize)]
+pub struct ModelInfo {
+    /// `embedded` or the path it was read from.
+    pub source: String,
+    /// The spectrum recipe its inputs must have.
+    pub recipe: Recipe,
+    /// Hidden widths, then the number of outputs (coarse vertices for a compact model).
+    pub layers: Vec<usize>,
+    /// Coarse template vertices when the output is upsampled, else `None`.
+    pub coarse_vertices: Option<usize>,
+    pub template_vertices: usize,
+    pub parameters: usize,
+    pub bytes: usize,
+    /// Every metadata entry of the file, as written (training command, seed, union model, ...).
+    pub metadata: BTreeMap<String, String>,
+}
+
+struct Dense {
+    rows: usize,
+    cols: usize,
+    /// Row-major rows × cols.
+    weight: Vec<f32>,
+    bias: Vec<f32>,
+}
+
+impl Dense {
+    fn apply(&self, x: &[f32], out: &mut Vec<f32>) {
+        out.clear();
+        out.extend(self.weight.chunks_exact(self.cols).zip(&self.bias).map(|(row, b)| {
+            row.iter().zip(x).map(|(w, v)| w * v).sum::<f32>() + b
+        }));
+    }
+}
+
+struct Hidden {
+    dense: Dense,
+    ln_weight: Vec<f32>,
+    ln_bias: Vec<f32>,
+}
+
+/// A loaded localization model with its template.
+pub struct LocalizationModel {
+    info: ModelInfo,
+    mean: Vec<f32>,
+    std: Vec<f32>,
+    hidden: Vec<Hidden>,
+    output: Dense,
+    upsample: Option<(Vec<[u32; 3]>, Vec<[f32; 3]>)>,
+    layer_norm_eps: f32,
+    template: Template,
+}
+
+/// One localization: a probability per template vertex.
+#[derive(Debug, Clone, Serialize)]
+pub struct Localization {
+    pub probabilities: Vec<f32>,
+    /// Area fraction of the template with probability ≥ 0.5.
+    pub covered_area_fraction: f64,
+}
+
+impl LocalizationModel {
+    /// The model compiled into the binary.
+    pub fn embedded() -> Result<Self, LocalizeError> {
+        Self::from_bytes(EMBEDDED_MODEL, "embedded")
+    }
+
+    pub fn from_file(path: &Path) -> Result<Self, LocalizeError> {
+        let bytes = std::fs::read(path).map_err(|source| LocalizeError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_bytes(&bytes, &path.display().to_string())
+    }
+
+    /// Parses a model file's bytes; `source` names it in errors and in [`ModelInfo`].
+    pub fn from_bytes(bytes: &[u8], source: &str) -> Result<Self, LocalizeError> {
+        let bad = |message: String| LocalizeError::Format {
+            model: source.to_string(),
+            message,
+        };
+        let st = SafeTensors::deserialize(bytes).map_err(|e| bad(format!("not safetensors: {e}")))?;
+        let (_, header) =
+            SafeTensors::read_metadata(bytes).map_err(|e| bad(format!("not safetensors: {e}")))?;
+        let metadata: BTreeMap<String, String> = header
+            .metadata()
+            .clone()
+            .unwrap_or_default()
+            .into_iter()
+            .collect();
+        match metadata.get("format") {
+            Some(f) if f == FORMAT => {}
+            Some(f) => return Err(bad(format!("format {f:?}, this build reads {FORMAT:?}"))),
+            None => return Err(bad(format!("no `format` metadata (expected {FORMAT:?})"))),
+        }
+        let recipe: Recipe = metadata
+            .get("recipe")
+            .ok_or_else(|| bad("no `recipe` metadata".into()))
+            .and_then(|r| serde_json::from_str(r).map_err(|e| bad(format!("bad `recipe` metadata: {e}"))))?;
+        let layer_norm_eps = match metadata.get("layer_norm_eps") {
+            Some(s) => s.parse().map_err(|_| bad(format!("bad layer_norm_eps {s:?}")))?,
+            None => 1e-5,
+        };
+        let read = Reader { st: &st, bad: &bad };
+        let (mean, mean_shape) = read.floats("mean")?;
+        let (std, _) = read.floats("std")?;
+        let k = mean.len();
+        if mean_shape != [k] || std.len() != k || k != recipe.k {
+            return Err(bad(format!(
+                "mean/std have {k} and {} entries, the recipe k = {}",
+                std.len(),
+                recipe.k
+            )));
+        }
+        let mut hidden = Vec::new();
+        let mut width = k;
+        while st.tensor(&format!("hidden.{}.weight", hidden.len())).is_ok() {
+            let i = hidden.len();
+            let dense = read.dense(&format!("hidden.{i}"), width)?;
+            let (ln_weight, _) = read.floats(&format!("hidden.{i}.ln_weight"))?;
+            let (ln_bias, _) = read.floats(&format!("hidden.{i}.ln_bias"))?;
+            if ln_weight.len() != dense.rows || ln_bias.len() != dense.rows {
+                return Err(bad(format!("hidden.{i}: LayerNorm of the wrong width")));
+            }
+            width = dense.rows;
+            hidden.push(Hidden {
+                dense,
+                ln_weight,
+                ln_bias,
+            });
+        }
+        let output = read.dense("output", width)?;
+        let (vertices, vshape) = read.floats("template.vertices")?;
+        let n = vertices.len() / 3;
+        if vshape.len() != 2 || vshape[1] != 3 || n == 0 {
+            return Err(bad(format!("template.vertices has shape {vshape:?}, expected (n, 3)")));
+        }
+        let index_check = |name: &str, idx: &[u32], bound: usize| {
+            match idx.iter().find(|&&i| i as usize >= bound) {
+                Some(i) => Err(bad(format!("{name}: index {i} out of range (< {bound})"))),
+                None => Ok(()),
+            }
+        };
+        let (faces, fshape) = read.indices("template.faces")?;
+        if fshape.len() != 2 || fshape[1] != 3 {
+            return Err(bad(format!("template.faces has shape {fshape:?}, expected (F, 3)")));
+        }
+        index_check("template.faces", &faces, n)?;
+        let (mirror, _) = read.indices("template.mirror")?;
+        if mirror.len() != n {
+            return Err(bad(format!("template.mirror has {} entries for {n} vertices", mirror.len())));
+        }
+        index_check("template.mirror", &mirror, n)?;
+        let upsample = if st.tensor("upsample.index").is_ok() {
+            let (idx, _) = read.indices("upsample.index")?;
+            let (w, _) = read.floats("upsample.weight")?;
+            if idx.len() != 3 * n || w.len() != 3 * n {
+                return Err(bad(format!("upsample map is not ({n}, 3)")));
+            }
+            index_check("upsample.index", &idx, output.rows)?;
+            Some((triples(&idx), triples(&w)))
+        } else {
+            if output.rows != n {
+                return Err(bad(format!(
+                    "{} outputs for {n} template vertices and no upsample map",
+                    output.rows
+                )));
+            }
+            None
+        };
+        let parameters = hidden
+            .iter()
+            .map(|h| h.dense.weight.len() + h.dense.bias.len() + 2 * h.ln_weight.len())
+            .sum::<usize>()
+            + output.weight.len()
+            + output.bias.len();
+        let mut layers: Vec<usize> = hidden.iter().map(|h| h.dense.rows).collect();
+        layers.push(output.rows);
+        let template = Template::new(
+            vertices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+            triples(&faces),
+            mirror,
+        );
+        Ok(Self {
+            info: ModelInfo {
+                source: source.to_string(),
+                recipe,
+                layers,
+                coarse_vertices: upsample.as_ref().map(|_| output.rows),
+                template_vertices: n,
+                parameters,
+                bytes: bytes.len(),
+                metadata,
+            },
+            mean,
+            std,
+            hidden,
+            output,
+            upsample,
+            layer_norm_eps,
+            template,
+        })
+    }
+
+    pub fn info(&self) -> &ModelInfo {
+        &self.info
+    }
+
+    pub fn template(&self) -> &Template {
+        &self.template
+    }
+
+    /// The mask of the region whose spectrum is `eigenvalues` (the model's recipe: k values in
+    /// 1/m², ascending). `label` names the spectrum in errors.
+    pub fn localize(&self, eigenvalues: &[f64], label: &str) -> Result<Localization, LocalizeError> {
+        if eigenvalues.len() != self.info.recipe.k {
+            return Err(LocalizeError::Length {
+                label: label.to_string(),
+                expected: self.info.recipe.k,
+                found: eigenvalues.len(),
+            });
+        }
+        let f = features(eigenvalues, label)?;
+        let mut x: Vec<f32> = f.iter().zip(&self.mean).zip(&self.std).map(|((v, m), s)| (v - m) / s).collect();
+        let mut y = Vec::new();
+        for h in &self.hidden {
+            h.dense.apply(&x, &mut y);
+            layer_norm_elu(&mut y, &h.ln_weight, &h.ln_bias, self.layer_norm_eps);
+            std::mem::swap(&mut x, &mut y);
+        }
+        self.output.apply(&x, &mut y);
+        let logits: Vec<f32> = match &self.upsample {
+            Some((idx, w)) => idx
+                .iter()
+                .zip(w)
+                .map(|(i, w)| (0..3).map(|j| w[j] * y[i[j] as usize]).sum())
+                .collect(),
+            None => y,
+        };
+        let probabilities: Vec<f32> = logits.iter().map(|&z| 1.0 / (1.0 + (-z).exp())).collect();
+        Ok(Localization {
+            covered_area_fraction: self.template.covered_fraction(&probabilities),
+            probabilities,
+        })
+    }
+}
+
+/// In place: LayerNorm over the vector (biased variance, as PyTorch), then ELU (α = 1).
+fn layer_norm_elu(y: &mut [f32], gamma: &[f32], beta: &[f32], eps: f32) {
+    let n = y.len() as f32;
+    let mean = y.iter().sum::<f32>() / n;
+    let var = y.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
+    let inv = 1.0 / (var + eps).sqrt();
+    for ((v, g), b) in y.iter_mut().zip(gamma).zip(beta) {
+        let t = (*v - mean) * inv * g + b;
+        *v = if t > 0.0 { t } else { t.exp_m1() };
+    }
+}
+
+fn triples<T: Copy>(flat: &[T]) -> Vec<[T; 3]> {
+    flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+/// Typed reads of named tensors, with errors that name the tensor.
+struct Reader<'a, F: Fn(String) -> LocalizeError> {
+    st: &'a SafeTensors<'a>,
+    bad: &'a F,
+}
+
+impl<F: Fn(String) -> LocalizeError> Reader<'_, F> {
+    fn view(&self, name: &str) -> Result<safetensors::tensor::TensorView<'_>, LocalizeError> {
+        self.st.tensor(name).map_err(|_| (self.bad)(format!("no tensor {name:?}")))
+    }
+
+    /// F32 or F16 (widened) values and the shape.
+    fn floats(&self, name: &str) -> Result<(Vec<f32>, Vec<usize>), LocalizeError> {
+        let v = self.view(name)?;
+        let d = v.data();
+        let out = match v.dtype() {
+            Dtype::F32 => d.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
+            Dtype::F16 => d
+                .chunks_exact(2)
+                .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32())
+                .collect(),
+            other => return Err((self.bad)(format!("{name}: dtype {other:?}, expected F32 or F16"))),
+        };
+        Ok((out, v.shape().to_vec()))
+    }
+
+    /// U16, U32 or non-negative I64 values (as u32) and the shape.
+    fn indices(&self, name: &str) -> Result<(Vec<u32>, Vec<usize>), LocalizeError> {
+        let v = self.view(name)?;
+        let d = v.data();
+        let out: Vec<u32> = match v.dtype() {
+            Dtype::U16 => d.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]]) as u32).collect(),
+            Dtype::U32 => d.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
+            Dtype::I64 => d
+                .chunks_exact(8)
+                .map(|b| i64::from_le_bytes(b.try_into().expect("8 bytes")))
+                .map(|i| u32::try_from(i).map_err(|_| (self.bad)(format!("{name}: index {i} out of range"))))
+                .collect::<Result<_, _>>()?,
+            other => return Err((self.bad)(format!("{name}: dtype {other:?}, expected an integer type"))),
+        };
+        Ok((out, v.shape().to_vec()))
+    }
+
+    /// `{prefix}.weight` (rows × cols) and `{prefix}.bias` (rows).
+    fn dense(&self, prefix: &str, cols: usize) -> Result<Dense, LocalizeError> {
+        let (weight, shape) = self.floats(&format!("{prefix}.weight"))?;
+        let (bias, _) = self.floats(&format!("{prefix}.bias"))?;
+        if shape.len() != 2 || shape[1] != cols || bias.len() != shape[0] {
+            return Err((self.bad)(format!(
+                "{prefix}: weight {shape:?} and bias ({}) do not take {cols} inputs",
+                bias.len()
+            )));
+        }
+        Ok(Dense {
+            rows: shape[0],
+            cols,
+            weight,
+            bias,
+        })
+    }
+}

@@ -1,0 +1,61 @@
+//! The template body a localization model predicts on: vertices (metres), triangles, the
+//! left/right mirror map, and the lumped vertex areas that weigh every area fraction.
+
+/// A triangle mesh with its mirror map.
+#[derive(Debug, Clone)]
+pub struct Template {
+    pub vertices: Vec<[f32; 3]>,
+    pub faces: Vec<[u32; 3]>,
+    /// `vertex_mirror[v]`: the vertex at v's mirrored position (left ↔ right).
+    pub vertex_mirror: Vec<u32>,
+    /// Lumped mass: a third of the area of every incident triangle, m².
+    pub vertex_area: Vec<f64>,
+}
+
+impl Template {
+    /// Builds the template and its vertex areas; indices must be in range (checked by the loader).
+    pub fn new(vertices: Vec<[f32; 3]>, faces: Vec<[u32; 3]>, vertex_mirror: Vec<u32>) -> Self {
+        let mut vertex_area = vec![0.0f64; vertices.len()];
+        for f in &faces {
+            let p = f.map(|i| vertices[i as usize].map(f64::from));
+            let e1 = [p[1][0] - p[0][0], p[1][1] - p[0][1], p[1][2] - p[0][2]];
+            let e2 = [p[2][0] - p[0][0], p[2][1] - p[0][1], p[2][2] - p[0][2]];
+            let n = [
+                e1[1] * e2[2] - e1[2] * e2[1],
+                e1[2] * e2[0] - e1[0] * e2[2],
+                e1[0] * e2[1] - e1[1] * e2[0],
+            ];
+            let third = 0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() / 3.0;
+            for &i in f {
+                vertex_area[i as usize] += third;
+            }
+        }
+        Self {
+            vertices,
+            faces,
+            vertex_mirror,
+            vertex_area,
+        }
+    }
+
+    pub fn area(&self) -> f64 {
+        self.vertex_area.iter().sum()
+    }
+
+    /// The area fraction of the vertices whose probability is at least 0.5.
+    pub fn covered_fraction(&self, probabilities: &[f32]) -> f64 {
+        let covered: f64 = probabilities
+            .iter()
+            .zip(&self.vertex_area)
+            .filter(|(p, _)| **p >= 0.5)
+            .map(|(_, a)| a)
+            .sum();
+        covered / self.area()
+    }
+
+    /// The mask mirrored left ↔ right: `out[v] = probabilities[mirror[v]]` (a spectrum cannot tell
+    /// a region from its mirror image, so both are equally valid answers).
+    pub fn mirrored(&self, probabilities: &[f32]) -> Vec<f32> {
+        self.vertex_mirror.iter().map(|&m| probabilities[m as usize]).collect()
+    }
+}

@@ -1,0 +1,502 @@
+"""Region localization (the paper's §6.2): from a union spectrum, the region of the template it covers.
+
+`python -m specunion_train.localize --data data/full --union runs/default_drop0 --out runs/loc_all`
+
+Input: a spectrum (k = 20, the dataset's recipe: Dirichlet, lumped mass, 1/m²), either a part's own or
+the union model's prediction for two parts. Features: log(λ_i / λ_k + 1e-4) for i < k (the shape of the
+spectrum, scale-free; λ_1 = 0 of a closed union becomes log 1e-4) and log λ_k (the absolute scale: by
+Weyl's law, −log of the area). Output: one probability per template vertex that the vertex lies in
+the region.
+
+Models (`--model`):
+- `faithful`: the paper's MLP, 20 → 1300 → 2600 → 3900 → 5200 → n_vertices, LayerNorm, ELU, dropout
+  0.5 (for 13,348 vertices about 103 M parameters, 410 MB in f32).
+- `compact` (shipped): the same kind of MLP, 20 → 512 → 512 → 512 → n_coarse, onto a decimated
+  template (quadric edge collapse to `coarse` vertices), whose logits reach the full template through a
+  fixed map: every template vertex takes the barycentric combination of the closest point on the coarse
+  mesh. About 1.5 M parameters, 3.5 MB as f16 with the template.
+
+Loss (both): the paper's symmetry-invariant loss, area-weighted per-vertex squared error, the minimum
+over the true mask and its left/right mirror (a body's spectrum cannot tell them apart). Targets: per
+vertex the fraction of its incident area that the face mask covers.
+
+Training samples (setting `all`: every training identity; `six`: identities 0–5; `single`: identity
+0): per training pair, the predicted union U(λA, λB) and the true λ(A ∪ B) with the mask A ∪ B, and the
+parts λA, λB with their own masks. Evaluation (`--evaluate`): the union report's rows, the input being
+the union model's prediction from the (re-meshed) parts, the mask A ∪ B; IoU area-weighted at
+threshold 0.5 and maximised over the mirror, as the paper; `acc` the area fraction classified right.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+import torch
+from torch import nn
+
+from .data import load_masks, load_split
+from .evaluate import ROWS, predict
+from .train import load_model
+
+SETTINGS = {"all": None, "six": list(range(6)), "single": [0]}
+
+
+@dataclass
+class LocConfig:
+    data: str = "data/full"
+    union: str = "runs/default_drop0"  # the frozen union model (a run folder with model.pt)
+    out: str = "runs/loc_all"
+    setting: str = "all"
+    model: str = "compact"
+    epochs: int = 60
+    batch_size: int = 64
+    lr: float = 1e-3
+    weight_decay: float = 1e-5
+    dropout: float = 0.1  # compact; faithful uses the paper's 0.5 unless given
+    hidden: int = 512
+    coarse: int = 2000
+    singles: bool = True
+    val_frac: float = 0.05
+    seed: int = 0
+    threads: int = 1
+
+
+# ---------------------------------------------------------------------------------------------------
+# The template
+
+
+@dataclass
+class Template:
+    rest: np.ndarray  # (n, 3) metres
+    faces: np.ndarray  # (F, 3)
+    vertex_sym: np.ndarray  # (n,) the mirrored vertex
+    face_sym: np.ndarray  # (F,)
+    vertex_area: np.ndarray  # (n,) lumped mass, m²
+    face_to_vertex: sp.csr_matrix  # (n, F): row v averages v's incident faces by area
+
+    @staticmethod
+    def load(data: str | Path) -> "Template":
+        with np.load(Path(data) / "masks.npz") as z:
+            rest, faces = z["template/rest"], z["template/faces"]
+            vsym, fsym = z["template/vertex_sym"], z["template/face_sym"]
+        area = face_areas(rest, faces)
+        rows = faces.ravel()
+        cols = np.repeat(np.arange(len(faces)), 3)
+        w = np.repeat(area / 3.0, 3)
+        vertex_area = np.bincount(rows, weights=w, minlength=len(rest))
+        f2v = sp.csr_matrix((w / vertex_area[rows], (rows, cols)), shape=(len(rest), len(faces)))
+        return Template(rest, faces, vsym, fsym, vertex_area, f2v)
+
+    def targets(self, face_masks: np.ndarray) -> np.ndarray:
+        """(n_masks, n) the covered fraction of each vertex's incident area."""
+        return np.asarray((self.face_to_vertex @ face_masks.T.astype(np.float64)).T, dtype=np.float32)
+
+
+def face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    return 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+
+
+def closest_on_mesh(points: np.ndarray, v: np.ndarray, f: np.ndarray, candidates: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """For each point the closest point on the triangle mesh (v, f), searched among the `candidates`
+    faces with the nearest centroids: returns (n, 3) vertex indices and (n, 3) barycentric weights."""
+    from scipy.spatial import cKDTree
+
+    _, cand = cKDTree(v[f].mean(axis=1)).query(points, k=candidates)
+    a, b, c = (v[f[cand, i]] for i in range(3))  # (n, m, 3)
+    p = points[:, None, :]
+    # Closest point on a triangle (Ericson, Real-Time Collision Detection §5.1.5), vectorised.
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = (ab * ap).sum(-1), (ac * ap).sum(-1)
+    bp = p - b
+    d3, d4 = (ab * bp).sum(-1), (ac * bp).sum(-1)
+    cp = p - c
+    d5, d6 = (ab * cp).sum(-1), (ac * cp).sum(-1)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    denom = np.where(np.abs(va + vb + vc) > 0, va + vb + vc, 1.0)
+    w1, w2 = vb / denom, vc / denom  # interior
+    bary = np.stack([1 - w1 - w2, w1, w2], axis=-1)
+
+    def setw(mask, wa, wb, wc):
+        bary[mask] = np.stack([wa[mask], wb[mask], wc[mask]], axis=-1)
+
+    z = np.zeros_like(d1)
+    o = np.ones_like(d1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_ab = np.clip(d1 / (d1 - d3), 0, 1)
+        t_ac = np.clip(d2 / (d2 - d6), 0, 1)
+        t_bc = np.clip((d4 - d3) / ((d4 - d3) + (d5 - d6)), 0, 1)
+    setw((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1 - t_ab, t_ab, z)
+    setw((vb <= 0) & (d2 >= 0) & (d6 <= 0), 1 - t_ac, z, t_ac)
+    setw((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), z, 1 - t_bc, t_bc)
+    setw((d1 <= 0) & (d2 <= 0), o, z, z)
+    setw((d3 >= 0) & (d4 <= d3), z, o, z)
+    setw((d6 >= 0) & (d5 <= d6), z, z, o)
+    q = bary[..., 0:1] * a + bary[..., 1:2] * b + bary[..., 2:3] * c
+    best = np.argmin(((q - p) ** 2).sum(-1), axis=1)
+    rows = np.arange(len(points))
+    return f[cand[rows, best]], bary[rows, best]
+
+
+def decimate(t: Template, n_coarse: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The coarse template (vertices, faces) and the fixed map: (n, 3) coarse indices and weights."""
+    import fast_simplification
+
+    ratio = 1.0 - n_coarse / len(t.rest)
+    cv, cf = fast_simplification.simplify(t.rest.astype(np.float64), t.faces.astype(np.int32), target_reduction=ratio)
+    idx, w = closest_on_mesh(t.rest, cv, cf)
+    return cv, cf.astype(np.int32), idx.astype(np.int64), w.astype(np.float32)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Model
+
+
+def features(lam: np.ndarray) -> np.ndarray:
+    """(n, k) spectra in 1/m² → (n, k) features: log(λ_i/λ_k + 1e-4) for i < k, then log λ_k."""
+    lam = np.asarray(lam, dtype=np.float64)
+    top = np.maximum(lam[:, -1:], 1e-12)
+    return np.concatenate([np.log(lam[:, :-1] / top + 1e-4), np.log(top)], axis=1).astype(np.float32)
+
+
+class MaskMLP(nn.Module):
+    """Standardized features → Linear, LayerNorm, ELU, Dropout (per hidden layer) → output logits;
+    with an upsampling map (compact), the output is on the coarse template and each template vertex
+    takes the barycentric combination of three coarse logits."""
+
+    def __init__(self, k: int, widths: list[int], n_out: int, dropout: float, mean: np.ndarray, std: np.ndarray,
+                 up_idx: np.ndarray | None = None, up_w: np.ndarray | None = None) -> None:
+        super().__init__()
+        self.register_buffer("mean", torch.tensor(mean, dtype=torch.float32))
+        self.register_buffer("std", torch.tensor(std, dtype=torch.float32))
+        layers: list[nn.Module] = []
+        d = k
+        for w in widths:
+            layers += [nn.Linear(d, w), nn.LayerNorm(w), nn.ELU(), nn.Dropout(dropout)]
+            d = w
+        layers.append(nn.Linear(d, n_out))
+        self.net = nn.Sequential(*layers)
+        self.up = up_idx is not None
+        if self.up:
+            self.register_buffer("up_idx", torch.tensor(up_idx, dtype=torch.long))
+            self.register_buffer("up_w", torch.tensor(up_w, dtype=torch.float32))
+
+    def forward(self, feats: torch.Tensor) -> torch.Tensor:
+        """Logits per template vertex."""
+        z = self.net((feats - self.mean) / self.std)
+        if self.up:
+            z = (z[:, self.up_idx] * self.up_w).sum(-1)
+        return z
+
+
+def symmetric_loss(logits: torch.Tensor, target: torch.Tensor, vsym: torch.Tensor, area: torch.Tensor) -> torch.Tensor:
+    """Mean over the batch of min(wMSE(p, t), wMSE(p, t∘mirror)), wMSE area-weighted per vertex."""
+    p = torch.sigmoid(logits)
+    w = area / area.sum()
+    direct = (((p - target) ** 2) * w).sum(-1)
+    mirrored = (((p - target[:, vsym]) ** 2) * w).sum(-1)
+    return torch.minimum(direct, mirrored).mean()
+
+
+def iou_scores(prob: np.ndarray, target: np.ndarray, vsym: np.ndarray, area: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row (IoU, accuracy), area-weighted at threshold 0.5, each maximised over the mirror (the
+    accuracy of the mirror choice that maximises IoU)."""
+    p = prob >= 0.5
+    best_iou = np.full(len(p), -1.0)
+    best_acc = np.zeros(len(p))
+    for t in (target >= 0.5, target[:, vsym] >= 0.5):
+        inter = ((p & t) * area).sum(1)
+        union = ((p | t) * area).sum(1)
+        iou = np.where(union > 0, inter / np.maximum(union, 1e-30), 1.0)
+        acc = ((p == t) * area).sum(1) / area.sum()
+        better = iou > best_iou
+        best_iou = np.where(better, iou, best_iou)
+        best_acc = np.where(better, acc, best_acc)
+    return best_iou, best_acc
+
+
+def probabilities(model: MaskMLP, lam: np.ndarray, batch: int = 256) -> np.ndarray:
+    model.eval()
+    f = torch.tensor(features(lam))
+    with torch.no_grad():
+        return torch.cat([torch.sigmoid(model(f[i:i + batch])) for i in range(0, len(f), batch)]).numpy()
+
+
+# ---------------------------------------------------------------------------------------------------
+# Data
+
+
+def union_prediction(union: torch.nn.Module, lam_a: np.ndarray, lam_b: np.ndarray) -> np.ndarray:
+    return predict(union, lam_a.astype(np.float32), lam_b.astype(np.float32))
+
+
+def training_set(cfg: LocConfig, t: Template, union: torch.nn.Module) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(spectra, face masks, row of origin) of the setting's training samples."""
+    d = load_split(cfg.data, "train")
+    ma, mb = load_masks(cfg.data, "train")
+    keep = SETTINGS[cfg.setting]
+    sel = np.ones(len(d["meta"]), dtype=bool) if keep is None else np.isin(d["meta"][:, 0], keep)
+    la, lb, lu, ma, mb = d["lam_a"][sel], d["lam_b"][sel], d["lam_u"][sel], ma[sel], mb[sel]
+    mu = ma | mb
+    rows = np.arange(len(la))
+    spectra = [union_prediction(union, la, lb), lu]
+    masks = [mu, mu]
+    origin = [rows, rows]
+    if cfg.singles:
+        spectra += [la, lb]
+        masks += [ma, mb]
+        origin += [rows, rows]
+    return np.concatenate(spectra), np.concatenate(masks), np.concatenate(origin)
+
+
+def build_model(cfg: LocConfig, t: Template, feats: np.ndarray) -> tuple[MaskMLP, dict]:
+    mean, std = feats.mean(0), feats.std(0) + 1e-6
+    k = feats.shape[1]
+    if cfg.model == "faithful":
+        widths = [1300, 2600, 3900, 5200]
+        model = MaskMLP(k, widths, len(t.rest), cfg.dropout, mean, std)
+        extra: dict = {}
+    else:
+        widths = [cfg.hidden] * 3
+        cv, cf, idx, w = decimate(t, cfg.coarse)
+        model = MaskMLP(k, widths, len(cv), cfg.dropout, mean, std, idx, w)
+        extra = {"coarse_vertices": cv, "coarse_faces": cf}
+    return model, {"widths": widths, **extra}
+
+
+def train(cfg: LocConfig) -> dict:
+    torch.manual_seed(cfg.seed)
+    torch.set_num_threads(cfg.threads)
+    rng = np.random.default_rng(cfg.seed)
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t = Template.load(cfg.data)
+    union, _ = load_model(Path(cfg.union) / "model.pt")
+    spectra, masks, origin = training_set(cfg, t, union)
+    targets = t.targets(masks)
+    feats = features(spectra)
+    # Validation holds out whole training pairs (all four samples of a pair).
+    n_rows = origin.max() + 1
+    val_rows = rng.permutation(n_rows)[: max(1, int(round(cfg.val_frac * n_rows)))]
+    val = np.isin(origin, val_rows)
+    tr = np.flatnonzero(~val)
+    model, arch = build_model(cfg, t, feats[tr])
+    n_params = sum(p.numel() for p in model.parameters())
+    print(f"{cfg.model}/{cfg.setting}: {n_params:,} parameters; {len(tr)} training samples "
+          f"({n_rows - len(val_rows)} pairs), {int(val.sum())} validation", flush=True)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    steps = cfg.epochs * ((len(tr) + cfg.batch_size - 1) // cfg.batch_size)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=steps, pct_start=0.1)
+    vsym = torch.tensor(t.vertex_sym, dtype=torch.long)
+    area = torch.tensor(t.vertex_area, dtype=torch.float32)
+    F, T = torch.tensor(feats), torch.tensor(targets)
+    history = []
+    t0 = time.time()
+    for epoch in range(1, cfg.epochs + 1):
+        model.train()
+        perm = torch.tensor(rng.permutation(tr))
+        tot = 0.0
+        for i in range(0, len(perm), cfg.batch_size):
+            b = perm[i:i + cfg.batch_size]
+            loss = symmetric_loss(model(F[b]), T[b], vsym, area)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            tot += float(loss.detach()) * len(b)
+        prob = probabilities(model, spectra[val])
+        iou, _ = iou_scores(prob, targets[val], t.vertex_sym, t.vertex_area)
+        history.append({"epoch": epoch, "train_loss": tot / len(tr), "val_iou": float(iou.mean()),
+                        "seconds": time.time() - t0})
+        print(f"epoch {epoch:4d}/{cfg.epochs}  train {tot / len(tr):.5f}  val IoU {100 * iou.mean():6.2f}%  "
+              f"{time.time() - t0:6.0f} s", flush=True)
+    torch.save({"config": asdict(cfg), "arch": {k: v for k, v in arch.items() if k == "widths"},
+                "state_dict": model.state_dict(), "n_out": model.net[-1].out_features,
+                "coarse": {k: arch[k] for k in ("coarse_vertices", "coarse_faces") if k in arch}},
+               out / "model.pt")
+    info = {"config": asdict(cfg), "parameters": n_params, "train_samples": int(len(tr)),
+            "wall_s": time.time() - t0, "history": history}
+    (out / "train.json").write_text(json.dumps(info, indent=2))
+    return info
+
+
+def load_loc(path: str | Path) -> tuple[MaskMLP, dict]:
+    ck = torch.load(Path(path), map_location="cpu", weights_only=False)
+    sd = ck["state_dict"]
+    cfg = ck["config"]
+    up = "up_idx" in sd
+    model = MaskMLP(len(sd["mean"]), ck["arch"]["widths"], ck["n_out"], cfg["dropout"], sd["mean"].numpy(),
+                    sd["std"].numpy(), sd["up_idx"].numpy() if up else None, sd["up_w"].numpy() if up else None)
+    model.load_state_dict(sd)
+    model.eval()
+    return model, ck
+
+
+# ---------------------------------------------------------------------------------------------------
+# Evaluation
+
+
+def evaluate_rows(model: MaskMLP, data: str, union: torch.nn.Module, t: Template) -> dict[str, dict]:
+    """The union report's rows: input U(λA, λB) predicted from the (re-meshed) parts; truth A ∪ B."""
+    rows: dict[str, dict] = {}
+    for name in ROWS:
+        d = load_split(data, name)
+        ma, mb = load_masks(data, name)
+        target = t.targets(ma | mb)
+        prob = probabilities(model, union_prediction(union, d["lam_a"], d["lam_b"]))
+        iou, acc = iou_scores(prob, target, t.vertex_sym, t.vertex_area)
+        rows[name] = {"iou": float(iou.mean()), "acc": float(acc.mean()), "n": int(len(iou))}
+        if not name.endswith("_remeshed"):
+            # One part alone, from its own spectrum.
+            prob = probabilities(model, d["lam_a"])
+            iou, acc = iou_scores(prob, t.targets(ma), t.vertex_sym, t.vertex_area)
+            rows[f"{name}/single_part"] = {"iou": float(iou.mean()), "acc": float(acc.mean()), "n": int(len(iou))}
+    return rows
+
+
+def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_md: Path) -> dict:
+    """results_localize.json (`rows` of the shipped run, `settings` of every run) and a section in
+    RESULTS.md between markers."""
+    union, _ = load_model(Path(union_run) / "model.pt")
+    t = Template.load(data)
+    settings = {}
+    for label, run in runs.items():
+        model, ck = load_loc(Path(run) / "model.pt")
+        settings[label] = {"run": run, "model": ck["config"]["model"], "setting": ck["config"]["setting"],
+                           "parameters": sum(p.numel() for p in model.parameters()),
+                           "rows": evaluate_rows(model, data, union, t)}
+        print(label, json.dumps({k: round(v["iou"], 4) for k, v in settings[label]["rows"].items()}), flush=True)
+    shipped = next(iter(settings))
+    result = {"rows": settings[shipped]["rows"], "shipped": shipped, "union_model": union_run, "settings": settings}
+    out_json.write_text(json.dumps(result, indent=2))
+    names = [n for n in settings[shipped]["rows"]]
+    lines = ["<!-- localize:begin -->", "## Localization (issue 7)", "",
+             f"`python -m specunion_train.localize --data {data} --union {union_run} --report "
+             + " ".join(f"{k}={v}" for k, v in runs.items()) + "`", "",
+             "Mean IoU (area-weighted, threshold 0.5, maximised over the left/right mirror) of the region "
+             "predicted from the union model's U(λA, λB) against A ∪ B; `single_part` rows localize A from "
+             "its own spectrum. Columns: runs (model/setting, parameters).", "",
+             "| row | n | " + " | ".join(f"{k} ({settings[k]['model']}/{settings[k]['setting']}, "
+                                         f"{settings[k]['parameters'] / 1e6:.1f} M)" for k in settings) + " |",
+             "|---|---:|" + "---:|" * len(settings)]
+    for n in names:
+        lines.append(f"| {n} | {settings[shipped]['rows'][n]['n']} | "
+                     + " | ".join(f"{100 * settings[k]['rows'][n]['iou']:.1f} %" for k in settings) + " |")
+    lines += ["", "<!-- localize:end -->"]
+    md = out_md.read_text() if out_md.exists() else ""
+    block = "\n".join(lines)
+    if "<!-- localize:begin -->" in md:
+        pre, rest = md.split("<!-- localize:begin -->", 1)
+        md = pre + block + rest.split("<!-- localize:end -->", 1)[1]
+    else:
+        md = md.rstrip() + "\n\n" + block + "\n"
+    out_md.write_text(md)
+    return result
+
+
+# ---------------------------------------------------------------------------------------------------
+# Export
+
+
+def export(run: str | Path, data: str, out: Path, vectors: Path, union_run: str) -> dict:
+    """The Rust crate's model file (safetensors, the big matrices in f16; see crates/localize/src/
+    model.rs for the layout) and test vectors: the f16-rounded model's probabilities for spectra from
+    every test split, which the Rust forward pass must reproduce."""
+    from safetensors.numpy import save_file
+
+    model, ck = load_loc(Path(run) / "model.pt")
+    if "up_idx" not in model.state_dict() and ck["n_out"] > 20000:
+        raise SystemExit("refusing to export a faithful per-vertex model (hundreds of MB); export a compact one")
+    t = Template.load(data)
+    sd = {k: v.numpy() for k, v in model.state_dict().items()}
+    tensors: dict[str, np.ndarray] = {"mean": sd["mean"].astype(np.float32), "std": sd["std"].astype(np.float32)}
+    linears = [m for m in model.net if isinstance(m, nn.Linear)]
+    norms = [m for m in model.net if isinstance(m, nn.LayerNorm)]
+    for i, (lin, ln) in enumerate(zip(linears[:-1], norms)):
+        tensors[f"hidden.{i}.weight"] = lin.weight.detach().numpy().astype(np.float16)
+        tensors[f"hidden.{i}.bias"] = lin.bias.detach().numpy().astype(np.float32)
+        tensors[f"hidden.{i}.ln_weight"] = ln.weight.detach().numpy().astype(np.float32)
+        tensors[f"hidden.{i}.ln_bias"] = ln.bias.detach().numpy().astype(np.float32)
+    tensors["output.weight"] = linears[-1].weight.detach().numpy().astype(np.float16)
+    tensors["output.bias"] = linears[-1].bias.detach().numpy().astype(np.float32)
+    if model.up:
+        tensors["upsample.index"] = sd["up_idx"].astype(np.uint16 if sd["up_idx"].max() < 65536 else np.uint32)
+        tensors["upsample.weight"] = sd["up_w"].astype(np.float32)
+    n = len(t.rest)
+    tensors["template.vertices"] = t.rest.astype(np.float32)
+    tensors["template.faces"] = t.faces.astype(np.uint16 if n < 65536 else np.uint32)
+    tensors["template.mirror"] = t.vertex_sym.astype(np.uint16 if n < 65536 else np.uint32)
+    # The shipped numbers are the rounded model's: load the f16 weights back into the network.
+    with torch.no_grad():
+        for i, lin in enumerate(linears):
+            key = f"hidden.{i}.weight" if i < len(linears) - 1 else "output.weight"
+            lin.weight.copy_(torch.tensor(tensors[key].astype(np.float32)))
+    cfg = ck["config"]
+    meta = {
+        "format": "specunion-localize/1",
+        "recipe": json.dumps({"k": int(len(sd["mean"])), "bc": "dirichlet", "mass": "lumped", "laplacian": "cotan"}),
+        "layer_norm_eps": "1e-05",
+        "features": "ln(lambda_i / lambda_k + 1e-4) for i < k, ln(lambda_k); lambda in 1/m^2",
+        "model": cfg["model"], "setting": cfg["setting"], "seed": str(cfg["seed"]),
+        "union_model": str(cfg["union"]),
+        "train_command": "python -m specunion_train.localize " + " ".join(
+            f"--{k.replace('_', '-')} {v}" for k, v in cfg.items()),
+        "template": f"anny body, {n} vertices, rest pose, metres",
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_file(tensors, str(out), metadata=meta)
+    # Test vectors: a few spectra of every split, predicted (union) and single parts.
+    union, _ = load_model(Path(union_run) / "model.pt")
+    lam = []
+    for name in ("test_a/known", "test_b/unknown_remeshed"):
+        d = load_split(data, name)
+        lam += [union_prediction(union, d["lam_a"][:3], d["lam_b"][:3]), d["lam_a"][:2]]
+    lam = np.concatenate(lam)
+    prob = probabilities(model, lam)
+    area = t.vertex_area
+    pick = np.linspace(0, n - 1, 400).round().astype(int)
+    vectors.write_text(json.dumps({
+        "note": "made by python -m specunion_train.localize --export; probabilities of the f16-rounded model (PyTorch f32)",
+        "vertices": pick.tolist(),
+        "cases": [{"eigenvalues": l.tolist(), "probabilities": p[pick].astype(float).tolist(),
+                   "covered_area_fraction": float(area[p >= 0.5].sum() / area.sum())} for l, p in zip(lam, prob)],
+    }, indent=1))
+    size = out.stat().st_size
+    print(f"wrote {out} ({size / 1e6:.2f} MB) and {vectors}")
+    return {"bytes": size}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for f, v in asdict(LocConfig()).items():
+        if isinstance(v, bool):
+            ap.add_argument(f"--{f.replace('_', '-')}", type=lambda x: x.lower() in ("1", "true", "yes"), default=v)
+        else:
+            ap.add_argument(f"--{f.replace('_', '-')}", type=type(v), default=None if f == "dropout" else v)
+    ap.add_argument("--report", nargs="+", metavar="LABEL=RUN",
+                    help="evaluate these runs (the first is the shipped one) instead of training")
+    ap.add_argument("--export", metavar="RUN", help="write the Rust crate's model file from this run")
+    args = vars(ap.parse_args())
+    runs = args.pop("report")
+    exp = args.pop("export")
+    if exp:
+        root = Path(__file__).resolve().parents[2] / "crates" / "localize" / "models"
+        export(exp, args["data"], root / "localize.safetensors", root / "localize_test_vectors.json", args["union"])
+        return
+    if runs:
+        torch.set_num_threads(args["threads"])
+        report(dict(r.split("=", 1) for r in runs), args["data"], args["union"],
+               Path("results_localize.json"), Path("RESULTS.md"))
+        return
+    if args["dropout"] is None:
+        args["dropout"] = 0.5 if args["model"] == "faithful" else LocConfig.dropout
+    train(LocConfig(**args))
+
+
+if __name__ == "__main__":
+    main()
