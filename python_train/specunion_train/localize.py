@@ -1,6 +1,6 @@
 """Region localization (the paper's §6.2): from a union spectrum, the region of the template it covers.
 
-`python -m specunion_train.localize --data data/full --union runs/default_drop0 --out runs/loc_all`
+`python -m specunion_train.localize --data data/full --union runs/default_drop0_e70 --out runs/loc_all`
 
 Input: a spectrum (k = 20, the dataset's recipe: Dirichlet, lumped mass, 1/m²), either a part's own or
 the union model's prediction for two parts. Features: log(λ_i / λ_k + 1e-4) for i < k (the shape of the
@@ -50,7 +50,7 @@ SETTINGS = {"all": None, "six": list(range(6)), "single": [0]}
 @dataclass
 class LocConfig:
     data: str = "data/full"
-    union: str = "runs/default_drop0"  # the frozen union model (a run folder with model.pt)
+    union: str = "runs/default_drop0_e70"  # the frozen union model (a run folder with model.pt)
     out: str = "runs/loc_all"
     setting: str = "all"
     model: str = "compact"
