@@ -122,3 +122,27 @@ fn bad_requests_are_clear_errors_and_nothing_is_overwritten() {
     assert!(!missing.status.success());
     assert!(stderr(&missing).contains("no/such/part.ply"));
 }
+
+#[test]
+fn millimetres_give_the_same_mask_as_metres() {
+    // The shipped model is scale-free: eigenvalues in 1/mm² (10⁻⁶ of those in 1/m²) change nothing.
+    let dir = scratch("units");
+    let mut spectrum = json(ok(&specunion(&["spectrum", "--format", "json", &example(PART_A)])));
+    let metres = dir.join("part_m.json");
+    std::fs::write(&metres, serde_json::to_string(&spectrum).unwrap()).unwrap();
+    let scaled: Vec<serde_json::Value> = eigenvalues(&spectrum).iter().map(|l| (l * 1e-6).into()).collect();
+    spectrum["eigenvalues"] = serde_json::Value::Array(scaled);
+    let millimetres = dir.join("part_mm.json");
+    std::fs::write(&millimetres, serde_json::to_string(&spectrum).unwrap()).unwrap();
+    let probs = |p: &std::path::Path| -> Vec<f64> {
+        json(ok(&specunion(&["localize", "--format", "json", p.to_str().unwrap()])))["probabilities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let (m, mm) = (probs(&metres), probs(&millimetres));
+    let worst = m.iter().zip(&mm).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(worst < 1e-5, "largest difference {worst}");
+}

@@ -61,6 +61,7 @@ class LocConfig:
     dropout: float = 0.1  # compact; faithful uses the paper's 0.5 unless given
     hidden: int = 512
     coarse: int = 2000
+    scale_feature: bool = False  # log λ_k as a feature (absolute size: needs metres); off: scale-free
     singles: bool = True
     val_frac: float = 0.05
     seed: int = 0
@@ -157,11 +158,12 @@ def decimate(t: Template, n_coarse: int) -> tuple[np.ndarray, np.ndarray, np.nda
 # Model
 
 
-def features(lam: np.ndarray) -> np.ndarray:
-    """(n, k) spectra in 1/m² → (n, k) features: log(λ_i/λ_k + 1e-4) for i < k, then log λ_k."""
+def features(lam: np.ndarray, scale: bool = True) -> np.ndarray:
+    """(n, k) spectra in 1/m² → features: log(λ_i/λ_k + 1e-4) for i < k, then (with `scale`) log λ_k."""
     lam = np.asarray(lam, dtype=np.float64)
     top = np.maximum(lam[:, -1:], 1e-12)
-    return np.concatenate([np.log(lam[:, :-1] / top + 1e-4), np.log(top)], axis=1).astype(np.float32)
+    parts = [np.log(lam[:, :-1] / top + 1e-4)] + ([np.log(top)] if scale else [])
+    return np.concatenate(parts, axis=1).astype(np.float32)
 
 
 class MaskMLP(nn.Module):
@@ -170,8 +172,9 @@ class MaskMLP(nn.Module):
     takes the barycentric combination of three coarse logits."""
 
     def __init__(self, k: int, widths: list[int], n_out: int, dropout: float, mean: np.ndarray, std: np.ndarray,
-                 up_idx: np.ndarray | None = None, up_w: np.ndarray | None = None) -> None:
+                 up_idx: np.ndarray | None = None, up_w: np.ndarray | None = None, scale_feature: bool = True) -> None:
         super().__init__()
+        self.scale_feature = scale_feature
         self.register_buffer("mean", torch.tensor(mean, dtype=torch.float32))
         self.register_buffer("std", torch.tensor(std, dtype=torch.float32))
         layers: list[nn.Module] = []
@@ -222,7 +225,7 @@ def iou_scores(prob: np.ndarray, target: np.ndarray, vsym: np.ndarray, area: np.
 
 def probabilities(model: MaskMLP, lam: np.ndarray, batch: int = 256) -> np.ndarray:
     model.eval()
-    f = torch.tensor(features(lam))
+    f = torch.tensor(features(lam, scale=model.scale_feature))
     with torch.no_grad():
         return torch.cat([torch.sigmoid(model(f[i:i + batch])) for i in range(0, len(f), batch)]).numpy()
 
@@ -259,12 +262,12 @@ def build_model(cfg: LocConfig, t: Template, feats: np.ndarray) -> tuple[MaskMLP
     k = feats.shape[1]
     if cfg.model == "faithful":
         widths = [1300, 2600, 3900, 5200]
-        model = MaskMLP(k, widths, len(t.rest), cfg.dropout, mean, std)
+        model = MaskMLP(k, widths, len(t.rest), cfg.dropout, mean, std, scale_feature=cfg.scale_feature)
         extra: dict = {}
     else:
         widths = [cfg.hidden] * 3
         cv, cf, idx, w = decimate(t, cfg.coarse)
-        model = MaskMLP(k, widths, len(cv), cfg.dropout, mean, std, idx, w)
+        model = MaskMLP(k, widths, len(cv), cfg.dropout, mean, std, idx, w, cfg.scale_feature)
         extra = {"coarse_vertices": cv, "coarse_faces": cf}
     return model, {"widths": widths, **extra}
 
@@ -279,7 +282,7 @@ def train(cfg: LocConfig) -> dict:
     union, _ = load_model(Path(cfg.union) / "model.pt")
     spectra, masks, origin = training_set(cfg, t, union)
     targets = t.targets(masks)
-    feats = features(spectra)
+    feats = features(spectra, cfg.scale_feature)
     # Validation holds out whole training pairs (all four samples of a pair).
     n_rows = origin.max() + 1
     val_rows = rng.permutation(n_rows)[: max(1, int(round(cfg.val_frac * n_rows)))]
@@ -331,7 +334,8 @@ def load_loc(path: str | Path) -> tuple[MaskMLP, dict]:
     cfg = ck["config"]
     up = "up_idx" in sd
     model = MaskMLP(len(sd["mean"]), ck["arch"]["widths"], ck["n_out"], cfg["dropout"], sd["mean"].numpy(),
-                    sd["std"].numpy(), sd["up_idx"].numpy() if up else None, sd["up_w"].numpy() if up else None)
+                    sd["std"].numpy(), sd["up_idx"].numpy() if up else None, sd["up_w"].numpy() if up else None,
+                    cfg.get("scale_feature", True))
     model.load_state_dict(sd)
     model.eval()
     return model, ck
@@ -341,21 +345,57 @@ def load_loc(path: str | Path) -> tuple[MaskMLP, dict]:
 # Evaluation
 
 
+METHODS = ("blend", "union", "parts")
+
+
+def align(reference: np.ndarray, p: np.ndarray, t: Template) -> np.ndarray:
+    """Each row of p, or its mirror image, whichever overlaps the reference row more (a spectrum
+    cannot tell a region from its mirror; the masks of overlapping parts should overlap)."""
+    mirrored = p[:, t.vertex_sym]
+    return np.where((overlap(reference, mirrored, t) > overlap(reference, p, t))[:, None], mirrored, p)
+
+
+def overlap(p: np.ndarray, q: np.ndarray, t: Template) -> np.ndarray:
+    """Per row, the area both masks cover (probabilities thresholded at 0.5)."""
+    return (((p >= 0.5) & (q >= 0.5)) * t.vertex_area).sum(1)
+
+
+def combine(p_union: np.ndarray, p_parts: list[np.ndarray], t: Template, method: str) -> np.ndarray:
+    """The localization of several parts (as crates/localize/src/combine.rs):
+    - `union` (the paper): the mask of the union model's spectrum U(λ1, λ2, ...);
+    - `parts`: each part's own mask, mirrored to overlap the parts before it, pointwise maximum;
+    - `blend` (default): the mean of the two, `union` mirrored to overlap `parts`."""
+    if method == "union":
+        return p_union
+    acc = p_parts[0]
+    for p in p_parts[1:]:
+        acc = np.maximum(acc, align(acc, p, t))
+    if method == "parts":
+        return acc
+    return 0.5 * (align(acc, p_union, t) + acc)
+
+
 def evaluate_rows(model: MaskMLP, data: str, union: torch.nn.Module, t: Template) -> dict[str, dict]:
-    """The union report's rows: input U(λA, λB) predicted from the (re-meshed) parts; truth A ∪ B."""
+    """The union report's rows, for each method of `combine`: inputs λA, λB (re-meshed in the
+    `_remeshed` rows) and U(λA, λB); truth A ∪ B. Also `true_union` (the true λ(A ∪ B): a perfect union
+    model) and `single_part` (A from λA)."""
     rows: dict[str, dict] = {}
+
+    def score(prob: np.ndarray, target: np.ndarray) -> dict:
+        iou, acc = iou_scores(prob, target, t.vertex_sym, t.vertex_area)
+        return {"iou": float(iou.mean()), "acc": float(acc.mean()), "n": int(len(iou))}
+
     for name in ROWS:
         d = load_split(data, name)
         ma, mb = load_masks(data, name)
         target = t.targets(ma | mb)
-        prob = probabilities(model, union_prediction(union, d["lam_a"], d["lam_b"]))
-        iou, acc = iou_scores(prob, target, t.vertex_sym, t.vertex_area)
-        rows[name] = {"iou": float(iou.mean()), "acc": float(acc.mean()), "n": int(len(iou))}
+        pu = probabilities(model, union_prediction(union, d["lam_a"], d["lam_b"]))
+        pa, pb = probabilities(model, d["lam_a"]), probabilities(model, d["lam_b"])
+        methods = {m: score(combine(pu, [pa, pb], t, m), target) for m in METHODS}
+        rows[name] = {**methods[METHODS[0]], "methods": methods}
         if not name.endswith("_remeshed"):
-            # One part alone, from its own spectrum.
-            prob = probabilities(model, d["lam_a"])
-            iou, acc = iou_scores(prob, t.targets(ma), t.vertex_sym, t.vertex_area)
-            rows[f"{name}/single_part"] = {"iou": float(iou.mean()), "acc": float(acc.mean()), "n": int(len(iou))}
+            rows[f"{name}/true_union"] = score(probabilities(model, d["lam_u"]), target)
+            rows[f"{name}/single_part"] = score(pa, t.targets(ma))
     return rows
 
 
@@ -372,21 +412,41 @@ def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_
                            "rows": evaluate_rows(model, data, union, t)}
         print(label, json.dumps({k: round(v["iou"], 4) for k, v in settings[label]["rows"].items()}), flush=True)
     shipped = next(iter(settings))
-    result = {"rows": settings[shipped]["rows"], "shipped": shipped, "union_model": union_run, "settings": settings}
+    main_rows = {n: {k: v for k, v in r.items() if k != "methods"} for n, r in settings[shipped]["rows"].items()}
+    result = {"rows": main_rows, "method": METHODS[0], "shipped": shipped, "union_model": union_run,
+              "settings": settings}
     out_json.write_text(json.dumps(result, indent=2))
-    names = [n for n in settings[shipped]["rows"]]
+    pct = lambda x: f"{100 * x:.1f} %"  # noqa: E731
+    ship = settings[shipped]["rows"]
     lines = ["<!-- localize:begin -->", "## Localization (issue 7)", "",
-             f"`python -m specunion_train.localize --data {data} --union {union_run} --report "
-             + " ".join(f"{k}={v}" for k, v in runs.items()) + "`", "",
-             "Mean IoU (area-weighted, threshold 0.5, maximised over the left/right mirror) of the region "
-             "predicted from the union model's U(λA, λB) against A ∪ B; `single_part` rows localize A from "
-             "its own spectrum. Columns: runs (model/setting, parameters).", "",
-             "| row | n | " + " | ".join(f"{k} ({settings[k]['model']}/{settings[k]['setting']}, "
-                                         f"{settings[k]['parameters'] / 1e6:.1f} M)" for k in settings) + " |",
-             "|---|---:|" + "---:|" * len(settings)]
-    for n in names:
-        lines.append(f"| {n} | {settings[shipped]['rows'][n]['n']} | "
-                     + " | ".join(f"{100 * settings[k]['rows'][n]['iou']:.1f} %" for k in settings) + " |")
+             f"Regenerate with `python -m specunion_train.localize --data {data} --union {union_run} --report "
+             + " ".join(f"{k}={v}" for k, v in runs.items()) + "` (→ `results_localize.json`).", "",
+             "Mean IoU, area-weighted over template vertices at threshold 0.5 and maximised over the left/right "
+             "mirror (the paper's measure); truth A ∪ B. Methods (`specunion localize --combine`): `union` is the "
+             "paper's (the mask of the union model's U(λA, λB)), `parts` the pointwise maximum of each part's own "
+             "mask (B mirrored to overlap A), `blend` (the default) their mean. `true_union` feeds the true "
+             "λ(A ∪ B) (a perfect union model); `single_part` localizes A alone from λA.", "",
+             f"Shipped model: `{shipped}` ({settings[shipped]['model']}, setting `{settings[shipped]['setting']}`, "
+             f"{settings[shipped]['parameters']:,} parameters).", "",
+             "| row | n | blend | union (paper) | parts | acc (blend) | true_union | single_part |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for n in ROWS:
+        r = ship[n]
+        base = n.replace("_remeshed", "")
+        lines.append(f"| {n} | {r['n']} | {pct(r['methods']['blend']['iou'])} | {pct(r['methods']['union']['iou'])} | "
+                     f"{pct(r['methods']['parts']['iou'])} | {pct(r['methods']['blend']['acc'])} | "
+                     f"{pct(ship[base + '/true_union']['iou'])} | {pct(ship[base + '/single_part']['iou'])} |")
+    lines += ["", "Every run, IoU of `blend` / `union` (settings: `single` trains on one identity, `six` on six, "
+              "`all` on the 48 known ones; the paper's Tables 2 and 3 are its single- and six-identity settings; "
+              "`known` rows hold test poses of the union model's training identities, most of which a "
+              "single- or six-identity localization model never saw):", "",
+              "| row | " + " | ".join(f"{k} ({settings[k]['model']}/{settings[k]['setting']}, "
+                                     f"{settings[k]['parameters'] / 1e6:.1f} M)" for k in settings) + " |",
+              "|---|" + "---:|" * len(settings)]
+    for n in ROWS:
+        lines.append(f"| {n} | " + " | ".join(
+            f"{pct(settings[k]['rows'][n]['methods']['blend']['iou'])} / {pct(settings[k]['rows'][n]['methods']['union']['iou'])}"
+            for k in settings) + " |")
     lines += ["", "<!-- localize:end -->"]
     md = out_md.read_text() if out_md.exists() else ""
     block = "\n".join(lines)
@@ -439,8 +499,9 @@ def export(run: str | Path, data: str, out: Path, vectors: Path, union_run: str)
     cfg = ck["config"]
     meta = {
         "format": "specunion-localize/1",
-        "recipe": json.dumps({"k": int(len(sd["mean"])), "bc": "dirichlet", "mass": "lumped", "laplacian": "cotan"}),
+        "recipe": json.dumps({"k": int(len(sd["mean"])) + (0 if model.scale_feature else 1), "bc": "dirichlet", "mass": "lumped", "laplacian": "cotan"}),
         "layer_norm_eps": "1e-05",
+        "scale_feature": "true" if model.scale_feature else "false",
         "features": "ln(lambda_i / lambda_k + 1e-4) for i < k, ln(lambda_k); lambda in 1/m^2",
         "model": cfg["model"], "setting": cfg["setting"], "seed": str(cfg["seed"]),
         "union_model": str(cfg["union"]),

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -33,9 +33,13 @@ pub struct LocalizeArgs {
     /// What runs the union network.
     #[arg(long, value_enum, default_value_t = EngineArg::Native)]
     engine: EngineArg,
-    /// Folding order of several parts: as given, or the largest part first.
+    /// Folding order of several parts (for their union spectrum): as given, or the largest part first.
     #[arg(long, value_enum, default_value_t = OrderArg::Given)]
     order: OrderArg,
+    /// How several parts are localized: the mean of the next two (default); the mask of their
+    /// union spectrum (the paper); or the pointwise maximum of each part's own mask.
+    #[arg(long, value_enum, default_value_t = CombineArg::Blend)]
+    combine: CombineArg,
     #[command(flatten)]
     common: Common,
 }
@@ -44,6 +48,13 @@ pub struct LocalizeArgs {
 enum Format {
     Mesh,
     Json,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum CombineArg {
+    Blend,
+    Union,
+    Parts,
 }
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
@@ -75,6 +86,9 @@ struct Record<'a> {
     spectrum: String,
     eigenvalues: &'a [f64],
     inputs: Vec<&'a InputRecord>,
+    /// How several parts were combined (absent for one part).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    combine: Option<localize::Combine>,
     /// Area fraction of the template with probability ≥ 0.5.
     covered_area_fraction: f64,
     template: TemplateRecord,
@@ -130,7 +144,7 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     })?;
     let (spectra, records): (Vec<_>, Vec<_>) = loaded.into_iter().unzip();
     let spectrum = match &union_model {
-        None => spectra.into_iter().next().context("no part")?,
+        None => spectra[0].clone(),
         Some(u) => {
             let order = match args.order {
                 OrderArg::Given => union::Order::Given,
@@ -140,8 +154,22 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         }
     };
     let label = spectrum.label();
-    let loc = model.localize(&spectrum.eigenvalues, &label)?;
     let t = model.template();
+    let mut loc = model.localize(&spectrum.eigenvalues, &label)?;
+    let method = match args.combine {
+        CombineArg::Blend => localize::Combine::Blend,
+        CombineArg::Union => localize::Combine::Union,
+        CombineArg::Parts => localize::Combine::Parts,
+    };
+    let combined = (spectra.len() > 1).then_some(method);
+    if spectra.len() > 1 && method != localize::Combine::Union {
+        let masks = spectra
+            .iter()
+            .map(|s| Ok(model.localize(&s.eigenvalues, &s.label())?.probabilities))
+            .collect::<Result<Vec<_>>>()?;
+        loc.probabilities = localize::combine(t, &loc.probabilities, &masks, method);
+        loc.covered_area_fraction = t.covered_fraction(&loc.probabilities);
+    }
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     match target {
         Some(kind) => {
@@ -154,9 +182,14 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
             if !args.common.quiet {
                 let out = args.common.output.as_deref().expect("checked above");
                 println!(
-                    "{}: {label} covers {:.1} % of the template ({} vertices, {:.3} m²); \
+                    "{}: {label}{} covers {:.1} % of the template ({} vertices, {:.3} m²); \
                      colour = viridis(probability)\n  model: {} ({} parameters){}",
                     out.display(),
+                    match combined {
+                        Some(localize::Combine::Blend) => " (blend of the union's and the parts' masks)",
+                        Some(localize::Combine::Parts) => " (maximum of the parts' masks)",
+                        _ => "",
+                    },
                     100.0 * loc.covered_area_fraction,
                     t.vertices.len(),
                     t.area(),
@@ -174,6 +207,7 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
                 spectrum: label.clone(),
                 eigenvalues: &spectrum.eigenvalues,
                 inputs: records.iter().collect(),
+                combine: combined,
                 covered_area_fraction: loc.covered_area_fraction,
                 template: TemplateRecord {
                     vertices: t.vertices.len(),

@@ -22,12 +22,14 @@
 //! ```
 
 pub mod colormap;
+pub mod combine;
 pub mod error;
 pub mod features;
 pub mod model;
 pub mod template;
 pub mod write;
 
+pub use combine::{combine, Combine};
 pub use error::LocalizeError;
 pub use model::{Localization, LocalizationModel, ModelInfo, EMBEDDED_MODEL};
 pub use template::Template;

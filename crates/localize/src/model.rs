@@ -6,7 +6,8 @@
 //! upsampling map `upsample.index`, `upsample.weight` (n × 3: each template vertex's closest point
 //! on the coarse template, barycentric); the template `template.vertices` (n × 3, metres),
 //! `template.faces` (F × 3), `template.mirror` (n). Weights may be F16 or F32, indices U16, U32 or
-//! I64. Metadata: `format` = `specunion-localize/1`, `recipe` (JSON of the spectrum recipe), and
+//! I64. Metadata: `format` = `specunion-localize/1`, `recipe` (JSON of the spectrum recipe),
+//! `scale_feature` (`true`/`false`: whether ln λ_k is an input, see [`crate::features`]), and
 //! free-form training provenance, kept in [`ModelInfo`].
 //!
 //! Forward pass (f32, as PyTorch): x = (f − mean) / std; per hidden layer h ← ELU(LayerNorm(W h + b))
@@ -41,6 +42,9 @@ pub struct ModelInfo {
     pub layers: Vec<usize>,
     /// Coarse template vertices when the output is upsampled, else `None`.
     pub coarse_vertices: Option<usize>,
+    /// Whether ln λ_k is an input (then the spectrum must be in 1/m², of a body of training size);
+    /// without it the model sees only the spectrum's shape and any unit works.
+    pub scale_feature: bool,
     pub template_vertices: usize,
     pub parameters: usize,
     pub bytes: usize,
@@ -80,6 +84,7 @@ pub struct LocalizationModel {
     output: Dense,
     upsample: Option<(Vec<[u32; 3]>, Vec<[f32; 3]>)>,
     layer_norm_eps: f32,
+    scale_feature: bool,
     template: Template,
 }
 
@@ -133,13 +138,19 @@ impl LocalizationModel {
             Some(s) => s.parse().map_err(|_| bad(format!("bad layer_norm_eps {s:?}")))?,
             None => 1e-5,
         };
+        let scale_feature = match metadata.get("scale_feature").map(String::as_str) {
+            None | Some("true") => true,
+            Some("false") => false,
+            Some(other) => return Err(bad(format!("bad scale_feature {other:?}"))),
+        };
         let read = Reader { st: &st, bad: &bad };
         let (mean, mean_shape) = read.floats("mean")?;
         let (std, _) = read.floats("std")?;
         let k = mean.len();
-        if mean_shape != [k] || std.len() != k || k != recipe.k {
+        let expected = recipe.k - usize::from(!scale_feature);
+        if mean_shape != [k] || std.len() != k || k != expected {
             return Err(bad(format!(
-                "mean/std have {k} and {} entries, the recipe k = {}",
+                "mean/std have {k} and {} entries; the recipe's k = {} gives {expected} features",
                 std.len(),
                 recipe.k
             )));
@@ -219,6 +230,7 @@ impl LocalizationModel {
                 recipe,
                 layers,
                 coarse_vertices: upsample.as_ref().map(|_| output.rows),
+                scale_feature,
                 template_vertices: n,
                 parameters,
                 bytes: bytes.len(),
@@ -230,6 +242,7 @@ impl LocalizationModel {
             output,
             upsample,
             layer_norm_eps,
+            scale_feature,
             template,
         })
     }
@@ -252,7 +265,7 @@ impl LocalizationModel {
                 found: eigenvalues.len(),
             });
         }
-        let f = features(eigenvalues, label)?;
+        let f = features(eigenvalues, self.scale_feature, label)?;
         let mut x: Vec<f32> = f.iter().zip(&self.mean).zip(&self.std).map(|((v, m), s)| (v - m) / s).collect();
         let mut y = Vec::new();
         for h in &self.hidden {

@@ -1,0 +1,104 @@
+//! The localization of several parts from their masks and their union's
+//! (`python_train/specunion_train/localize.py::combine`, whose report measures each method).
+//!
+//! - [`Combine::Union`] (the paper): the mask of the union model's spectrum U(λ1, λ2, ...).
+//! - [`Combine::Parts`]: each part's own mask, mirrored left ↔ right when that overlaps the parts
+//!   before it more, combined by the pointwise maximum.
+//! - [`Combine::Blend`] (default): the mean of the two, the union's mask mirrored to overlap the
+//!   parts'. On unions of region types seen in training the union's mask is the better one, on
+//!   unseen ones the parts'; the mean is better than the union's alone on both.
+
+use serde::Serialize;
+
+use crate::template::Template;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Combine {
+    Blend,
+    Union,
+    Parts,
+}
+
+/// Area (m²) that both masks cover, each thresholded at 0.5.
+pub fn overlap(template: &Template, p: &[f32], q: &[f32]) -> f64 {
+    p.iter()
+        .zip(q)
+        .zip(&template.vertex_area)
+        .filter(|((a, b), _)| **a >= 0.5 && **b >= 0.5)
+        .map(|(_, w)| w)
+        .sum()
+}
+
+/// `p` or its mirror image, whichever overlaps `reference` more (ties keep `p`).
+pub fn align(template: &Template, reference: &[f32], p: &[f32]) -> Vec<f32> {
+    let mirrored = template.mirrored(p);
+    if overlap(template, reference, &mirrored) > overlap(template, reference, p) {
+        mirrored
+    } else {
+        p.to_vec()
+    }
+}
+
+/// The parts' masks folded left: acc ← max(acc, align(acc, p)).
+pub fn parts(template: &Template, masks: &[Vec<f32>]) -> Vec<f32> {
+    let mut acc = masks[0].clone();
+    for p in &masks[1..] {
+        let p = align(template, &acc, p);
+        for (a, b) in acc.iter_mut().zip(p) {
+            *a = a.max(b);
+        }
+    }
+    acc
+}
+
+/// The mask of several parts by `method`, from the union spectrum's mask and each part's.
+pub fn combine(template: &Template, union: &[f32], masks: &[Vec<f32>], method: Combine) -> Vec<f32> {
+    match method {
+        Combine::Union => union.to_vec(),
+        Combine::Parts => parts(template, masks),
+        Combine::Blend => {
+            let acc = parts(template, masks);
+            let u = align(template, &acc, union);
+            acc.iter().zip(u).map(|(a, b)| 0.5 * (a + b)).collect()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Four vertices on a line of two mirrored pairs (0 ↔ 3, 1 ↔ 2), equal areas.
+    fn strip() -> Template {
+        Template::new(
+            vec![[-1.5, 0.0, 0.0], [-0.5, 0.0, 0.0], [0.5, 0.0, 0.0], [1.5, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            vec![[0, 1, 4], [1, 2, 4], [2, 3, 4]],
+            vec![3, 2, 1, 0, 4],
+        )
+    }
+
+    #[test]
+    fn parts_are_mirrored_to_overlap_then_maxed() {
+        let t = strip();
+        let a = vec![1.0, 1.0, 0.0, 0.0, 0.0];
+        // B's mask came out on the other side: {2, 3}; mirrored it is {0, 1}... which overlaps A fully.
+        let b = vec![0.0, 0.0, 1.0, 1.0, 0.0];
+        assert_eq!(parts(&t, &[a.clone(), b]), a);
+        // A B that overlaps A as given stays as given.
+        let b = vec![0.0, 1.0, 1.0, 0.0, 0.0];
+        assert_eq!(parts(&t, &[a.clone(), b]), vec![1.0, 1.0, 1.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn blend_is_the_mean_of_the_aligned_masks() {
+        let t = strip();
+        let a = vec![1.0, 0.0, 0.0, 0.0, 0.0];
+        let union = vec![0.0, 0.0, 0.8, 0.8, 0.0]; // the mirror of {0, 1}
+        let out = combine(&t, &union, &[a.clone()], Combine::Blend);
+        let want = [0.9, 0.4, 0.0, 0.0, 0.0];
+        assert!(out.iter().zip(want).all(|(o, w)| (o - w).abs() < 1e-6), "{out:?}");
+        assert_eq!(combine(&t, &union, &[a.clone()], Combine::Union), union);
+        assert_eq!(combine(&t, &union, &[a.clone()], Combine::Parts), a);
+    }
+}
