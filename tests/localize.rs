@@ -17,12 +17,30 @@ fn example(name: &str) -> String {
 fn ply_output_has_one_colour_per_template_vertex() {
     let dir = scratch("ply");
     let out = dir.join("mask.ply");
-    ok(&specunion(&["localize", &example(PART_A), &example(PART_B), "-o", out.to_str().unwrap()]));
+    ok(&specunion(&[
+        "localize",
+        &example(PART_A),
+        &example(PART_B),
+        "-o",
+        out.to_str().unwrap(),
+    ]));
     let bytes = std::fs::read(&out).unwrap();
-    let end = bytes.windows(11).position(|w| w == b"end_header\n").expect("a PLY header") + 11;
+    let end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .expect("a PLY header")
+        + 11;
     let header = std::str::from_utf8(&bytes[..end]).unwrap();
-    assert!(header.contains(&format!("element vertex {TEMPLATE_VERTICES}\n")), "{header}");
-    for p in ["property uchar red", "property uchar green", "property uchar blue", "property float probability"] {
+    assert!(
+        header.contains(&format!("element vertex {TEMPLATE_VERTICES}\n")),
+        "{header}"
+    );
+    for p in [
+        "property uchar red",
+        "property uchar green",
+        "property uchar blue",
+        "property float probability",
+    ] {
         assert!(header.contains(p), "missing {p}: {header}");
     }
     let faces: usize = header
@@ -46,13 +64,28 @@ fn ply_output_has_one_colour_per_template_vertex() {
         0.2126 * c[0] as f32 + 0.7152 * c[1] as f32 + 0.0722 * c[2] as f32
     };
     let (lo, hi) = (0..TEMPLATE_VERTICES).fold((0, 0), |(lo, hi), i| {
-        (if probs[i] < probs[lo] { i } else { lo }, if probs[i] > probs[hi] { i } else { hi })
+        (
+            if probs[i] < probs[lo] { i } else { lo },
+            if probs[i] > probs[hi] { i } else { hi },
+        )
     });
     assert!(probs[hi] > probs[lo] + 0.5, "the mask is not flat");
     assert!(lum(hi) > lum(lo));
     // And the file is a mesh the spectrum loader reads, with the template's vertices.
-    let json = json(ok(&specunion(&["spectrum", "--format", "json", "--bc", "neumann", "-k", "3", out.to_str().unwrap()])));
-    assert_eq!(json["vertices"].as_u64().unwrap() as usize, TEMPLATE_VERTICES);
+    let json = json(ok(&specunion(&[
+        "spectrum",
+        "--format",
+        "json",
+        "--bc",
+        "neumann",
+        "-k",
+        "3",
+        out.to_str().unwrap(),
+    ])));
+    assert_eq!(
+        json["vertices"].as_u64().unwrap() as usize,
+        TEMPLATE_VERTICES
+    );
     assert_eq!(json["faces"].as_u64().unwrap() as usize, faces);
 }
 
@@ -60,7 +93,13 @@ fn ply_output_has_one_colour_per_template_vertex() {
 fn glb_output_loads_in_gltf_with_colour_0_per_vertex() {
     let dir = scratch("glb");
     let out = dir.join("mask.glb");
-    ok(&specunion(&["localize", &example(PART_A), "-o", out.to_str().unwrap(), "--quiet"]));
+    ok(&specunion(&[
+        "localize",
+        &example(PART_A),
+        "-o",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]));
     let bytes = std::fs::read(&out).unwrap();
     let glb = gltf::Gltf::from_slice(&bytes).expect("a valid GLB");
     let blob = glb.blob.as_deref().expect("a BIN chunk");
@@ -68,31 +107,74 @@ fn glb_output_loads_in_gltf_with_colour_0_per_vertex() {
     let prim = mesh.primitives().next().unwrap();
     let reader = prim.reader(|_| Some(blob));
     let positions = reader.read_positions().unwrap().count();
-    let colours: Vec<[u8; 4]> = reader.read_colors(0).expect("COLOR_0").into_rgba_u8().collect();
+    let colours: Vec<[u8; 4]> = reader
+        .read_colors(0)
+        .expect("COLOR_0")
+        .into_rgba_u8()
+        .collect();
     assert_eq!(positions, TEMPLATE_VERTICES);
     assert_eq!(colours.len(), TEMPLATE_VERTICES);
     let indices = reader.read_indices().unwrap().into_u32().count();
     assert_eq!(indices % 3, 0);
-    assert!(colours.iter().any(|c| c != &colours[0]), "every vertex has the same colour");
+    assert!(
+        colours.iter().any(|c| c != &colours[0]),
+        "every vertex has the same colour"
+    );
     // The application attribute `_PROBABILITY` is valid glTF; the mesh loader reads the file too.
-    let spec = json(ok(&specunion(&["spectrum", "--format", "json", "--bc", "neumann", "-k", "3", out.to_str().unwrap()])));
-    assert_eq!(spec["vertices"].as_u64().unwrap() as usize, TEMPLATE_VERTICES);
+    let spec = json(ok(&specunion(&[
+        "spectrum",
+        "--format",
+        "json",
+        "--bc",
+        "neumann",
+        "-k",
+        "3",
+        out.to_str().unwrap(),
+    ])));
+    assert_eq!(
+        spec["vertices"].as_u64().unwrap() as usize,
+        TEMPLATE_VERTICES
+    );
 }
 
 #[test]
 fn unseen_body_part_gives_a_finite_mask_and_json_describes_it() {
     // Identity 48 is one of the 12 never used in training; the part is re-meshed on its own.
-    let record = json(ok(&specunion(&["localize", "--format", "json", &example(PART_B)])));
-    let probs: Vec<f64> = record["probabilities"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let record = json(ok(&specunion(&[
+        "localize",
+        "--format",
+        "json",
+        &example(PART_B),
+    ])));
+    let probs: Vec<f64> = record["probabilities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
     assert_eq!(probs.len(), TEMPLATE_VERTICES);
-    assert!(probs.iter().all(|p| p.is_finite() && (0.0..=1.0).contains(p)));
+    assert!(probs
+        .iter()
+        .all(|p| p.is_finite() && (0.0..=1.0).contains(p)));
     let frac = record["covered_area_fraction"].as_f64().unwrap();
     assert!(frac > 0.0 && frac < 1.0, "{frac}");
     assert_eq!(record["eigenvalues"].as_array().unwrap().len(), 20);
-    assert_eq!(record["template"]["vertices"].as_u64().unwrap() as usize, TEMPLATE_VERTICES);
-    assert!(record.get("union_model").is_none(), "one part needs no union model");
+    assert_eq!(
+        record["template"]["vertices"].as_u64().unwrap() as usize,
+        TEMPLATE_VERTICES
+    );
+    assert!(
+        record.get("union_model").is_none(),
+        "one part needs no union model"
+    );
     // Two parts: the union's spectrum, and the union covers at least about as much as one part.
-    let union = json(ok(&specunion(&["localize", "--format", "json", &example(PART_A), &example(PART_B)])));
+    let union = json(ok(&specunion(&[
+        "localize",
+        "--format",
+        "json",
+        &example(PART_A),
+        &example(PART_B),
+    ])));
     assert!(union["spectrum"].as_str().unwrap().starts_with("U("));
     assert!(union["union_model"].is_object());
 }
@@ -102,22 +184,46 @@ fn bad_requests_are_clear_errors_and_nothing_is_overwritten() {
     let dir = scratch("errors");
     let no_out = specunion(&["localize", &example(PART_A)]);
     assert_eq!(no_out.status.code(), Some(1));
-    assert!(stderr(&no_out).contains("-o FILE.ply"), "{}", stderr(&no_out));
+    assert!(
+        stderr(&no_out).contains("-o FILE.ply"),
+        "{}",
+        stderr(&no_out)
+    );
     let obj = dir.join("mask.obj");
     let bad_ext = specunion(&["localize", &example(PART_A), "-o", obj.to_str().unwrap()]);
-    assert!(stderr(&bad_ext).contains(".ply or .glb"), "{}", stderr(&bad_ext));
+    assert!(
+        stderr(&bad_ext).contains(".ply or .glb"),
+        "{}",
+        stderr(&bad_ext)
+    );
     assert!(!obj.exists());
     let existing = dir.join("keep.ply");
     std::fs::write(&existing, b"mine").unwrap();
-    let refused = specunion(&["localize", &example(PART_A), "-o", existing.to_str().unwrap()]);
+    let refused = specunion(&[
+        "localize",
+        &example(PART_A),
+        "-o",
+        existing.to_str().unwrap(),
+    ]);
     assert!(!refused.status.success());
     assert!(stderr(&refused).contains("--force"));
     assert_eq!(std::fs::read(&existing).unwrap(), b"mine");
     let garbage = dir.join("model.safetensors");
     std::fs::write(&garbage, b"\x08\0\0\0\0\0\0\0{}      ").unwrap();
-    let bad_model = specunion(&["localize", "--format", "json", "--model", garbage.to_str().unwrap(), &example(PART_A)]);
+    let bad_model = specunion(&[
+        "localize",
+        "--format",
+        "json",
+        "--model",
+        garbage.to_str().unwrap(),
+        &example(PART_A),
+    ]);
     assert!(!bad_model.status.success());
-    assert!(stderr(&bad_model).contains("not a specunion localization model"), "{}", stderr(&bad_model));
+    assert!(
+        stderr(&bad_model).contains("not a specunion localization model"),
+        "{}",
+        stderr(&bad_model)
+    );
     let missing = specunion(&["localize", "--format", "json", "no/such/part.ply"]);
     assert!(!missing.status.success());
     assert!(stderr(&missing).contains("no/such/part.ply"));
@@ -127,15 +233,28 @@ fn bad_requests_are_clear_errors_and_nothing_is_overwritten() {
 fn millimetres_give_the_same_mask_as_metres() {
     // The shipped model is scale-free: eigenvalues in 1/mm² (10⁻⁶ of those in 1/m²) change nothing.
     let dir = scratch("units");
-    let mut spectrum = json(ok(&specunion(&["spectrum", "--format", "json", &example(PART_A)])));
+    let mut spectrum = json(ok(&specunion(&[
+        "spectrum",
+        "--format",
+        "json",
+        &example(PART_A),
+    ])));
     let metres = dir.join("part_m.json");
     std::fs::write(&metres, serde_json::to_string(&spectrum).unwrap()).unwrap();
-    let scaled: Vec<serde_json::Value> = eigenvalues(&spectrum).iter().map(|l| (l * 1e-6).into()).collect();
+    let scaled: Vec<serde_json::Value> = eigenvalues(&spectrum)
+        .iter()
+        .map(|l| (l * 1e-6).into())
+        .collect();
     spectrum["eigenvalues"] = serde_json::Value::Array(scaled);
     let millimetres = dir.join("part_mm.json");
     std::fs::write(&millimetres, serde_json::to_string(&spectrum).unwrap()).unwrap();
     let probs = |p: &std::path::Path| -> Vec<f64> {
-        json(ok(&specunion(&["localize", "--format", "json", p.to_str().unwrap()])))["probabilities"]
+        json(ok(&specunion(&[
+            "localize",
+            "--format",
+            "json",
+            p.to_str().unwrap(),
+        ])))["probabilities"]
             .as_array()
             .unwrap()
             .iter()
@@ -143,6 +262,10 @@ fn millimetres_give_the_same_mask_as_metres() {
             .collect()
     };
     let (m, mm) = (probs(&metres), probs(&millimetres));
-    let worst = m.iter().zip(&mm).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let worst = m
+        .iter()
+        .zip(&mm)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
     assert!(worst < 1e-5, "largest difference {worst}");
 }

@@ -4,8 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Result;
-use clap::{Args, ValueEnum};
-use rayon::prelude::*;
+use clap::Args;
 use serde::Serialize;
 
 use crate::common::{thread_pool, Common};
@@ -19,8 +18,8 @@ pub struct ChainArgs {
     #[arg(num_args = 2.., required = true, value_name = "PART")]
     parts: Vec<PathBuf>,
     /// Folding order: as given, or the largest part first (area from Weyl's law on its spectrum).
-    #[arg(long, value_enum, default_value_t = OrderArg::Given)]
-    order: OrderArg,
+    #[arg(long, value_enum, default_value_t = parts::OrderArg::Given)]
+    order: parts::OrderArg,
     /// Print every intermediate union (text); JSON always has them under `steps`.
     #[arg(short, long)]
     verbose: bool,
@@ -31,12 +30,6 @@ pub struct ChainArgs {
     format: Format,
     #[command(flatten)]
     common: Common,
-}
-
-#[derive(Clone, Copy, PartialEq, ValueEnum)]
-enum OrderArg {
-    Given,
-    Area,
 }
 
 #[derive(Serialize)]
@@ -65,17 +58,8 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
     let model = parts::model(&args.model, args.common.quiet)?;
     let options = args.common.mesh_options();
     let recipe = model.contract().recipe;
-    let loaded: Vec<_> = pool.install(|| {
-        args.parts
-            .par_iter()
-            .map(|p| parts::load(p, &recipe, &options))
-            .collect::<Result<Vec<_>>>()
-    })?;
-    let (spectra, records): (Vec<_>, Vec<_>) = loaded.into_iter().unzip();
-    let order = match args.order {
-        OrderArg::Given => union::Order::Given,
-        OrderArg::Area => union::Order::Area,
-    };
+    let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
+    let order = union::Order::from(args.order);
     let chain = pool.install(|| union::chain(&model, &spectra, order))?;
     let paths: Vec<&str> = records.iter().map(|r| r.path.as_str()).collect();
     let folded: Vec<&str> = chain.order.iter().map(|&i| paths[i]).collect();

@@ -5,7 +5,6 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::common::{thread_pool, Common};
@@ -34,8 +33,8 @@ pub struct LocalizeArgs {
     #[arg(long, value_enum, default_value_t = EngineArg::Native)]
     engine: EngineArg,
     /// Folding order of several parts (for their union spectrum): as given, or the largest part first.
-    #[arg(long, value_enum, default_value_t = OrderArg::Given)]
-    order: OrderArg,
+    #[arg(long, value_enum, default_value_t = parts::OrderArg::Given)]
+    order: parts::OrderArg,
     /// How several parts are localized: the mean of the next two (default); the mask of their
     /// union spectrum (the paper); or the pointwise maximum of each part's own mask.
     #[arg(long, value_enum, default_value_t = CombineArg::Blend)]
@@ -55,12 +54,6 @@ enum CombineArg {
     Blend,
     Union,
     Parts,
-}
-
-#[derive(Clone, Copy, PartialEq, ValueEnum)]
-enum OrderArg {
-    Given,
-    Area,
 }
 
 #[derive(Clone, Copy)]
@@ -136,20 +129,11 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     };
     let pool = thread_pool(args.common.jobs)?;
     let options = args.common.mesh_options();
-    let loaded: Vec<_> = pool.install(|| {
-        args.parts
-            .par_iter()
-            .map(|p| parts::load(p, &recipe, &options))
-            .collect::<Result<Vec<_>>>()
-    })?;
-    let (spectra, records): (Vec<_>, Vec<_>) = loaded.into_iter().unzip();
+    let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
     let spectrum = match &union_model {
         None => spectra[0].clone(),
         Some(u) => {
-            let order = match args.order {
-                OrderArg::Given => union::Order::Given,
-                OrderArg::Area => union::Order::Area,
-            };
+            let order = union::Order::from(args.order);
             pool.install(|| union::chain(u, &spectra, order))?.union
         }
     };
@@ -186,7 +170,8 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
                      colour = viridis(probability)\n  model: {} ({} parameters){}",
                     out.display(),
                     match combined {
-                        Some(localize::Combine::Blend) => " (blend of the union's and the parts' masks)",
+                        Some(localize::Combine::Blend) =>
+                            " (blend of the union's and the parts' masks)",
                         Some(localize::Combine::Parts) => " (maximum of the parts' masks)",
                         _ => "",
                     },

@@ -149,6 +149,41 @@ pub fn load(
     Ok((union::Spectrum::from_computed(&s, label), record))
 }
 
+/// Reads or computes every input's spectrum on `pool`, in order; the first failure is the error.
+pub fn load_all(
+    pool: &rayon::ThreadPool,
+    paths: &[PathBuf],
+    recipe: &Recipe,
+    options: &MeshOptions,
+) -> Result<(Vec<union::Spectrum>, Vec<InputRecord>)> {
+    use rayon::prelude::*;
+    let loaded: Vec<_> = pool.install(|| {
+        paths
+            .par_iter()
+            .map(|p| load(p, recipe, options))
+            .collect::<Result<Vec<_>>>()
+    })?;
+    Ok(loaded.into_iter().unzip())
+}
+
+/// Folding order of several parts (`chain`, `retrieve`, `localize`).
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+pub enum OrderArg {
+    /// As given.
+    Given,
+    /// The largest part first (area from Weyl's law on its spectrum).
+    Area,
+}
+
+impl From<OrderArg> for union::Order {
+    fn from(o: OrderArg) -> Self {
+        match o {
+            OrderArg::Given => union::Order::Given,
+            OrderArg::Area => union::Order::Area,
+        }
+    }
+}
+
 /// Which union model, and what runs it (`union` and `chain`).
 #[derive(Args)]
 pub struct ModelArgs {
@@ -175,7 +210,11 @@ pub fn model(args: &ModelArgs, quiet: bool) -> Result<union::UnionModel> {
 
 /// The union model in `path` (or the embedded one) on `engine`; warns on stderr (unless `quiet`)
 /// when it is a placeholder.
-pub fn union_model(path: Option<&Path>, engine: EngineArg, quiet: bool) -> Result<union::UnionModel> {
+pub fn union_model(
+    path: Option<&Path>,
+    engine: EngineArg,
+    quiet: bool,
+) -> Result<union::UnionModel> {
     let engine = match engine {
         EngineArg::Native => union::Engine::Native,
         EngineArg::Tract => union::Engine::Tract,

@@ -6,7 +6,6 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use rayon::prelude::*;
 use retrieve::{Match, Query, ShapeIndex, Signature};
 use serde::Serialize;
 use spectrum::Recipe;
@@ -103,13 +102,7 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
         model = Some(m);
         r
     };
-    let loaded: Vec<_> = pool.install(|| {
-        args.parts
-            .par_iter()
-            .map(|p| parts::load(p, &recipe, &options))
-            .collect::<Result<Vec<_>>>()
-    })?;
-    let (spectra, records): (Vec<_>, Vec<_>) = loaded.into_iter().unzip();
+    let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
     let (query, area) = match &model {
         None => {
             let area = records[0].area;

@@ -53,7 +53,12 @@ pub fn parts(template: &Template, masks: &[Vec<f32>]) -> Vec<f32> {
 }
 
 /// The mask of several parts by `method`, from the union spectrum's mask and each part's.
-pub fn combine(template: &Template, union: &[f32], masks: &[Vec<f32>], method: Combine) -> Vec<f32> {
+pub fn combine(
+    template: &Template,
+    union: &[f32],
+    masks: &[Vec<f32>],
+    method: Combine,
+) -> Vec<f32> {
     match method {
         Combine::Union => union.to_vec(),
         Combine::Parts => parts(template, masks),
@@ -72,7 +77,13 @@ mod tests {
     /// Four vertices on a line of two mirrored pairs (0 ↔ 3, 1 ↔ 2), equal areas.
     fn strip() -> Template {
         Template::new(
-            vec![[-1.5, 0.0, 0.0], [-0.5, 0.0, 0.0], [0.5, 0.0, 0.0], [1.5, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            vec![
+                [-1.5, 0.0, 0.0],
+                [-0.5, 0.0, 0.0],
+                [0.5, 0.0, 0.0],
+                [1.5, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+            ],
             vec![[0, 1, 4], [1, 2, 4], [2, 3, 4]],
             vec![3, 2, 1, 0, 4],
         )
@@ -97,7 +108,10 @@ mod tests {
         let union = vec![0.0, 0.0, 0.8, 0.8, 0.0]; // the mirror of {0, 1}
         let out = combine(&t, &union, &[a.clone()], Combine::Blend);
         let want = [0.9, 0.4, 0.0, 0.0, 0.0];
-        assert!(out.iter().zip(want).all(|(o, w)| (o - w).abs() < 1e-6), "{out:?}");
+        assert!(
+            out.iter().zip(want).all(|(o, w)| (o - w).abs() < 1e-6),
+            "{out:?}"
+        );
         assert_eq!(combine(&t, &union, &[a.clone()], Combine::Union), union);
         assert_eq!(combine(&t, &union, &[a.clone()], Combine::Parts), a);
     }

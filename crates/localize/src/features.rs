@@ -58,7 +58,10 @@ mod tests {
     fn scaling_moves_only_the_last_feature() {
         let lam: Vec<f64> = (0..20).map(|i| 0.5 + i as f64).collect();
         let scaled: Vec<f64> = lam.iter().map(|l| 4.0 * l).collect();
-        let (a, b) = (features(&lam, true, "a").unwrap(), features(&scaled, true, "b").unwrap());
+        let (a, b) = (
+            features(&lam, true, "a").unwrap(),
+            features(&scaled, true, "b").unwrap(),
+        );
         for i in 0..19 {
             assert!((a[i] - b[i]).abs() < 1e-6);
         }

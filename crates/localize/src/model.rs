@@ -63,9 +63,12 @@ struct Dense {
 impl Dense {
     fn apply(&self, x: &[f32], out: &mut Vec<f32>) {
         out.clear();
-        out.extend(self.weight.chunks_exact(self.cols).zip(&self.bias).map(|(row, b)| {
-            row.iter().zip(x).map(|(w, v)| w * v).sum::<f32>() + b
-        }));
+        out.extend(
+            self.weight
+                .chunks_exact(self.cols)
+                .zip(&self.bias)
+                .map(|(row, b)| row.iter().zip(x).map(|(w, v)| w * v).sum::<f32>() + b),
+        );
     }
 }
 
@@ -116,7 +119,8 @@ impl LocalizationModel {
             model: source.to_string(),
             message,
         };
-        let st = SafeTensors::deserialize(bytes).map_err(|e| bad(format!("not safetensors: {e}")))?;
+        let st =
+            SafeTensors::deserialize(bytes).map_err(|e| bad(format!("not safetensors: {e}")))?;
         let (_, header) =
             SafeTensors::read_metadata(bytes).map_err(|e| bad(format!("not safetensors: {e}")))?;
         let metadata: BTreeMap<String, String> = header
@@ -133,9 +137,13 @@ impl LocalizationModel {
         let recipe: Recipe = metadata
             .get("recipe")
             .ok_or_else(|| bad("no `recipe` metadata".into()))
-            .and_then(|r| serde_json::from_str(r).map_err(|e| bad(format!("bad `recipe` metadata: {e}"))))?;
+            .and_then(|r| {
+                serde_json::from_str(r).map_err(|e| bad(format!("bad `recipe` metadata: {e}")))
+            })?;
         let layer_norm_eps = match metadata.get("layer_norm_eps") {
-            Some(s) => s.parse().map_err(|_| bad(format!("bad layer_norm_eps {s:?}")))?,
+            Some(s) => s
+                .parse()
+                .map_err(|_| bad(format!("bad layer_norm_eps {s:?}")))?,
             None => 1e-5,
         };
         let scale_feature = match metadata.get("scale_feature").map(String::as_str) {
@@ -157,7 +165,10 @@ impl LocalizationModel {
         }
         let mut hidden = Vec::new();
         let mut width = k;
-        while st.tensor(&format!("hidden.{}.weight", hidden.len())).is_ok() {
+        while st
+            .tensor(&format!("hidden.{}.weight", hidden.len()))
+            .is_ok()
+        {
             let i = hidden.len();
             let dense = read.dense(&format!("hidden.{i}"), width)?;
             let (ln_weight, _) = read.floats(&format!("hidden.{i}.ln_weight"))?;
@@ -176,22 +187,30 @@ impl LocalizationModel {
         let (vertices, vshape) = read.floats("template.vertices")?;
         let n = vertices.len() / 3;
         if vshape.len() != 2 || vshape[1] != 3 || n == 0 {
-            return Err(bad(format!("template.vertices has shape {vshape:?}, expected (n, 3)")));
+            return Err(bad(format!(
+                "template.vertices has shape {vshape:?}, expected (n, 3)"
+            )));
         }
-        let index_check = |name: &str, idx: &[u32], bound: usize| {
-            match idx.iter().find(|&&i| i as usize >= bound) {
-                Some(i) => Err(bad(format!("{name}: index {i} out of range (< {bound})"))),
-                None => Ok(()),
-            }
+        let index_check = |name: &str, idx: &[u32], bound: usize| match idx
+            .iter()
+            .find(|&&i| i as usize >= bound)
+        {
+            Some(i) => Err(bad(format!("{name}: index {i} out of range (< {bound})"))),
+            None => Ok(()),
         };
         let (faces, fshape) = read.indices("template.faces")?;
         if fshape.len() != 2 || fshape[1] != 3 {
-            return Err(bad(format!("template.faces has shape {fshape:?}, expected (F, 3)")));
+            return Err(bad(format!(
+                "template.faces has shape {fshape:?}, expected (F, 3)"
+            )));
         }
         index_check("template.faces", &faces, n)?;
         let (mirror, _) = read.indices("template.mirror")?;
         if mirror.len() != n {
-            return Err(bad(format!("template.mirror has {} entries for {n} vertices", mirror.len())));
+            return Err(bad(format!(
+                "template.mirror has {} entries for {n} vertices",
+                mirror.len()
+            )));
         }
         index_check("template.mirror", &mirror, n)?;
         let upsample = if st.tensor("upsample.index").is_ok() {
@@ -220,7 +239,10 @@ impl LocalizationModel {
         let mut layers: Vec<usize> = hidden.iter().map(|h| h.dense.rows).collect();
         layers.push(output.rows);
         let template = Template::new(
-            vertices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+            vertices
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect(),
             triples(&faces),
             mirror,
         );
@@ -257,7 +279,11 @@ impl LocalizationModel {
 
     /// The mask of the region whose spectrum is `eigenvalues` (the model's recipe: k values in
     /// 1/m², ascending). `label` names the spectrum in errors.
-    pub fn localize(&self, eigenvalues: &[f64], label: &str) -> Result<Localization, LocalizeError> {
+    pub fn localize(
+        &self,
+        eigenvalues: &[f64],
+        label: &str,
+    ) -> Result<Localization, LocalizeError> {
         if eigenvalues.len() != self.info.recipe.k {
             return Err(LocalizeError::Length {
                 label: label.to_string(),
@@ -266,7 +292,12 @@ impl LocalizationModel {
             });
         }
         let f = features(eigenvalues, self.scale_feature, label)?;
-        let mut x: Vec<f32> = f.iter().zip(&self.mean).zip(&self.std).map(|((v, m), s)| (v - m) / s).collect();
+        let mut x: Vec<f32> = f
+            .iter()
+            .zip(&self.mean)
+            .zip(&self.std)
+            .map(|((v, m), s)| (v - m) / s)
+            .collect();
         let mut y = Vec::new();
         for h in &self.hidden {
             h.dense.apply(&x, &mut y);
@@ -314,7 +345,9 @@ struct Reader<'a, F: Fn(String) -> LocalizeError> {
 
 impl<F: Fn(String) -> LocalizeError> Reader<'_, F> {
     fn view(&self, name: &str) -> Result<safetensors::tensor::TensorView<'_>, LocalizeError> {
-        self.st.tensor(name).map_err(|_| (self.bad)(format!("no tensor {name:?}")))
+        self.st
+            .tensor(name)
+            .map_err(|_| (self.bad)(format!("no tensor {name:?}")))
     }
 
     /// F32 or F16 (widened) values and the shape.
@@ -322,12 +355,19 @@ impl<F: Fn(String) -> LocalizeError> Reader<'_, F> {
         let v = self.view(name)?;
         let d = v.data();
         let out = match v.dtype() {
-            Dtype::F32 => d.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
+            Dtype::F32 => d
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect(),
             Dtype::F16 => d
                 .chunks_exact(2)
                 .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32())
                 .collect(),
-            other => return Err((self.bad)(format!("{name}: dtype {other:?}, expected F32 or F16"))),
+            other => {
+                return Err((self.bad)(format!(
+                    "{name}: dtype {other:?}, expected F32 or F16"
+                )))
+            }
         };
         Ok((out, v.shape().to_vec()))
     }
@@ -337,14 +377,27 @@ impl<F: Fn(String) -> LocalizeError> Reader<'_, F> {
         let v = self.view(name)?;
         let d = v.data();
         let out: Vec<u32> = match v.dtype() {
-            Dtype::U16 => d.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]]) as u32).collect(),
-            Dtype::U32 => d.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
+            Dtype::U16 => d
+                .chunks_exact(2)
+                .map(|b| u16::from_le_bytes([b[0], b[1]]) as u32)
+                .collect(),
+            Dtype::U32 => d
+                .chunks_exact(4)
+                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect(),
             Dtype::I64 => d
                 .chunks_exact(8)
                 .map(|b| i64::from_le_bytes(b.try_into().expect("8 bytes")))
-                .map(|i| u32::try_from(i).map_err(|_| (self.bad)(format!("{name}: index {i} out of range"))))
+                .map(|i| {
+                    u32::try_from(i)
+                        .map_err(|_| (self.bad)(format!("{name}: index {i} out of range")))
+                })
                 .collect::<Result<_, _>>()?,
-            other => return Err((self.bad)(format!("{name}: dtype {other:?}, expected an integer type"))),
+            other => {
+                return Err((self.bad)(format!(
+                    "{name}: dtype {other:?}, expected an integer type"
+                )))
+            }
         };
         Ok((out, v.shape().to_vec()))
     }

@@ -56,6 +56,9 @@ impl Template {
     /// The mask mirrored left ↔ right: `out[v] = probabilities[mirror[v]]` (a spectrum cannot tell
     /// a region from its mirror image, so both are equally valid answers).
     pub fn mirrored(&self, probabilities: &[f32]) -> Vec<f32> {
-        self.vertex_mirror.iter().map(|&m| probabilities[m as usize]).collect()
+        self.vertex_mirror
+            .iter()
+            .map(|&m| probabilities[m as usize])
+            .collect()
     }
 }

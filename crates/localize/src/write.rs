@@ -64,9 +64,7 @@ pub fn glb(template: &Template, probabilities: &[f32]) -> Vec<u8> {
         }
     }
     let total = bin.len();
-    let view = |offset: usize, length: usize, target: u32| {
-        serde_json::json!({"buffer": 0, "byteOffset": offset, "byteLength": length, "target": target})
-    };
+    let view = |offset: usize, length: usize, target: u32| serde_json::json!({"buffer": 0, "byteOffset": offset, "byteLength": length, "target": target});
     let json = serde_json::json!({
         "asset": {"version": "2.0", "generator": "specunion localize"},
         "scene": 0,
@@ -91,23 +89,6 @@ pub fn glb(template: &Template, probabilities: &[f32]) -> Vec<u8> {
             {"bufferView": 3, "componentType": 5125, "count": template.faces.len() * 3, "type": "SCALAR"},
         ],
     });
-    let mut json = serde_json::to_vec(&json).expect("JSON of plain values");
-    while json.len() % 4 != 0 {
-        json.push(b' ');
-    }
-    while bin.len() % 4 != 0 {
-        bin.push(0);
-    }
-    let length = 12 + 8 + json.len() + 8 + bin.len();
-    let mut out = Vec::with_capacity(length);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(length as u32).to_le_bytes());
-    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&json);
-    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&bin);
-    out
+    let json = serde_json::to_vec(&json).expect("JSON of plain values");
+    spectrum::io::gltf::glb_container(&json, &bin)
 }

@@ -615,6 +615,29 @@ fn append_primitive(
     Ok(())
 }
 
+/// A GLB file (glTF 2.0 binary container) of a JSON document and one binary buffer: the 12-byte
+/// header, then the JSON chunk padded with spaces and the BIN chunk padded with zeros to 4 bytes.
+pub fn glb_container(json: &[u8], bin: &[u8]) -> Vec<u8> {
+    let pad = |bytes: &[u8], fill: u8| {
+        let mut v = bytes.to_vec();
+        v.resize(bytes.len().div_ceil(4) * 4, fill);
+        v
+    };
+    let (json, bin) = (pad(json, b' '), pad(bin, 0));
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -696,25 +719,7 @@ mod tests {
     }
 
     fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
-        let mut json = json.as_bytes().to_vec();
-        while json.len() % 4 != 0 {
-            json.push(b' ');
-        }
-        let mut bin = bin.to_vec();
-        while bin.len() % 4 != 0 {
-            bin.push(0);
-        }
-        let total = 12 + 8 + json.len() + 8 + bin.len();
-        let mut out = b"glTF".to_vec();
-        out.extend_from_slice(&2u32.to_le_bytes());
-        out.extend_from_slice(&(total as u32).to_le_bytes());
-        out.extend_from_slice(&(json.len() as u32).to_le_bytes());
-        out.extend_from_slice(b"JSON");
-        out.extend_from_slice(&json);
-        out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-        out.extend_from_slice(b"BIN\0");
-        out.extend_from_slice(&bin);
-        out
+        super::glb_container(json.as_bytes(), bin)
     }
 
     fn message(result: Result<PolygonSoup, LoadError>) -> String {
