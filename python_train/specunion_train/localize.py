@@ -63,6 +63,7 @@ class LocConfig:
     coarse: int = 2000
     scale_feature: bool = False  # log λ_k as a feature (absolute size: needs metres); off: scale-free
     singles: bool = True
+    extra: bool = False  # also train on loc_extra.npz (--make-extra): random regions and their unions
     val_frac: float = 0.05
     seed: int = 0
     threads: int = 1
@@ -254,7 +255,63 @@ def training_set(cfg: LocConfig, t: Template, union: torch.nn.Module) -> tuple[n
         spectra += [la, lb]
         masks += [ma, mb]
         origin += [rows, rows]
+    if cfg.extra:
+        with np.load(Path(cfg.data) / "loc_extra.npz") as z:
+            em = np.unpackbits(z["masks"], axis=1, count=ma.shape[1]).astype(bool)
+            esel = np.ones(len(em), dtype=bool) if keep is None else np.isin(z["meta"][:, 0], keep)
+            spectra.append(z["lam"][esel])
+            masks.append(em[esel])
+            # Each extra sample is its own "pair" for the validation split.
+            origin.append(len(rows) + np.arange(int(esel.sum())))
     return np.concatenate(spectra), np.concatenate(masks), np.concatenate(origin)
+
+
+def make_extra(data: str, n: int, seed: int = 1, jobs: int = 1) -> None:
+    """`loc_extra.npz`: n more (spectrum, mask) samples for localization, on training identities and
+    poses: half single random regions, half unions of two overlapping ones (as TEST B's kind). A
+    region whose IoU with a TEST B union, or its mirror, exceeds 0.7 (the dataset's own TEST B rule) is
+    redrawn, so TEST B stays unseen."""
+    from . import masks as M
+    from .bodies import AnnyBodies
+    from .data import DataConfig
+    from .spectra import SpectrumCache
+
+    cfg = DataConfig()
+    rng = np.random.default_rng(seed)
+    tpl = AnnyBodies().template
+    g = M.build_geometry(tpl)
+    ta, tb = load_masks(data, "test_b/known")
+    ua, ub = load_masks(data, "test_b/unknown")
+    test_b = np.unique(np.concatenate([ta | tb, ua | ub]), axis=0)
+    test_b = np.concatenate([test_b, np.stack([M.mirror(g, m) for m in test_b])])
+    w = g.areas
+    tb_f = test_b.astype(np.float64)
+    tb_size = tb_f @ w
+    known = np.arange(cfg.n_identities - cfg.n_unknown)
+    bodies = np.load(Path(data) / "bodies.npy", mmap_mode="r")
+    from .spectra import submesh
+
+    masks, meta, meshes = [], [], []
+    while len(masks) < n:
+        _, m = M.random_region(g, rng)
+        if len(masks) % 2 == 1:
+            _, m2 = M.random_region(g, rng)
+            if (m & m2).sum() <= 50 or g.area(m | m2) > 0.9:
+                continue
+            m = m | m2
+        inter = tb_f @ (m * w)
+        if (inter / (tb_size + (m * w).sum() - inter)).max() > 0.7:
+            continue
+        i = int(rng.choice(known))
+        p = int(rng.integers(cfg.n_poses - cfg.n_test_poses))
+        masks.append(m)
+        meta.append((i, p))
+        meshes.append(submesh(np.asarray(bodies[i, p], dtype=np.float64), tpl.faces, m))
+    cache = SpectrumCache(Path(data) / "cache", cfg.recipe, jobs=jobs)
+    lam = np.stack(cache.compute(meshes))
+    np.savez_compressed(Path(data) / "loc_extra.npz", lam=lam, meta=np.array(meta, dtype=np.int64),
+                        masks=np.packbits(np.stack(masks), axis=1))
+    print(f"wrote {Path(data) / 'loc_extra.npz'}: {n} regions ({cache.computed} spectra computed)")
 
 
 def build_model(cfg: LocConfig, t: Template, feats: np.ndarray) -> tuple[MaskMLP, dict]:
@@ -345,7 +402,8 @@ def load_loc(path: str | Path) -> tuple[MaskMLP, dict]:
 # Evaluation
 
 
-METHODS = ("blend", "union", "parts")
+METHODS = ("auto", "union", "parts", "blend")
+AGREEMENT = 0.7  # the dataset's own rule for "the same region" (IoU > 0.7 makes a union seen)
 
 
 def align(reference: np.ndarray, p: np.ndarray, t: Template) -> np.ndarray:
@@ -360,11 +418,20 @@ def overlap(p: np.ndarray, q: np.ndarray, t: Template) -> np.ndarray:
     return (((p >= 0.5) & (q >= 0.5)) * t.vertex_area).sum(1)
 
 
+def agreement(p: np.ndarray, q: np.ndarray, t: Template) -> np.ndarray:
+    """Per row, the area-weighted IoU of the two masks (thresholded at 0.5), as given."""
+    inter = overlap(p, q, t)
+    union = (((p >= 0.5) | (q >= 0.5)) * t.vertex_area).sum(1)
+    return np.where(union > 0, inter / np.maximum(union, 1e-30), 1.0)
+
+
 def combine(p_union: np.ndarray, p_parts: list[np.ndarray], t: Template, method: str) -> np.ndarray:
     """The localization of several parts (as crates/localize/src/combine.rs):
     - `union` (the paper): the mask of the union model's spectrum U(λ1, λ2, ...);
     - `parts`: each part's own mask, mirrored to overlap the parts before it, pointwise maximum;
-    - `blend` (default): the mean of the two, `union` mirrored to overlap `parts`."""
+    - `blend`: the mean of the two, `union` mirrored to overlap `parts`;
+    - `auto` (default): `blend` where the two masks agree (IoU > AGREEMENT: the union spectrum
+      looks like a region the model knows), else `parts`."""
     if method == "union":
         return p_union
     acc = p_parts[0]
@@ -372,7 +439,11 @@ def combine(p_union: np.ndarray, p_parts: list[np.ndarray], t: Template, method:
         acc = np.maximum(acc, align(acc, p, t))
     if method == "parts":
         return acc
-    return 0.5 * (align(acc, p_union, t) + acc)
+    u = align(acc, p_union, t)
+    blend = 0.5 * (u + acc)
+    if method == "blend":
+        return blend
+    return np.where((agreement(u, acc, t) > AGREEMENT)[:, None], blend, acc)
 
 
 def evaluate_rows(model: MaskMLP, data: str, union: torch.nn.Module, t: Template) -> dict[str, dict]:
@@ -424,19 +495,23 @@ def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_
              "Mean IoU, area-weighted over template vertices at threshold 0.5 and maximised over the left/right "
              "mirror (the paper's measure); truth A ∪ B. Methods (`specunion localize --combine`): `union` is the "
              "paper's (the mask of the union model's U(λA, λB)), `parts` the pointwise maximum of each part's own "
-             "mask (B mirrored to overlap A), `blend` (the default) their mean. `true_union` feeds the true "
-             "λ(A ∪ B) (a perfect union model); `single_part` localizes A alone from λA.", "",
+             "mask (B mirrored to overlap A), `blend` their mean, `auto` (the default) `blend` where the two masks "
+             f"agree (IoU > {AGREEMENT}, the dataset's own rule for the same region) and `parts` elsewhere. "
+             "`auto` was designed after `blend` and `parts` had been measured on these rows; its threshold is the "
+             "dataset's rule, not tuned on them. `true_union` feeds the true λ(A ∪ B) (a perfect union model); "
+             "`single_part` localizes A alone from λA.", "",
              f"Shipped model: `{shipped}` ({settings[shipped]['model']}, setting `{settings[shipped]['setting']}`, "
              f"{settings[shipped]['parameters']:,} parameters).", "",
-             "| row | n | blend | union (paper) | parts | acc (blend) | true_union | single_part |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "| row | n | auto | union (paper) | parts | blend | acc (auto) | true_union | single_part |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for n in ROWS:
         r = ship[n]
         base = n.replace("_remeshed", "")
-        lines.append(f"| {n} | {r['n']} | {pct(r['methods']['blend']['iou'])} | {pct(r['methods']['union']['iou'])} | "
-                     f"{pct(r['methods']['parts']['iou'])} | {pct(r['methods']['blend']['acc'])} | "
+        m = r["methods"]
+        lines.append(f"| {n} | {r['n']} | {pct(m['auto']['iou'])} | {pct(m['union']['iou'])} | "
+                     f"{pct(m['parts']['iou'])} | {pct(m['blend']['iou'])} | {pct(m['auto']['acc'])} | "
                      f"{pct(ship[base + '/true_union']['iou'])} | {pct(ship[base + '/single_part']['iou'])} |")
-    lines += ["", "Every run, IoU of `blend` / `union` (settings: `single` trains on one identity, `six` on six, "
+    lines += ["", "Every run, IoU of `auto` / `union` (settings: `single` trains on one identity, `six` on six, "
               "`all` on the 48 known ones; the paper's Tables 2 and 3 are its single- and six-identity settings; "
               "`known` rows hold test poses of the union model's training identities, most of which a "
               "single- or six-identity localization model never saw):", "",
@@ -445,7 +520,7 @@ def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_
               "|---|" + "---:|" * len(settings)]
     for n in ROWS:
         lines.append(f"| {n} | " + " | ".join(
-            f"{pct(settings[k]['rows'][n]['methods']['blend']['iou'])} / {pct(settings[k]['rows'][n]['methods']['union']['iou'])}"
+            f"{pct(settings[k]['rows'][n]['methods']['auto']['iou'])} / {pct(settings[k]['rows'][n]['methods']['union']['iou'])}"
             for k in settings) + " |")
     lines += ["", "<!-- localize:end -->"]
     md = out_md.read_text() if out_md.exists() else ""
@@ -542,9 +617,15 @@ def main() -> None:
     ap.add_argument("--report", nargs="+", metavar="LABEL=RUN",
                     help="evaluate these runs (the first is the shipped one) instead of training")
     ap.add_argument("--export", metavar="RUN", help="write the Rust crate's model file from this run")
+    ap.add_argument("--make-extra", type=int, metavar="N", help="write N extra training regions (loc_extra.npz)")
     args = vars(ap.parse_args())
     runs = args.pop("report")
     exp = args.pop("export")
+    n_extra = args.pop("make_extra")
+    if n_extra:
+        torch.set_num_threads(args["threads"])
+        make_extra(args["data"], n_extra, seed=args["seed"] + 1)
+        return
     if exp:
         root = Path(__file__).resolve().parents[2] / "crates" / "localize" / "models"
         export(exp, args["data"], root / "localize.safetensors", root / "localize_test_vectors.json", args["union"])

@@ -35,9 +35,10 @@ pub struct LocalizeArgs {
     /// Folding order of several parts (for their union spectrum): as given, or the largest part first.
     #[arg(long, value_enum, default_value_t = parts::OrderArg::Given)]
     order: parts::OrderArg,
-    /// How several parts are localized: the mean of the next two (default); the mask of their
-    /// union spectrum (the paper); or the pointwise maximum of each part's own mask.
-    #[arg(long, value_enum, default_value_t = CombineArg::Blend)]
+    /// How several parts are localized: `union`, the mask of their union spectrum (the paper);
+    /// `parts`, the pointwise maximum of each part's own mask; `blend`, the mean of the two; `auto`,
+    /// `blend` where the two masks agree (IoU > 0.7) and `parts` where they do not.
+    #[arg(long, value_enum, default_value_t = CombineArg::Auto)]
     combine: CombineArg,
     #[command(flatten)]
     common: Common,
@@ -51,6 +52,7 @@ enum Format {
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
 enum CombineArg {
+    Auto,
     Blend,
     Union,
     Parts,
@@ -141,6 +143,7 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     let t = model.template();
     let mut loc = model.localize(&spectrum.eigenvalues, &label)?;
     let method = match args.combine {
+        CombineArg::Auto => localize::Combine::Auto,
         CombineArg::Blend => localize::Combine::Blend,
         CombineArg::Union => localize::Combine::Union,
         CombineArg::Parts => localize::Combine::Parts,

@@ -4,9 +4,11 @@
 //! - [`Combine::Union`] (the paper): the mask of the union model's spectrum U(λ1, λ2, ...).
 //! - [`Combine::Parts`]: each part's own mask, mirrored left ↔ right when that overlaps the parts
 //!   before it more, combined by the pointwise maximum.
-//! - [`Combine::Blend`] (default): the mean of the two, the union's mask mirrored to overlap the
-//!   parts'. On unions of region types seen in training the union's mask is the better one, on
-//!   unseen ones the parts'; the mean is better than the union's alone on both.
+//! - [`Combine::Blend`]: the mean of the two, the union's mask mirrored to overlap the parts'.
+//! - [`Combine::Auto`] (default): `Blend` where the union's and the parts' masks agree (IoU above
+//!   [`AGREEMENT`]: the union spectrum looks like a region the model knows), else `Parts`. On unions
+//!   of region types seen in training the union's mask is the better one, on unseen ones the parts';
+//!   `Auto` keeps most of both (`python_train/RESULTS.md`).
 
 use serde::Serialize;
 
@@ -15,9 +17,30 @@ use crate::template::Template;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Combine {
+    Auto,
     Blend,
     Union,
     Parts,
+}
+
+/// The IoU above which [`Combine::Auto`] trusts the union's mask: the training data's own rule for
+/// "the same region" (a union is seen when a training union has IoU > 0.7 with it).
+pub const AGREEMENT: f64 = 0.7;
+
+/// Area-weighted IoU of two masks (each thresholded at 0.5), as given; 1 for two empty masks.
+pub fn agreement(template: &Template, p: &[f32], q: &[f32]) -> f64 {
+    let either: f64 = p
+        .iter()
+        .zip(q)
+        .zip(&template.vertex_area)
+        .filter(|((a, b), _)| **a >= 0.5 || **b >= 0.5)
+        .map(|(_, w)| w)
+        .sum();
+    if either > 0.0 {
+        overlap(template, p, q) / either
+    } else {
+        1.0
+    }
 }
 
 /// Area (m²) that both masks cover, each thresholded at 0.5.
@@ -62,9 +85,12 @@ pub fn combine(
     match method {
         Combine::Union => union.to_vec(),
         Combine::Parts => parts(template, masks),
-        Combine::Blend => {
+        Combine::Blend | Combine::Auto => {
             let acc = parts(template, masks);
             let u = align(template, &acc, union);
+            if method == Combine::Auto && agreement(template, &u, &acc) <= AGREEMENT {
+                return acc;
+            }
             acc.iter().zip(u).map(|(a, b)| 0.5 * (a + b)).collect()
         }
     }
@@ -114,5 +140,15 @@ mod tests {
         );
         assert_eq!(combine(&t, &union, &[a.clone()], Combine::Union), union);
         assert_eq!(combine(&t, &union, &[a.clone()], Combine::Parts), a);
+        // The aligned union {0, 1} and the parts' {0} agree with IoU a0 / (a0 + a1) = 1/3 (vertex 0
+        // has one of the three triangles, vertex 1 two): Auto keeps the parts'.
+        let a01 = t.vertex_area[0] / (t.vertex_area[0] + t.vertex_area[1]);
+        assert!((a01 - 1.0 / 3.0).abs() < 1e-12);
+        assert!((agreement(&t, &align(&t, &a, &union), &a) - a01).abs() < 1e-12);
+        assert_eq!(combine(&t, &union, &[a.clone()], Combine::Auto), a);
+        // A union mask that agrees is blended.
+        let close = vec![0.9, 0.0, 0.0, 0.0, 0.0];
+        let out = combine(&t, &close, &[a.clone()], Combine::Auto);
+        assert!((out[0] - 0.95).abs() < 1e-6 && out[1] == 0.0);
     }
 }
