@@ -81,9 +81,10 @@ struct Record<'a> {
     spectrum: String,
     eigenvalues: &'a [f64],
     inputs: Vec<&'a InputRecord>,
-    /// How several parts were combined (absent for one part).
+    /// How several parts were combined (absent for one part): the method asked for, the one used
+    /// (`auto` resolves to `blend` or `parts`), and the IoU of the union's and the parts' masks.
     #[serde(skip_serializing_if = "Option::is_none")]
-    combine: Option<localize::Combine>,
+    combine: Option<CombineRecord<'a>>,
     /// Area fraction of the template with probability ≥ 0.5.
     covered_area_fraction: f64,
     template: TemplateRecord,
@@ -92,6 +93,26 @@ struct Record<'a> {
     union_model: Option<&'a union::ModelInfo>,
     /// One per template vertex, in the template's vertex order.
     probabilities: &'a [f32],
+}
+
+#[derive(Serialize)]
+struct CombineRecord<'a> {
+    method: localize::Combine,
+    #[serde(flatten)]
+    result: &'a localize::Combined,
+}
+
+/// " (how the parts were combined)" for the text summary.
+fn describe_combined(c: &localize::Combined) -> String {
+    let agreement = c
+        .agreement
+        .map(|a| format!("; union and parts masks agree at IoU {a:.2}"))
+        .unwrap_or_default();
+    match c.used {
+        localize::Combine::Union => " (the union spectrum's mask)".to_string(),
+        localize::Combine::Parts => format!(" (the parts' masks, maximum{agreement})"),
+        _ => format!(" (mean of the union's and the parts' masks{agreement})"),
+    }
 }
 
 #[derive(Serialize)]
@@ -148,13 +169,15 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         CombineArg::Union => localize::Combine::Union,
         CombineArg::Parts => localize::Combine::Parts,
     };
-    let combined = (spectra.len() > 1).then_some(method);
-    if spectra.len() > 1 && method != localize::Combine::Union {
+    let mut combined = None;
+    if spectra.len() > 1 {
         let masks = spectra
             .iter()
             .map(|s| Ok(model.localize(&s.eigenvalues, &s.label())?.probabilities))
             .collect::<Result<Vec<_>>>()?;
-        loc.probabilities = localize::combine(t, &loc.probabilities, &masks, method);
+        let c = localize::combine(t, &loc.probabilities, &masks, method);
+        loc.probabilities = c.probabilities.clone();
+        combined = Some(c);
         loc.covered_area_fraction = t.covered_fraction(&loc.probabilities);
     }
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
@@ -172,12 +195,7 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
                     "{}: {label}{} covers {:.1} % of the template ({} vertices, {:.3} m²); \
                      colour = viridis(probability)\n  model: {} ({} parameters){}",
                     out.display(),
-                    match combined {
-                        Some(localize::Combine::Blend) =>
-                            " (blend of the union's and the parts' masks)",
-                        Some(localize::Combine::Parts) => " (maximum of the parts' masks)",
-                        _ => "",
-                    },
+                    combined.as_ref().map(describe_combined).unwrap_or_default(),
                     100.0 * loc.covered_area_fraction,
                     t.vertices.len(),
                     t.area(),
@@ -195,7 +213,9 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
                 spectrum: label.clone(),
                 eigenvalues: &spectrum.eigenvalues,
                 inputs: records.iter().collect(),
-                combine: combined,
+                combine: combined
+                    .as_ref()
+                    .map(|c| CombineRecord { method, result: c }),
                 covered_area_fraction: loc.covered_area_fraction,
                 template: TemplateRecord {
                     vertices: t.vertices.len(),

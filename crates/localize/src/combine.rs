@@ -75,23 +75,40 @@ pub fn parts(template: &Template, masks: &[Vec<f32>]) -> Vec<f32> {
     acc
 }
 
+/// What [`combine`] produced: the mask, the method that made it (`Auto` resolves to `Blend` or
+/// `Parts`), and the agreement (IoU) of the union's and the parts' masks where it was measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct Combined {
+    #[serde(skip)]
+    pub probabilities: Vec<f32>,
+    pub used: Combine,
+    pub agreement: Option<f64>,
+}
+
 /// The mask of several parts by `method`, from the union spectrum's mask and each part's.
 pub fn combine(
     template: &Template,
     union: &[f32],
     masks: &[Vec<f32>],
     method: Combine,
-) -> Vec<f32> {
+) -> Combined {
+    let done = |probabilities, used, agreement| Combined {
+        probabilities,
+        used,
+        agreement,
+    };
     match method {
-        Combine::Union => union.to_vec(),
-        Combine::Parts => parts(template, masks),
+        Combine::Union => done(union.to_vec(), Combine::Union, None),
+        Combine::Parts => done(parts(template, masks), Combine::Parts, None),
         Combine::Blend | Combine::Auto => {
             let acc = parts(template, masks);
             let u = align(template, &acc, union);
-            if method == Combine::Auto && agreement(template, &u, &acc) <= AGREEMENT {
-                return acc;
+            let agree = agreement(template, &u, &acc);
+            if method == Combine::Auto && agree <= AGREEMENT {
+                return done(acc, Combine::Parts, Some(agree));
             }
-            acc.iter().zip(u).map(|(a, b)| 0.5 * (a + b)).collect()
+            let mean = acc.iter().zip(u).map(|(a, b)| 0.5 * (a + b)).collect();
+            done(mean, Combine::Blend, Some(agree))
         }
     }
 }
@@ -132,23 +149,32 @@ mod tests {
         let t = strip();
         let a = vec![1.0, 0.0, 0.0, 0.0, 0.0];
         let union = vec![0.0, 0.0, 0.8, 0.8, 0.0]; // the mirror of {0, 1}
-        let out = combine(&t, &union, &[a.clone()], Combine::Blend);
+        let out = combine(&t, &union, &[a.clone()], Combine::Blend).probabilities;
         let want = [0.9, 0.4, 0.0, 0.0, 0.0];
         assert!(
             out.iter().zip(want).all(|(o, w)| (o - w).abs() < 1e-6),
             "{out:?}"
         );
-        assert_eq!(combine(&t, &union, &[a.clone()], Combine::Union), union);
-        assert_eq!(combine(&t, &union, &[a.clone()], Combine::Parts), a);
+        assert_eq!(
+            combine(&t, &union, &[a.clone()], Combine::Union).probabilities,
+            union
+        );
+        assert_eq!(
+            combine(&t, &union, &[a.clone()], Combine::Parts).probabilities,
+            a
+        );
         // The aligned union {0, 1} and the parts' {0} agree with IoU a0 / (a0 + a1) = 1/3 (vertex 0
         // has one of the three triangles, vertex 1 two): Auto keeps the parts'.
         let a01 = t.vertex_area[0] / (t.vertex_area[0] + t.vertex_area[1]);
         assert!((a01 - 1.0 / 3.0).abs() < 1e-12);
         assert!((agreement(&t, &align(&t, &a, &union), &a) - a01).abs() < 1e-12);
-        assert_eq!(combine(&t, &union, &[a.clone()], Combine::Auto), a);
+        assert_eq!(
+            combine(&t, &union, &[a.clone()], Combine::Auto).probabilities,
+            a
+        );
         // A union mask that agrees is blended.
         let close = vec![0.9, 0.0, 0.0, 0.0, 0.0];
-        let out = combine(&t, &close, &[a.clone()], Combine::Auto);
+        let out = combine(&t, &close, &[a.clone()], Combine::Auto).probabilities;
         assert!((out[0] - 0.95).abs() < 1e-6 && out[1] == 0.0);
     }
 }

@@ -29,7 +29,7 @@ pub mod model;
 pub mod template;
 pub mod write;
 
-pub use combine::{combine, Combine};
+pub use combine::{combine, Combine, Combined};
 pub use error::LocalizeError;
 pub use model::{Localization, LocalizationModel, ModelInfo, EMBEDDED_MODEL};
 pub use template::Template;
