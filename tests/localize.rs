@@ -9,6 +9,14 @@ const PART_A: &str = "examples/localize/part_a.ply";
 const PART_B: &str = "examples/localize/part_b.ply";
 const TEMPLATE_VERTICES: usize = 13_348;
 
+/// The spectrum loader's JSON record of a written file (its vertex and face counts).
+fn loaded_back(path: &std::path::Path) -> serde_json::Value {
+    let p = path.to_str().unwrap();
+    json(ok(&specunion(&[
+        "spectrum", "--format", "json", "--bc", "neumann", "-k", "3", p,
+    ])))
+}
+
 fn example(name: &str) -> String {
     repo().join(name).display().to_string()
 }
@@ -72,16 +80,7 @@ fn ply_output_has_one_colour_per_template_vertex() {
     assert!(probs[hi] > probs[lo] + 0.5, "the mask is not flat");
     assert!(lum(hi) > lum(lo));
     // And the file is a mesh the spectrum loader reads, with the template's vertices.
-    let json = json(ok(&specunion(&[
-        "spectrum",
-        "--format",
-        "json",
-        "--bc",
-        "neumann",
-        "-k",
-        "3",
-        out.to_str().unwrap(),
-    ])));
+    let json = loaded_back(&out);
     assert_eq!(
         json["vertices"].as_u64().unwrap() as usize,
         TEMPLATE_VERTICES
@@ -121,16 +120,7 @@ fn glb_output_loads_in_gltf_with_colour_0_per_vertex() {
         "every vertex has the same colour"
     );
     // The application attribute `_PROBABILITY` is valid glTF; the mesh loader reads the file too.
-    let spec = json(ok(&specunion(&[
-        "spectrum",
-        "--format",
-        "json",
-        "--bc",
-        "neumann",
-        "-k",
-        "3",
-        out.to_str().unwrap(),
-    ])));
+    let spec = loaded_back(&out);
     assert_eq!(
         spec["vertices"].as_u64().unwrap() as usize,
         TEMPLATE_VERTICES
