@@ -4,7 +4,7 @@
 //!
 //! A [`LocalizationModel`] (trained and exported by `python_train`, `specunion_train.localize`)
 //! carries its template ([`Template`]: the anny body, 13,348 vertices) and a small MLP; the shipped
-//! one is compact: the network predicts logits on a decimated template (2,000 vertices) that reach
+//! one is compact: the network predicts logits on a decimated template (2,001 vertices) that reach
 //! every template vertex through a fixed barycentric map, 1.6 M parameters stored in f16 (under
 //! 5 MB with the template) instead of the paper's ~100 M-parameter per-vertex MLP. Accuracy of both
 //! on the union report's splits: `python_train/RESULTS.md`.
