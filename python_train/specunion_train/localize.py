@@ -4,14 +4,15 @@
 
 Input: a spectrum (k = 20, the dataset's recipe: Dirichlet, lumped mass, 1/m²), either a part's own or
 the union model's prediction for two parts. Features: log(λ_i / λ_k + 1e-4) for i < k (the shape of the
-spectrum, scale-free; λ_1 = 0 of a closed union becomes log 1e-4) and log λ_k (the absolute scale: by
-Weyl's law, −log of the area). Output: one probability per template vertex that the vertex lies in
+spectrum, scale-free; λ_1 = 0 of a closed union becomes log 1e-4) and, with `--scale-feature true`,
+log λ_k (the absolute scale: by Weyl's law, −log of the area; off by default, so that the model works in
+any unit and on bodies of any size). Output: one probability per template vertex that the vertex lies in
 the region.
 
 Models (`--model`):
-- `faithful`: the paper's MLP, 20 → 1300 → 2600 → 3900 → 5200 → n_vertices, LayerNorm, ELU, dropout
-  0.5 (for 13,348 vertices about 103 M parameters, 410 MB in f32).
-- `compact` (shipped): the same kind of MLP, 20 → 512 → 512 → 512 → n_coarse, onto a decimated
+- `faithful`: the paper's MLP, features → 1300 → 2600 → 3900 → 5200 → n_vertices, LayerNorm, ELU,
+  dropout 0.5 (for 13,348 vertices about 103 M parameters, 413 MB in f32).
+- `compact` (shipped): the same kind of MLP, the features → 512 → 512 → 512 → n_coarse, onto a decimated
   template (quadric edge collapse to `coarse` vertices), whose logits reach the full template through a
   fixed map: every template vertex takes the barycentric combination of the closest point on the coarse
   mesh. About 1.5 M parameters, 3.5 MB as f16 with the template.
