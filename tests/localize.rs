@@ -214,6 +214,24 @@ fn bad_requests_are_clear_errors_and_nothing_is_overwritten() {
         "{}",
         stderr(&bad_model)
     );
+    // A spectrum JSON of another recipe is refused, not localized.
+    let neumann = dir.join("neumann.json");
+    let spectrum = specunion(&[
+        "spectrum",
+        "--format",
+        "json",
+        "--bc",
+        "neumann",
+        &example(PART_A),
+    ]);
+    std::fs::write(&neumann, &ok(&spectrum).stdout).unwrap();
+    let wrong = specunion(&["localize", "--format", "json", neumann.to_str().unwrap()]);
+    assert!(!wrong.status.success());
+    assert!(
+        stderr(&wrong).contains("neumann.json"),
+        "{}",
+        stderr(&wrong)
+    );
     let missing = specunion(&["localize", "--format", "json", "no/such/part.ply"]);
     assert!(!missing.status.success());
     assert!(stderr(&missing).contains("no/such/part.ply"));
