@@ -54,6 +54,11 @@ def face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
 
 
+def lumped_mass(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Per vertex a third of the area of every incident triangle (the lumped FEM mass), units²."""
+    return np.bincount(f.ravel(), weights=np.repeat(face_areas(v, f) / 3.0, 3), minlength=len(v))
+
+
 @dataclass
 class Template:
     """The body component of anny's mesh: `faces` index `rest` (default phenotype, rest pose)."""

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import masks as M
-from .bodies import AnnyBodies, IntersectionChecker, pose_ok, sample_phenotype, sample_pose
+from .bodies import AnnyBodies, IntersectionChecker, lumped_mass, pose_ok, sample_phenotype, sample_pose
 from .spectra import Recipe, SpectrumCache, find_binary, ply_bytes, submesh
 
 SPLITS = ["train", "test_a/known", "test_a/unknown", "test_b/known", "test_b/unknown"]
@@ -282,11 +282,7 @@ def template_basis(cfg: DataConfig, v: np.ndarray, f: np.ndarray, out: Path) -> 
             subprocess.run([str(find_binary()), "spectrum", "-k", str(cfg.n_basis), "--bc", "neumann",
                             "--format", "json", "--vectors", str(path), str(mesh)],
                            check=True, capture_output=True)
-    basis = np.load(path)
-    area = M.face_areas(v, f)
-    mass = np.zeros(len(v))
-    np.add.at(mass, f.ravel(), np.repeat(area / 3.0, 3))
-    return basis, mass
+    return np.load(path), lumped_mass(v, f)
 
 
 def make_layout(cfg: DataConfig, g: M.Geometry, tpl, out: Path) -> tuple[list[PairType], dict[str, list[int]],

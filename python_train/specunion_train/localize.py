@@ -41,6 +41,7 @@ import scipy.sparse as sp
 import torch
 from torch import nn
 
+from .bodies import face_areas, lumped_mass
 from .data import load_masks, load_split
 from .evaluate import ROWS, predict
 from .train import load_model
@@ -88,21 +89,16 @@ class Template:
         with np.load(Path(data) / "masks.npz") as z:
             rest, faces = z["template/rest"], z["template/faces"]
             vsym, fsym = z["template/vertex_sym"], z["template/face_sym"]
-        area = face_areas(rest, faces)
         rows = faces.ravel()
         cols = np.repeat(np.arange(len(faces)), 3)
-        w = np.repeat(area / 3.0, 3)
-        vertex_area = np.bincount(rows, weights=w, minlength=len(rest))
+        w = np.repeat(face_areas(rest, faces) / 3.0, 3)
+        vertex_area = lumped_mass(rest, faces)
         f2v = sp.csr_matrix((w / vertex_area[rows], (rows, cols)), shape=(len(rest), len(faces)))
         return Template(rest, faces, vsym, fsym, vertex_area, f2v)
 
     def targets(self, face_masks: np.ndarray) -> np.ndarray:
         """(n_masks, n) the covered fraction of each vertex's incident area."""
         return np.asarray((self.face_to_vertex @ face_masks.T.astype(np.float64)).T, dtype=np.float32)
-
-
-def face_areas(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    return 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
 
 
 def closest_on_mesh(points: np.ndarray, v: np.ndarray, f: np.ndarray, candidates: int = 12) -> tuple[np.ndarray, np.ndarray]:

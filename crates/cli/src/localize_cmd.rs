@@ -153,16 +153,9 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     let pool = thread_pool(args.common.jobs)?;
     let options = args.common.mesh_options();
     let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
-    if let Some(s) = spectra.iter().find(|s| s.recipe != recipe) {
-        bail!(
-            "{}: a spectrum computed with {:?}; the localization model takes {recipe:?} \
-             (specunion spectrum -k {} --bc {} --mass {} --format json MESH)",
-            s.label(),
-            s.recipe,
-            recipe.k,
-            recipe.bc.name(),
-            recipe.mass.name()
-        );
+    for s in &spectra {
+        union::check_recipe(&recipe, &s.recipe)
+            .map_err(|e| anyhow::anyhow!("{}: {e} (the localization model's recipe)", s.label()))?;
     }
     let spectrum = match &union_model {
         None => spectra[0].clone(),

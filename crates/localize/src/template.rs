@@ -17,15 +17,8 @@ impl Template {
     pub fn new(vertices: Vec<[f32; 3]>, faces: Vec<[u32; 3]>, vertex_mirror: Vec<u32>) -> Self {
         let mut vertex_area = vec![0.0f64; vertices.len()];
         for f in &faces {
-            let p = f.map(|i| vertices[i as usize].map(f64::from));
-            let e1 = [p[1][0] - p[0][0], p[1][1] - p[0][1], p[1][2] - p[0][2]];
-            let e2 = [p[2][0] - p[0][0], p[2][1] - p[0][1], p[2][2] - p[0][2]];
-            let n = [
-                e1[1] * e2[2] - e1[2] * e2[1],
-                e1[2] * e2[0] - e1[0] * e2[2],
-                e1[0] * e2[1] - e1[1] * e2[0],
-            ];
-            let third = 0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() / 3.0;
+            let corners = f.map(|i| vertices[i as usize].map(f64::from));
+            let third = spectrum::mesh::triangle_area(&corners, &[0, 1, 2]) / 3.0;
             for &i in f {
                 vertex_area[i as usize] += third;
             }

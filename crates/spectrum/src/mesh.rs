@@ -298,7 +298,7 @@ pub(crate) fn component_count(vertices: usize, triangles: &[[usize; 3]]) -> usiz
 }
 
 /// Area of triangle `t`, `|(p1 - p0) × (p2 - p0)| / 2`.
-pub(crate) fn triangle_area(positions: &[[f64; 3]], t: &[usize; 3]) -> f64 {
+pub fn triangle_area(positions: &[[f64; 3]], t: &[usize; 3]) -> f64 {
     0.5 * norm(cross(
         sub(positions[t[1]], positions[t[0]]),
         sub(positions[t[2]], positions[t[0]]),

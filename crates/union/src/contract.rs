@@ -117,49 +117,7 @@ impl Contract {
 
     /// Refuses a spectrum computed with another recipe, naming the flags that would match.
     pub fn check(&self, found: &Recipe) -> Result<(), RecipeMismatch> {
-        let want = &self.recipe;
-        if want == found {
-            return Ok(());
-        }
-        let mut differences = Vec::new();
-        let mut flags = Vec::new();
-        if want.k != found.k {
-            differences.push(format!("k = {} (the model takes k = {})", found.k, want.k));
-            flags.push(format!("-k {}", want.k));
-        }
-        if want.bc != found.bc {
-            differences.push(format!(
-                "{} boundary (the model expects {})",
-                found.bc.name(),
-                want.bc.name()
-            ));
-            flags.push(format!("--bc {}", want.bc.name()));
-        }
-        if want.mass != found.mass {
-            differences.push(format!(
-                "{} mass (the model expects {})",
-                found.mass.name(),
-                want.mass.name()
-            ));
-            flags.push(format!("--mass {}", want.mass.name()));
-        }
-        if want.laplacian != found.laplacian {
-            differences.push(format!(
-                "the {} Laplacian (the model expects {})",
-                found.laplacian.name(),
-                want.laplacian.name()
-            ));
-            flags.push(match want.laplacian {
-                LaplacianKind::PointCloud => "--points".to_owned(),
-                other => format!("--laplacian {} (a mesh, without --points)", other.name()),
-            });
-        }
-        Err(RecipeMismatch {
-            expected: *want,
-            found: *found,
-            differences: differences.join(", "),
-            flags: flags.join(" "),
-        })
+        check_recipe(&self.recipe, found)
     }
 
     /// The `specunion spectrum` flags that produce this contract's recipe.
@@ -172,6 +130,53 @@ impl Contract {
         }
         flags
     }
+}
+
+/// Refuses a spectrum computed with `found` where `want` is needed (any model with a fixed
+/// recipe: the union model's contract, the localization model), naming the flags that would match.
+pub fn check_recipe(want: &Recipe, found: &Recipe) -> Result<(), RecipeMismatch> {
+    if want == found {
+        return Ok(());
+    }
+    let mut differences = Vec::new();
+    let mut flags = Vec::new();
+    if want.k != found.k {
+        differences.push(format!("k = {} (the model takes k = {})", found.k, want.k));
+        flags.push(format!("-k {}", want.k));
+    }
+    if want.bc != found.bc {
+        differences.push(format!(
+            "{} boundary (the model expects {})",
+            found.bc.name(),
+            want.bc.name()
+        ));
+        flags.push(format!("--bc {}", want.bc.name()));
+    }
+    if want.mass != found.mass {
+        differences.push(format!(
+            "{} mass (the model expects {})",
+            found.mass.name(),
+            want.mass.name()
+        ));
+        flags.push(format!("--mass {}", want.mass.name()));
+    }
+    if want.laplacian != found.laplacian {
+        differences.push(format!(
+            "the {} Laplacian (the model expects {})",
+            found.laplacian.name(),
+            want.laplacian.name()
+        ));
+        flags.push(match want.laplacian {
+            LaplacianKind::PointCloud => "--points".to_owned(),
+            other => format!("--laplacian {} (a mesh, without --points)", other.name()),
+        });
+    }
+    Err(RecipeMismatch {
+        expected: *want,
+        found: *found,
+        differences: differences.join(", "),
+        flags: flags.join(" "),
+    })
 }
 
 /// A spectrum whose recipe is not the model's.
