@@ -22,7 +22,7 @@ import json
 import subprocess
 import tempfile
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +48,12 @@ class DataConfig:
     n_test_a_types: int = 20
     pairs_per_train_body: int = 10
     pairs_per_test_body: int = 2
+    # Extra training pair types (scenario 2, drawn from their own stream after everything above, so the
+    # test rows stay the same): candidates drawn, and samples per training body from the survivors.
+    # TEST B's exclusion keeps few small unions in the main draw (5.8 % of training rows have a union
+    # under 65 % of the body; every TEST B union is), and a model cannot learn unions it never sees.
+    n_extra_types: int = 8000
+    extra_pairs_per_train_body: int = 10
     p_augment: float = 0.5
     n_triples: int = 100
     n_basis: int = 40
@@ -59,7 +65,7 @@ class DataConfig:
 def small_config(out: str = "data/small", seed: int = 0) -> DataConfig:
     return DataConfig(out=out, seed=seed, n_identities=10, n_unknown=3, n_poses=6, n_test_poses=2,
                       n_pair_types=80, n_test_b_types=10, n_test_a_types=6, pairs_per_train_body=6,
-                      n_triples=20)
+                      n_triples=20, n_extra_types=200, extra_pairs_per_train_body=3)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -212,35 +218,61 @@ def augment(g: M.Geometry, t: PairType, basis: np.ndarray, mass: np.ndarray,
     return a, b
 
 
+def draw_samples(cfg: DataConfig, g: M.Geometry, types: list[PairType], name: str, idents, poses,
+                 pool: list[int], per_body: int, aug: bool, basis: np.ndarray, mass: np.ndarray,
+                 rng: np.random.Generator) -> list[Sample]:
+    """`per_body` distinct pair types from `pool` on every (identity, pose); training ones augmented."""
+    out: list[Sample] = []
+    for i in idents:
+        for p in poses:
+            for t in rng.choice(pool, size=min(per_body, len(pool)), replace=False):
+                t = int(t)
+                a, b, did = types[t].a, types[t].b, False
+                if aug and rng.random() < cfg.p_augment:
+                    res = augment(g, types[t], basis, mass, rng)
+                    if res is not None:
+                        (a, b), did = res, True
+                out.append(Sample(name, int(i), int(p), t, a, b, did))
+    return out
+
+
+def identity_sets(cfg: DataConfig) -> tuple[list[int], list[int]]:
+    """(known, unknown) identities: the last n_unknown are never seen in training."""
+    return (list(range(cfg.n_identities - cfg.n_unknown)),
+            list(range(cfg.n_identities - cfg.n_unknown, cfg.n_identities)))
+
+
 def make_samples(cfg: DataConfig, g: M.Geometry, types: list[PairType], split: dict[str, list[int]],
                  basis: np.ndarray, mass: np.ndarray, rng: np.random.Generator) -> list[Sample]:
-    ids = np.arange(cfg.n_identities)
-    unknown = set(ids[cfg.n_identities - cfg.n_unknown:].tolist())
-    known = [i for i in ids if i not in unknown]
+    known, unknown = identity_sets(cfg)
     train_poses = list(range(cfg.n_poses - cfg.n_test_poses))
     test_poses = list(range(cfg.n_poses - cfg.n_test_poses, cfg.n_poses))
     all_poses = list(range(cfg.n_poses))
-    out: list[Sample] = []
 
-    def draw(name: str, idents, poses, pool: list[int], per_body: int, aug: bool) -> None:
-        for i in idents:
-            for p in poses:
-                for t in rng.choice(pool, size=min(per_body, len(pool)), replace=False):
-                    t = int(t)
-                    a, b, did = types[t].a, types[t].b, False
-                    if aug and rng.random() < cfg.p_augment:
-                        res = augment(g, types[t], basis, mass, rng)
-                        if res is not None:
-                            (a, b), did = res, True
-                    out.append(Sample(name, int(i), int(p), t, a, b, did))
+    def draw(name: str, idents, poses, pool: list[int], per_body: int, aug: bool) -> list[Sample]:
+        return draw_samples(cfg, g, types, name, idents, poses, pool, per_body, aug, basis, mass, rng)
 
-    draw("train", known, train_poses, split["train"], cfg.pairs_per_train_body, True)
     seen_or_held = split["train"] + split["test_a"]
-    draw("test_a/known", known, test_poses, seen_or_held, cfg.pairs_per_test_body, False)
-    draw("test_a/unknown", sorted(unknown), all_poses, seen_or_held, cfg.pairs_per_test_body, False)
-    draw("test_b/known", known, test_poses, split["test_b"], cfg.pairs_per_test_body, False)
-    draw("test_b/unknown", sorted(unknown), all_poses, split["test_b"], cfg.pairs_per_test_body, False)
-    return out
+    return (draw("train", known, train_poses, split["train"], cfg.pairs_per_train_body, True)
+            + draw("test_a/known", known, test_poses, seen_or_held, cfg.pairs_per_test_body, False)
+            + draw("test_a/unknown", unknown, all_poses, seen_or_held, cfg.pairs_per_test_body, False)
+            + draw("test_b/known", known, test_poses, split["test_b"], cfg.pairs_per_test_body, False)
+            + draw("test_b/unknown", unknown, all_poses, split["test_b"], cfg.pairs_per_test_body, False))
+
+
+def make_extra_types(cfg: DataConfig, g: M.Geometry, test_b: list[PairType],
+                     rng: np.random.Generator) -> list[PairType]:
+    """Scenario-2 training types from `n_extra_types` candidates: those whose union has IoU ≤ 0.7 with
+    every TEST B union and its mirror (a mirrored region has the same spectrum), TEST B's own rule."""
+    candidates = make_pair_types(replace(cfg, n_pair_types=cfg.n_extra_types, p_scenario1=0.0), g, rng)
+    if not candidates:
+        return []
+    avoid = np.stack([t.u for t in test_b])
+    avoid = np.concatenate([avoid, np.stack([M.mirror(g, m) for m in avoid])]).astype(np.float64)
+    u = np.stack([t.u for t in candidates]).astype(np.float64)
+    inter = (u * g.areas) @ avoid.T
+    iou = inter / ((u @ g.areas)[:, None] + (avoid @ g.areas)[None, :] - inter)
+    return [t for t, worst in zip(candidates, iou.max(axis=1)) if worst <= 0.7]
 
 
 def make_triples(cfg: DataConfig, g: M.Geometry, rng: np.random.Generator) -> list[tuple[int, int, np.ndarray, ...]]:
@@ -295,6 +327,16 @@ def make_layout(cfg: DataConfig, g: M.Geometry, tpl, out: Path) -> tuple[list[Pa
     split = split_pair_types(cfg, g, types, rng)
     samples = make_samples(cfg, g, types, split, basis, mass, rng)
     triples = make_triples(cfg, g, rng)
+    if cfg.n_extra_types and cfg.extra_pairs_per_train_body:
+        extra_rng = np.random.default_rng([cfg.seed, 2])
+        extra = make_extra_types(cfg, g, [types[i] for i in split["test_b"]], extra_rng)
+        ids = list(range(len(types), len(types) + len(extra)))
+        types = types + extra
+        split["train"] = split["train"] + ids
+        split["train_extra"] = ids
+        known, _ = identity_sets(cfg)
+        samples += draw_samples(cfg, g, types, "train", known, range(cfg.n_poses - cfg.n_test_poses), ids,
+                                cfg.extra_pairs_per_train_body, True, basis, mass, extra_rng)
     return types, split, samples, triples
 
 
