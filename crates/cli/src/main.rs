@@ -7,6 +7,7 @@ mod chain_cmd;
 mod common;
 mod index_cmd;
 mod inputs;
+mod lists;
 mod localize_cmd;
 mod output;
 mod parts;

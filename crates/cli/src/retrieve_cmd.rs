@@ -1,26 +1,35 @@
 //! `specunion retrieve`: the indexed shapes nearest to a query, where the query is one shape
 //! (plain ShapeDNA) or the union of two or more partial views folded by the union model.
 
-use std::path::PathBuf;
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use retrieve::{Match, Query, ShapeIndex, Signature};
+use rayon::prelude::*;
+use retrieve::{Match, Query, SearchResult, ShapeIndex, Signature};
 use serde::Serialize;
 use spectrum::Recipe;
 
-use crate::common::{thread_pool, Common};
+use crate::common::{progress_bar, thread_pool, Common};
+use crate::lists::{self, Arity};
 use crate::output::Sink;
-use crate::parts::{self, InputRecord};
+use crate::parts::{self, InputRecord, MeshOptions};
 use crate::union_cmd::{describe_model, Format};
 
 #[derive(Args)]
 pub struct RetrieveArgs {
     /// The query. One part (a mesh or a spectrum JSON file): its own spectrum. Two or more
     /// (partial views of one shape): their union, U(...U(U(λ1, λ2), λ3)..., λm), by the model.
-    #[arg(required = true, value_name = "PART")]
+    #[arg(required_unless_present = "queries", conflicts_with = "queries", value_name = "PART")]
     parts: Vec<PathBuf>,
+    /// Many queries: a CSV file (one query per row: one or more part paths; a header row is
+    /// skipped) or JSONL ({"parts": [PATH, ...]} per line). Relative paths are relative to the
+    /// list's folder. Writes one JSON line per query, in the list's order (`--format` json's object,
+    /// or {"parts", "error"} for a query that failed); the others still finish.
+    #[arg(long, value_name = "FILE")]
+    queries: Option<PathBuf>,
     /// The index file (`specunion index add`).
     #[arg(long, value_name = "DB")]
     db: PathBuf,
@@ -83,35 +92,61 @@ struct Output<'a> {
     matches: &'a [Match],
 }
 
-pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
-    // The index first: a bad file fails before any spectrum is computed.
-    let mut index = ShapeIndex::open(&args.db)?;
-    let pool = thread_pool(args.common.jobs)?;
-    let options = args.common.mesh_options();
-    let wanted = args.eigenvalues.map(|n| n as usize);
+/// A query answered: the spectrum searched with and what the index returned.
+struct Answer {
+    query: union::Spectrum,
+    /// The query's area (one part; a union's is unknown).
+    area: Option<f64>,
+    compared: usize,
+    found: SearchResult,
+}
 
-    let mut model = None;
-    let recipe = if args.parts.len() == 1 {
-        Recipe {
-            k: wanted.unwrap_or(retrieve::DEFAULT_WIDTH),
-            ..Recipe::default()
+impl Answer {
+    fn output<'a>(
+        &'a self,
+        records: &'a [InputRecord],
+        model: Option<&'a union::UnionModel>,
+    ) -> Output<'a> {
+        Output {
+            query: QueryRecord {
+                source: if model.is_some() { "union" } else { "shape" },
+                label: self.query.label(),
+                eigenvalues: &self.query.eigenvalues,
+                recipe: self.query.recipe,
+                area: self.area,
+                parts: records,
+                model: model.map(|m| m.info()),
+            },
+            signature: self.found.signature,
+            compared: self.compared,
+            searched: self.found.searched,
+            matches: &self.found.matches,
         }
-    } else {
-        let m = parts::model(&args.model, args.common.quiet)?;
-        let r = m.contract().recipe;
-        model = Some(m);
-        r
-    };
-    let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
-    let (query, area) = match &model {
-        None => {
-            let area = records[0].area;
-            (spectra[0].clone(), area)
-        }
-        Some(m) => {
-            let chain = pool.install(|| union::chain(m, &spectra, union::Order::Given))?;
-            (chain.union, None)
-        }
+    }
+}
+
+/// The recipe of a one-part query: `wanted` eigenvalues (default 20), the default recipe.
+fn single_recipe(wanted: Option<usize>) -> Recipe {
+    Recipe {
+        k: wanted.unwrap_or(retrieve::DEFAULT_WIDTH),
+        ..Recipe::default()
+    }
+}
+
+/// Searches with one part's spectrum, or with the union of several folded by `model`.
+fn answer(
+    index: &mut ShapeIndex,
+    model: Option<&union::UnionModel>,
+    spectra: &[union::Spectrum],
+    records: &[InputRecord],
+    wanted: Option<usize>,
+    signature: Signature,
+    top: usize,
+) -> Result<Answer> {
+    let (query, area) = match model {
+        _ if spectra.len() == 1 => (spectra[0].clone(), records[0].area),
+        None => bail!("{} parts need the union model", spectra.len()),
+        Some(m) => (union::chain(m, spectra, union::Order::Given)?.union, None),
     };
     let n = wanted.unwrap_or(query.eigenvalues.len());
     if n > query.eigenvalues.len() {
@@ -121,11 +156,6 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
             query.label()
         );
     }
-    let signature = match args.signature {
-        SignatureArg::Log => Signature::Log,
-        SignatureArg::Area => Signature::Area,
-        SignatureArg::Auto | SignatureArg::Raw => Signature::Raw,
-    };
     let found = index.search(
         &Query {
             eigenvalues: &query.eigenvalues[..n],
@@ -133,28 +163,58 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
             area,
             signature,
         },
-        args.top as usize,
+        top,
     )?;
+    Ok(Answer {
+        query,
+        area,
+        compared: n,
+        found,
+    })
+}
+
+pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
+    // The index first: a bad file fails before any spectrum is computed.
+    let mut index = ShapeIndex::open(&args.db)?;
+    let pool = thread_pool(args.common.jobs)?;
+    let options = args.common.mesh_options();
+    let wanted = args.eigenvalues.map(|n| n as usize);
+    let signature = match args.signature {
+        SignatureArg::Log => Signature::Log,
+        SignatureArg::Area => Signature::Area,
+        SignatureArg::Auto | SignatureArg::Raw => Signature::Raw,
+    };
+    if let Some(list) = &args.queries {
+        return run_queries(list, &mut index, &pool, &options, wanted, signature, &args);
+    }
+
+    let model = match args.parts.len() {
+        1 => None,
+        _ => Some(parts::model(&args.model, args.common.quiet)?),
+    };
+    let recipe = match &model {
+        None => single_recipe(wanted),
+        Some(m) => m.contract().recipe,
+    };
+    let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
+    let answered = pool.install(|| {
+        answer(
+            &mut index,
+            model.as_ref(),
+            &spectra,
+            &records,
+            wanted,
+            signature,
+            args.top as usize,
+        )
+    })?;
+    let found = &answered.found;
+    let (query, n) = (&answered.query, answered.compared);
 
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let text = match args.format {
         Format::Json => {
-            let record = Output {
-                query: QueryRecord {
-                    source: if model.is_some() { "union" } else { "shape" },
-                    label: query.label(),
-                    eigenvalues: &query.eigenvalues,
-                    recipe: query.recipe,
-                    area,
-                    parts: &records,
-                    model: model.as_ref().map(|m| m.info()),
-                },
-                signature,
-                compared: n,
-                searched: found.searched,
-                matches: &found.matches,
-            };
-            serde_json::to_string_pretty(&record)? + "\n"
+            serde_json::to_string_pretty(&answered.output(&records, model.as_ref()))? + "\n"
         }
         Format::Text => {
             let mut out = format!(
@@ -165,7 +225,7 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
                     .map(|m| format!("\n  model: {}", describe_model(m.info())))
                     .unwrap_or_default(),
                 n,
-                signature.name(),
+                found.signature.name(),
                 found.searched
             );
             out.push_str(&format!(
@@ -187,5 +247,99 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
     };
     sink.write(&text)?;
     sink.finish()?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// One query's line in `--queries` output.
+#[derive(Serialize)]
+struct FailedLine {
+    parts: Vec<String>,
+    error: String,
+}
+
+/// `--queries`: every distinct part loaded once (in parallel), then each query answered in the
+/// list's order; a query whose part or search fails gets an error line and the rest go on.
+fn run_queries(
+    list: &Path,
+    index: &mut ShapeIndex,
+    pool: &rayon::ThreadPool,
+    options: &MeshOptions,
+    wanted: Option<usize>,
+    signature: Signature,
+    args: &RetrieveArgs,
+) -> Result<ExitCode> {
+    let queries = lists::read_groups(list, "query list", Arity::AtLeast(1))?;
+    let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
+    let model = match queries.iter().any(|q| q.len() > 1) {
+        true => Some(parts::model(&args.model, args.common.quiet)?),
+        false => None,
+    };
+    // A part's spectrum by the recipe of the queries it is in: one part alone, or the model's.
+    let recipe_of = |q: &[PathBuf]| match (&model, q.len()) {
+        (Some(m), n) if n > 1 => m.contract().recipe,
+        _ => single_recipe(wanted),
+    };
+    let mut needed: Vec<(&PathBuf, Recipe)> = queries
+        .iter()
+        .flat_map(|q| q.iter().map(move |p| (p, recipe_of(q))))
+        .collect();
+    let mut seen = HashSet::new();
+    needed.retain(|key| seen.insert(*key));
+    let bar = progress_bar(needed.len(), "spectra", args.common.quiet);
+    let loaded: Vec<Result<(union::Spectrum, InputRecord), String>> = pool.install(|| {
+        needed
+            .par_iter()
+            .map(|(p, recipe)| {
+                let r = parts::load(p, recipe, options);
+                if let Err(e) = &r {
+                    bar.suspend(|| eprintln!("error: {}", crate::describe(e)));
+                }
+                bar.inc(1);
+                r.map_err(|e| crate::describe(&e))
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let by_key: HashMap<(&PathBuf, Recipe), &Result<(union::Spectrum, InputRecord), String>> =
+        needed.iter().copied().zip(loaded.iter()).collect();
+
+    let bar = progress_bar(queries.len(), "queries", args.common.quiet);
+    let mut failed = 0;
+    for q in &queries {
+        let recipe = recipe_of(q);
+        let parts: Result<Vec<&(union::Spectrum, InputRecord)>, String> = q
+            .iter()
+            .map(|p| by_key[&(p, recipe)].as_ref().map_err(Clone::clone))
+            .collect();
+        let result = parts.and_then(|parts| {
+            let spectra: Vec<union::Spectrum> = parts.iter().map(|(s, _)| s.clone()).collect();
+            let records: Vec<InputRecord> = parts.iter().map(|(_, r)| r.clone()).collect();
+            let model = model.as_ref().filter(|_| q.len() > 1);
+            pool.install(|| {
+                answer(index, model, &spectra, &records, wanted, signature, args.top as usize)
+            })
+            .and_then(|a| Ok(serde_json::to_string(&a.output(&records, model))?))
+            .map_err(|e| crate::describe(&e))
+        });
+        let line = match result {
+            Ok(line) => line,
+            Err(error) => {
+                failed += 1;
+                bar.suspend(|| eprintln!("error: {error}"));
+                serde_json::to_string(&FailedLine {
+                    parts: q.iter().map(|p| p.display().to_string()).collect(),
+                    error,
+                })?
+            }
+        };
+        bar.suspend(|| sink.write(&(line + "\n")))?;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    sink.finish()?;
+    if failed > 0 {
+        eprintln!("{failed} of {} queries failed", queries.len());
+        return Ok(ExitCode::from(1));
+    }
     Ok(ExitCode::SUCCESS)
 }

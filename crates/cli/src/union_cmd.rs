@@ -4,12 +4,13 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{bail, Context, Result};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
 use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::common::{progress_bar, thread_pool, Common};
+use crate::lists::{self, Arity};
 use crate::output::Sink;
 use crate::parts::{self, InputRecord, MeshOptions};
 
@@ -117,84 +118,6 @@ pub fn describe_model(info: &union::ModelInfo) -> String {
     )
 }
 
-/// Reads a pairs list: CSV (two columns; a first row neither of whose fields is an existing file
-/// is a header) or JSONL (`{"a": PATH, "b": PATH}`); paths relative to the list's folder.
-fn read_pairs(list: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
-    let text = std::fs::read_to_string(list)
-        .with_context(|| format!("{}: cannot read the pairs list", list.display()))?;
-    let base = list.parent().unwrap_or(Path::new("."));
-    let resolve = |p: &str| {
-        let p = Path::new(p.trim());
-        if p.is_absolute() {
-            p.to_owned()
-        } else {
-            base.join(p)
-        }
-    };
-    let jsonl = list
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("jsonl"))
-        || text.trim_start().starts_with('{');
-    let mut pairs = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let at = || format!("{}:{}", list.display(), n + 1);
-        if jsonl {
-            let v: serde_json::Value =
-                serde_json::from_str(line).with_context(|| format!("{}: not JSON", at()))?;
-            let field = |k: &str| {
-                v.get(k)
-                    .and_then(|x| x.as_str())
-                    .map(str::to_owned)
-                    .with_context(|| format!("{}: needs a string field \"{k}\"", at()))
-            };
-            pairs.push((resolve(&field("a")?), resolve(&field("b")?)));
-        } else {
-            let fields: Vec<String> = csv_fields(line);
-            if fields.len() != 2 {
-                bail!("{}: {} fields, expected two paths", at(), fields.len());
-            }
-            let (a, b) = (resolve(&fields[0]), resolve(&fields[1]));
-            if pairs.is_empty() && n == first_row(&text) && !a.exists() && !b.exists() {
-                continue; // a header
-            }
-            pairs.push((a, b));
-        }
-    }
-    if pairs.is_empty() {
-        bail!("{}: no pairs in the list", list.display());
-    }
-    Ok(pairs)
-}
-
-fn first_row(text: &str) -> usize {
-    text.lines()
-        .position(|l| !l.trim().is_empty() && !l.trim().starts_with('#'))
-        .unwrap_or(0)
-}
-
-/// Splits one CSV row (RFC 4180 quotes).
-fn csv_fields(line: &str) -> Vec<String> {
-    let mut fields = vec![String::new()];
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '"' if quoted && chars.peek() == Some(&'"') => {
-                chars.next();
-                fields.last_mut().unwrap().push('"');
-            }
-            '"' => quoted = !quoted,
-            ',' if !quoted => fields.push(String::new()),
-            c => fields.last_mut().unwrap().push(c),
-        }
-    }
-    fields.into_iter().map(|f| f.trim().to_owned()).collect()
-}
-
 /// One pair's line in `--pairs` output.
 #[derive(Serialize)]
 #[serde(untagged)]
@@ -219,7 +142,13 @@ fn run_pairs(
     options: &MeshOptions,
     args: &UnionArgs,
 ) -> Result<ExitCode> {
-    let pairs = read_pairs(list)?;
+    let pairs: Vec<(PathBuf, PathBuf)> = lists::read_groups(list, "pairs list", Arity::Exactly(2))?
+        .into_iter()
+        .map(|mut g| {
+            let b = g.pop().expect("two paths");
+            (g.pop().expect("two paths"), b)
+        })
+        .collect();
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let recipe = model.contract().recipe;
     // Each distinct input once, in parallel.
@@ -306,18 +235,4 @@ fn run_pairs(
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::csv_fields;
-
-    #[test]
-    fn csv_rows_split_with_quotes() {
-        assert_eq!(csv_fields("a.obj, b.obj"), ["a.obj", "b.obj"]);
-        assert_eq!(
-            csv_fields("\"x,1.obj\",\"y\"\"2.obj\""),
-            ["x,1.obj", "y\"2.obj"]
-        );
-    }
 }
