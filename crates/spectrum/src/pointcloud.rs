@@ -37,12 +37,19 @@
 //!
 //! **Boundary** (for Dirichlet): a point is on the boundary when its fan does not close, which we
 //! decide from the same tangent-plane angles: the neighbours leave an empty angular sector wider than
-//! [`BOUNDARY_GAP`] (120°). On a straight or convex rim the gap is ≥ 180°; one row inside a rim
-//! sampled at spacing h, a point at distance d sees a gap of about `2 atan(h / 2d)`, above 120° only
-//! for `d < 0.29 h`. Failure modes: interior points next to a hole or a sampling gap wider than the
-//! neighbourhood are (rightly or not) boundary; a rim folded or pinched inside one neighbourhood, two
-//! sheets closer than the neighbourhood radius, and very uneven sampling (a random cloud's interior
-//! has a gap > 120° at about 1 point in 4000 for k = 30) give wrong labels.
+//! [`BOUNDARY_GAP`] (150°), and at least two of its [`CHAIN_NEIGHBORS`] nearest neighbours are
+//! boundary points too (two passes): a boundary is a curve through the point, so isolated flags
+//! (an interior sampling gap, a fold seen by one point) are dropped. On a straight or convex rim the
+//! gap is ≥ 180°; one row inside a rim sampled at spacing h, a point at distance d sees a gap of
+//! about `2 atan(h / 2d)`, above 150° only for `d < 0.13 h`. Both constants were chosen on parts of
+//! the training bodies (`python_train`), against the mesh's exact Dirichlet spectrum: mean relative
+//! error of the 20 eigenvalues 42 % (the mesh's vertices as the cloud) and 52 % (uniform random
+//! samples) with a 120° gap alone, 20 % and 25 % with both rules; with the exact boundary the cloud
+//! Laplacian is within 4 %, so the labels are what is left. Failure modes: interior points next to
+//! a hole or a sampling gap wider than the neighbourhood are (rightly or not) boundary; a rim folded
+//! or pinched inside one neighbourhood, two sheets closer than the neighbourhood radius (lips,
+//! eyelids and ears on a body), concave rims sharper than 30° and very uneven sampling give wrong
+//! labels.
 
 use std::num::NonZero;
 
@@ -53,8 +60,12 @@ use crate::intrinsic::tangent_basis;
 use crate::mesh::{dot, sub, DisjointSets};
 use crate::tufted::{tufted_laplacian, TuftedError};
 
-/// The empty angular sector, in radians, beyond which a point is on the boundary (2π/3).
-pub const BOUNDARY_GAP: f64 = 2.0 * std::f64::consts::FRAC_PI_3;
+/// The empty angular sector, in radians, beyond which a point may be on the boundary (5π/6, 150°).
+pub const BOUNDARY_GAP: f64 = 5.0 * std::f64::consts::FRAC_PI_6;
+
+/// A boundary point keeps its label when at least two of this many nearest neighbours are boundary
+/// points as well (see the module documentation).
+pub const CHAIN_NEIGHBORS: usize = 8;
 
 /// How the point-cloud Laplacian is built.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -310,9 +321,9 @@ pub fn local_fans(
     };
     let mut triangles: Vec<[usize; 3]> =
         Vec::with_capacity(fans.iter().map(|f| f.pairs.len()).sum());
-    let mut on_boundary = Vec::with_capacity(n);
+    let mut open = Vec::with_capacity(n);
     for (i, f) in fans.iter().enumerate() {
-        on_boundary.push(f.open);
+        open.push(f.open);
         for &[a, b] in &f.pairs {
             triangles.push([i, a, b]);
         }
@@ -320,11 +331,31 @@ pub fn local_fans(
     if triangles.is_empty() {
         return Err(PointCloudError::NoSurface { points: n });
     }
+    let on_boundary = boundary_chains(open, &neighbors, k);
     Ok(LocalFans {
         triangles,
         on_boundary,
         neighbors: k,
     })
+}
+
+/// Keeps the flags of points with at least two flagged points among their [`CHAIN_NEIGHBORS`]
+/// nearest (`neighbors`: n × k, nearest first), twice.
+fn boundary_chains(mut flags: Vec<bool>, neighbors: &[usize], k: usize) -> Vec<bool> {
+    let near = CHAIN_NEIGHBORS.min(k);
+    for _ in 0..2 {
+        flags = (0..flags.len())
+            .map(|i| {
+                flags[i]
+                    && neighbors[i * k..i * k + near]
+                        .iter()
+                        .filter(|&&j| flags[j])
+                        .count()
+                        >= 2
+            })
+            .collect();
+    }
+    flags
 }
 
 /// The k nearest other points of every point, nearest first (ties by index), flattened n × k.
@@ -595,6 +626,27 @@ mod tests {
         assert!((e[2].abs() - 1.0).abs() < 1e-12);
         let e = smallest_eigenvector([[0.0; 3]; 3]);
         assert!(e.iter().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn boundary_flags_survive_on_curves_and_not_alone() {
+        // Points 0..10 on a line (neighbours: the nearest along the line), flags on 0..6 (a curve),
+        // on 8 alone, and on the pair 9, 10's neighbour 10 only.
+        let n = 11;
+        let k = 4;
+        let mut neighbors = Vec::new();
+        for i in 0..n {
+            let mut others: Vec<usize> = (0..n).filter(|&j| j != i).collect();
+            others.sort_by_key(|&j| (i as i64 - j as i64).abs() * 2 + i64::from(j < i));
+            neighbors.extend_from_slice(&others[..k]);
+        }
+        let mut flags = vec![false; n];
+        (0..6).for_each(|i| flags[i] = true);
+        flags[8] = true;
+        flags[10] = true;
+        let kept = super::boundary_chains(flags, &neighbors, k);
+        assert_eq!(&kept[..6], &[true; 6]);
+        assert!(!kept[8] && !kept[10] && !kept[6] && !kept[7] && !kept[9]);
     }
 
     #[test]
