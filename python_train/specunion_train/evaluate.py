@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from .data import load_split
+from .points import load_points
 from .train import load_model
 
 ROWS = [f"{t}/{w}{r}" for t in ("test_a", "test_b") for w in ("known", "unknown") for r in ("", "_remeshed")]
@@ -75,6 +76,18 @@ def evaluate(data: str, runs: dict[str, str]) -> dict:
         r["n"] = int(len(a))
         r["scenario1_fraction"] = float((d["meta"][:, 3] == 1).mean())
         rows[row] = r
+    # The parts as point clouds (`specunion_train.points`), the truth still the mesh union's spectrum.
+    for row in [r for r in ROWS if not r.endswith("_remeshed")]:
+        pts = load_points(data, row)
+        if pts is None:
+            continue
+        ok = pts["ok"]
+        a, b, u = pts["lam_a"][ok], pts["lam_b"][ok], load_split(data, row)["lam_u"][ok]
+        r = {name: metrics(predict(m, a, b), u) for name, (m, _) in models.items()}
+        r["larger"], r["merge"], r["nearest"] = (metrics(larger(a, b), u), metrics(merge(a, b), u),
+                                                 metrics(nearest(train, a, b), u))
+        r["n"], r["left_out"] = int(ok.sum()), int((~ok).sum())
+        rows[f"{row}_points"] = r
     assoc = {}
     with np.load(Path(data) / "dataset.npz") as z:
         tri = z["triples/lam"]  # (n, 6, k): A, B, C, A∪B, B∪C, A∪B∪C
@@ -97,7 +110,7 @@ def targets(res: dict) -> list[str]:
     """The issue's targets, each checked: a list of the ones missed."""
     missed = []
     for row, r in res["rows"].items():
-        if "ours" not in r:
+        if "ours" not in r or row.endswith("_points"):  # the point-cloud rows have no target
             continue
         o = r["ours"]["rel"]
         cap = 0.03 if row.startswith("test_a") else 0.05
@@ -124,7 +137,12 @@ def markdown(res: dict, cmd: str) -> str:
     for row, r in res["rows"].items():
         lines.append(f"| {row} | " + " | ".join(f"{r[c]['mae']:.2f} / {r[c]['mse']:.1f}" for c in cols) + " |")
     lines += ["", "The paper's Table 1 (SMPL bodies, its own data and splits, not ours): mae 2.09–5.23 on TEST A "
-              "and 2.59–6.78 on TEST B.",
+              "and 2.59–6.78 on TEST B.", "",
+              "`_points` rows: the same pairs with both parts given as point clouds (`python -m "
+              "specunion_train.points`: as many points as the part's mesh has vertices, uniform by area; the "
+              "robust point-cloud Laplacian, Dirichlet on the boundary its local fans detect), the truth the mesh "
+              "union's spectrum; pairs whose cloud spectrum failed are left out (`left_out` in results.json). "
+              "They have no target (issue 6 asks for the row).",
               "", "## Associativity (triples A, B, C on test poses)", "",
               "| model | U(U(a,b),c) vs truth | U(a,U(b,c)) vs truth | left vs right |", "|---|---:|---:|---:|"]
     for name, r in res["associativity"].items():
