@@ -513,6 +513,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--small", action="store_true", help="a small dataset for a quick end-to-end run")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--extra-types", type=int, default=None,
+                    help="candidate extra training pair types (default 8000; 0: the dataset without them, "
+                         "on which the runs marked v1 in README.md were trained)")
     ap.add_argument("--masks-only", action="store_true",
                     help="only write masks.npz for the dataset already in --out (no spectra)")
     args = ap.parse_args()
@@ -523,6 +526,8 @@ def main() -> None:
     if args.out:
         cfg.out = args.out
     cfg.jobs = args.jobs
+    if args.extra_types is not None:
+        cfg.n_extra_types = args.extra_types
     if args.masks_only:
         masks_only(cfg)
     else:
