@@ -250,7 +250,7 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// One query's line in `--queries` output.
+/// A failed query's line in `--queries` output.
 #[derive(Serialize)]
 struct FailedLine {
     parts: Vec<String>,
