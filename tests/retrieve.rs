@@ -471,10 +471,23 @@ fn a_query_list_answers_every_query_in_order_and_reports_the_bad_one() {
         format!("parts\n{one}\n{a}, {b}\nmissing.off\n{b},{a}\n"),
     )
     .unwrap();
-    let out = specunion(&["retrieve", "--db", &db, "--top", "3", "-q", "--queries", &s(&list)]);
+    let out = specunion(&[
+        "retrieve",
+        "--db",
+        &db,
+        "--top",
+        "3",
+        "-q",
+        "--queries",
+        &s(&list),
+    ]);
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
     assert!(stderr(&out).contains("missing.off"), "{}", stderr(&out));
-    assert!(stderr(&out).contains("1 of 4 queries failed"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("1 of 4 queries failed"),
+        "{}",
+        stderr(&out)
+    );
     let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
@@ -482,24 +495,45 @@ fn a_query_list_answers_every_query_in_order_and_reports_the_bad_one() {
     assert_eq!(lines.len(), 4);
     // One part: plain ShapeDNA finds the shape itself.
     assert_eq!(lines[0]["query"]["source"], "shape");
-    assert!(lines[0]["matches"][0]["path"].as_str().unwrap().ends_with("e002.off"));
+    assert!(lines[0]["matches"][0]["path"]
+        .as_str()
+        .unwrap()
+        .ends_with("e002.off"));
     assert!(lines[0]["matches"][0]["distance"].as_f64().unwrap() < 1e-9);
     assert_eq!(lines[0]["matches"].as_array().unwrap().len(), 3);
     // Two parts: the same answer as the one-query command.
     let single = retrieve_json(&db, &["--top", "3", "-q", &a, &b]);
     assert_eq!(lines[1]["query"]["source"], "union");
-    assert_eq!(lines[1]["query"]["eigenvalues"], single["query"]["eigenvalues"]);
+    assert_eq!(
+        lines[1]["query"]["eigenvalues"],
+        single["query"]["eigenvalues"]
+    );
     assert_eq!(lines[1]["matches"], single["matches"]);
     // The bad query: its parts and why, in its place.
-    assert!(lines[2]["parts"][0].as_str().unwrap().ends_with("missing.off"));
+    assert!(lines[2]["parts"][0]
+        .as_str()
+        .unwrap()
+        .ends_with("missing.off"));
     assert!(lines[2]["error"].as_str().unwrap().contains("missing.off"));
     assert!(lines[2].get("matches").is_none());
     // The union model is commutative: the reversed pair gives the same union.
-    let (x, y) = (eigenvalues(&lines[1]["query"]), eigenvalues(&lines[3]["query"]));
-    assert!(x.iter().zip(&y).all(|(p, q)| (p - q).abs() <= 1e-9 * p.abs()), "{x:?} {y:?}");
+    let (x, y) = (
+        eigenvalues(&lines[1]["query"]),
+        eigenvalues(&lines[3]["query"]),
+    );
+    assert!(
+        x.iter()
+            .zip(&y)
+            .all(|(p, q)| (p - q).abs() <= 1e-9 * p.abs()),
+        "{x:?} {y:?}"
+    );
     // A list without queries is an error, not an empty success.
     std::fs::write(&list, "# nothing\n").unwrap();
     let empty = specunion(&["retrieve", "--db", &db, "--queries", &s(&list)]);
     assert_eq!(empty.status.code(), Some(1));
-    assert!(stderr(&empty).contains("nothing in the query list"), "{}", stderr(&empty));
+    assert!(
+        stderr(&empty).contains("nothing in the query list"),
+        "{}",
+        stderr(&empty)
+    );
 }

@@ -25,7 +25,10 @@ impl Arity {
     fn describe(self) -> String {
         match self {
             Arity::Exactly(m) => format!("expected {m} paths"),
-            Arity::AtLeast(m) => format!("expected at least {m} path{}", if m == 1 { "" } else { "s" }),
+            Arity::AtLeast(m) => format!(
+                "expected at least {m} path{}",
+                if m == 1 { "" } else { "s" }
+            ),
         }
     }
 }
@@ -83,7 +86,11 @@ fn json_fields(line: &str) -> Result<Vec<String>> {
             .as_array()
             .context("\"parts\" must be an array of paths")?
             .iter()
-            .map(|p| p.as_str().map(str::to_owned).context("\"parts\" must be an array of paths"))
+            .map(|p| {
+                p.as_str()
+                    .map(str::to_owned)
+                    .context("\"parts\" must be an array of paths")
+            })
             .collect();
     }
     ["a", "b"]
@@ -143,11 +150,21 @@ mod tests {
         std::fs::write(&csv, "parts\n# a comment\na.ply\nb.ply, c.ply, d.ply\n").unwrap();
         let groups = read_groups(&csv, "query list", Arity::AtLeast(1)).unwrap();
         assert_eq!(groups.len(), 2);
-        assert_eq!(groups[1], [dir.join("b.ply"), dir.join("c.ply"), dir.join("d.ply")]);
+        assert_eq!(
+            groups[1],
+            [dir.join("b.ply"), dir.join("c.ply"), dir.join("d.ply")]
+        );
         let err = read_groups(&csv, "pairs list", Arity::Exactly(2)).unwrap_err();
-        assert!(format!("{err:#}").contains("q.csv:1: 1 fields, expected 2 paths"), "{err:#}");
+        assert!(
+            format!("{err:#}").contains("q.csv:1: 1 fields, expected 2 paths"),
+            "{err:#}"
+        );
         let jsonl = dir.join("q.jsonl");
-        std::fs::write(&jsonl, "{\"parts\": [\"/x/a.ply\", \"b.ply\"]}\n{\"a\": \"c.ply\", \"b\": \"d.ply\"}\n").unwrap();
+        std::fs::write(
+            &jsonl,
+            "{\"parts\": [\"/x/a.ply\", \"b.ply\"]}\n{\"a\": \"c.ply\", \"b\": \"d.ply\"}\n",
+        )
+        .unwrap();
         let groups = read_groups(&jsonl, "query list", Arity::AtLeast(1)).unwrap();
         assert_eq!(groups[0], [PathBuf::from("/x/a.ply"), dir.join("b.ply")]);
         assert_eq!(groups[1], [dir.join("c.ply"), dir.join("d.ply")]);

@@ -22,7 +22,11 @@ use crate::union_cmd::{describe_model, Format};
 pub struct RetrieveArgs {
     /// The query. One part (a mesh or a spectrum JSON file): its own spectrum. Two or more
     /// (partial views of one shape): their union, U(...U(U(λ1, λ2), λ3)..., λm), by the model.
-    #[arg(required_unless_present = "queries", conflicts_with = "queries", value_name = "PART")]
+    #[arg(
+        required_unless_present = "queries",
+        conflicts_with = "queries",
+        value_name = "PART"
+    )]
     parts: Vec<PathBuf>,
     /// Many queries: a CSV file (one query per row: one or more part paths; a header row is
     /// skipped) or JSONL ({"parts": [PATH, ...]} per line). Relative paths are relative to the
@@ -316,7 +320,15 @@ fn run_queries(
             let records: Vec<InputRecord> = parts.iter().map(|(_, r)| r.clone()).collect();
             let model = model.as_ref().filter(|_| q.len() > 1);
             pool.install(|| {
-                answer(index, model, &spectra, &records, wanted, signature, args.top as usize)
+                answer(
+                    index,
+                    model,
+                    &spectra,
+                    &records,
+                    wanted,
+                    signature,
+                    args.top as usize,
+                )
             })
             .and_then(|a| Ok(serde_json::to_string(&a.output(&records, model))?))
             .map_err(|e| crate::describe(&e))

@@ -9,6 +9,8 @@ fn main() {
     let fans = local_fans(&cloud, &PointCloudOptions::default()).unwrap();
     let src = cloud.source_indices();
     for (i, &b) in fans.on_boundary.iter().enumerate() {
-        if b { println!("{}", src[i]); }
+        if b {
+            println!("{}", src[i]);
+        }
     }
 }
