@@ -136,12 +136,7 @@ fn unseen_body_part_gives_a_finite_mask_and_json_describes_it() {
         "json",
         &example(PART_B),
     ])));
-    let probs: Vec<f64> = record["probabilities"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
+    let probs = numbers(&record["probabilities"]);
     assert_eq!(probs.len(), TEMPLATE_VERTICES);
     assert!(probs
         .iter()
@@ -257,17 +252,14 @@ fn millimetres_give_the_same_mask_as_metres() {
     let millimetres = dir.join("part_mm.json");
     std::fs::write(&millimetres, serde_json::to_string(&spectrum).unwrap()).unwrap();
     let probs = |p: &std::path::Path| -> Vec<f64> {
-        json(ok(&specunion(&[
-            "localize",
-            "--format",
-            "json",
-            p.to_str().unwrap(),
-        ])))["probabilities"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect()
+        numbers(
+            &json(ok(&specunion(&[
+                "localize",
+                "--format",
+                "json",
+                p.to_str().unwrap(),
+            ])))["probabilities"],
+        )
     };
     let (m, mm) = (probs(&metres), probs(&millimetres));
     let worst = m

@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 use std::process::Output;
 
-use common::{eigenvalues, json, ok, repo, scratch, specunion};
+use common::{eigenvalues, json, numbers, ok, repo, scratch, specunion};
 use serde_json::Value;
 
 fn mesh(name: &str) -> String {
@@ -225,12 +225,7 @@ fn chain_folds_left_and_reports_its_order() {
     let by_area = json(&specunion(&[
         "chain", "--format", "json", "--order", "area", &a, &b, &c,
     ]));
-    let areas: Vec<f64> = by_area["weyl_areas"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let areas = numbers(&by_area["weyl_areas"]);
     let folded: Vec<&str> = by_area["folded"]
         .as_array()
         .unwrap()

@@ -267,12 +267,9 @@ def make_extra_types(cfg: DataConfig, g: M.Geometry, test_b: list[PairType],
     candidates = make_pair_types(replace(cfg, n_pair_types=cfg.n_extra_types, p_scenario1=0.0), g, rng)
     if not candidates:
         return []
-    avoid = np.stack([t.u for t in test_b])
-    avoid = np.concatenate([avoid, np.stack([M.mirror(g, m) for m in avoid])]).astype(np.float64)
-    u = np.stack([t.u for t in candidates]).astype(np.float64)
-    inter = (u * g.areas) @ avoid.T
-    iou = inter / ((u @ g.areas)[:, None] + (avoid @ g.areas)[None, :] - inter)
-    return [t for t, worst in zip(candidates, iou.max(axis=1)) if worst <= 0.7]
+    held_out = M.with_mirrors(g, np.stack([t.u for t in test_b]))
+    keep = M.unseen(np.stack([t.u for t in candidates]), held_out, g.areas)
+    return [t for t, ok in zip(candidates, keep) if ok]
 
 
 def make_triples(cfg: DataConfig, g: M.Geometry, rng: np.random.Generator) -> list[tuple[int, int, np.ndarray, ...]]:

@@ -279,11 +279,7 @@ def make_extra(data: str, n: int, seed: int = 1, jobs: int = 1) -> None:
     g = M.build_geometry(tpl)
     ta, tb = load_masks(data, "test_b/known")
     ua, ub = load_masks(data, "test_b/unknown")
-    test_b = np.unique(np.concatenate([ta | tb, ua | ub]), axis=0)
-    test_b = np.concatenate([test_b, np.stack([M.mirror(g, m) for m in test_b])])
-    w = g.areas
-    tb_f = test_b.astype(np.float64)
-    tb_size = tb_f @ w
+    test_b = M.with_mirrors(g, np.unique(np.concatenate([ta | tb, ua | ub]), axis=0))
     known = np.arange(cfg.n_identities - cfg.n_unknown)
     bodies = np.load(Path(data) / "bodies.npy", mmap_mode="r")
     from .spectra import submesh
@@ -296,8 +292,7 @@ def make_extra(data: str, n: int, seed: int = 1, jobs: int = 1) -> None:
             if (m & m2).sum() <= 50 or g.area(m | m2) > 0.9:
                 continue
             m = m | m2
-        inter = tb_f @ (m * w)
-        if (inter / (tb_size + (m * w).sum() - inter)).max() > 0.7:
+        if not M.unseen(m[None], test_b, g.areas)[0]:
             continue
         i = int(rng.choice(known))
         p = int(rng.integers(cfg.n_poses - cfg.n_test_poses))

@@ -244,3 +244,17 @@ def iou_matrix(masks: np.ndarray, areas: np.ndarray) -> np.ndarray:
     inter = (m * areas) @ m.T
     size = np.diag(inter)
     return inter / np.maximum(size[:, None] + size[None, :] - inter, 1e-30)
+
+
+def with_mirrors(g: Geometry, masks: np.ndarray) -> np.ndarray:
+    """The masks, then their mirror images (a mirrored region has the same spectrum)."""
+    return np.concatenate([masks, np.stack([mirror(g, m) for m in masks])])
+
+
+def unseen(candidates: np.ndarray, held_out: np.ndarray, areas: np.ndarray, limit: float = 0.7) -> np.ndarray:
+    """Per candidate mask: whether its area-weighted IoU with every held-out mask is at most `limit`
+    (TEST B's rule for a region never seen; pass the held-out masks through `with_mirrors`)."""
+    a, b = candidates.astype(np.float64), held_out.astype(np.float64)
+    inter = (a * areas) @ b.T
+    iou = inter / np.maximum((a @ areas)[:, None] + (b @ areas)[None, :] - inter, 1e-30)
+    return iou.max(axis=1) <= limit

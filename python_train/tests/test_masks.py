@@ -98,3 +98,16 @@ def test_remeshing_keeps_the_area_within_two_percent(geom):
         assert 0.6 * len(pv) < len(rv) < 0.8 * len(pv)
         a0, a1 = face_areas(pv, pf).sum(), face_areas(rv, rf).sum()
         assert abs(a1 / a0 - 1) < 0.02, (a0, a1)
+
+
+def test_a_region_mirroring_a_held_out_one_is_not_unseen(geom):
+    # A plane cut on one side (x > 0.3): its mirror (x < −0.3) overlaps it nowhere, yet has the same
+    # spectrum, so a held-out region hides its mirror image too; a disjoint region is unseen.
+    x = geom.centroids[:, 0]
+    right, left, top = x > 0.3, x < -0.3, geom.centroids[:, 2] > 0.5
+    assert M.iou(right, left, geom.areas) == 0.0
+    held = M.with_mirrors(geom, right[None])
+    assert M.unseen(np.stack([right, left, top & (np.abs(x) < 0.2)]), held, geom.areas).tolist() == [
+        False, False, True]
+    # Without the mirrors the left cut would pass.
+    assert M.unseen(left[None], right[None], geom.areas).tolist() == [True]

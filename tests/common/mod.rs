@@ -54,12 +54,17 @@ pub fn json(output: &Output) -> Value {
     })
 }
 
-/// A record's `eigenvalues` array.
-pub fn eigenvalues(record: &Value) -> Vec<f64> {
-    record["eigenvalues"]
+/// A JSON array of numbers.
+pub fn numbers(array: &Value) -> Vec<f64> {
+    array
         .as_array()
         .unwrap()
         .iter()
         .map(|v| v.as_f64().unwrap())
         .collect()
+}
+
+/// A record's `eigenvalues` array.
+pub fn eigenvalues(record: &Value) -> Vec<f64> {
+    numbers(&record["eigenvalues"])
 }

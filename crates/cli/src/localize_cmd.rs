@@ -175,14 +175,18 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     };
     let mut combined = None;
     if spectra.len() > 1 {
-        let masks = spectra
-            .iter()
-            .map(|s| Ok(model.localize(&s.eigenvalues, &s.label())?.probabilities))
-            .collect::<Result<Vec<_>>>()?;
-        let c = localize::combine(t, &loc.probabilities, &masks, method);
-        loc.probabilities = c.probabilities.clone();
-        combined = Some(c);
+        // The parts' own masks, unless only the union's is wanted.
+        let masks = match method {
+            localize::Combine::Union => Vec::new(),
+            _ => spectra
+                .iter()
+                .map(|s| Ok(model.localize(&s.eigenvalues, &s.label())?.probabilities))
+                .collect::<Result<Vec<_>>>()?,
+        };
+        let mut c = localize::combine(t, &loc.probabilities, &masks, method);
+        loc.probabilities = std::mem::take(&mut c.probabilities);
         loc.covered_area_fraction = t.covered_fraction(&loc.probabilities);
+        combined = Some(c);
     }
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     match target {

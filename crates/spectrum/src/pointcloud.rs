@@ -630,8 +630,8 @@ mod tests {
 
     #[test]
     fn boundary_flags_survive_on_curves_and_not_alone() {
-        // Points 0..10 on a line (neighbours: the nearest along the line), flags on 0..6 (a curve),
-        // on 8 alone, and on the pair 9, 10's neighbour 10 only.
+        // Points 0..10 on a line (neighbours: the nearest along the line); flags on 0..6 (a curve)
+        // and on 8 and 10, each of which has only one flagged point among its nearest.
         let n = 11;
         let k = 4;
         let mut neighbors = Vec::new();

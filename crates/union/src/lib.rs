@@ -33,9 +33,9 @@
 //! The operator is commutative by construction (z = T_A(x1, x2) + T_A(x2, x1); float addition
 //! commutes, so U(A, B) and U(B, A) are bitwise equal, tested) but nothing makes it associative:
 //! U(U(A, B), C) and U(A, U(B, C)) differ. Measured on the shipped model (`python_train/RESULTS.md`,
-//! 100 triples of overlapping regions on test poses): U(U(a,b),c) is 31.2 % from the true λ(A ∪ B ∪ C)
-//! (mean relative error), U(a,U(b,c)) 32.1 %, and the two fold orders are 51.1 % apart (the
-//! 30-epoch model before it: 30.0 %, 31.8 %, 32.7 %); merging the
+//! 100 triples of overlapping regions on test poses): U(U(a,b),c) is 27.7 % from the true λ(A ∪ B ∪ C)
+//! (mean relative error), U(a,U(b,c)) 26.4 %, and the two fold orders are 26.3 % apart (the model
+//! before it, trained without the extra region types: 31.2 %, 32.1 %, 51.1 %); merging the
 //! three spectra is 45.7 % off. So the fold order matters about as much as the model's own error.
 //! [`Order::Area`] (largest part first) is offered because each step then adds a smaller part to a
 //! larger whole.
