@@ -4,6 +4,8 @@ As the paper: loss = MSE between predicted and true eigenvalues (the network pre
 cumulative sum is compared), averaged over both input orders; Adam (lr 2e-4, weight decay 1e-5);
 CosineAnnealingWarmRestarts(T_0 = 10, T_mult = 2) stepped once per epoch; batch 32; gradient norm
 clipped at 10. A random 5 % of the training pairs (by body) is held out for validation.
+With `--resume RUN`, training continues RUN's model from its last epoch (same config and data; the
+sampling stream is replayed, and the optimizer state restored when RUN saved it) up to `--epochs`.
 With `--minutes`, training stops at a restart-cycle end (10, 30, 70, 150, ... epochs): at each one it goes
 on to the next only if the mean epoch time so far says that one fits the budget; otherwise it runs
 `--epochs`.
@@ -45,6 +47,7 @@ class TrainConfig:
     loss: str = "mse"  # "mse" (the paper: raw eigenvalues) or "rel_mse" (see union_loss)
     input_gain: float = 1.0  # ModelConfig.input_gain (default variant)
     dropout: float = 0.1  # ModelConfig.dropout (the paper: 0.1)
+    resume: str = ""  # a run directory to continue from (see the module doc)
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -133,10 +136,14 @@ def train(cfg: TrainConfig) -> dict:
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(opt, T_0=cfg.t0, T_mult=cfg.t_mult)
 
-    history = []
+    history: list[dict] = []
     epochs = cfg.epochs
-    t_start = time.time()
     epoch = 0
+    if cfg.resume:
+        history = resume_from(Path(cfg.resume), cfg, mcfg, summary, model, opt, sched, rng, tr)
+        epoch = history[-1]["epoch"]
+        print(f"resumed {cfg.resume} at epoch {epoch}")
+    t_start = time.time() - (history[-1]["elapsed_s"] if history else 0.0)
     while epoch < epochs:
         model.train()
         perm = torch.from_numpy(rng.permutation(tr))
@@ -163,14 +170,39 @@ def train(cfg: TrainConfig) -> dict:
             if epochs > epoch:
                 print(f"  {elapsed / epoch:.1f} s per epoch: going on to epoch {epochs} (a restart-cycle end)")
         if epoch % 10 == 0 or epoch == epochs:
-            save(out, model, mcfg, cfg, history, summary, n_params)
-    result = save(out, model, mcfg, cfg, history, summary, n_params)
+            save(out, model, opt, mcfg, cfg, history, summary, n_params)
+    result = save(out, model, opt, mcfg, cfg, history, summary, n_params)
     print(json.dumps({k: result[k] for k in ("epochs", "wall_s", "final_train_mse", "final_val_mse")}))
     return result
 
 
-def save(out: Path, model: torch.nn.Module, mcfg: ModelConfig, cfg: TrainConfig, history: list[dict],
-         summary: dict, n_params: int) -> dict:
+def resume_from(run: Path, cfg: TrainConfig, mcfg: ModelConfig, summary: dict, model: torch.nn.Module,
+                opt: torch.optim.Optimizer, sched: torch.optim.lr_scheduler.LRScheduler,
+                rng: np.random.Generator, tr: np.ndarray) -> list[dict]:
+    """Load `run`'s model (and optimizer state, when saved) and bring the schedule and the sampling
+    stream to its last epoch; returns its history. Refuses a run of another model or dataset."""
+    ck = torch.load(run / "model.pt", map_location="cpu", weights_only=False)
+    if ck["model_config"] != asdict(mcfg):
+        raise SystemExit(f"{run}: model config {ck['model_config']} differs from this one {asdict(mcfg)}")
+    if ck["train_hash"] != summary["train_hash"]:
+        raise SystemExit(f"{run}: trained on other data (train_hash {ck['train_hash']})")
+    theirs = {k: v for k, v in ck["train_config"].items() if k not in ("out", "epochs", "minutes", "resume", "threads")}
+    ours = {k: v for k, v in asdict(cfg).items() if k in theirs}
+    if theirs != ours:
+        raise SystemExit(f"{run}: trained with {theirs}, not {ours}")
+    model.load_state_dict(ck["state_dict"])
+    if "optimizer" in ck:
+        opt.load_state_dict(ck["optimizer"])
+    history = json.loads((run / "history.json").read_text())
+    for _ in range(history[-1]["epoch"]):
+        rng.permutation(tr)
+        opt.step()  # no gradients yet: a no-op that keeps the scheduler's order check quiet
+        sched.step()
+    return history
+
+
+def save(out: Path, model: torch.nn.Module, opt: torch.optim.Optimizer, mcfg: ModelConfig, cfg: TrainConfig,
+         history: list[dict], summary: dict, n_params: int) -> dict:
     info = {
         "model_config": asdict(mcfg),
         "train_config": asdict(cfg),
@@ -183,7 +215,7 @@ def save(out: Path, model: torch.nn.Module, mcfg: ModelConfig, cfg: TrainConfig,
         "final_val_mse": history[-1]["val_mse"],
         "torch": torch.__version__,
     }
-    torch.save({"state_dict": model.state_dict(), **info}, out / "model.pt")
+    torch.save({"state_dict": model.state_dict(), "optimizer": opt.state_dict(), **info}, out / "model.pt")
     (out / "history.json").write_text(json.dumps(history))
     (out / "info.json").write_text(json.dumps(info, indent=2))
     return info

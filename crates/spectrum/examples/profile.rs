@@ -11,12 +11,14 @@ use spectrum::{
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let arg = |i: usize| args.get(i).and_then(|s| s.parse::<f64>().ok());
+    let t = Instant::now();
     let mesh = match args.get(1) {
         Some(a) if a.parse::<usize>().is_err() => {
             load_mesh(Path::new(a), &CleanOptions::default()).unwrap().0
         }
         _ => shapes::hemisphere(arg(1).unwrap_or(100.0) as usize),
     };
+    let load = t.elapsed().as_secs_f64();
     let options = EigenOptions {
         block_size: arg(2).filter(|&b| b > 0.0).map(|b| b as usize),
         basis_size: arg(3).filter(|&m| m > 0.0).map(|m| m as usize),
@@ -42,7 +44,7 @@ fn main() {
     }
     let s = last.unwrap();
     println!(
-        "{dim} unknowns: assembly {:.4} s, assembly + spectrum {:.4} s (cpu {:.4} s; medians of {repeats}), {:?}, \
+        "{dim} unknowns: load (once) {load:.4} s, assembly {:.4} s, assembly + spectrum {:.4} s (cpu {:.4} s; medians of {repeats}), {:?}, \
          λ1 = {:.14e}, λ20 = {:.14e}",
         median(assembly),
         median(total),

@@ -319,15 +319,12 @@ pub fn local_fans(
     } else {
         (0..n).map(fan).collect()
     };
-    let mut triangles: Vec<[usize; 3]> =
-        Vec::with_capacity(fans.iter().map(|f| f.pairs.len()).sum());
-    let mut open = Vec::with_capacity(n);
-    for (i, f) in fans.iter().enumerate() {
-        open.push(f.open);
-        for &[a, b] in &f.pairs {
-            triangles.push([i, a, b]);
-        }
-    }
+    let triangles: Vec<[usize; 3]> = fans
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(i, f)| f.pairs.iter().map(move |&[a, b]| [i, a, b]))
+        .collect();
+    let open: Vec<bool> = fans.iter().map(|f| f.open).collect();
     if triangles.is_empty() {
         return Err(PointCloudError::NoSurface { points: n });
     }
@@ -367,7 +364,7 @@ fn nearest_neighbors(
     let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(points)
         .map_err(|e| PointCloudError::KdTree(format!("{e:?}")))?;
     let wanted = NonZero::new(k + 1).expect("k + 1 > 0");
-    let query = |i: usize| -> Vec<usize> {
+    let query = |(i, row): (usize, &mut [usize])| {
         let mut found: Vec<(f64, usize)> = tree
             .query(&points[i])
             .nearest_n::<SquaredEuclidean<f64>>(wanted)
@@ -384,15 +381,17 @@ fn nearest_neighbors(
                 found.pop();
             }
         }
-        found.truncate(k);
-        found.into_iter().map(|(_, j)| j).collect()
+        for (r, (_, j)) in row.iter_mut().zip(found) {
+            *r = j;
+        }
     };
-    let lists: Vec<Vec<usize>> = if parallel {
-        (0..points.len()).into_par_iter().map(query).collect()
+    let mut lists = vec![0usize; points.len() * k];
+    if parallel {
+        lists.par_chunks_mut(k).enumerate().for_each(query);
     } else {
-        (0..points.len()).map(query).collect()
-    };
-    Ok(lists.concat())
+        lists.chunks_mut(k).enumerate().for_each(query);
+    }
+    Ok(lists)
 }
 
 /// One point's fan: pairs (j, l) of global indices forming triangles (i, j, l), and whether it is
