@@ -1,0 +1,48 @@
+"""Training: a resumed run ends where the uninterrupted one does."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from specunion_train.train import TrainConfig, train
+
+
+def tiny_dataset(path, rows=64, k=20, seed=0):
+    rng = np.random.default_rng(seed)
+    a = np.sort(rng.uniform(1, 50, (rows, k)), axis=1)
+    b = np.sort(rng.uniform(1, 50, (rows, k)), axis=1)
+    u = np.minimum(a, b) * 0.9
+    meta = np.stack([np.arange(rows) % 8, np.arange(rows) % 3], axis=1)
+    np.savez(path / "dataset.npz", **{"train/lam_a": a, "train/lam_b": b, "train/lam_u": u, "train/meta": meta})
+    summary = {"train_hash": "tiny", "config": {"recipe": {"k": k, "bc": "dirichlet", "mass": "lumped"}}}
+    (path / "summary.json").write_text(json.dumps(summary))
+
+
+def config(data, out, epochs, resume=""):
+    return TrainConfig(data=str(data), out=str(out), epochs=epochs, t0=2, t_mult=1, batch_size=16,
+                       dropout=0.0, both_orders=False, loss="rel_mse", input_gain=20.0, val_frac=0.25,
+                       resume=resume)
+
+
+def test_resume_matches_an_uninterrupted_run(tmp_path):
+    tiny_dataset(tmp_path)
+    train(config(tmp_path, tmp_path / "whole", 3))
+    train(config(tmp_path, tmp_path / "first", 2))
+    train(config(tmp_path, tmp_path / "rest", 3, resume=str(tmp_path / "first")))
+    whole = torch.load(tmp_path / "whole" / "model.pt", weights_only=False)
+    rest = torch.load(tmp_path / "rest" / "model.pt", weights_only=False)
+    for name, w in whole["state_dict"].items():
+        assert torch.equal(w, rest["state_dict"][name]), name
+    history = json.loads((tmp_path / "rest" / "history.json").read_text())
+    assert [h["epoch"] for h in history] == [1, 2, 3]
+
+
+def test_resume_refuses_another_configuration(tmp_path):
+    tiny_dataset(tmp_path)
+    train(config(tmp_path, tmp_path / "first", 1))
+    other = config(tmp_path, tmp_path / "rest", 2, resume=str(tmp_path / "first"))
+    other.lr = 1e-3
+    with pytest.raises(SystemExit, match="trained with"):
+        train(other)
