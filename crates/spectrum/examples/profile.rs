@@ -4,19 +4,22 @@
 use std::path::Path;
 use std::time::Instant;
 
-use spectrum::{
-    compute_spectrum, load_mesh, shapes, CleanOptions, EigenOptions, Laplacian, Recipe,
-};
+use spectrum::{compute_spectrum, shapes, CleanOptions, EigenOptions, Laplacian, Mesh, Recipe};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let arg = |i: usize| args.get(i).and_then(|s| s.parse::<f64>().ok());
     let t = Instant::now();
-    let mesh = match args.get(1) {
+    let (mesh, read) = match args.get(1) {
         Some(a) if a.parse::<usize>().is_err() => {
-            load_mesh(Path::new(a), &CleanOptions::default()).unwrap().0
+            let soup = spectrum::io::read_path(Path::new(a)).unwrap();
+            let read = t.elapsed().as_secs_f64();
+            (
+                Mesh::from_soup(&soup, &CleanOptions::default()).unwrap().0,
+                read,
+            )
         }
-        _ => shapes::hemisphere(arg(1).unwrap_or(100.0) as usize),
+        _ => (shapes::hemisphere(arg(1).unwrap_or(100.0) as usize), 0.0),
     };
     let load = t.elapsed().as_secs_f64();
     let options = EigenOptions {
@@ -44,8 +47,9 @@ fn main() {
     }
     let s = last.unwrap();
     println!(
-        "{dim} unknowns: load (once) {load:.4} s, assembly {:.4} s, assembly + spectrum {:.4} s (cpu {:.4} s; medians of {repeats}), {:?}, \
+        "{dim} unknowns: read + clean (once) {read:.4} + {:.4} s, assembly {:.4} s, assembly + spectrum {:.4} s (cpu {:.4} s; medians of {repeats}), {:?}, \
          λ1 = {:.14e}, λ20 = {:.14e}",
+        load - read,
         median(assembly),
         median(total),
         median(cpu),

@@ -1,16 +1,21 @@
 //! Boundary vertices: the endpoints of edges that belong to exactly one triangle.
 
-use crate::edges::edge_uses;
+use crate::edges::EdgeTable;
 
 /// `true` for each vertex of a boundary edge (an edge with one incident triangle).
 ///
 /// A closed surface has none. The Dirichlet condition removes exactly these vertices.
 pub fn boundary_vertices(vertex_count: usize, triangles: &[[usize; 3]]) -> Vec<bool> {
+    boundary_vertices_of(vertex_count, &EdgeTable::new(vertex_count, triangles))
+}
+
+/// [`boundary_vertices`] from an edge table already built.
+pub fn boundary_vertices_of(vertex_count: usize, edges: &EdgeTable) -> Vec<bool> {
     let mut on_boundary = vec![false; vertex_count];
-    for edge in edge_uses(triangles) {
-        if edge.faces == 1 {
-            on_boundary[edge.vertices[0]] = true;
-            on_boundary[edge.vertices[1]] = true;
+    for (e, &[a, b]) in edges.vertices.iter().enumerate() {
+        if edges.use_count(e) == 1 {
+            on_boundary[a] = true;
+            on_boundary[b] = true;
         }
     }
     on_boundary

@@ -5,31 +5,68 @@
 //! the constants in its kernel; it is dimensionless (invariant under scaling of the mesh).
 //! In triangle (p_a, p_b, p_c) the angle at c has `cot = (a - c)·(b - c) / |(a - c) × (b - c)|`.
 
+use crate::edges::EdgeTable;
 use crate::mesh::{cross, dot, norm, sub, Mesh};
-use crate::sparse::{Csc, TripletBuilder};
+use crate::sparse::{from_compressed, Csc};
 
 /// Assembles S for every vertex of `mesh`. Cost O(F).
 pub fn stiffness(mesh: &Mesh) -> Csc {
-    let p = mesh.positions();
+    stiffness_on(mesh, &EdgeTable::new(mesh.vertex_count(), mesh.triangles()))
+}
+
+/// [`stiffness`] with the mesh's edge table already built. The pattern comes straight from the
+/// table (column v: its neighbours below v, v, its neighbours above v, all ascending), so no
+/// triplets are sorted; the weight of an edge sums its corners' half-cotangents in corner order.
+pub fn stiffness_on(mesh: &Mesh, edges: &EdgeTable) -> Csc {
+    let (p, triangles) = (mesh.positions(), mesh.triangles());
     let n = mesh.vertex_count();
+    let half_cot = |corner: usize| {
+        let t = &triangles[corner / 3];
+        let i = corner % 3;
+        let (a, b, c) = (t[i], t[(i + 1) % 3], t[(i + 2) % 3]);
+        let double_area = norm(cross(sub(p[a], p[c]), sub(p[b], p[c])));
+        0.5 * dot(sub(p[a], p[c]), sub(p[b], p[c])) / double_area
+    };
+    let weight: Vec<f64> = (0..edges.len())
+        .map(|e| edges.corners_of(e).iter().map(|&c| half_cot(c)).sum())
+        .collect();
+    // Column v holds `below[v]` rows under the diagonal (edges (w, v), w < v), the diagonal, and
+    // the edges (v, w) with w > v.
+    let mut below = vec![0usize; n];
+    let mut above = vec![0usize; n];
+    for &[a, b] in &edges.vertices {
+        above[a] += 1;
+        below[b] += 1;
+    }
+    let mut col_ptr = Vec::with_capacity(n + 1);
+    col_ptr.push(0usize);
+    for v in 0..n {
+        col_ptr.push(col_ptr[v] + below[v] + 1 + above[v]);
+    }
+    let nnz = col_ptr[n];
+    let mut row_idx = vec![0usize; nnz];
+    let mut values = vec![0.0; nnz];
+    // Fill pointers: the lower part from the column start, the upper part after the diagonal.
+    let mut lower: Vec<usize> = col_ptr[..n].to_vec();
+    let mut upper: Vec<usize> = (0..n).map(|v| col_ptr[v] + below[v] + 1).collect();
     let mut diagonal = vec![0.0; n];
-    let mut builder = TripletBuilder::new(n, 6 * mesh.face_count() + n);
-    for t in mesh.triangles() {
-        let (p0, p1, p2) = (p[t[0]], p[t[1]], p[t[2]]);
-        let double_area = norm(cross(sub(p1, p0), sub(p2, p0)));
-        // Corner i is opposite the edge (i + 1, i + 2).
-        for i in 0..3 {
-            let (c, a, b) = (t[i], t[(i + 1) % 3], t[(i + 2) % 3]);
-            let half_cot = 0.5 * dot(sub(p[a], p[c]), sub(p[b], p[c])) / double_area;
-            builder.push_symmetric(a, b, -half_cot);
-            diagonal[a] += half_cot;
-            diagonal[b] += half_cot;
-        }
+    // Edges ascend by (a, b): rows a arrive in column b in ascending order, rows b in column a too.
+    for (&[a, b], &w) in edges.vertices.iter().zip(&weight) {
+        row_idx[lower[b]] = a;
+        values[lower[b]] = -w;
+        lower[b] += 1;
+        row_idx[upper[a]] = b;
+        values[upper[a]] = -w;
+        upper[a] += 1;
+        diagonal[a] += w;
+        diagonal[b] += w;
     }
-    for (i, d) in diagonal.into_iter().enumerate() {
-        builder.push(i, i, d);
+    for v in 0..n {
+        let at = col_ptr[v] + below[v];
+        row_idx[at] = v;
+        values[at] = diagonal[v];
     }
-    builder.build()
+    from_compressed(n, col_ptr, row_idx, values)
 }
 
 #[cfg(test)]

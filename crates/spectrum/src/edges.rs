@@ -1,35 +1,156 @@
-//! Undirected edges of a triangle list and how many triangles use each.
+//! The undirected edges of a triangle list (or soup) and the triangle corners that use each.
 //!
-//! An edge used once lies on the boundary, twice is manifold, three or more times is non-manifold.
-//! Cost O(F log F) (one sort of the 3F half-edges).
+//! Corner `c = 3t + i` stands for the edge from `triangles[t][i]` to `triangles[t][(i + 1) % 3]`.
+//! An edge used by one corner lies on the boundary, by two is manifold, by three or more is
+//! non-manifold. Built by a counting sort of the 3F corners by their edge's smaller vertex and a
+//! stable sort by the larger one inside each (small) bucket: O(F), in parallel over ranges of
+//! vertices, with a result that does not depend on the thread count.
 
-/// An undirected edge `[a, b]` with `a < b` and the number of triangles that use it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct EdgeUse {
-    pub vertices: [usize; 2],
-    pub faces: usize,
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+
+/// The edges of a triangle list, sorted, with the corners of each.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EdgeTable {
+    /// `[a, b]` with `a < b`, in ascending order.
+    pub vertices: Vec<[usize; 2]>,
+    /// `of_corner[c]`: the edge of corner c.
+    pub of_corner: Vec<usize>,
+    /// The corners of edge e, ascending, are `corners[corner_start[e]..corner_start[e + 1]]`.
+    pub corners: Vec<usize>,
+    pub corner_start: Vec<usize>,
 }
 
-/// Every undirected edge of `triangles`, sorted by vertex pair, with its triangle count.
-pub fn edge_uses(triangles: &[[usize; 3]]) -> Vec<EdgeUse> {
-    let mut half: Vec<[usize; 2]> = Vec::with_capacity(3 * triangles.len());
-    for t in triangles {
-        for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-            half.push(if a < b { [a, b] } else { [b, a] });
+impl EdgeTable {
+    /// The edges of `triangles`, whose indices are below `vertex_count`.
+    pub fn new(vertex_count: usize, triangles: &[[usize; 3]]) -> Self {
+        let key = |corner: usize| {
+            let tri = &triangles[corner / 3];
+            let (a, b) = (tri[corner % 3], tri[(corner % 3 + 1) % 3]);
+            (a.min(b), a.max(b))
+        };
+        let corners = 3 * triangles.len();
+        // Each part owns a range of smaller vertices and scans every corner for its own.
+        let parts = rayon::current_num_threads().clamp(1, vertex_count.max(1));
+        let bounds: Vec<usize> = (0..=parts).map(|p| p * vertex_count / parts).collect();
+        let counts: Vec<Vec<usize>> = (0..parts)
+            .into_par_iter()
+            .map(|p| {
+                let range = bounds[p]..bounds[p + 1];
+                let mut count = vec![0usize; range.len()];
+                for corner in 0..corners {
+                    let a = key(corner).0;
+                    if range.contains(&a) {
+                        count[a - range.start] += 1;
+                    }
+                }
+                count
+            })
+            .collect();
+        let start = prefix_sums(counts.iter().flatten().copied());
+        drop(counts);
+        // (larger vertex, corner) by smaller vertex; corners ascending inside each bucket.
+        let mut bucketed = vec![(0usize, 0usize); corners];
+        let ranges = split_by(
+            &mut bucketed,
+            bounds.windows(2).map(|w| start[w[1]] - start[w[0]]),
+        );
+        ranges.into_par_iter().enumerate().for_each(|(p, out)| {
+            let range = bounds[p]..bounds[p + 1];
+            let base = start[range.start];
+            let mut fill: Vec<usize> = start[range.clone()].iter().map(|s| s - base).collect();
+            for corner in 0..corners {
+                let (a, b) = key(corner);
+                if range.contains(&a) {
+                    out[fill[a - range.start]] = (b, corner);
+                    fill[a - range.start] += 1;
+                }
+            }
+        });
+        let buckets = split_by(&mut bucketed, start.windows(2).map(|w| w[1] - w[0]));
+        buckets
+            .into_par_iter()
+            .for_each(|bucket| bucket.sort_by_key(|&(b, _)| b));
+        // Position `at` opens an edge when its larger vertex differs from the previous one in its
+        // bucket; edge ids are a prefix count over the buckets.
+        let opens = |a: usize, at: usize| at == start[a] || bucketed[at].0 != bucketed[at - 1].0;
+        let edges_in: Vec<usize> = (0..vertex_count)
+            .into_par_iter()
+            .map(|a| (start[a]..start[a + 1]).filter(|&at| opens(a, at)).count())
+            .collect();
+        let first_edge = prefix_sums(edges_in.iter().copied());
+        let edge_count = first_edge[vertex_count];
+        let mut vertices = vec![[0usize; 2]; edge_count];
+        let mut corner_start = vec![corners; edge_count + 1];
+        let of_corner: Vec<AtomicUsize> = (0..corners).map(|_| AtomicUsize::new(0)).collect();
+        let vertex_rows = split_by(&mut vertices, edges_in.iter().copied());
+        let start_rows = split_by(&mut corner_start[..edge_count], edges_in.iter().copied());
+        vertex_rows
+            .into_par_iter()
+            .zip(start_rows)
+            .enumerate()
+            .for_each(|(a, (v_row, s_row))| {
+                let mut local = 0;
+                for at in start[a]..start[a + 1] {
+                    if opens(a, at) {
+                        if at != start[a] {
+                            local += 1;
+                        }
+                        v_row[local] = [a, bucketed[at].0];
+                        s_row[local] = at;
+                    }
+                    of_corner[bucketed[at].1].store(first_edge[a] + local, Ordering::Relaxed);
+                }
+            });
+        Self {
+            vertices,
+            of_corner: of_corner.into_iter().map(AtomicUsize::into_inner).collect(),
+            corners: bucketed.into_iter().map(|(_, corner)| corner).collect(),
+            corner_start,
         }
     }
-    half.sort_unstable();
-    let mut uses: Vec<EdgeUse> = Vec::with_capacity(half.len() / 2 + 1);
-    for e in half {
-        match uses.last_mut() {
-            Some(last) if last.vertices == e => last.faces += 1,
-            _ => uses.push(EdgeUse {
-                vertices: e,
-                faces: 1,
-            }),
-        }
+
+    /// Number of edges.
+    pub fn len(&self) -> usize {
+        self.vertices.len()
     }
-    uses
+
+    pub fn is_empty(&self) -> bool {
+        self.vertices.is_empty()
+    }
+
+    /// The corners (3t + i) that use edge e, ascending.
+    pub fn corners_of(&self, e: usize) -> &[usize] {
+        &self.corners[self.corner_start[e]..self.corner_start[e + 1]]
+    }
+
+    /// How many triangle sides lie on edge e (1: boundary, 2: manifold).
+    pub fn use_count(&self, e: usize) -> usize {
+        self.corner_start[e + 1] - self.corner_start[e]
+    }
+}
+
+/// `[0, x0, x0 + x1, ...]`.
+pub(crate) fn prefix_sums(counts: impl Iterator<Item = usize>) -> Vec<usize> {
+    let mut out = vec![0usize];
+    for c in counts {
+        out.push(out[out.len() - 1] + c);
+    }
+    out
+}
+
+/// Splits `items` into consecutive mutable slices of the given lengths (which sum to at most
+/// `items.len()`).
+pub(crate) fn split_by<T>(items: &mut [T], lengths: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut out = Vec::new();
+    let mut rest = items;
+    for len in lengths {
+        let (head, tail) = rest.split_at_mut(len);
+        out.push(head);
+        rest = tail;
+    }
+    out
 }
 
 #[cfg(test)]
@@ -38,10 +159,45 @@ mod tests {
 
     #[test]
     fn two_triangles_share_one_edge() {
-        let uses = edge_uses(&[[0, 1, 2], [2, 1, 3]]);
-        assert_eq!(uses.len(), 5);
-        let shared: Vec<_> = uses.iter().filter(|e| e.faces == 2).collect();
-        assert_eq!(shared.len(), 1);
-        assert_eq!(shared[0].vertices, [1, 2]);
+        let edges = EdgeTable::new(4, &[[0, 1, 2], [2, 1, 3]]);
+        assert_eq!(edges.vertices, vec![[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]]);
+        let shared: Vec<usize> = (0..edges.len())
+            .filter(|&e| edges.use_count(e) == 2)
+            .collect();
+        assert_eq!(shared, vec![2]);
+        assert_eq!(edges.corners_of(2), &[1, 3]);
+        for (c, &e) in edges.of_corner.iter().enumerate() {
+            assert!(edges.corners_of(e).contains(&c));
+        }
+    }
+
+    #[test]
+    fn the_table_does_not_depend_on_the_thread_count() {
+        let tris: Vec<[usize; 3]> = (0..500)
+            .map(|i| [(i * 7) % 97, (i * 13 + 1) % 97, (i * 29 + 2) % 97])
+            .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
+            .collect();
+        let with = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| EdgeTable::new(97, &tris))
+        };
+        let one = with(1);
+        assert_eq!(one, with(2));
+        assert_eq!(one, with(5));
+        // Every corner is listed once, under its own edge.
+        let mut all = one.corners.clone();
+        all.sort_unstable();
+        assert_eq!(all, (0..3 * tris.len()).collect::<Vec<_>>());
+        for (e, [a, b]) in one.vertices.iter().enumerate() {
+            assert!(a < b);
+            for &c in one.corners_of(e) {
+                let t = tris[c / 3];
+                let (x, y) = (t[c % 3], t[(c % 3 + 1) % 3]);
+                assert_eq!((x.min(y), x.max(y)), (*a, *b));
+            }
+        }
     }
 }

@@ -3,8 +3,9 @@
 //! The eigenproblem `S φ = λ M φ` has λ in (file units)⁻². Dirichlet removes the boundary vertices'
 //! rows and columns (φ = 0 there, exactly, as opposed to a penalty); Neumann keeps every vertex.
 
-use crate::boundary::boundary_vertices;
-use crate::cotan::stiffness;
+use crate::boundary::boundary_vertices_of;
+use crate::cotan::stiffness_on;
+use crate::edges::EdgeTable;
 use crate::mass::{Mass, MassKind};
 use crate::mesh::Mesh;
 use crate::sparse::{principal_submatrix, Csc};
@@ -75,12 +76,14 @@ pub struct Laplacian {
 }
 
 impl Laplacian {
-    /// Assembles S and M for `mesh` and applies `bc`. Cost O(F log F).
+    /// Assembles S and M for `mesh` and applies `bc`. Cost O(F).
     pub fn assemble(mesh: &Mesh, mass: MassKind, bc: BoundaryCondition) -> Self {
         let n = mesh.vertex_count();
-        let s = stiffness(mesh);
+        let edges = EdgeTable::new(n, mesh.triangles());
+        let s = stiffness_on(mesh, &edges);
         let m = Mass::assemble(mesh, mass);
-        let on_boundary = boundary_vertices(n, mesh.triangles());
+        let on_boundary = boundary_vertices_of(n, &edges);
+        drop(edges);
         let boundary_vertex_count = on_boundary.iter().filter(|&&b| b).count();
         if bc == BoundaryCondition::Neumann || boundary_vertex_count == 0 {
             return Self {

@@ -7,7 +7,7 @@
 //! non-finite coordinates, indices out of range) is refused with a [`MeshError`]. Everything done is
 //! counted in a [`CleanReport`].
 
-use crate::edges::edge_uses;
+use crate::edges::EdgeTable;
 use crate::io::PolygonSoup;
 
 /// A triangle mesh: positions in file units (f64) and triangles as vertex indices.
@@ -189,21 +189,21 @@ impl Mesh {
         }
         report.duplicate_faces = drop_duplicate_faces(&mut triangles);
 
-        let nonmanifold: Vec<_> = edge_uses(&triangles)
-            .into_iter()
-            .filter(|e| e.faces > 2)
+        let edges = EdgeTable::new(n, &triangles);
+        let nonmanifold: Vec<usize> = (0..edges.len())
+            .filter(|&e| edges.use_count(e) > 2)
             .collect();
-        if let Some(first) = nonmanifold.first() {
+        if let Some(&first) = nonmanifold.first() {
             return Err(MeshError::NonManifoldEdge {
                 count: nonmanifold.len(),
-                a: first.vertices[0],
-                b: first.vertices[1],
-                faces: first.faces,
+                a: edges.vertices[first][0],
+                b: edges.vertices[first][1],
+                faces: edges.use_count(first),
             });
         }
 
         let mut positions = soup.positions.clone();
-        let split = split_nonmanifold_vertices(&mut positions, &mut triangles);
+        let split = split_nonmanifold_vertices(&mut positions, &mut triangles, &edges);
         if split.added > 0 && !options.split_nonmanifold_vertices {
             return Err(MeshError::NonManifoldVertex {
                 vertex: split.first_vertex,
@@ -408,33 +408,25 @@ struct Split {
 /// Splits every vertex whose incident faces form several edge-connected fans into one vertex per fan.
 ///
 /// Two faces at vertex v are in one fan when they share an edge (v, w). Requires every edge in at most
-/// two faces. New vertices copy the position and are appended.
+/// two faces (`edges`: the table of `triangles`). New vertices copy the position and are appended.
 fn split_nonmanifold_vertices(
     positions: &mut Vec<[f64; 3]>,
     triangles: &mut [[usize; 3]],
+    edges: &EdgeTable,
 ) -> Split {
-    // Corner c = 3 f + i is vertex triangles[f][i] as seen from face f.
+    // Corner c = 3 f + i is vertex triangles[f][i] as seen from face f; as an edge corner it runs
+    // from there to corner 3 f + (i + 1) % 3.
     let mut fans = DisjointSets::new(3 * triangles.len());
-    let mut half: Vec<([usize; 2], usize)> = Vec::with_capacity(3 * triangles.len());
-    for (f, t) in triangles.iter().enumerate() {
-        for i in 0..3 {
-            let (a, b) = (t[i], t[(i + 1) % 3]);
-            half.push((if a < b { [a, b] } else { [b, a] }, f));
-        }
-    }
-    half.sort_unstable();
-    let corner_of = |f: usize, v: usize, triangles: &[[usize; 3]]| {
-        3 * f
-            + triangles[f]
-                .iter()
-                .position(|&x| x == v)
-                .expect("vertex of its face")
-    };
-    for pair in half.windows(2) {
-        if pair[0].0 == pair[1].0 {
-            let ([a, b], f, g) = (pair[0].0, pair[0].1, pair[1].1);
-            for v in [a, b] {
-                fans.union(corner_of(f, v, triangles), corner_of(g, v, triangles));
+    let next = |c: usize| c - c % 3 + (c % 3 + 1) % 3;
+    let vertex = |c: usize, triangles: &[[usize; 3]]| triangles[c / 3][c % 3];
+    for e in 0..edges.len() {
+        if let &[c, d] = edges.corners_of(e) {
+            if vertex(c, triangles) == vertex(d, triangles) {
+                fans.union(c, d);
+                fans.union(next(c), next(d));
+            } else {
+                fans.union(c, next(d));
+                fans.union(next(c), d);
             }
         }
     }

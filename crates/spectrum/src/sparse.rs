@@ -104,19 +104,27 @@ pub fn from_compressed(
 }
 
 /// The principal submatrix `A[keep, keep]`, where `new_index[i]` is `Some(j)` for the kept rows and
-/// columns (renumbered `j`) and `None` for the dropped ones.
+/// columns (renumbered `j`, increasing with i) and `None` for the dropped ones. Cost O(nnz).
 pub fn principal_submatrix(a: &Csc, new_index: &[Option<usize>], new_n: usize) -> Csc {
+    // `new_index` is increasing where defined, so rows stay sorted and distinct: a filter.
     let a = a.as_ref();
-    let mut builder = TripletBuilder::new(new_n, a.compute_nnz());
+    let mut col_ptr = Vec::with_capacity(new_n + 1);
+    col_ptr.push(0usize);
+    let mut row_idx = Vec::with_capacity(a.compute_nnz());
+    let mut values = Vec::with_capacity(a.compute_nnz());
     for c in 0..a.ncols() {
-        let Some(cj) = new_index[c] else { continue };
+        if new_index[c].is_none() {
+            continue;
+        }
         for (&r, &v) in a.row_idx_of_col_raw(c).iter().zip(a.val_of_col(c)) {
             if let Some(rj) = new_index[r] {
-                builder.push(rj, cj, v);
+                row_idx.push(rj);
+                values.push(v);
             }
         }
+        col_ptr.push(row_idx.len());
     }
-    builder.build()
+    from_compressed(new_n, col_ptr, row_idx, values)
 }
 
 /// `a + alpha * b` for two matrices of the same size.
@@ -137,14 +145,34 @@ pub fn add_scaled(a: &Csc, alpha: f64, b: &Csc) -> Csc {
 /// `a + diag(d)`.
 pub fn add_diagonal(a: &Csc, d: &[f64]) -> Csc {
     let a = a.as_ref();
-    let mut builder = TripletBuilder::new(a.nrows(), a.compute_nnz() + d.len());
+    let mut col_ptr = Vec::with_capacity(a.ncols() + 1);
+    col_ptr.push(0usize);
+    let mut row_idx = Vec::with_capacity(a.compute_nnz() + d.len());
+    let mut values = Vec::with_capacity(a.compute_nnz() + d.len());
     for c in 0..a.ncols() {
+        let mut pending = true;
         for (&r, &v) in a.row_idx_of_col_raw(c).iter().zip(a.val_of_col(c)) {
-            builder.push(r, c, v);
+            if pending && r >= c {
+                pending = false;
+                if r > c {
+                    row_idx.push(c);
+                    values.push(d[c]);
+                } else {
+                    row_idx.push(r);
+                    values.push(v + d[c]);
+                    continue;
+                }
+            }
+            row_idx.push(r);
+            values.push(v);
         }
-        builder.push(c, c, d[c]);
+        if pending {
+            row_idx.push(c);
+            values.push(d[c]);
+        }
+        col_ptr.push(row_idx.len());
     }
-    builder.build()
+    from_compressed(a.nrows(), col_ptr, row_idx, values)
 }
 
 #[cfg(test)]
@@ -181,5 +209,19 @@ mod tests {
         assert_eq!(d.as_ref().val_of_col(0), &[1.0, 20.0]);
         let s = add_scaled(&sub, -2.0, &sub);
         assert_eq!(s.as_ref().val_of_col(1), &[-2.0, -22.0]);
+        // Columns without a diagonal entry: before the first row, between rows, after the last.
+        let mut b = TripletBuilder::new(3, 4);
+        b.push(1, 0, 5.0);
+        b.push(0, 1, 6.0);
+        b.push(2, 1, 7.0);
+        b.push(0, 2, 8.0);
+        let d = add_diagonal(&b.build(), &[1.0, 2.0, 3.0]);
+        let d = d.as_ref();
+        assert_eq!(d.row_idx_of_col_raw(0), &[0, 1]);
+        assert_eq!(d.val_of_col(0), &[1.0, 5.0]);
+        assert_eq!(d.row_idx_of_col_raw(1), &[0, 1, 2]);
+        assert_eq!(d.val_of_col(1), &[6.0, 2.0, 7.0]);
+        assert_eq!(d.row_idx_of_col_raw(2), &[0, 2]);
+        assert_eq!(d.val_of_col(2), &[8.0, 3.0]);
     }
 }

@@ -17,11 +17,10 @@
 //! Cost O(F log F) plus the flips (a few per edge in practice). On a clean manifold mesh of
 //! Delaunay triangles the result is the cotangent Laplacian with lumped mass.
 
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-
 use rayon::prelude::*;
 
 use crate::boundary::boundary_vertices;
+use crate::edges::EdgeTable;
 use crate::intrinsic::{tangent_basis, CoverMesh};
 use crate::io::PolygonSoup;
 use crate::laplacian::{BoundaryCondition, Laplacian};
@@ -268,7 +267,7 @@ pub fn tufted_laplacian(
             vertex: v.expect("a bad triangle"),
         });
     }
-    let edges = SoupEdges::new(positions.len(), triangles);
+    let edges = EdgeTable::new(positions.len(), triangles);
     let mut lengths: Vec<f64> = edges
         .vertices
         .par_iter()
@@ -292,132 +291,6 @@ pub fn tufted_laplacian(
             mollification,
         },
     })
-}
-
-/// The low half of a packed (larger vertex, corner) key.
-const LOW_32: u64 = 0xffff_ffff;
-
-/// The undirected edges (vertex pairs) of a triangle soup.
-struct SoupEdges {
-    /// `[a, b]` with `a < b`, sorted.
-    vertices: Vec<[usize; 2]>,
-    /// `of_corner[3t + i]` is the edge from `triangles[t][i]` to `triangles[t][(i + 1) % 3]`.
-    of_corner: Vec<usize>,
-    /// The corners of edge e, ascending, are `corners[corner_start[e]..corner_start[e + 1]]`.
-    corners: Vec<usize>,
-    corner_start: Vec<usize>,
-}
-
-impl SoupEdges {
-    /// A counting sort of the corners by their edge's smaller vertex, then a sort by (larger vertex,
-    /// corner) within each bucket; O(F), every step parallel. Scattering into a bucket is racy, the
-    /// sort that follows makes the order deterministic (each (larger vertex, corner) is packed into
-    /// one u64, so the soup needs fewer than 2³² vertices and corners).
-    fn new(vertex_count: usize, triangles: &[[usize; 3]]) -> Self {
-        let key = |corner: usize| {
-            let tri = &triangles[corner / 3];
-            let (a, b) = (tri[corner % 3], tri[(corner % 3 + 1) % 3]);
-            (a.min(b), a.max(b))
-        };
-        let corners = 3 * triangles.len();
-        assert!(
-            corners < 1 << 32 && vertex_count < 1 << 32,
-            "a soup of {corners} corners on {vertex_count} vertices is beyond 2³²"
-        );
-        let count: Vec<AtomicUsize> = (0..vertex_count).map(|_| AtomicUsize::new(0)).collect();
-        (0..corners).into_par_iter().for_each(|corner| {
-            count[key(corner).0].fetch_add(1, Ordering::Relaxed);
-        });
-        let mut start = Vec::with_capacity(vertex_count + 1);
-        start.push(0usize);
-        for c in &count {
-            start.push(start.last().unwrap() + c.load(Ordering::Relaxed));
-        }
-        // `count` becomes the fill pointer of each bucket.
-        count
-            .par_iter()
-            .zip(&start[..vertex_count])
-            .for_each(|(c, &s)| c.store(s, Ordering::Relaxed));
-        let packed: Vec<AtomicU64> = (0..corners).map(|_| AtomicU64::new(0)).collect();
-        (0..corners).into_par_iter().for_each(|corner| {
-            let (a, b) = key(corner);
-            let at = count[a].fetch_add(1, Ordering::Relaxed);
-            packed[at].store(((b as u64) << 32) | corner as u64, Ordering::Relaxed);
-        });
-        drop(count);
-        let mut bucketed: Vec<u64> = packed.into_par_iter().map(AtomicU64::into_inner).collect();
-        let mut buckets: Vec<&mut [u64]> = Vec::with_capacity(vertex_count);
-        let mut rest = bucketed.as_mut_slice();
-        for v in 0..vertex_count {
-            let (bucket, tail) = rest.split_at_mut(start[v + 1] - start[v]);
-            buckets.push(bucket);
-            rest = tail;
-        }
-        buckets
-            .into_par_iter()
-            .for_each(|bucket| bucket.sort_unstable());
-        let larger = |at: usize| (bucketed[at] >> 32) as usize;
-        let corner_of = |at: usize| (bucketed[at] & LOW_32) as usize;
-        // Position `at` opens an edge when its larger vertex differs from the previous one in
-        // its bucket; edge ids are then a prefix count over the buckets.
-        let opens = |a: usize, at: usize| at == start[a] || larger(at) != larger(at - 1);
-        let edges_in: Vec<usize> = (0..vertex_count)
-            .into_par_iter()
-            .map(|a| (start[a]..start[a + 1]).filter(|&at| opens(a, at)).count())
-            .collect();
-        let mut first_edge = Vec::with_capacity(vertex_count + 1);
-        first_edge.push(0usize);
-        for e in &edges_in {
-            first_edge.push(first_edge.last().unwrap() + e);
-        }
-        let edge_count = first_edge[vertex_count];
-        let mut vertices = vec![[0usize; 2]; edge_count];
-        let mut corner_start = vec![0usize; edge_count + 1];
-        let of_corner: Vec<AtomicUsize> = (0..corners).map(|_| AtomicUsize::new(0)).collect();
-        let mut vertex_rows: Vec<&mut [[usize; 2]]> = Vec::with_capacity(vertex_count);
-        let mut start_rows: Vec<&mut [usize]> = Vec::with_capacity(vertex_count);
-        let (mut v_rest, mut s_rest) = (vertices.as_mut_slice(), &mut corner_start[..edge_count]);
-        for e in &edges_in {
-            let (v_row, v_tail) = v_rest.split_at_mut(*e);
-            let (s_row, s_tail) = s_rest.split_at_mut(*e);
-            vertex_rows.push(v_row);
-            start_rows.push(s_row);
-            (v_rest, s_rest) = (v_tail, s_tail);
-        }
-        vertex_rows
-            .into_par_iter()
-            .zip(start_rows)
-            .enumerate()
-            .for_each(|(a, (v_row, s_row))| {
-                let mut e = first_edge[a];
-                let mut local = 0;
-                for at in start[a]..start[a + 1] {
-                    if opens(a, at) {
-                        if at != start[a] {
-                            e += 1;
-                            local += 1;
-                        }
-                        v_row[local] = [a, larger(at)];
-                        s_row[local] = at;
-                    }
-                    of_corner[corner_of(at)].store(e, Ordering::Relaxed);
-                }
-            });
-        let of_corner: Vec<usize> = of_corner
-            .into_par_iter()
-            .map(AtomicUsize::into_inner)
-            .collect();
-        corner_start[edge_count] = corners;
-        Self {
-            vertices,
-            of_corner,
-            corners: bucketed
-                .par_iter()
-                .map(|&p| (p & LOW_32) as usize)
-                .collect(),
-            corner_start,
-        }
-    }
 }
 
 /// Adds `ε = max(0, max_corners(l_c − l_a − l_b + δ))`, `δ = factor · mean(l)`, to every length.
@@ -446,7 +319,7 @@ fn mollify_lengths(lengths: &mut [f64], of_corner: &[usize], factor: f64) -> f64
 fn build_cover(
     positions: &[[f64; 3]],
     triangles: &[[usize; 3]],
-    edges: &SoupEdges,
+    edges: &EdgeTable,
     lengths: &[f64],
 ) -> CoverMesh {
     // Cover face 2t is triangle t, face 2t + 1 is (t0, t2, t1): halfedge 6t + r.
