@@ -36,20 +36,30 @@
 //! JacobiSVD as the peer calls it, signs included; the default keeps a 3 × 3 Jacobi eigensolve.
 //!
 //! **Boundary** (for Dirichlet): a point is on the boundary when its fan does not close, which we
-//! decide from the same tangent-plane angles: the neighbours leave an empty angular sector wider than
-//! [`BOUNDARY_GAP`] (150°), and at least two of its [`CHAIN_NEIGHBORS`] nearest neighbours are
-//! boundary points too (two passes): a boundary is a curve through the point, so isolated flags
-//! (an interior sampling gap, a fold seen by one point) are dropped. On a straight or convex rim the
-//! gap is ≥ 180°; one row inside a rim sampled at spacing h, a point at distance d sees a gap of
-//! about `2 atan(h / 2d)`, above 150° only for `d < 0.13 h`. Both constants were chosen on parts of
-//! the training bodies (`python_train`), against the mesh's exact Dirichlet spectrum: mean relative
-//! error of the 20 eigenvalues 42 % (the mesh's vertices as the cloud) and 52 % (uniform random
-//! samples) with a 120° gap alone, 20 % and 25 % with both rules; with the exact boundary the cloud
-//! Laplacian is within 4 %, so the labels are what is left. Failure modes: interior points next to
-//! a hole or a sampling gap wider than the neighbourhood are (rightly or not) boundary; a rim folded
-//! or pinched inside one neighbourhood, two sheets closer than the neighbourhood radius (lips,
-//! eyelids and ears on a body), concave rims sharper than 30° and very uneven sampling give wrong
-//! labels.
+//! decide from the same tangent-plane angles, with hysteresis as in Canny's edge detector:
+//! - seeds: the neighbours leave an empty angular sector wider than [`BOUNDARY_GAP`] (150°), the
+//!   neighbourhood is nearly flat (surface variation `nᵀCn / tr C` at most
+//!   [`BOUNDARY_MAX_VARIATION`], 0.05), and at least two of its [`CHAIN_NEIGHBORS`] nearest
+//!   neighbours are seeds too (two passes): a boundary is a curve through the point, so isolated
+//!   flags (an interior sampling gap, a fold seen by one point) are dropped;
+//! - growth: a point with a gap above [`BOUNDARY_GAP_WEAK`] (80°) and variation at most
+//!   [`BOUNDARY_MAX_VARIATION_WEAK`] (0.1) joins when it is among the [`CHAIN_NEIGHBORS`] nearest of
+//!   a boundary point, repeatedly. This fills the rim between seeds: on a rim sampled at spacing h,
+//!   a point one row inside at distance d sees a gap of about `2 atan(h / 2d)`, above 150° only for
+//!   `d < 0.13 h`, so randomly sampled rims have few seeds.
+//!
+//! The variation limit is there because in neighbourhoods that span several sheets (the fingers of a
+//! hand, lips, eyelids, ears) the normal is meaningless and the gaps are noise: on the training
+//! bodies' parts, flags more than two edge lengths from the true rim had median variation 0.098,
+//! flags on the rim 0.009. The constants were chosen on parts of the training bodies against the
+//! mesh's exact Dirichlet spectrum (`python -m specunion_train.cloud_boundary` in `python_train`
+//! reports the check); with the exact boundary the cloud Laplacian is within 4 %, so the labels are
+//! what is left. In the interior of a uniformly random cloud about 2 % of the points see a gap above
+//! 80° (k = 30), too few for the growth to spread from a rim into the interior. Failure modes:
+//! interior points next to a hole or a sampling gap wider than the neighbourhood are (rightly or
+//! not) boundary; a rim that lies in a curved or multi-sheet neighbourhood (a cut through the
+//! fingers) is missed; strongly anisotropic sampling (scan lines) gives interior gaps and can let the
+//! growth spread; concave rims sharper than 30° and very uneven sampling give wrong labels.
 
 use std::num::NonZero;
 
@@ -62,6 +72,16 @@ use crate::tufted::{tufted_laplacian, TuftedError};
 
 /// The empty angular sector, in radians, beyond which a point may be on the boundary (5π/6, 150°).
 pub const BOUNDARY_GAP: f64 = 5.0 * std::f64::consts::FRAC_PI_6;
+
+/// The weaker gap that lets a point next to a boundary point join the boundary (80°).
+pub const BOUNDARY_GAP_WEAK: f64 = 4.0 * std::f64::consts::PI / 9.0;
+
+/// The largest surface variation (see the module documentation) at which a point may start a
+/// boundary.
+pub const BOUNDARY_MAX_VARIATION: f64 = 0.05;
+
+/// The largest surface variation at which a point may join a boundary.
+pub const BOUNDARY_MAX_VARIATION_WEAK: f64 = 0.1;
 
 /// A boundary point keeps its label when at least two of this many nearest neighbours are boundary
 /// points as well (see the module documentation).
@@ -324,16 +344,49 @@ pub fn local_fans(
         .enumerate()
         .flat_map_iter(|(i, f)| f.pairs.iter().map(move |&[a, b]| [i, a, b]))
         .collect();
-    let open: Vec<bool> = fans.iter().map(|f| f.open).collect();
+    // A neighbourhood far from flat (several sheets, fingers) gives no reliable gap: such points can
+    // only join a boundary (up to the weak limit), never start one.
+    let gaps: Vec<f64> = fans
+        .iter()
+        .map(|f| {
+            if f.variation <= BOUNDARY_MAX_VARIATION {
+                f.gap
+            } else if f.variation <= BOUNDARY_MAX_VARIATION_WEAK {
+                f.gap.min(BOUNDARY_GAP)
+            } else {
+                0.0
+            }
+        })
+        .collect();
     if triangles.is_empty() {
         return Err(PointCloudError::NoSurface { points: n });
     }
-    let on_boundary = boundary_chains(open, &neighbors, k);
+    let on_boundary = boundary_from_gaps(&gaps, &neighbors, k);
     Ok(LocalFans {
         triangles,
         on_boundary,
         neighbors: k,
     })
+}
+
+/// The boundary labels from the fans' gaps (see the module documentation): the points with a gap
+/// above [`BOUNDARY_GAP`] that pass [`boundary_chains`] are seeds; then every point with a gap above
+/// [`BOUNDARY_GAP_WEAK`] that is linked to a seed through such points, among each other's
+/// [`CHAIN_NEIGHBORS`] nearest, joins them (hysteresis, as in Canny's edge detector).
+fn boundary_from_gaps(gaps: &[f64], neighbors: &[usize], k: usize) -> Vec<bool> {
+    let strong = gaps.iter().map(|&g| g > BOUNDARY_GAP).collect();
+    let mut flags = boundary_chains(strong, neighbors, k);
+    let near = CHAIN_NEIGHBORS.min(k);
+    let mut stack: Vec<usize> = (0..flags.len()).filter(|&i| flags[i]).collect();
+    while let Some(i) = stack.pop() {
+        for &j in &neighbors[i * k..i * k + near] {
+            if !flags[j] && gaps[j] > BOUNDARY_GAP_WEAK {
+                flags[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    flags
 }
 
 /// Keeps the flags of points with at least two flagged points among their [`CHAIN_NEIGHBORS`]
@@ -394,16 +447,42 @@ fn nearest_neighbors(
     Ok(lists)
 }
 
-/// One point's fan: pairs (j, l) of global indices forming triangles (i, j, l), and whether it is
-/// open (a boundary point).
+/// One point's fan: pairs (j, l) of global indices forming triangles (i, j, l), and the widest
+/// empty angular sector its neighbours leave in the tangent plane (radians; 0 when undefined).
 struct Fan {
     pairs: Vec<[usize; 2]>,
-    open: bool,
+    gap: f64,
+    /// Surface variation `nᵀCn / tr C` of the neighbourhood (C: the covariance about the centroid,
+    /// n: the normal): 0 on a plane, 1/3 for an isotropic blob.
+    variation: f64,
 }
 
 /// The normal at `points[i]` by PCA over its neighbours (see the module documentation): the
 /// smallest eigenvector of the covariance, or in reference mode the last left singular vector of
 /// the centred neighbours as Eigen's JacobiSVD gives it.
+/// `Σ ((p_j − c)·n)² / Σ |p_j − c|²` over the neighbours, with the centroid c of
+/// [`normal`] (default mode) and the unit normal n; 0 when the neighbours coincide.
+fn surface_variation(points: &[[f64; 3]], i: usize, neighbors: &[usize], n: [f64; 3]) -> f64 {
+    let mut c = points[i];
+    for &j in neighbors {
+        for d in 0..3 {
+            c[d] += points[j][d];
+        }
+    }
+    let c = c.map(|x| x / (neighbors.len() as f64 + 1.0));
+    let (mut along, mut total) = (0.0, 0.0);
+    for &j in neighbors {
+        let v = sub(points[j], c);
+        along += dot(v, n).powi(2);
+        total += dot(v, v);
+    }
+    if total > 0.0 {
+        along / total
+    } else {
+        0.0
+    }
+}
+
 fn normal(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool) -> [f64; 3] {
     let k = neighbors.len() as f64;
     let mut c = if reference { [0.0; 3] } else { points[i] };
@@ -485,6 +564,7 @@ fn local_fan(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool
     use std::f64::consts::PI;
     let k = neighbors.len();
     let n = normal(points, i, neighbors, reference);
+    let variation = surface_variation(points, i, neighbors, n);
     let (bx, by) = tangent_basis(n);
     let mut xy: Vec<[f64; 2]> = neighbors
         .iter()
@@ -497,7 +577,8 @@ fn local_fan(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool
         .collect();
     let mut fan = Fan {
         pairs: Vec::new(),
-        open: false,
+        gap: 0.0,
+        variation,
     };
     let norm2 = |p: [f64; 2]| (p[0] * p[0] + p[1] * p[1]).sqrt();
     let len_scale = norm2(xy[k - 1]);
@@ -547,7 +628,7 @@ fn local_fan(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool
             largest_gap_end = t;
         }
     }
-    fan.open = true_largest_gap > BOUNDARY_GAP;
+    fan.gap = true_largest_gap;
     let has_boundary = largest_gap > PI - ANGLE_COLLINEAR_THRESH;
     let first = if has_boundary {
         largest_gap_end
@@ -646,6 +727,43 @@ mod tests {
         let kept = super::boundary_chains(flags, &neighbors, k);
         assert_eq!(&kept[..6], &[true; 6]);
         assert!(!kept[8] && !kept[10] && !kept[6] && !kept[7] && !kept[9]);
+    }
+
+    #[test]
+    fn the_rim_grows_from_seeds_through_weak_gaps_only() {
+        // Points 0..12 on a line, neighbours the nearest along it. Seeds (strong gaps) at 0..3,
+        // weak gaps at 3..8 and at 10..12 (not linked to a seed: 8 and 9 have no gap).
+        let n = 12;
+        let k = 4;
+        let mut neighbors = Vec::new();
+        for i in 0..n {
+            let mut others: Vec<usize> = (0..n).filter(|&j| j != i).collect();
+            others.sort_by_key(|&j| (i as i64 - j as i64).abs() * 2 + i64::from(j < i));
+            neighbors.extend_from_slice(&others[..k]);
+        }
+        let mut gaps = vec![0.0; n];
+        (0..3).for_each(|i| gaps[i] = BOUNDARY_GAP + 0.1);
+        (3..8).for_each(|i| gaps[i] = BOUNDARY_GAP_WEAK + 0.1);
+        (10..12).for_each(|i| gaps[i] = BOUNDARY_GAP_WEAK + 0.1);
+        let flags = super::boundary_from_gaps(&gaps, &neighbors, k);
+        assert_eq!(&flags[..8], &[true; 8]);
+        assert_eq!(&flags[8..], &[false; 4]);
+    }
+
+    #[test]
+    fn surface_variation_is_zero_on_a_plane_and_large_on_a_blob() {
+        let plane: Vec<[f64; 3]> = (0..25)
+            .map(|i| [(i % 5) as f64, (i / 5) as f64, 0.0])
+            .collect();
+        let others: Vec<usize> = (1..25).collect();
+        assert!(surface_variation(&plane, 0, &others, [0.0, 0.0, 1.0]).abs() < 1e-15);
+        let cube: Vec<[f64; 3]> = (0..27)
+            .map(|i| [(i % 3) as f64, ((i / 3) % 3) as f64, (i / 9) as f64])
+            .collect();
+        let others: Vec<usize> = (0..27).filter(|&j| j != 13).collect();
+        let v = surface_variation(&cube, 13, &others, [0.0, 0.0, 1.0]);
+        assert!((v - 1.0 / 3.0).abs() < 1e-12, "{v}");
+        assert!(v > BOUNDARY_MAX_VARIATION_WEAK);
     }
 
     #[test]

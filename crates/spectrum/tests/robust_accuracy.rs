@@ -1,7 +1,7 @@
 //! Beyond the peer: the point-cloud and tufted Laplacians against closed-form spectra, at every
 //! density, under scaling, with a detected boundary, and against the mesh they were sampled from.
 
-use spectrum::pointcloud::{PointCloud, PointCloudOptions};
+use spectrum::pointcloud::{point_cloud_laplacian, PointCloud, PointCloudOptions};
 use spectrum::shapes::{fibonacci_hemisphere, fibonacci_sphere, hemisphere};
 use spectrum::tufted::RawMesh;
 use spectrum::{
@@ -137,10 +137,21 @@ fn hemisphere_cloud_with_detected_boundary() {
     let (values, _, boundary) = cloud_spectrum(&points, 10, BoundaryCondition::Dirichlet);
     let err = max_relative_error(&values, &HEMISPHERE);
     eprintln!("hemisphere cloud: {boundary} boundary points (rim {rim}), max rel err {err:.4}");
+    // The whole rim, and nothing beyond a band two rows wide (the growth may take the second row).
+    let spacing = (2.0 * std::f64::consts::PI / n as f64).sqrt();
+    let (cloud, _) = PointCloud::new(&points).unwrap();
+    let flags = point_cloud_laplacian(&cloud, &PointCloudOptions::default())
+        .unwrap()
+        .on_boundary;
+    let highest = (0..cloud.len())
+        .filter(|&i| flags[i])
+        .map(|i| cloud.positions()[i][2])
+        .fold(0.0, f64::max);
     assert!(
-        boundary >= rim && boundary < rim + rim / 2,
+        boundary >= rim && boundary < 2 * rim,
         "{boundary} vs rim {rim}"
     );
+    assert!(highest < 2.0 * spacing, "a flag at z = {highest} (spacing {spacing})");
     assert!(err < 0.03, "{values:?}");
 }
 
