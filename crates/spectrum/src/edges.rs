@@ -2,13 +2,15 @@
 //!
 //! Corner `c = 3t + i` stands for the edge from `triangles[t][i]` to `triangles[t][(i + 1) % 3]`.
 //! An edge used by one corner lies on the boundary, by two is manifold, by three or more is
-//! non-manifold. Built by a counting sort of the 3F corners by their edge's smaller vertex and a
-//! stable sort by the larger one inside each (small) bucket: O(F), in parallel over ranges of
-//! vertices, with a result that does not depend on the thread count.
+//! non-manifold. Built by a counting sort of the 3F corners by their edge's smaller vertex
+//! ([`crate::buckets`]) and a stable sort by the larger one inside each (small) bucket: O(F), in
+//! parallel, with a result that does not depend on the thread count.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
+
+use crate::buckets::{group_by_bucket, prefix_sums, split_by};
 
 /// The edges of a triangle list, sorted, with the corners of each.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -31,41 +33,11 @@ impl EdgeTable {
             (a.min(b), a.max(b))
         };
         let corners = 3 * triangles.len();
-        // Each part owns a range of smaller vertices and scans every corner for its own.
-        let parts = rayon::current_num_threads().clamp(1, vertex_count.max(1));
-        let bounds: Vec<usize> = (0..=parts).map(|p| p * vertex_count / parts).collect();
-        let counts: Vec<Vec<usize>> = (0..parts)
-            .into_par_iter()
-            .map(|p| {
-                let range = bounds[p]..bounds[p + 1];
-                let mut count = vec![0usize; range.len()];
-                for corner in 0..corners {
-                    let a = key(corner).0;
-                    if range.contains(&a) {
-                        count[a - range.start] += 1;
-                    }
-                }
-                count
-            })
-            .collect();
-        let start = prefix_sums(counts.iter().flatten().copied());
-        drop(counts);
         // (larger vertex, corner) by smaller vertex; corners ascending inside each bucket.
-        let mut bucketed = vec![(0usize, 0usize); corners];
-        let ranges = split_by(
-            &mut bucketed,
-            bounds.windows(2).map(|w| start[w[1]] - start[w[0]]),
-        );
-        ranges.into_par_iter().enumerate().for_each(|(p, out)| {
-            let range = bounds[p]..bounds[p + 1];
-            let base = start[range.start];
-            let mut fill: Vec<usize> = start[range.clone()].iter().map(|s| s - base).collect();
+        let (start, mut bucketed) = group_by_bucket(vertex_count, |out| {
             for corner in 0..corners {
                 let (a, b) = key(corner);
-                if range.contains(&a) {
-                    out[fill[a - range.start]] = (b, corner);
-                    fill[a - range.start] += 1;
-                }
+                out(a, (b, corner));
             }
         });
         let buckets = split_by(&mut bucketed, start.windows(2).map(|w| w[1] - w[0]));
@@ -129,28 +101,6 @@ impl EdgeTable {
     pub fn use_count(&self, e: usize) -> usize {
         self.corner_start[e + 1] - self.corner_start[e]
     }
-}
-
-/// `[0, x0, x0 + x1, ...]`.
-pub(crate) fn prefix_sums(counts: impl Iterator<Item = usize>) -> Vec<usize> {
-    let mut out = vec![0usize];
-    for c in counts {
-        out.push(out[out.len() - 1] + c);
-    }
-    out
-}
-
-/// Splits `items` into consecutive mutable slices of the given lengths (which sum to at most
-/// `items.len()`).
-pub(crate) fn split_by<T>(items: &mut [T], lengths: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
-    let mut out = Vec::new();
-    let mut rest = items;
-    for len in lengths {
-        let (head, tail) = rest.split_at_mut(len);
-        out.push(head);
-        rest = tail;
-    }
-    out
 }
 
 #[cfg(test)]

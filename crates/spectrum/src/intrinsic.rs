@@ -16,6 +16,7 @@ use std::collections::VecDeque;
 
 use rayon::prelude::*;
 
+use crate::buckets::{group_by_bucket, split_by};
 use crate::sparse::{from_compressed, Csc};
 
 /// See the module documentation.
@@ -276,66 +277,21 @@ impl CoverMesh {
         if !weights.iter().all(|w| w.is_finite()) {
             return None;
         }
-        // Off-diagonal entries grouped by column, by edge index within a column: a counting
-        // sort, split over ranges of columns (each range scans all edges).
+        // Off-diagonal entries grouped by column, by edge index within a column.
         let ends: Vec<(usize, usize)> = self
             .edge_halfedge
             .par_iter()
             .map(|&h| (self.tail[h], self.tail[self.twin[h]]))
             .collect();
-        let parts = rayon::current_num_threads().clamp(1, vertex_count.max(1));
-        let bounds: Vec<usize> = (0..=parts).map(|p| p * vertex_count / parts).collect();
-        let counts: Vec<Vec<usize>> = (0..parts)
-            .into_par_iter()
-            .map(|p| {
-                let range = bounds[p]..bounds[p + 1];
-                let mut count = vec![0usize; range.len()];
-                for &(i, j) in ends.iter().filter(|(i, j)| i != j) {
-                    for v in [i, j] {
-                        if range.contains(&v) {
-                            count[v - range.start] += 1;
-                        }
-                    }
-                }
-                count
-            })
-            .collect();
-        let mut start = Vec::with_capacity(vertex_count + 1);
-        start.push(0usize);
-        for &c in counts.iter().flatten() {
-            start.push(start[start.len() - 1] + c);
-        }
-        drop(counts);
-        let mut entries = vec![(0usize, 0.0f64); start[vertex_count]];
-        let mut ranges: Vec<&mut [(usize, f64)]> = Vec::with_capacity(parts);
-        let mut rest = entries.as_mut_slice();
-        for p in 0..parts {
-            let (range, tail) = rest.split_at_mut(start[bounds[p + 1]] - start[bounds[p]]);
-            ranges.push(range);
-            rest = tail;
-        }
-        ranges.into_par_iter().enumerate().for_each(|(p, out)| {
-            let range = bounds[p]..bounds[p + 1];
-            let base = start[range.start];
-            let mut fill: Vec<usize> = start[range.clone()].iter().map(|s| s - base).collect();
+        let (start, mut entries) = group_by_bucket(vertex_count, |out| {
             for (e, &(i, j)) in ends.iter().enumerate().filter(|(_, (i, j))| i != j) {
-                for (v, other) in [(i, j), (j, i)] {
-                    if range.contains(&v) {
-                        out[fill[v - range.start]] = (other, weights[e]);
-                        fill[v - range.start] += 1;
-                    }
-                }
+                out(i, (j, weights[e]));
+                out(j, (i, weights[e]));
             }
         });
         // Each column: rows sorted (stable), duplicates summed in edge order, the diagonal
         // Σ w inserted in place.
-        let mut slices: Vec<&mut [(usize, f64)]> = Vec::with_capacity(vertex_count);
-        let mut rest = entries.as_mut_slice();
-        for v in 0..vertex_count {
-            let (column, tail) = rest.split_at_mut(start[v + 1] - start[v]);
-            slices.push(column);
-            rest = tail;
-        }
+        let slices = split_by(&mut entries, start.windows(2).map(|w| w[1] - w[0]));
         let columns: Vec<Vec<(usize, f64)>> = slices
             .into_par_iter()
             .enumerate()

@@ -17,6 +17,7 @@
 //! ```
 
 pub mod boundary;
+mod buckets;
 pub mod cotan;
 mod dense;
 pub mod edges;

@@ -708,18 +708,24 @@ mod tests {
         assert!(e.iter().all(|x| x.is_finite()));
     }
 
-    #[test]
-    fn boundary_flags_survive_on_curves_and_not_alone() {
-        // Points 0..10 on a line (neighbours: the nearest along the line); flags on 0..6 (a curve)
-        // and on 8 and 10, each of which has only one flagged point among its nearest.
-        let n = 11;
-        let k = 4;
+    /// The k nearest of each of n points on a line, nearest first (ties: the later point first).
+    fn line_neighbors(n: usize, k: usize) -> Vec<usize> {
         let mut neighbors = Vec::new();
         for i in 0..n {
             let mut others: Vec<usize> = (0..n).filter(|&j| j != i).collect();
             others.sort_by_key(|&j| (i as i64 - j as i64).abs() * 2 + i64::from(j < i));
             neighbors.extend_from_slice(&others[..k]);
         }
+        neighbors
+    }
+
+    #[test]
+    fn boundary_flags_survive_on_curves_and_not_alone() {
+        // Points 0..10 on a line (neighbours: the nearest along the line); flags on 0..6 (a curve)
+        // and on 8 and 10, each of which has only one flagged point among its nearest.
+        let n = 11;
+        let k = 4;
+        let neighbors = line_neighbors(n, k);
         let mut flags = vec![false; n];
         (0..6).for_each(|i| flags[i] = true);
         flags[8] = true;
@@ -735,12 +741,7 @@ mod tests {
         // weak gaps at 3..8 and at 10..12 (not linked to a seed: 8 and 9 have no gap).
         let n = 12;
         let k = 4;
-        let mut neighbors = Vec::new();
-        for i in 0..n {
-            let mut others: Vec<usize> = (0..n).filter(|&j| j != i).collect();
-            others.sort_by_key(|&j| (i as i64 - j as i64).abs() * 2 + i64::from(j < i));
-            neighbors.extend_from_slice(&others[..k]);
-        }
+        let neighbors = line_neighbors(n, k);
         let mut gaps = vec![0.0; n];
         (0..3).for_each(|i| gaps[i] = BOUNDARY_GAP + 0.1);
         (3..8).for_each(|i| gaps[i] = BOUNDARY_GAP_WEAK + 0.1);

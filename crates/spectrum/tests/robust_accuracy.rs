@@ -151,7 +151,10 @@ fn hemisphere_cloud_with_detected_boundary() {
         boundary >= rim && boundary < 2 * rim,
         "{boundary} vs rim {rim}"
     );
-    assert!(highest < 2.0 * spacing, "a flag at z = {highest} (spacing {spacing})");
+    assert!(
+        highest < 2.0 * spacing,
+        "a flag at z = {highest} (spacing {spacing})"
+    );
     assert!(err < 0.03, "{values:?}");
 }
 
