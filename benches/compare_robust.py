@@ -8,6 +8,9 @@ pybind11), building S and M only (no eigensolve), on Fibonacci spheres of 10k an
                     file once, then times PointCloud::new + point_cloud_laplacian N times in a rayon
                     pool of 1 or 2 threads (kNN, fans, the tufted cover's gluing, the flip test
                     and the assembly in parallel; the flips themselves are sequential)
+The machine's own ceiling for 2 threads: two 1-thread runs at once, as two processes (nothing
+shared), whose throughput against one alone is 2 · t_alone / t_together (medians); on a shared
+virtual machine it can be well below 2, and then no 2-thread program reaches 2 either.
 Also reports the total mass / 4π of each (the peer's is wrong at 100k; see
 crates/spectrum/src/pointcloud.rs). Writes its table into benches/RESULTS.md between
 `<!-- compare_robust.py begin -->` and `<!-- compare_robust.py end -->` (other text kept).
@@ -63,6 +66,14 @@ def time_ours(binary: Path, path: Path, threads: int, repeats: int) -> tuple[flo
     return r["best"], r["median"], r["mass"]
 
 
+def time_ours_together(binary: Path, path: Path, repeats: int) -> float:
+    """Median time of one 1-thread run while a second one runs beside it (mean of the two medians)."""
+    cmd = [str(binary), str(path), "1", str(repeats)]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(2)]
+    medians = [json.loads(p.communicate()[0])["median"] for p in procs]
+    return sum(medians) / 2
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -80,8 +91,9 @@ def main() -> None:
             peer = time_peer(pts, args.repeats)
             one = time_ours(args.bin, path, 1, args.repeats)
             two = time_ours(args.bin, path, 2, args.repeats)
-            rows.append((n, peer, one, two))
-            print(n, peer, one, two, file=sys.stderr)
+            together = time_ours_together(args.bin, path, args.repeats)
+            rows.append((n, peer, one, two, together))
+            print(n, peer, one, two, together, file=sys.stderr)
     load_end = os.getloadavg()[0]
     four_pi = 4 * np.pi
     lines = [
@@ -96,14 +108,16 @@ def main() -> None:
         "other work shared the cores).",
         "",
         "| points | robust-laplacian (1 thread) | specunion 1 thread | specunion 2 threads "
-        "| speed-up vs peer (1 / 2 threads) | 2 threads vs 1 | mass / 4π peer | mass / 4π ours |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| speed-up vs peer (1 / 2 threads) | 2 threads vs 1 (best / median) "
+        "| machine ceiling (two 1-thread processes) | mass / 4π peer | mass / 4π ours |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for n, peer, one, two in rows:
+    for n, peer, one, two, together in rows:
         lines.append(
             f"| {n:,} | {peer[0]:.3f} / {peer[1]:.3f} | {one[0]:.3f} / {one[1]:.3f} | "
             f"{two[0]:.3f} / {two[1]:.3f} | {peer[0] / one[0]:.2f}× / {peer[0] / two[0]:.2f}× | "
-            f"{one[0] / two[0]:.2f}× | {peer[2] / four_pi:.4f} | {one[2] / four_pi:.4f} |"
+            f"{one[0] / two[0]:.2f}× / {one[1] / two[1]:.2f}× | {2 * one[1] / together:.2f}× | "
+            f"{peer[2] / four_pi:.4f} | {one[2] / four_pi:.4f} |"
         )
     lines += ["", END]
     block = "\n".join(lines)
