@@ -54,8 +54,9 @@
 //! flags on the rim 0.009. The constants were chosen on parts of the training bodies against the
 //! mesh's exact Dirichlet spectrum (`python -m specunion_train.cloud_boundary` in `python_train`
 //! reports the check); with the exact boundary the cloud Laplacian is within 4 %, so the labels are
-//! what is left. In the interior of a uniformly random cloud about 2 % of the points see a gap above
-//! 80° (k = 30), too few for the growth to spread from a rim into the interior. Failure modes:
+//! what is left. With k = 30 neighbour directions uniformly random (the interior of a random cloud), a
+//! gap above 80° has probability about `30 (1 − 80/360)²⁹ ≈ 2 %`, too rare for the growth to spread
+//! from a rim into the interior. Failure modes:
 //! interior points next to a hole or a sampling gap wider than the neighbourhood are (rightly or
 //! not) boundary; a rim that lies in a curved or multi-sheet neighbourhood (a cut through the
 //! fingers) is missed; strongly anisotropic sampling (scan lines) gives interior gaps and can let the
@@ -457,19 +458,10 @@ struct Fan {
     variation: f64,
 }
 
-/// The normal at `points[i]` by PCA over its neighbours (see the module documentation): the
-/// smallest eigenvector of the covariance, or in reference mode the last left singular vector of
-/// the centred neighbours as Eigen's JacobiSVD gives it.
-/// `Σ ((p_j − c)·n)² / Σ |p_j − c|²` over the neighbours, with the centroid c of
-/// [`normal`] (default mode) and the unit normal n; 0 when the neighbours coincide.
+/// `Σ ((p_j − c)·n)² / Σ |p_j − c|²` over the neighbours, with the centroid c of [`normal`]
+/// (default mode) and the unit normal n; 0 when the neighbours coincide.
 fn surface_variation(points: &[[f64; 3]], i: usize, neighbors: &[usize], n: [f64; 3]) -> f64 {
-    let mut c = points[i];
-    for &j in neighbors {
-        for d in 0..3 {
-            c[d] += points[j][d];
-        }
-    }
-    let c = c.map(|x| x / (neighbors.len() as f64 + 1.0));
+    let c = centroid(points, i, neighbors, false);
     let (mut along, mut total) = (0.0, 0.0);
     for &j in neighbors {
         let v = sub(points[j], c);
@@ -483,15 +475,22 @@ fn surface_variation(points: &[[f64; 3]], i: usize, neighbors: &[usize], n: [f64
     }
 }
 
-fn normal(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool) -> [f64; 3] {
-    let k = neighbors.len() as f64;
+/// `(p_i + Σ_j p_j) / (k + 1)`, or in reference mode robust-laplacian's `Σ_j p_j / (k + 1)`.
+fn centroid(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool) -> [f64; 3] {
     let mut c = if reference { [0.0; 3] } else { points[i] };
     for &j in neighbors {
         for d in 0..3 {
             c[d] += points[j][d];
         }
     }
-    let c = c.map(|x| x / (k + 1.0));
+    c.map(|x| x / (neighbors.len() as f64 + 1.0))
+}
+
+/// The normal at `points[i]` by PCA over its neighbours (see the module documentation): the
+/// smallest eigenvector of the covariance, or in reference mode the last left singular vector of
+/// the centred neighbours as Eigen's JacobiSVD gives it.
+fn normal(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool) -> [f64; 3] {
+    let c = centroid(points, i, neighbors, reference);
     if reference {
         let columns: Vec<[f64; 3]> = neighbors.iter().map(|&j| sub(points[j], c)).collect();
         if let Some(u) = crate::svd3::left_singular_vectors(&columns) {
