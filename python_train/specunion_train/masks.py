@@ -237,13 +237,19 @@ def iou(a: np.ndarray, b: np.ndarray, areas: np.ndarray) -> float:
     return float(areas[a & b].sum() / max(areas[a | b].sum(), 1e-30))
 
 
-def iou_matrix(masks: np.ndarray, areas: np.ndarray) -> np.ndarray:
-    """iou(masks[s], masks[t], areas) for every pair of rows of a (n, faces) boolean array, as one
-    product: |s ∩ t| = s·diag(w)·tᵀ and |s ∪ t| = |s| + |t| − |s ∩ t|."""
-    m = masks.astype(np.float64)
-    inter = (m * areas) @ m.T
-    size = np.diag(inter)
-    return inter / np.maximum(size[:, None] + size[None, :] - inter, 1e-30)
+def iou_matrix(masks: np.ndarray, areas: np.ndarray, others: np.ndarray | None = None) -> np.ndarray:
+    """iou(masks[s], others[t], areas) for every row s of a (n, faces) boolean array and every row t
+    of `others` (default: `masks` itself), as one product: |s ∩ t| = s·diag(w)·tᵀ and
+    |s ∪ t| = |s| + |t| − |s ∩ t|."""
+    a = masks.astype(np.float64)
+    if others is None:
+        inter = (a * areas) @ a.T
+        size_a = size_b = np.diag(inter)
+    else:
+        b = others.astype(np.float64)
+        inter = (a * areas) @ b.T
+        size_a, size_b = a @ areas, b @ areas
+    return inter / np.maximum(size_a[:, None] + size_b[None, :] - inter, 1e-30)
 
 
 def with_mirrors(g: Geometry, masks: np.ndarray) -> np.ndarray:
@@ -254,7 +260,4 @@ def with_mirrors(g: Geometry, masks: np.ndarray) -> np.ndarray:
 def unseen(candidates: np.ndarray, held_out: np.ndarray, areas: np.ndarray, limit: float = 0.7) -> np.ndarray:
     """Per candidate mask: whether its area-weighted IoU with every held-out mask is at most `limit`
     (TEST B's rule for a region never seen; pass the held-out masks through `with_mirrors`)."""
-    a, b = candidates.astype(np.float64), held_out.astype(np.float64)
-    inter = (a * areas) @ b.T
-    iou = inter / np.maximum((a @ areas)[:, None] + (b @ areas)[None, :] - inter, 1e-30)
-    return iou.max(axis=1) <= limit
+    return iou_matrix(candidates, areas, held_out).max(axis=1) <= limit

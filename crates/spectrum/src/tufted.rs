@@ -19,7 +19,7 @@
 
 use rayon::prelude::*;
 
-use crate::boundary::boundary_vertices;
+use crate::boundary::boundary_vertices_of;
 use crate::edges::EdgeTable;
 use crate::intrinsic::{tangent_basis, CoverMesh};
 use crate::io::PolygonSoup;
@@ -227,8 +227,9 @@ impl Laplacian {
         mollify: f64,
         bc: BoundaryCondition,
     ) -> Result<(Self, TuftedStats), TuftedError> {
-        let t = tufted_laplacian(mesh.positions(), mesh.triangles(), mollify, 1.0)?;
-        let on_boundary = boundary_vertices(mesh.vertex_count(), mesh.triangles());
+        let edges = EdgeTable::new(mesh.vertex_count(), mesh.triangles());
+        let t = tufted_laplacian_on(mesh.positions(), mesh.triangles(), &edges, mollify, 1.0)?;
+        let on_boundary = boundary_vertices_of(mesh.vertex_count(), &edges);
         Ok((
             Self::from_lumped(t.stiffness, t.mass, &on_boundary, bc),
             t.stats,
@@ -244,30 +245,33 @@ pub fn tufted_laplacian(
     mollify: f64,
     scale: f64,
 ) -> Result<TuftedMatrices, TuftedError> {
+    let edges = EdgeTable::new(positions.len(), triangles);
+    tufted_laplacian_on(positions, triangles, &edges, mollify, scale)
+}
+
+/// [`tufted_laplacian`] with the soup's edge table already built.
+fn tufted_laplacian_on(
+    positions: &[[f64; 3]],
+    triangles: &[[usize; 3]],
+    edges: &EdgeTable,
+    mollify: f64,
+    scale: f64,
+) -> Result<TuftedMatrices, TuftedError> {
     if triangles.is_empty() {
         return Err(TuftedError::NoTriangles);
     }
     // The first bad triangle, as a serial scan would find it.
-    let bad = |tri: &[usize; 3]| {
-        let repeated = tri[0] == tri[1] || tri[1] == tri[2] || tri[2] == tri[0];
-        repeated
-            || tri
-                .iter()
-                .any(|&v| !positions[v].iter().all(|c| c.is_finite()))
-    };
-    if let Some(t) = triangles.par_iter().position_first(bad) {
-        let tri = triangles[t];
+    let problem = |(t, tri): (usize, &[usize; 3])| {
         if tri[0] == tri[1] || tri[1] == tri[2] || tri[2] == tri[0] {
-            return Err(TuftedError::RepeatedVertex { triangle: t });
+            return Some(TuftedError::RepeatedVertex { triangle: t });
         }
-        let v = tri
-            .into_iter()
-            .find(|&v| !positions[v].iter().all(|c| c.is_finite()));
-        return Err(TuftedError::NonFinite {
-            vertex: v.expect("a bad triangle"),
-        });
+        tri.iter()
+            .find(|&&v| !positions[v].iter().all(|c| c.is_finite()))
+            .map(|&vertex| TuftedError::NonFinite { vertex })
+    };
+    if let Some(e) = triangles.par_iter().enumerate().find_map_first(problem) {
+        return Err(e);
     }
-    let edges = EdgeTable::new(positions.len(), triangles);
     let mut lengths: Vec<f64> = edges
         .vertices
         .par_iter()
@@ -278,7 +282,7 @@ pub fn tufted_laplacian(
     } else {
         0.0
     };
-    let mut cover = build_cover(positions, triangles, &edges, &lengths);
+    let mut cover = build_cover(positions, triangles, edges, &lengths);
     let flips = cover.flip_to_delaunay(DELAUNAY_EPS);
     let (stiffness, mass) = cover
         .assemble(positions.len(), 0.5 * scale)
