@@ -5,6 +5,10 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use spectrum::{compute_spectrum, shapes, EigenOptions, Laplacian, Recipe};
 
+/// The binary's allocator (crates/cli), so that timings here are the binary's.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn spectrum_by_size(c: &mut Criterion) {
     let mut group = c.benchmark_group("spectrum k=20 dirichlet lumped");
     group.sample_size(10);

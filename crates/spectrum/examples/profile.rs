@@ -4,6 +4,10 @@
 use std::path::Path;
 use std::time::Instant;
 
+/// The binary's allocator (crates/cli), so that timings here are the binary's.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use spectrum::{compute_spectrum, shapes, CleanOptions, EigenOptions, Laplacian, Mesh, Recipe};
 
 fn main() {

@@ -4,6 +4,10 @@
 
 use std::time::Instant;
 
+/// The binary's allocator (crates/cli), so that timings here are the binary's.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use spectrum::pointcloud::{point_cloud_laplacian, PointCloud, PointCloudOptions};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
