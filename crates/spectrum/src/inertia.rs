@@ -11,9 +11,9 @@ use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
 use faer::{Par, Side};
 
 use crate::eigen::EigenError;
-use crate::lanczos::amd_symbolic;
 use crate::mass::Mass;
 use crate::sparse::Csc;
+use crate::symbolic::cholesky_symbolic;
 
 /// The number of eigenvalues of `S φ = λ M φ` strictly below `tau`.
 pub fn count_eigenvalues_below(
@@ -23,7 +23,7 @@ pub fn count_eigenvalues_below(
 ) -> Result<usize, EigenError> {
     let fail = |reason: String| EigenError::Factorization { shift: tau, reason };
     let shifted = mass.shifted(stiffness, tau);
-    let symbolic = amd_symbolic(&shifted, tau)?;
+    let symbolic = cholesky_symbolic(&shifted, tau)?;
     let mut values = vec![0.0; symbolic.len_val()];
     let mut buffer = MemBuffer::new(
         symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),

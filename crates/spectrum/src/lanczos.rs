@@ -1,6 +1,7 @@
 //! Block Krylov–Schur (thick-restart block Lanczos) for the smallest eigenvalues of `S φ = λ M φ`.
 //!
-//! Shift-invert: with `K = S − σM = LLᵀ` (faer's sparse Cholesky, AMD ordering) the operator
+//! Shift-invert: with `K = S − σM = LLᵀ` (faer's sparse Cholesky, AMD ordering; the analysis
+//! memoized by [`crate::symbolic`]) the operator
 //! `OP = K⁻¹M` is self-adjoint in the M-inner product and has eigenvalues `θ = 1/(λ − σ)`, so the
 //! smallest λ above σ are the largest θ. A block of `b` random vectors is expanded into an
 //! M-orthonormal basis `V` (full re-orthogonalization: a pass over the newest blocks, then classical
@@ -16,15 +17,16 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors};
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
-};
+use std::sync::Arc;
+
+use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::{Accum, Conj, Mat, MatMut, MatRef, Par, Side};
 
 use crate::eigen::{EigenError, EigenOptions, Eigenpairs, SolverStats};
 use crate::mass::Mass;
 use crate::sparse::Csc;
+use crate::symbolic::cholesky_symbolic;
 
 /// Columns of the basis whose operator image is known, before a restart: `3k + 2b`.
 pub(crate) fn basis_columns(k: usize, block: usize) -> usize {
@@ -33,7 +35,7 @@ pub(crate) fn basis_columns(k: usize, block: usize) -> usize {
 
 /// A Cholesky factor of `K = S − σM`.
 struct Factor {
-    symbolic: SymbolicCholesky<usize>,
+    symbolic: Arc<SymbolicCholesky<usize>>,
     values: Vec<f64>,
     /// Solve scratch for up to `block` right-hand sides.
     scratch: MemBuffer,
@@ -42,7 +44,7 @@ struct Factor {
 impl Factor {
     fn new(k: &Csc, shift: f64, block: usize) -> Result<Self, EigenError> {
         let fail = |reason: String| EigenError::Factorization { shift, reason };
-        let symbolic = amd_symbolic(k, shift)?;
+        let symbolic = cholesky_symbolic(k, shift)?;
         let mut values = vec![0.0; symbolic.len_val()];
         let mut buffer = MemBuffer::new(
             symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
@@ -92,24 +94,6 @@ fn apply_mass(mass: &Mass, x: MatRef<'_, f64>, mut out: MatMut<'_, f64>) {
             sparse_dense_matmul(out, Accum::Replace, m.as_ref(), x, 1.0, Par::Seq)
         }
     }
-}
-
-/// The symbolic Cholesky analysis (AMD ordering, lower triangle) of `S − σM`, shared by the LLᵀ of
-/// shift-invert and the LDLᵀ of the inertia count.
-pub(crate) fn amd_symbolic(
-    matrix: &Csc,
-    shift: f64,
-) -> Result<SymbolicCholesky<usize>, EigenError> {
-    factorize_symbolic_cholesky(
-        matrix.symbolic(),
-        Side::Lower,
-        SymmetricOrdering::Amd,
-        Default::default(),
-    )
-    .map_err(|e| EigenError::Factorization {
-        shift,
-        reason: format!("{e:?}"),
-    })
 }
 
 /// `a b`, single-threaded (faer's operators use the global thread pool, which a batch of meshes

@@ -34,6 +34,7 @@ pub mod shapes;
 pub mod sparse;
 pub mod spectrum;
 pub mod svd3;
+pub mod symbolic;
 pub mod tufted;
 
 use std::path::{Path, PathBuf};
