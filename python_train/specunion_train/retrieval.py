@@ -76,6 +76,8 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default=".")
     ap.add_argument("--spectra-only", action="store_true", help="fill the spectrum cache and stop")
+    ap.add_argument("--keep", default=None, help="move the work folder (the parts' and unions' spectra "
+                    "as JSON, the database, the query lists) here instead of removing it")
     args = ap.parse_args()
     t0 = time.time()
     data = Path(args.data)
@@ -186,7 +188,10 @@ def main() -> None:
     for name, r in rows.items():
         lines.append(f"| {name} | {r['n']} | " + " | ".join(f"{r[f'top{t}']:.2%}" for t in TOPS) + " |")
     (out / "RESULTS_retrieval.md").write_text("\n".join(lines) + "\n")
-    shutil.rmtree(work)  # the body meshes and part spectra (kept when a step fails, to look at)
+    if args.keep:
+        shutil.move(str(work), args.keep)
+    else:
+        shutil.rmtree(work)  # the body meshes and part spectra (kept when a step fails, to look at)
     print("\n".join(lines))
 
 
