@@ -4,8 +4,8 @@
 //! Datasets of deformable shapes are often registered: every pose of a body model, every part that
 //! one mask cuts from those poses, has the same connectivity, so the same pattern of K. A batch of
 //! them then orders and analyses each pattern once per worker thread and only refactors the
-//! numbers (at 7k unknowns the analysis is about a third of the factorization). A thread keeps the
-//! [`MEMO_ENTRIES`] patterns it used last (the parts A and B of a dataset alternate), together at
+//! numbers (a batch of 7k-vertex meshes 6–11 % faster: `examples/registered_batch.rs`). A thread
+//! keeps the [`MEMO_ENTRIES`] patterns it used last (the parts A and B of a dataset alternate), together at
 //! most [`MEMO_LIMIT`] stored entries: a big mesh is analysed and not kept (it gains nothing from a
 //! memo and should not leave its analysis behind). Patterns compare exactly (column pointers and
 //! row indices), so a reuse gives bitwise the same factor, and so the same spectrum, as a fresh
