@@ -20,8 +20,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 /// mimalloc instead of the system allocator: the parallel stages allocate from several threads at
-/// once, and with glibc's malloc two threads built a point-cloud Laplacian only 1.4-1.6x faster
-/// than one (1.75-1.8x with mimalloc; single-threaded spectra 5 % faster too; benches/RESULTS.md).
+/// once, and with glibc's malloc two threads built a 100k point-cloud Laplacian only 1.43x faster
+/// than one (1.64-1.85x with mimalloc in quiet runs; one-thread spectra 5 % faster too;
+/// benches/RESULTS.md).
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 

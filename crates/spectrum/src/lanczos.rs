@@ -12,13 +12,13 @@
 //! Krylov–Schur relation, block form). All n-sized buffers are allocated once. A block of `b` vectors captures every copy of an eigenvalue of multiplicity
 //! up to `b`. Cost per restart: the solves, plus O(n·m²) dense work for a basis of m columns.
 
+use std::sync::Arc;
+
 use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors};
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
-use std::sync::Arc;
-
 use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::{Accum, Conj, Mat, MatMut, MatRef, Par, Side};
