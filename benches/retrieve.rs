@@ -10,13 +10,13 @@ use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// The binary's allocator (crates/cli), so that timings here are the binary's.
-#[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 use criterion::{criterion_group, criterion_main, Criterion};
 use retrieve::{content_hash, PackKey, Query, QuerySignature, ShapeData, ShapeIndex, Signature};
 use spectrum::Recipe;
+
+/// The binary's allocator (crates/cli), so that timings here are the binary's.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 const ROWS: usize = 100_000;
 

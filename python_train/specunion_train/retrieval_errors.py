@@ -3,8 +3,8 @@ folder kept by `python -m specunion_train.retrieval ... --keep DIR`:
 `python -m specunion_train.retrieval_errors DIR`.
 
 For each query pair (A, B) whose union is a whole body, the predicted U(λA, λB) against that body's
-own spectrum (k = 20; the statistics leave out λ_1 = 0 of the closed body): per eigenvalue the mean relative
-error and its mean (the bias); the error split into one scale factor per query (the mean of
+own spectrum (k = 20; the statistics leave out λ_1 = 0 of the closed body): per eigenvalue the mean
+relative error and its mean (the bias); the error split into one scale factor per query (the mean of
 ln(pred / true) over the eigenvalues) and what remains; and the top-k identity accuracy of two
 signatures on the same queries, raw (λ_i / i, Euclidean; the `retrieve` default) and log-Euclidean
 (ln λ_i, i ≥ 2: relative differences, with the scale kept), to see whether the distance or the
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-TOPS = (1, 5, 10)
+from .retrieval import TOPS, accuracy
 
 
 def load(work: Path) -> tuple[list[str], np.ndarray, list[str], np.ndarray]:
@@ -37,14 +37,12 @@ def load(work: Path) -> tuple[list[str], np.ndarray, list[str], np.ndarray]:
 
 
 def top_k(database: np.ndarray, bodies: list[str], query: np.ndarray, own: list[str]) -> dict[str, float]:
-    """Identity accuracy, each query's own body left out (identity: the `idNN` prefix)."""
+    """Identity accuracy (retrieval.py's), Euclidean, each query's own body left out (identity: the
+    `idNN` prefix)."""
     d = ((query[:, None, :] - database[None]) ** 2).sum(-1)
-    hits = {t: 0 for t in TOPS}
-    for row, body in zip(d, own):
-        ranked = [bodies[j][:4] for j in np.argsort(row, kind="stable") if bodies[j] != body]
-        for t in TOPS:
-            hits[t] += body[:4] in ranked[:t]
-    return {f"top{t}": 100.0 * h / len(own) for t, h in hits.items()}
+    ranked = [[bodies[j][:4] for j in np.argsort(row, kind="stable") if bodies[j] != body][: max(TOPS)]
+              for row, body in zip(d, own)]
+    return accuracy(ranked, [body[:4] for body in own])
 
 
 def main() -> None:
@@ -61,7 +59,8 @@ def main() -> None:
         "queries": len(own), "bodies": len(bodies),
         "mean_abs_rel_error_by_index": np.round(100 * np.abs(rel).mean(0), 1).tolist(),
         "bias_by_index": np.round(100 * rel.mean(0), 1).tolist(),
-        "scale_mean": float(scale.mean()), "scale_std": float(scale.std()), "residual_std_after_scale": float((ratio - scale[:, None]).std()),
+        "scale_mean": float(scale.mean()), "scale_std": float(scale.std()),
+        "residual_std_after_scale": float((ratio - scale[:, None]).std()),
         "raw": top_k(database / index, bodies, pred / index, own),
         "log_euclidean": top_k(np.log(database[:, 1:]), bodies, np.log(pred[:, 1:]), own),
     }

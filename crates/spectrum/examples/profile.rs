@@ -4,11 +4,11 @@
 use std::path::Path;
 use std::time::Instant;
 
+use spectrum::{compute_spectrum, shapes, CleanOptions, EigenOptions, Laplacian, Mesh, Recipe};
+
 /// The binary's allocator (crates/cli), so that timings here are the binary's.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
-use spectrum::{compute_spectrum, shapes, CleanOptions, EigenOptions, Laplacian, Mesh, Recipe};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

@@ -4,11 +4,11 @@
 
 use std::time::Instant;
 
+use spectrum::pointcloud::{point_cloud_laplacian, PointCloud, PointCloudOptions};
+
 /// The binary's allocator (crates/cli), so that timings here are the binary's.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
-use spectrum::pointcloud::{point_cloud_laplacian, PointCloud, PointCloudOptions};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();

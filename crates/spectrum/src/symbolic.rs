@@ -5,11 +5,11 @@
 //! one mask cuts from those poses, has the same connectivity, so the same pattern of K. A batch of
 //! them then orders and analyses each pattern once per worker thread and only refactors the
 //! numbers (a batch of 7k-vertex meshes 6–11 % faster: `examples/registered_batch.rs`). A thread
-//! keeps the [`MEMO_ENTRIES`] patterns it used last (the parts A and B of a dataset alternate), together at
-//! most [`MEMO_LIMIT`] stored entries: a big mesh is analysed and not kept (it gains nothing from a
-//! memo and should not leave its analysis behind). Patterns compare exactly (column pointers and
-//! row indices), so a reuse gives bitwise the same factor, and so the same spectrum, as a fresh
-//! analysis.
+//! keeps the [`MEMO_ENTRIES`] patterns it used last (the parts A and B of a dataset alternate),
+//! together at most [`MEMO_LIMIT`] stored entries: a big mesh is analysed and not kept (it gains
+//! nothing from a memo and should not leave its analysis behind). Patterns compare exactly (column
+//! pointers and row indices), so a reuse gives bitwise the same factor, and so the same spectrum,
+//! as a fresh analysis.
 
 use std::cell::{Cell, RefCell};
 use std::collections::VecDeque;
