@@ -48,11 +48,15 @@ class DataConfig:
     n_test_a_types: int = 20
     pairs_per_train_body: int = 10
     pairs_per_test_body: int = 2
-    # Extra training pair types (scenario 2, drawn from their own stream after everything above, so the
-    # test rows stay the same): candidates drawn, and samples per training body from the survivors.
-    # TEST B's exclusion keeps few small unions in the main draw (5.8 % of training rows have a union
-    # under 65 % of the body; every TEST B union is), and a model cannot learn unions it never sees.
-    n_extra_types: int = 8000
+    # Extra training pair types (scenario 2, drawn from their own streams after everything above, so the
+    # test rows stay the same): at most this many candidates, kept by union area (at most
+    # `extra_per_bin` unions in each bin of `extra_area_bins`, area fractions), and samples per training
+    # body from the kept ones. Random pairs rarely have a small union (2.5 % of scenario-2 candidates
+    # have one under 55 % of the body and unseen by TEST B's rule; 52 % are over 75 %), and a model
+    # cannot learn unions it never sees: the bins give every union size the same share.
+    n_extra_types: int = 60000
+    extra_area_bins: tuple[float, ...] = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+    extra_per_bin: int = 250
     extra_pairs_per_train_body: int = 10
     p_augment: float = 0.5
     n_triples: int = 100
@@ -65,7 +69,7 @@ class DataConfig:
 def small_config(out: str = "data/small", seed: int = 0) -> DataConfig:
     return DataConfig(out=out, seed=seed, n_identities=10, n_unknown=3, n_poses=6, n_test_poses=2,
                       n_pair_types=80, n_test_b_types=10, n_test_a_types=6, pairs_per_train_body=6,
-                      n_triples=20, n_extra_types=200, extra_pairs_per_train_body=3)
+                      n_triples=20, n_extra_types=400, extra_per_bin=10, extra_pairs_per_train_body=3)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -260,16 +264,43 @@ def make_samples(cfg: DataConfig, g: M.Geometry, types: list[PairType], split: d
             + draw("test_b/unknown", unknown, all_poses, split["test_b"], cfg.pairs_per_test_body, False))
 
 
-def make_extra_types(cfg: DataConfig, g: M.Geometry, test_b: list[PairType],
-                     rng: np.random.Generator) -> list[PairType]:
-    """Scenario-2 training types from `n_extra_types` candidates: those whose union has IoU ≤ 0.7 with
-    every TEST B union and its mirror (a mirrored region has the same spectrum), TEST B's own rule."""
-    candidates = make_pair_types(replace(cfg, n_pair_types=cfg.n_extra_types, p_scenario1=0.0), g, rng)
-    if not candidates:
+_EXTRA_CHUNK = 2000
+
+
+def _extra_candidates(args: tuple[DataConfig, int, int]) -> list[PairType]:
+    """`n` scenario-2 pair types from the stream [seed, 2, chunk] (a worker process; `_WORKER["g"]`)."""
+    cfg, chunk, n = args
+    rng = np.random.default_rng([cfg.seed, 2, chunk])
+    return make_pair_types(replace(cfg, n_pair_types=n, p_scenario1=0.0), _WORKER["g"], rng)
+
+
+def make_extra_types(cfg: DataConfig, g: M.Geometry, test_b: list[PairType]) -> list[PairType]:
+    """Scenario-2 training types, kept when their union has IoU ≤ 0.7 with every TEST B union and its
+    mirror (a mirrored region has the same spectrum; TEST B's own rule) and its union-area bin is not
+    full. Candidates come in chunks of `_EXTRA_CHUNK`, each from its own stream, one process per job,
+    and are kept in chunk order, so the result depends on the seed only."""
+    import multiprocessing as mp
+
+    bins = np.asarray(cfg.extra_area_bins)
+    room = np.full(len(bins) - 1, cfg.extra_per_bin)
+    if cfg.n_extra_types <= 0 or room.sum() == 0:
         return []
     held_out = M.with_mirrors(g, np.stack([t.u for t in test_b]))
-    keep = M.unseen(np.stack([t.u for t in candidates]), held_out, g.areas)
-    return [t for t, ok in zip(candidates, keep) if ok]
+    sizes = [min(_EXTRA_CHUNK, cfg.n_extra_types - s) for s in range(0, cfg.n_extra_types, _EXTRA_CHUNK)]
+    kept: list[PairType] = []
+    _WORKER["g"] = g
+    with mp.get_context("fork").Pool(cfg.jobs) as pool:
+        for chunk in pool.imap(_extra_candidates, [(cfg, c, n) for c, n in enumerate(sizes)]):
+            ok = M.unseen(np.stack([t.u for t in chunk]), held_out, g.areas)
+            for t, fresh in zip(chunk, ok):
+                j = int(np.searchsorted(bins, g.area(t.u), side="right")) - 1
+                if fresh and 0 <= j < len(room) and room[j] > 0:
+                    room[j] -= 1
+                    kept.append(t)
+            if room.sum() == 0:
+                pool.terminate()
+                break
+    return kept
 
 
 def make_triples(cfg: DataConfig, g: M.Geometry, rng: np.random.Generator) -> list[tuple[int, int, np.ndarray, ...]]:
@@ -326,7 +357,7 @@ def make_layout(cfg: DataConfig, g: M.Geometry, tpl, out: Path) -> tuple[list[Pa
     triples = make_triples(cfg, g, rng)
     if cfg.n_extra_types and cfg.extra_pairs_per_train_body:
         extra_rng = np.random.default_rng([cfg.seed, 2])
-        extra = make_extra_types(cfg, g, [types[i] for i in split["test_b"]], extra_rng)
+        extra = make_extra_types(cfg, g, [types[i] for i in split["test_b"]])
         ids = list(range(len(types), len(types) + len(extra)))
         types = types + extra
         split["train"] = split["train"] + ids
@@ -511,8 +542,9 @@ def main() -> None:
     ap.add_argument("--small", action="store_true", help="a small dataset for a quick end-to-end run")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--extra-types", type=int, default=None,
-                    help="candidate extra training pair types (default 8000; 0: the dataset without them, "
-                         "on which the runs marked v1 in README.md were trained)")
+                    help="candidate extra training pair types (default 60000, fewer when every union-area "
+                         "bin fills first; 0: the dataset without them, on which the runs marked v1 in "
+                         "README.md were trained)")
     ap.add_argument("--masks-only", action="store_true",
                     help="only write masks.npz for the dataset already in --out (no spectra)")
     args = ap.parse_args()

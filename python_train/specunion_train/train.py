@@ -44,7 +44,7 @@ class TrainConfig:
     val_frac: float = 0.05
     threads: int = 1
     both_orders: bool = True
-    loss: str = "mse"  # "mse" (the paper: raw eigenvalues) or "rel_mse" (see union_loss)
+    loss: str = "mse"  # "mse" (the paper: raw eigenvalues), "rel_mse" or "log_mse" (see union_loss)
     input_gain: float = 1.0  # ModelConfig.input_gain (default variant)
     dropout: float = 0.1  # ModelConfig.dropout (the paper: 0.1)
     resume: str = ""  # a run directory to continue from (see the module doc)
@@ -61,6 +61,9 @@ def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torc
     - `rel_mse`: mean ((pred_i − true_i) / max(true_i, 1e-3 s))², the square of the relative error
       that the report measures, so that λ_2 counts as much as λ_20; an eigenvalue that is zero (a
       closed union) is held to 1e-3 s.
+    - `log_mse`: mean (ln(pred_i / true_i))², both held to the same floor: a relative error that is
+      symmetric in scale (rel_mse charges a prediction 1.25× too high 0.0625 and one 1.25× too low
+      0.04, which leans an unsure prediction low).
     """
     def one(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         pred = model(x, y)
@@ -69,7 +72,10 @@ def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torc
         if loss == "rel_mse":
             floor = 1e-3 * torch.maximum(x[:, -1:], y[:, -1:])
             return (((pred - u) / torch.maximum(u, floor)) ** 2).mean()
-        raise ValueError(f"unknown loss {loss!r}; use 'mse' or 'rel_mse'")
+        if loss == "log_mse":
+            floor = 1e-3 * torch.maximum(x[:, -1:], y[:, -1:])
+            return (torch.log(torch.maximum(pred, floor) / torch.maximum(u, floor)) ** 2).mean()
+        raise ValueError(f"unknown loss {loss!r}; use 'mse', 'rel_mse' or 'log_mse'")
 
     if not both_orders:
         return one(a, b)

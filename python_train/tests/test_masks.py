@@ -111,3 +111,22 @@ def test_a_region_mirroring_a_held_out_one_is_not_unseen(geom):
         False, False, True]
     # Without the mirrors the left cut would pass.
     assert M.unseen(left[None], right[None], geom.areas).tolist() == [True]
+
+
+def test_extra_types_fill_union_area_bins_unseen_and_reproducibly(geom):
+    from dataclasses import replace
+
+    from specunion_train.data import DataConfig, PairType, make_extra_types
+
+    x = geom.centroids[:, 0]
+    held = PairType(2, "plane", "plane", x > 0.3, x > 0.5)
+    cfg = replace(DataConfig(), n_extra_types=300, extra_area_bins=(0.2, 0.5, 0.9), extra_per_bin=6, jobs=2)
+    kept = make_extra_types(cfg, geom, [held])
+    areas = np.array([geom.area(t.u) for t in kept])
+    counts = np.histogram(areas, bins=cfg.extra_area_bins)[0]
+    assert len(kept) == counts.sum() and (counts <= 6).all() and counts.sum() >= 6, counts
+    assert all(t.scenario == 2 for t in kept)
+    assert M.unseen(np.stack([t.u for t in kept]), M.with_mirrors(geom, held.u[None]), geom.areas).all()
+    # The same seed gives the same types, whatever the number of worker processes.
+    again = make_extra_types(replace(cfg, jobs=1), geom, [held])
+    assert len(again) == len(kept) and all((p.u == q.u).all() for p, q in zip(again, kept))

@@ -42,21 +42,38 @@ def test_default_scale_equivariant_and_ascending(gain):
     assert (torch.diff(base, dim=1) >= 0).all() and (base > 0).all()
 
 
-def test_relative_loss_is_scale_invariant():
+@pytest.mark.parametrize("loss", ["rel_mse", "log_mse"])
+def test_relative_losses_are_scale_invariant(loss):
     torch.manual_seed(0)
     m = UnionTransformer(ModelConfig(variant="default", input_gain=20.0)).eval()
     a, b = spectra(8, 7), spectra(8, 8)
     u = torch.minimum(a, b) * 0.6
     u[:, 0] = 0.0  # a closed union: λ_1 = 0 is held to 1e-3 s
     with torch.no_grad():
-        base = union_loss(m, a, b, u, loss="rel_mse").item()
+        base = union_loss(m, a, b, u, loss=loss).item()
         for c in (1e-6, 1e3):
-            assert union_loss(m, a * c, b * c, u * c, loss="rel_mse").item() == pytest.approx(base, rel=1e-4)
+            assert union_loss(m, a * c, b * c, u * c, loss=loss).item() == pytest.approx(base, rel=1e-4)
     with pytest.raises(ValueError):
         union_loss(m, a, b, u, loss="nope")
 
 
-@pytest.mark.parametrize("variant,loss,lr,steps", [("faithful", "mse", 2e-3, 10), ("default", "rel_mse", 5e-4, 30)])
+def test_log_loss_charges_too_high_and_too_low_alike():
+    a, b = spectra(4, 9), spectra(4, 10)
+    pred = torch.minimum(a, b) * 0.6
+
+    def fixed(x, y):
+        return pred
+
+    high = union_loss(fixed, a, b, pred / 1.25, loss="log_mse").item()
+    low = union_loss(fixed, a, b, pred * 1.25, loss="log_mse").item()
+    assert high == pytest.approx(np.log(1.25) ** 2, rel=1e-6) and low == pytest.approx(high, rel=1e-6)
+    # rel_mse leans low: 1.25× too high costs 0.0625, 1.25× too low 0.04.
+    assert union_loss(fixed, a, b, pred / 1.25, loss="rel_mse").item() == pytest.approx(0.0625, rel=1e-6)
+    assert union_loss(fixed, a, b, pred * 1.25, loss="rel_mse").item() == pytest.approx(0.04, rel=1e-6)
+
+
+@pytest.mark.parametrize("variant,loss,lr,steps", [("faithful", "mse", 2e-3, 10), ("default", "rel_mse", 5e-4, 30),
+                                                        ("default", "log_mse", 5e-4, 30)])
 def test_training_steps_lower_the_loss(variant, loss, lr, steps):
     torch.manual_seed(0)
     m = UnionTransformer(ModelConfig(variant=variant, input_gain=20.0, dropout=0.0))
