@@ -14,6 +14,7 @@ U(U(a,b),c) and U(a,U(b,c)) against the truth λ(A ∪ B ∪ C) and against each
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 from pathlib import Path
 
@@ -102,8 +103,37 @@ def evaluate(data: str, runs: dict[str, str]) -> dict:
                                         "train_hash", "train_config")}
             for name, (_, ck) in models.items()}
     summary = json.loads((Path(data) / "summary.json").read_text())
-    return {"rows": rows, "associativity": assoc, "models": info,
+    return {"rows": rows, "associativity": assoc, "models": info, "test_hash": test_hash(data),
             "dataset": {k: summary[k] for k in ("counts", "pair_types", "near_isometry", "train_hash", "timings_s")}}
+
+
+def test_hash(data: str) -> str:
+    """SHA-256 of every array of dataset.npz but the training split's: equal hashes, equal test rows."""
+    h = hashlib.sha256()
+    with np.load(Path(data) / "dataset.npz") as z:
+        for k in sorted(f for f in z.files if not f.startswith("train/")):
+            h.update(k.encode())
+            h.update(np.ascontiguousarray(z[k]).tobytes())
+    return h.hexdigest()
+
+
+def carry(res: dict, previous: dict, names: list[str]) -> None:
+    """Add columns of a previous report (`OLD` or `OLD=NEW`) whose runs are not at hand. Refused when
+    the previous report's test rows differ (its `test_hash`; a report without one is taken as is)."""
+    if previous.get("test_hash", res["test_hash"]) != res["test_hash"]:
+        raise SystemExit("--carry: the previous report was made on other test rows (test_hash differs)")
+    for spec in names:
+        old, new = (spec.split("=", 1) + [spec])[:2]
+        if old not in previous["models"]:
+            raise SystemExit(f"--carry: no model {old!r} in the previous report")
+        for row, r in res["rows"].items():
+            if row not in previous["rows"] or previous["rows"][row]["n"] != r["n"]:
+                raise SystemExit(f"--carry: row {row} differs in the previous report")
+            r[new] = previous["rows"][row][old]
+        res["associativity"][new] = previous["associativity"][old]
+        res["models"][new] = {**previous["models"][old], "carried_from": old}
+    # Keep the baselines' associativity row last.
+    res["associativity"]["merge"] = res["associativity"].pop("merge")
 
 
 def targets(res: dict) -> list[str]:
@@ -153,9 +183,11 @@ def markdown(res: dict, cmd: str) -> str:
             lines.append(f"| {name} | {r['left_vs_truth']['rel']:.2%} | | |")
     lines += ["", "## Models", ""]
     for name, m in res["models"].items():
-        lines.append(f"- {name}: {m['parameters']:,} parameters, {m['epochs']} epochs, {m['wall_s'] / 60:.1f} min, "
-                     f"final train mse {m['final_train_mse']:.3f}, val mse {m['final_val_mse']:.3f}; "
-                     f"`{json.dumps(m['train_config'])}`")
+        carried = (f" (carried from the previous report's `{m['carried_from']}`: evaluated there on these test "
+                   f"rows; trained on the set with hash {m['train_hash'][:12]}…)" if "carried_from" in m else "")
+        lines.append(f"- {name}{carried}: {m['parameters']:,} parameters, {m['epochs']} epochs, "
+                     f"{m['wall_s'] / 60:.1f} min, final train mse {m['final_train_mse']:.3f}, "
+                     f"val mse {m['final_val_mse']:.3f}; `{json.dumps(m['train_config'])}`")
     d = res["dataset"]
     lines += ["", "## Dataset", "", f"- counts: {d['counts']}", f"- pair types: {d['pair_types']}",
               f"- near-isometry of the whole body's spectrum (relative std): within an identity across poses "
@@ -176,6 +208,8 @@ def main() -> None:
     ap.add_argument("--faithful", default="runs/faithful")
     ap.add_argument("--also", action="append", default=[], metavar="NAME=RUN",
                     help="another run to report as a column (an ablation)")
+    ap.add_argument("--carry", action="append", default=[], metavar="OLD[=NEW]",
+                    help="a column of the previous report (--out's results.json) whose run is not at hand")
     ap.add_argument("--out", default=".")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -183,9 +217,11 @@ def main() -> None:
     runs = {n: p for n, p in named if (Path(p) / "model.pt").exists()}
     res = evaluate(args.data, runs)
     out = Path(args.out)
+    if args.carry:
+        carry(res, json.loads((out / "results.json").read_text()), args.carry)
     (out / "results.json").write_text(json.dumps(res, indent=2))
     cmd = (f"python -m specunion_train.evaluate --data {args.data} --ours {args.ours} --faithful {args.faithful}"
-           + "".join(f" --also {a}" for a in args.also))
+           + "".join(f" --also {a}" for a in args.also) + "".join(f" --carry {c}" for c in args.carry))
     (out / "RESULTS.md").write_text(markdown(res, cmd))
     print(markdown(res, cmd))
 

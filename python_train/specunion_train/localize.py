@@ -390,6 +390,42 @@ def load_loc(path: str | Path) -> tuple[MaskMLP, dict]:
     return model, ck
 
 
+def load_exported(path: str | Path) -> tuple[MaskMLP, dict]:
+    """The Rust crate's model file (written by `export`) as a MaskMLP with its f16-rounded weights (what
+    the binary runs), and a checkpoint-like dict (`config`: model, setting, union model; `arch`)."""
+    from safetensors import safe_open
+    from safetensors.numpy import load_file
+
+    tensors = load_file(str(path))
+    with safe_open(str(path), "np") as f:
+        meta = f.metadata()
+    n_hidden = len([k for k in tensors if k.startswith("hidden.") and k.endswith(".ln_weight")])
+    widths = [int(tensors[f"hidden.{i}.bias"].shape[0]) for i in range(n_hidden)]
+    up = "upsample.index" in tensors
+    model = MaskMLP(int(tensors["mean"].shape[0]), widths, int(tensors["output.bias"].shape[0]), 0.0,
+                    tensors["mean"], tensors["std"], tensors["upsample.index"].astype(np.int64) if up else None,
+                    tensors["upsample.weight"] if up else None, meta.get("scale_feature") == "true")
+    linears = [m for m in model.net if isinstance(m, nn.Linear)]
+    norms = [m for m in model.net if isinstance(m, nn.LayerNorm)]
+    with torch.no_grad():
+        for i, (lin, ln) in enumerate(zip(linears[:-1], norms)):
+            lin.weight.copy_(torch.tensor(tensors[f"hidden.{i}.weight"].astype(np.float32)))
+            lin.bias.copy_(torch.tensor(tensors[f"hidden.{i}.bias"]))
+            ln.weight.copy_(torch.tensor(tensors[f"hidden.{i}.ln_weight"]))
+            ln.bias.copy_(torch.tensor(tensors[f"hidden.{i}.ln_bias"]))
+        linears[-1].weight.copy_(torch.tensor(tensors["output.weight"].astype(np.float32)))
+        linears[-1].bias.copy_(torch.tensor(tensors["output.bias"]))
+    model.eval()
+    return model, {"config": {"model": meta["model"], "setting": meta["setting"], "union": meta["union_model"]},
+                   "arch": {"widths": widths}}
+
+
+def load_any(run: str | Path) -> tuple[MaskMLP, dict]:
+    """A run directory (its model.pt) or an exported `.safetensors` file."""
+    run = Path(run)
+    return load_exported(run) if run.suffix == ".safetensors" else load_loc(run / "model.pt")
+
+
 # ---------------------------------------------------------------------------------------------------
 # Evaluation
 
@@ -469,7 +505,7 @@ def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_
     t = Template.load(data)
     settings = {}
     for label, run in runs.items():
-        model, ck = load_loc(Path(run) / "model.pt")
+        model, ck = load_any(run)
         settings[label] = {"run": run, "model": ck["config"]["model"], "setting": ck["config"]["setting"],
                            "parameters": sum(p.numel() for p in model.parameters()),
                            "rows": evaluate_rows(model, data, union, t)}
@@ -607,7 +643,7 @@ def main() -> None:
         else:
             ap.add_argument(f"--{f.replace('_', '-')}", type=type(v), default=None if f == "dropout" else v)
     ap.add_argument("--report", nargs="+", metavar="LABEL=RUN",
-                    help="evaluate these runs (the first is the shipped one) instead of training")
+                    help="evaluate these runs or exported .safetensors files (the first is the shipped one) instead of training")
     ap.add_argument("--export", metavar="RUN", help="write the Rust crate's model file from this run")
     ap.add_argument("--make-extra", type=int, metavar="N", help="write N extra training regions (loc_extra.npz)")
     args = vars(ap.parse_args())

@@ -66,3 +66,18 @@ def test_closest_point_weights_reproduce_points_on_the_mesh():
     # A point beyond a corner snaps to that corner.
     idx, bary = closest_on_mesh(np.array([[-1.0, -1.0, 0.0]]), v, f, candidates=10)
     assert np.allclose((v[idx] * bary[:, :, None]).sum(1), v[0])
+
+
+def test_the_exported_model_loads_back_and_gives_its_test_vectors():
+    import json
+    from pathlib import Path
+
+    from specunion_train.localize import load_exported, probabilities
+
+    root = Path(__file__).resolve().parents[2] / "crates" / "localize" / "models"
+    model, ck = load_exported(root / "localize.safetensors")
+    assert ck["config"]["setting"] == "all"
+    vectors = json.loads((root / "localize_test_vectors.json").read_text())
+    lam = np.array([c["eigenvalues"] for c in vectors["cases"]])
+    prob = probabilities(model, lam)[:, vectors["vertices"]]
+    np.testing.assert_allclose(prob, np.array([c["probabilities"] for c in vectors["cases"]]), atol=1e-5)
