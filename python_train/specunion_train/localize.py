@@ -498,28 +498,42 @@ def evaluate_rows(model: MaskMLP, data: str, union: torch.nn.Module, t: Template
     return rows
 
 
-def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_md: Path) -> dict:
+def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_md: Path,
+           carry: list[str] | None = None) -> dict:
     """results_localize.json (`rows` of the shipped run, `settings` of every run) and a section in
-    RESULTS.md between markers."""
+    RESULTS.md between markers. `carry`: settings of the previous results_localize.json whose runs are
+    not at hand, kept as `LABEL*` with the union model they were evaluated with (refused when that
+    report's test rows differ)."""
+    from .evaluate import test_hash
+
     union, _ = load_model(Path(union_run) / "model.pt")
     t = Template.load(data)
+    rows_hash = test_hash(data)
     settings = {}
     for label, run in runs.items():
         model, ck = load_any(run)
         settings[label] = {"run": run, "model": ck["config"]["model"], "setting": ck["config"]["setting"],
-                           "parameters": sum(p.numel() for p in model.parameters()),
+                           "parameters": sum(p.numel() for p in model.parameters()), "union_model": union_run,
                            "rows": evaluate_rows(model, data, union, t)}
         print(label, json.dumps({k: round(v["iou"], 4) for k, v in settings[label]["rows"].items()}), flush=True)
+    if carry:
+        prev = json.loads(out_json.read_text())
+        if prev.get("test_hash", rows_hash) != rows_hash:
+            raise SystemExit("--carry: the previous localization report was made on other test rows")
+        for label in carry:
+            entry = prev["settings"][label.rstrip("*")]
+            settings[label.rstrip("*") + "*"] = {"union_model": prev["union_model"], **entry}
     shipped = next(iter(settings))
     main_rows = {n: {k: v for k, v in r.items() if k != "methods"} for n, r in settings[shipped]["rows"].items()}
     result = {"rows": main_rows, "method": METHODS[0], "shipped": shipped, "union_model": union_run,
-              "settings": settings}
+              "test_hash": rows_hash, "settings": settings}
     out_json.write_text(json.dumps(result, indent=2))
     pct = lambda x: f"{100 * x:.1f} %"  # noqa: E731
     ship = settings[shipped]["rows"]
     lines = ["<!-- localize:begin -->", "## Localization (issue 7)", "",
              f"Regenerate with `python -m specunion_train.localize --data {data} --union {union_run} --report "
-             + " ".join(f"{k}={v}" for k, v in runs.items()) + "` (→ `results_localize.json`).", "",
+             + " ".join(f"{k}={v}" for k, v in runs.items())
+             + "".join(f" --carry {c}" for c in carry or []) + "` (→ `results_localize.json`).", "",
              "Mean IoU, area-weighted over template vertices at threshold 0.5 and maximised over the left/right "
              "mirror (the paper's measure); truth A ∪ B. Methods (`specunion localize --combine`): `union` is the "
              "paper's (the mask of the union model's U(λA, λB)), `parts` the pointwise maximum of each part's own "
@@ -542,9 +556,14 @@ def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_
     lines += ["", "Every run, IoU of `auto` / `union` (settings: `single` trains on one identity, `six` on six, "
               "`all` on the 48 known ones; the paper's Tables 2 and 3 are its single- and six-identity settings; "
               "`known` rows hold test poses of the union model's training identities, most of which a "
-              "single- or six-identity localization model never saw):", "",
+              "single- or six-identity localization model never saw)"
+              + ("; a starred column is carried from the previous report (its run is not in this checkout) and "
+                 "was evaluated there, on these rows, with the union model named in its header" if carry else "")
+              + ":", "",
               "| row | " + " | ".join(f"{k} ({settings[k]['model']}/{settings[k]['setting']}, "
-                                     f"{settings[k]['parameters'] / 1e6:.1f} M)" for k in settings) + " |",
+                                     f"{settings[k]['parameters'] / 1e6:.1f} M"
+                                     + (f"; union {settings[k]['union_model']}" if settings[k]["union_model"] != union_run else "")
+                                     + ")" for k in settings) + " |",
               "|---|" + "---:|" * len(settings)]
     for n in ROWS:
         lines.append(f"| {n} | " + " | ".join(
@@ -644,11 +663,14 @@ def main() -> None:
             ap.add_argument(f"--{f.replace('_', '-')}", type=type(v), default=None if f == "dropout" else v)
     ap.add_argument("--report", nargs="+", metavar="LABEL=RUN",
                     help="evaluate these runs or exported .safetensors files (the first is the shipped one) instead of training")
+    ap.add_argument("--carry", nargs="+", action="extend", default=[], metavar="LABEL",
+                    help="with --report: settings of the previous results_localize.json to keep (as LABEL*)")
     ap.add_argument("--export", metavar="RUN", help="write the Rust crate's model file from this run")
     ap.add_argument("--make-extra", type=int, metavar="N", help="write N extra training regions (loc_extra.npz)")
     args = vars(ap.parse_args())
     runs = args.pop("report")
     exp = args.pop("export")
+    carried = args.pop("carry")
     n_extra = args.pop("make_extra")
     if n_extra:
         torch.set_num_threads(args["threads"])
@@ -661,7 +683,7 @@ def main() -> None:
     if runs:
         torch.set_num_threads(args["threads"])
         report(dict(r.split("=", 1) for r in runs), args["data"], args["union"],
-               Path("results_localize.json"), Path("RESULTS.md"))
+               Path("results_localize.json"), Path("RESULTS.md"), carried)
         return
     if args["dropout"] is None:
         args["dropout"] = 0.5 if args["model"] == "faithful" else LocConfig.dropout
