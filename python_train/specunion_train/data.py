@@ -51,8 +51,8 @@ class DataConfig:
     # Extra training pair types (scenario 2, drawn from their own streams after everything above, so the
     # test rows stay the same): at most this many candidates, kept by union area (at most
     # `extra_per_bin` unions in each bin of `extra_area_bins`, area fractions), and samples per training
-    # body from the kept ones. Random pairs rarely have a small union (2.5 % of scenario-2 candidates
-    # have one under 55 % of the body and unseen by TEST B's rule; 52 % are over 75 %), and a model
+    # body from the kept ones. Random pairs rarely have a small union (of 400 scenario-2 candidates,
+    # 11 had one under 65 % of the body that passes TEST B's rule; 208 were over 75 %), and a model
     # cannot learn unions it never sees: the bins give every union size the same share.
     n_extra_types: int = 60000
     extra_area_bins: tuple[float, ...] = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
