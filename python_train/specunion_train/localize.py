@@ -613,11 +613,6 @@ def export(run: str | Path, data: str, out: Path, vectors: Path, union_run: str)
     tensors["template.vertices"] = t.rest.astype(np.float32)
     tensors["template.faces"] = t.faces.astype(np.uint16 if n < 65536 else np.uint32)
     tensors["template.mirror"] = t.vertex_sym.astype(np.uint16 if n < 65536 else np.uint32)
-    # The shipped numbers are the rounded model's: load the f16 weights back into the network.
-    with torch.no_grad():
-        for i, lin in enumerate(linears):
-            key = f"hidden.{i}.weight" if i < len(linears) - 1 else "output.weight"
-            lin.weight.copy_(torch.tensor(tensors[key].astype(np.float32)))
     cfg = ck["config"]
     meta = {
         "format": "specunion-localize/1",
@@ -633,6 +628,8 @@ def export(run: str | Path, data: str, out: Path, vectors: Path, union_run: str)
     }
     out.parent.mkdir(parents=True, exist_ok=True)
     save_file(tensors, str(out), metadata=meta)
+    # The shipped numbers are the rounded model's, what the binary runs: the file read back.
+    model, _ = load_exported(out)
     # Test vectors: a few spectra of every split, predicted (union) and single parts.
     union, _ = load_model(Path(union_run) / "model.pt")
     lam = []

@@ -50,7 +50,8 @@ def main() -> None:
     ap.add_argument("work", help="the folder given to `retrieval --keep`")
     args = ap.parse_args()
     bodies, database, own, pred = load(Path(args.work))
-    truth = database[[bodies.index(b) for b in own]]
+    row = {b: i for i, b in enumerate(bodies)}
+    truth = database[[row[b] for b in own]]
     ratio = np.log(pred[:, 1:] / truth[:, 1:])
     scale = ratio.mean(axis=1)
     rel = pred[:, 1:] / truth[:, 1:] - 1.0

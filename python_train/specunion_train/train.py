@@ -69,11 +69,10 @@ def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torc
         pred = model(x, y)
         if loss == "mse":
             return F.mse_loss(pred, u)
+        floor = 1e-3 * torch.maximum(x[:, -1:], y[:, -1:])  # 1e-3 s: where a zero eigenvalue is held
         if loss == "rel_mse":
-            floor = 1e-3 * torch.maximum(x[:, -1:], y[:, -1:])
             return (((pred - u) / torch.maximum(u, floor)) ** 2).mean()
         if loss == "log_mse":
-            floor = 1e-3 * torch.maximum(x[:, -1:], y[:, -1:])
             return (torch.log(torch.maximum(pred, floor) / torch.maximum(u, floor)) ** 2).mean()
         raise ValueError(f"unknown loss {loss!r}; use 'mse', 'rel_mse' or 'log_mse'")
 
