@@ -1,7 +1,7 @@
 //! Block Krylov–Schur (thick-restart block Lanczos) for the smallest eigenvalues of `S φ = λ M φ`.
 //!
 //! Shift-invert: with `K = S − σM = LLᵀ` (faer's sparse Cholesky, AMD ordering; the analysis
-//! memoized by [`crate::symbolic`]) the operator
+//! memoized by [`crate::symbolic`]; the block solves by [`crate::block_solve`]) the operator
 //! `OP = K⁻¹M` is self-adjoint in the M-inner product and has eigenvalues `θ = 1/(λ − σ)`, so the
 //! smallest λ above σ are the largest θ. A block of `b` random vectors is expanded into an
 //! M-orthonormal basis `V` (full re-orthogonalization: a pass over the newest blocks, then classical
@@ -19,10 +19,11 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors};
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
+use faer::sparse::linalg::cholesky::SymbolicCholesky;
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
-use faer::{Accum, Conj, Mat, MatMut, MatRef, Par, Side};
+use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
 
+use crate::block_solve;
 use crate::eigen::{EigenError, EigenOptions, Eigenpairs, SolverStats};
 use crate::mass::Mass;
 use crate::sparse::Csc;
@@ -37,8 +38,8 @@ pub(crate) fn basis_columns(k: usize, block: usize) -> usize {
 struct Factor {
     symbolic: Arc<SymbolicCholesky<usize>>,
     values: Vec<f64>,
-    /// Solve scratch for up to `block` right-hand sides.
-    scratch: MemBuffer,
+    /// Solve scratch: the right-hand sides interleaved ([`block_solve`]).
+    rows: Vec<f64>,
 }
 
 impl Factor {
@@ -60,22 +61,16 @@ impl Factor {
                 Default::default(),
             )
             .map_err(|e| fail(format!("{e:?}")))?;
-        let scratch = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(block, Par::Seq));
         Ok(Self {
             symbolic,
             values,
-            scratch,
+            rows: Vec::with_capacity(k.nrows() * block.min(block_solve::MAX_LANES)),
         })
     }
 
     /// `rhs ← K⁻¹ rhs` for at most `block` columns.
     fn solve_in_place(&mut self, rhs: MatMut<'_, f64>) {
-        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
-            Conj::No,
-            rhs,
-            Par::Seq,
-            MemStack::new(&mut self.scratch),
-        );
+        block_solve::solve_in_place(&self.symbolic, &self.values, rhs, &mut self.rows);
     }
 }
 

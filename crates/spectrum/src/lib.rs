@@ -16,6 +16,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod block_solve;
 pub mod boundary;
 mod buckets;
 pub mod cotan;
