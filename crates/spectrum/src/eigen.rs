@@ -20,8 +20,9 @@ pub struct EigenOptions {
     pub tolerance: f64,
     /// Thick restarts before giving up with [`EigenError::NotConverged`].
     pub max_restarts: usize,
-    /// Vectors per Krylov block; `None` picks `clamp(k / 3, 2, 8)`. A block at least as wide as the
-    /// largest multiplicity finds every copy of a repeated eigenvalue.
+    /// Vectors per Krylov block; `None` picks `clamp(k / 4, 5, 8)`. A block at least as wide as the
+    /// largest multiplicity finds every copy of a repeated eigenvalue (5: the icosahedral group's
+    /// largest, the icosphere's quintuples; narrower blocks missed a copy there at k = 9 and 16).
     pub block_size: Option<usize>,
     /// Basis columns before a thick restart; `None` picks `3k + 2b`.
     pub basis_size: Option<usize>,
@@ -120,7 +121,7 @@ pub fn smallest_eigenpairs(
     if n == 0 || k == 0 {
         return Err(EigenError::Empty);
     }
-    let block = options.block_size.unwrap_or((k / 3).clamp(2, 8)).max(1);
+    let block = options.block_size.unwrap_or((k / 4).clamp(5, 8)).max(1);
     // The dense solver returns every eigenpair exactly: nothing to verify.
     if n <= DENSE_LIMIT || n < 3 * lanczos::basis_columns(k, block) {
         return dense::smallest_eigenpairs(stiffness, mass, k, want_vectors);
@@ -169,7 +170,37 @@ fn below_top_cluster(values: &[f64]) -> (f64, usize) {
 
 #[cfg(test)]
 mod tests {
-    use super::below_top_cluster;
+    use super::*;
+    use crate::{shapes, BoundaryCondition, Laplacian, MassKind};
+
+    /// The default block finds every copy of the icosphere's triples, quintuples and the split
+    /// l = 3 level (a 3 and a 4) for every k up to 30, as the dense solver does; blocks of 3 and 4
+    /// missed one at k = 9 and k = 16.
+    #[test]
+    fn the_default_block_finds_every_copy_on_the_icosphere() {
+        let mesh = shapes::icosphere(3);
+        let laplacian = Laplacian::assemble(&mesh, MassKind::Lumped, BoundaryCondition::Neumann);
+        let (s, m) = (&laplacian.stiffness, &laplacian.mass);
+        let exact = dense::smallest_eigenpairs(s, m, 30, false).unwrap().values;
+        for k in 9..=30 {
+            let pairs = smallest_eigenpairs(
+                s,
+                m,
+                k,
+                false,
+                4.0 * std::f64::consts::PI,
+                &Default::default(),
+            )
+            .unwrap();
+            assert_eq!(pairs.stats.method, "block-krylov-schur");
+            for (got, want) in pairs.values.iter().zip(&exact) {
+                assert!(
+                    (got - want).abs() <= 1e-9 * want.abs().max(1.0),
+                    "k = {k}: {got} vs {want}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn the_threshold_sits_below_the_top_cluster() {

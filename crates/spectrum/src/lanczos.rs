@@ -6,10 +6,11 @@
 //! smallest λ above σ are the largest θ. A block of `b` random vectors is expanded into an
 //! M-orthonormal basis `V` (full re-orthogonalization: a pass over the newest blocks, then classical
 //! Gram–Schmidt over all of V, repeated only when it cancels more than half the norm) with one
-//! multi-right-hand-side solve per block; `H = VᵀM·OP·V` is kept block by block. At a restart the Ritz
-//! pairs of `H` are tested (`‖OP y − θ y‖_M`, read off the last block's coefficients), the best
-//! `(k + m) / 2` Ritz vectors are kept with the last block, and expansion continues (Stewart's
-//! Krylov–Schur relation, block form). All n-sized buffers are allocated once. A block of `b` vectors captures every copy of an eigenvalue of multiplicity
+//! multi-right-hand-side solve per block; `H = VᵀM·OP·V` is kept block by block. After every block
+//! (once the basis could hold k pairs) the Ritz pairs of `H` are tested (`‖OP y − θ y‖_M`, read
+//! off the last block's coefficients); when the basis is full, the best `(k + m) / 2` Ritz vectors
+//! are kept with the last block, and expansion continues (Stewart's Krylov–Schur relation, block
+//! form). All n-sized buffers are allocated once. A block of `b` vectors captures every copy of an eigenvalue of multiplicity
 //! up to `b`. Cost per restart: the solves, plus O(n·m²) dense work for a basis of m columns.
 
 use std::sync::Arc;
@@ -364,11 +365,14 @@ pub(crate) fn smallest_eigenpairs(
     krylov.orthonormalize_block(block);
     krylov.cols = block;
 
-    let mut worst_residual = f64::INFINITY;
-    let mut converged = 0;
-    for restart in 0..=options.max_restarts {
+    // The Ritz pairs are tested after every block once the basis could hold them (a projected
+    // eigenproblem of at most m × m, against a block solve and orthogonalization that cost
+    // O(nnz(L)·b + n·m·b)): at cap_30k a test only at restarts solved 144 vectors where 120 do.
+    let first_test = (k + block).min(max_image);
+    let mut ritz;
+    loop {
         // Expand: OP applied to the newest block, orthogonalized into the next block.
-        while krylov.cols <= max_image {
+        if krylov.cols <= max_image {
             let (first, cols) = (krylov.with_image, krylov.cols);
             let width = cols - first;
             let (old, mut new) = krylov.v.as_mut().split_at_col_mut(cols);
@@ -389,8 +393,88 @@ pub(crate) fn smallest_eigenpairs(
                 .copy_from(&r);
             krylov.with_image = cols;
         }
+        let full = krylov.cols > max_image;
+        if krylov.with_image < first_test && !full {
+            continue;
+        }
+        ritz = RitzPairs::of(&krylov, k, options.tolerance)?;
+        if ritz.converged >= k {
+            break;
+        }
+        if !full {
+            continue;
+        }
+        if stats.restarts == options.max_restarts {
+            return Err(EigenError::NotConverged {
+                converged: ritz.converged,
+                wanted: k,
+                restarts: stats.restarts,
+                worst_residual: ritz.worst_residual,
+            });
+        }
 
-        // Rayleigh–Ritz on the columns with a known image.
+        // Thick restart: keep the best Ritz vectors and the last block.
+        stats.restarts += 1;
+        let (m, width) = (krylov.with_image, krylov.cols - krylov.with_image);
+        right_multiply_in_place(
+            krylov.v.as_mut(),
+            ritz.vectors.as_ref().subcols(0, keep),
+            &mut krylov.chunk,
+        );
+        for j in 0..width {
+            let (front, back) = krylov.v.as_mut().split_at_col_mut(m);
+            front.col_mut(keep + j).copy_from(back.col(j));
+        }
+        krylov.hx.fill(0.0);
+        for j in 0..keep {
+            krylov.hx[(j, j)] = ritz.values[j];
+        }
+        krylov
+            .hx
+            .as_mut()
+            .submatrix_mut(keep, 0, width, keep)
+            .copy_from(ritz.tail.as_ref().subcols(0, keep));
+        krylov.with_image = keep;
+        krylov.cols = keep + width;
+    }
+
+    let theta = &ritz.values;
+    if theta[..k].iter().any(|&t| !(t > 0.0)) {
+        return Err(EigenError::Factorization {
+            shift,
+            reason: "a Ritz value is not positive, so σ is not below the spectrum".into(),
+        });
+    }
+    let values = theta[..k].iter().map(|&t| shift + 1.0 / t).collect();
+    let m = krylov.with_image;
+    let vectors = want_vectors.then(|| {
+        product(
+            krylov.v.as_ref().subcols(0, m),
+            ritz.vectors.as_ref().subcols(0, k),
+        )
+    });
+    Ok(Eigenpairs {
+        values,
+        vectors,
+        stats,
+    })
+}
+
+/// The Rayleigh–Ritz pairs of the columns with a known image, `H y = θ y` with `H = VᵀM·OP·V`
+/// (symmetrized), θ descending, and their residuals `‖OP V y − θ V y‖_M`, read off the last
+/// block's coefficients.
+struct RitzPairs {
+    values: Vec<f64>,
+    vectors: Mat<f64>,
+    /// The last block's coefficients times each Ritz vector (width × m).
+    tail: Mat<f64>,
+    /// How many of the leading k pairs have a relative residual within tolerance, in order.
+    converged: usize,
+    worst_residual: f64,
+}
+
+impl RitzPairs {
+    fn of(krylov: &Krylov<'_>, k: usize, tolerance: f64) -> Result<Self, EigenError> {
         let (m, width) = (krylov.with_image, krylov.cols - krylov.with_image);
         let mut h = krylov.hx.as_ref().submatrix(0, 0, m, m).to_owned();
         for j in 0..m {
@@ -400,63 +484,24 @@ pub(crate) fn smallest_eigenpairs(
                 h[(j, i)] = avg;
             }
         }
-        let (theta, ritz) = symmetric_eigen_descending(h.as_ref())?;
-        // Residual of Ritz pair j: the last block's coefficients times its Ritz vector.
-        let tail = product(krylov.hx.as_ref().submatrix(m, 0, width, m), ritz.as_ref());
-        let residual = |j: usize| tail.col(j).norm_l2() / theta[j].abs();
-        converged = (0..k.min(m))
-            .take_while(|&j| residual(j) <= options.tolerance)
-            .count();
-        worst_residual = (0..k.min(m)).map(residual).fold(0.0, f64::max);
-        if converged >= k || restart == options.max_restarts {
-            if converged < k {
-                break;
-            }
-            if theta[..k].iter().any(|&t| !(t > 0.0)) {
-                return Err(EigenError::Factorization {
-                    shift,
-                    reason: "a Ritz value is not positive, so σ is not below the spectrum".into(),
-                });
-            }
-            let values = theta[..k].iter().map(|&t| shift + 1.0 / t).collect();
-            let vectors = want_vectors
-                .then(|| product(krylov.v.as_ref().subcols(0, m), ritz.as_ref().subcols(0, k)));
-            return Ok(Eigenpairs {
-                values,
-                vectors,
-                stats,
-            });
-        }
-
-        // Thick restart: keep the best Ritz vectors and the last block.
-        stats.restarts += 1;
-        right_multiply_in_place(
-            krylov.v.as_mut(),
-            ritz.as_ref().subcols(0, keep),
-            &mut krylov.chunk,
+        let (values, vectors) = symmetric_eigen_descending(h.as_ref())?;
+        let tail = product(
+            krylov.hx.as_ref().submatrix(m, 0, width, m),
+            vectors.as_ref(),
         );
-        for j in 0..width {
-            let (front, back) = krylov.v.as_mut().split_at_col_mut(m);
-            front.col_mut(keep + j).copy_from(back.col(j));
-        }
-        krylov.hx.fill(0.0);
-        for j in 0..keep {
-            krylov.hx[(j, j)] = theta[j];
-        }
-        krylov
-            .hx
-            .as_mut()
-            .submatrix_mut(keep, 0, width, keep)
-            .copy_from(tail.as_ref().subcols(0, keep));
-        krylov.with_image = keep;
-        krylov.cols = keep + width;
+        let residual = |j: usize| tail.col(j).norm_l2() / values[j].abs();
+        let converged = (0..k.min(m))
+            .take_while(|&j| residual(j) <= tolerance)
+            .count();
+        let worst_residual = (0..k.min(m)).map(residual).fold(0.0, f64::max);
+        Ok(Self {
+            values,
+            vectors,
+            tail,
+            converged,
+            worst_residual,
+        })
     }
-    Err(EigenError::NotConverged {
-        converged,
-        wanted: k,
-        restarts: stats.restarts,
-        worst_residual,
-    })
 }
 
 /// Eigenvalues of a small symmetric matrix in descending order, with eigenvectors as columns.
