@@ -16,8 +16,9 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering,
 };
+use faer::sparse::linalg::SymbolicSupernodalParams;
 use faer::Side;
 
 use crate::eigen::EigenError;
@@ -29,6 +30,15 @@ pub const MEMO_ENTRIES: usize = 8;
 /// Stored entries of K (both triangles) that a thread's patterns may hold together: a 140k-vertex
 /// mesh alone, or eight of 17k; at most ~8 MB of patterns plus their analyses.
 pub const MEMO_LIMIT: usize = 1 << 20;
+
+/// Supernode amalgamation: two adjacent supernodes of at most 8 columns together merge when
+/// under half the merged block would be explicit zeros. faer's default (up to 4 columns at any
+/// fill, 16 at 80 %, 48 at 10 %, then 5 %) suits one factorization followed by a few solves; the
+/// eigensolver runs ~20 block solves per factorization, which read every stored zero again.
+/// cap_120k: 7.90M → 7.47M stored entries (6.10M nonzeros), 20 five-column solves 0.50 → 0.46 s,
+/// the factorization 0.197 → 0.205 s (medians of 7 alternating rounds; cap_30k 0.129 → 0.123 s
+/// in all).
+const SUPERNODE_RELAXATION: &[(usize, f64)] = &[(8, 0.5)];
 
 /// A pattern and its analysis.
 struct Memo {
@@ -64,17 +74,19 @@ pub(crate) fn cholesky_symbolic(
         REUSES.set(REUSES.get() + 1);
         return Ok(symbolic);
     }
+    let params = CholeskySymbolicParams {
+        supernodal_params: SymbolicSupernodalParams {
+            relax: Some(SUPERNODE_RELAXATION),
+        },
+        ..Default::default()
+    };
     let symbolic = Arc::new(
-        factorize_symbolic_cholesky(
-            pattern,
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            Default::default(),
-        )
-        .map_err(|e| EigenError::Factorization {
-            shift,
-            reason: format!("{e:?}"),
-        })?,
+        factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params).map_err(
+            |e| EigenError::Factorization {
+                shift,
+                reason: format!("{e:?}"),
+            },
+        )?,
     );
     if row_idx.len() <= MEMO_LIMIT {
         MEMO.with_borrow_mut(|memo| {
