@@ -145,12 +145,21 @@ def start_vector(n: int) -> Array:
 # --------------------------------------------------------------------------- peers
 
 
+CHOLMOD_SOLVES: list[int] = [0]  # OPinv applications in the last peer_cholmod call
+
+
 def peer_cholmod(v: Array, f: Array) -> Array:
     from sksparse.cholmod import cholesky
 
     s, m = dirichlet_system(v, f)
     factor = cholesky((s - SIGMA * m).tocsc(), mode=CHOLMOD_MODE)
-    op = LinearOperator(s.shape, matvec=factor, dtype=np.float64)
+    CHOLMOD_SOLVES[0] = 0
+
+    def solve(x: Array) -> Array:
+        CHOLMOD_SOLVES[0] += 1
+        return factor(x)
+
+    op = LinearOperator(s.shape, matvec=solve, dtype=np.float64)
     w = eigsh(s, K, M=m, sigma=SIGMA, which="LM", OPinv=op, v0=start_vector(s.shape[0]), return_eigenvectors=False)
     return np.sort(w)
 
@@ -219,14 +228,14 @@ def run_timed(cmd: list[str]) -> tuple[float, str]:
     return dt, r.stdout
 
 
-def specunion_one(binary: Path, path: Path) -> tuple[float, Array]:
+def specunion_one(binary: Path, path: Path) -> tuple[float, Array, int]:
     cmd = spectrum_cmd(binary, [path], 1, "json")
     dt, out = run_timed(cmd)
     try:
         doc = json.loads(out)
         if isinstance(doc, list):
             doc = doc[0]
-        return dt, np.asarray(doc["eigenvalues"], dtype=float)
+        return dt, np.asarray(doc["eigenvalues"], dtype=float), int(doc.get("solver", {}).get("solves", -1))
     except (json.JSONDecodeError, KeyError, IndexError, TypeError) as err:
         raise SystemExit(f"error: `{' '.join(cmd)}` exited 0 but did not print a JSON object with "
                          f"'eigenvalues' ({err}); stdout began {out[:200]!r}") from None
@@ -255,6 +264,7 @@ class Row:
     times: dict[str, float] = field(default_factory=dict)  # tool -> median seconds
     diffs: dict[str, float] = field(default_factory=dict)  # tool -> max rel diff vs reference
     startup: float | None = None
+    solves: dict[str, int] = field(default_factory=dict)  # tool -> shift-invert solves (vectors)
 
 
 def rel_diff(a: Array, ref: Array) -> float:
@@ -281,12 +291,15 @@ def measure_mesh(path: Path, tools: dict[str, Callable[[Array, Array], Array]], 
         t, w = median_time(lambda fn=fn: fn(v, f), repeats)  # type: ignore[misc]
         ref = w if ref is None else ref
         row.times[name], row.diffs[name] = t, rel_diff(w, ref)
+        if name == "scipy+CHOLMOD":
+            row.solves[name] = CHOLMOD_SOLVES[0]
         print(f"  {path.stem:10s} {name:16s} {t:9.3f} s   max rel diff {row.diffs[name]:.1e}", flush=True)
     assert ref is not None
     if binary is not None:
         runs = [specunion_one(binary, path) for _ in range(repeats)]
         row.times["specunion"] = statistics.median(r[0] for r in runs)
         row.diffs["specunion"] = max(rel_diff(r[1], ref) for r in runs)
+        row.solves["specunion"] = runs[-1][2]
         print(f"  {path.stem:10s} {'specunion':16s} {row.times['specunion']:9.3f} s   "
               f"max rel diff {row.diffs['specunion']:.1e}", flush=True)
     return row
@@ -412,6 +425,13 @@ def markdown(rows: list[Row], batch: Batch | None, tools: list[str], binary: Pat
                    f"(must be < {TOL_AGREE:g}):"), "", "| mesh | " + " | ".join(acc) + " |", "|---|" + "---:|" * len(acc)]
     for r in rows:
         lines.append(f"| {r.name} | " + " | ".join(f"{r.diffs[t]:.1e}" for t in acc) + " |")
+    if any(r.solves for r in rows):
+        lines += ["", ("Shift-invert solves (vectors): scipy+CHOLMOD is ARPACK, one vector at a time (counted by "
+                       "wrapping OPinv); specunion solves blocks (`solver.solves` of its JSON)."), "",
+                  "| mesh | " + " | ".join(r.name for r in rows) + " |", "|---|" + "---:|" * len(rows)]
+        for tool in ("scipy+CHOLMOD", "specunion"):
+            if all(tool in r.solves for r in rows):
+                lines.append(f"| {tool} | " + " | ".join(str(r.solves[tool]) for r in rows) + " |")
     if batch:
         n = batch.files
         lines += ["", (f"Batch: {n} meshes of ~5k vertices, one process, all files as arguments "

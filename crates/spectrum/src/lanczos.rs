@@ -27,6 +27,7 @@ use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
 use crate::block_solve;
 use crate::eigen::{EigenError, EigenOptions, Eigenpairs, SolverStats};
 use crate::mass::Mass;
+use crate::phase_times::{Phase, PhaseTimes};
 use crate::sparse::Csc;
 use crate::symbolic::cholesky_symbolic;
 
@@ -330,8 +331,11 @@ pub(crate) fn smallest_eigenpairs(
 ) -> Result<Eigenpairs, EigenError> {
     let n = stiffness.nrows();
     let shifted = mass.shifted(stiffness, shift);
+    let mut times = PhaseTimes::default();
+    let started = times.start();
     let mut factor = Factor::new(&shifted, shift, block)?;
     drop(shifted);
+    times.stop(Phase::Factor, started);
 
     let max_image = options
         .basis_size
@@ -377,10 +381,14 @@ pub(crate) fn smallest_eigenpairs(
             let width = cols - first;
             let (old, mut new) = krylov.v.as_mut().split_at_col_mut(cols);
             let mut y = new.rb_mut().subcols_mut(0, width);
+            let started = times.start();
             apply_mass(mass, old.rb().subcols(first, width), y.rb_mut());
             factor.solve_in_place(y);
             stats.solves += width;
+            times.stop(Phase::Solve, started);
+            let started = times.start();
             let (coefficients, r) = krylov.append_block(width, 2 * width);
+            times.stop(Phase::Orthogonalize, started);
             krylov
                 .hx
                 .as_mut()
@@ -397,7 +405,9 @@ pub(crate) fn smallest_eigenpairs(
         if krylov.with_image < first_test && !full {
             continue;
         }
+        let started = times.start();
         ritz = RitzPairs::of(&krylov, k, options.tolerance)?;
+        times.stop(Phase::RayleighRitz, started);
         if ritz.converged >= k {
             break;
         }
@@ -414,6 +424,7 @@ pub(crate) fn smallest_eigenpairs(
         }
 
         // Thick restart: keep the best Ritz vectors and the last block.
+        let started = times.start();
         stats.restarts += 1;
         let (m, width) = (krylov.with_image, krylov.cols - krylov.with_image);
         right_multiply_in_place(
@@ -436,8 +447,10 @@ pub(crate) fn smallest_eigenpairs(
             .copy_from(ritz.tail.as_ref().subcols(0, keep));
         krylov.with_image = keep;
         krylov.cols = keep + width;
+        times.stop(Phase::Restart, started);
     }
 
+    times.report(n, stats.solves);
     let theta = &ritz.values;
     if theta[..k].iter().any(|&t| !(t > 0.0)) {
         return Err(EigenError::Factorization {

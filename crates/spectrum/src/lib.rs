@@ -30,6 +30,7 @@ pub mod lanczos;
 pub mod laplacian;
 pub mod mass;
 pub mod mesh;
+mod phase_times;
 pub mod pointcloud;
 pub mod shapes;
 pub mod sparse;
