@@ -3,7 +3,8 @@
 //! The pipeline follows the data: a mesh file ([`io`]) becomes a polygon soup, then a clean manifold
 //! [`Mesh`]; the cotangent stiffness S ([`cotan`]) and the mass M ([`mass`]) form a [`Laplacian`]
 //! under a [`BoundaryCondition`] (exact Dirichlet by default); the k smallest eigenvalues of
-//! `S φ = λ M φ` come from shift-invert block Krylov–Schur on faer's sparse Cholesky ([`lanczos`]),
+//! `S φ = λ M φ` come from shift-invert block Krylov–Schur on faer's sparse Cholesky ([`lanczos`];
+//! its block solves are our own, with the right-hand sides interleaved),
 //! or a dense solver for tiny problems, and are returned as a [`Spectrum`] that carries its
 //! [`Recipe`]. Eigenvalues are in (file units)⁻²: scaling a mesh by s divides them by s².
 //!
