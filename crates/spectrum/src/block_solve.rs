@@ -1,5 +1,5 @@
-//! Solves `K X = B` for a block of right-hand sides with a sparse Cholesky factor
-//! `P K Pᵀ = L Lᵀ` (faer's, simplicial or supernodal), the right-hand sides interleaved row by row.
+//! A sparse Cholesky factor `P K Pᵀ = L Lᵀ` ([`Factor`]: faer's numeric factorization, simplicial or
+//! supernodal) and its solve `K X = B` for a block of right-hand sides, interleaved row by row.
 //!
 //! faer's own multi-right-hand-side solve walks the factor supernode by supernode with a dense
 //! triangular solve and a dense product each; on the small supernodes of a surface mesh (most
@@ -12,12 +12,61 @@
 //! A simplicial factor is read as supernodes of one column: faer stores each of its columns as
 //! the diagonal entry then the entries below it, which is a supernode's column-major layout.
 
+use std::sync::Arc;
+
+use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::reborrow::ReborrowMut;
 use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
-use faer::MatMut;
+use faer::{MatMut, Par, Side};
+
+use crate::sparse::Csc;
 
 /// The widest block solved in one sweep; wider blocks are solved `MAX_LANES` columns at a time.
 pub(crate) const MAX_LANES: usize = 8;
+
+/// The numeric Cholesky factor of a symmetric positive definite `K`, with its solve scratch.
+pub(crate) struct Factor {
+    symbolic: Arc<SymbolicCholesky<usize>>,
+    values: Vec<f64>,
+    /// The right-hand sides interleaved.
+    rows: Vec<f64>,
+}
+
+impl Factor {
+    /// Factors `k` (both triangles stored) with its symbolic analysis; the error is faer's
+    /// (K not positive definite).
+    pub(crate) fn new(
+        symbolic: Arc<SymbolicCholesky<usize>>,
+        k: &Csc,
+        block: usize,
+    ) -> Result<Self, String> {
+        let mut values = vec![0.0; symbolic.len_val()];
+        let mut buffer = MemBuffer::new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+        );
+        symbolic
+            .factorize_numeric_llt(
+                &mut values,
+                k.as_ref(),
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut buffer),
+                Default::default(),
+            )
+            .map_err(|e| format!("{e:?}"))?;
+        Ok(Self {
+            symbolic,
+            values,
+            rows: Vec::with_capacity(k.nrows() * block.min(MAX_LANES)),
+        })
+    }
+
+    /// `rhs ← K⁻¹ rhs`.
+    pub(crate) fn solve_in_place(&mut self, rhs: MatMut<'_, f64>) {
+        solve_in_place(&self.symbolic, &self.values, rhs, &mut self.rows);
+    }
+}
 
 /// One supernode of `L`: columns `start..start + width`, the rows below its diagonal block
 /// (`pattern`, in the permuted numbering) and its values, column-major with
@@ -155,6 +204,37 @@ fn solve_lanes_with<const B: usize, const FMA: bool>(
 /// registers.
 const GROUP: usize = 4;
 
+impl Supernode<'_> {
+    /// The parts below the diagonal block of columns `first..first + G`.
+    #[inline(always)]
+    fn columns_below<const G: usize>(&self, first: usize) -> [&[f64]; G] {
+        let (w, p) = (self.width, self.pattern.len());
+        std::array::from_fn(|g| {
+            let at = (first + g) * (w + p) + w;
+            &self.values[at..at + p]
+        })
+    }
+}
+
+/// Runs `$kernel::<B, FMA, G>(node, first, x)` over a supernode's columns in groups of
+/// [`GROUP`], the last group narrower (a macro, not a function pointer, so that the kernels are
+/// inlined into the AVX2 build).
+macro_rules! in_column_groups {
+    ($kernel:ident, $node:expr, $x:expr) => {{
+        let (node, x) = ($node, $x);
+        let mut first = 0;
+        while first < node.width {
+            match node.width - first {
+                1 => $kernel::<B, FMA, 1>(node, first, x),
+                2 => $kernel::<B, FMA, 2>(node, first, x),
+                3 => $kernel::<B, FMA, 3>(node, first, x),
+                _ => $kernel::<B, FMA, GROUP>(node, first, x),
+            }
+            first += GROUP;
+        }
+    }};
+}
+
 /// `L x = b` restricted to one supernode: the diagonal block's triangular solve on its own rows
 /// `x_top`, then `x_r ← x_r − Σ_j L_rj x_j` for the rows r below it.
 #[inline(always)]
@@ -174,16 +254,7 @@ fn forward_sweep<const B: usize, const FMA: bool>(node: &Supernode<'_>, x: &mut 
             axpy::<B, FMA>(row, -l, &xj);
         }
     }
-    let mut j = 0;
-    while j < w {
-        match w - j {
-            1 => subtract_products::<B, FMA, 1>(node, j, x),
-            2 => subtract_products::<B, FMA, 2>(node, j, x),
-            3 => subtract_products::<B, FMA, 3>(node, j, x),
-            _ => subtract_products::<B, FMA, GROUP>(node, j, x),
-        }
-        j += GROUP;
-    }
+    in_column_groups!(subtract_products, node, x);
 }
 
 /// `x_r ← x_r − Σ_{j ∈ first..first + G} L_rj x_j` for the rows r below the diagonal block.
@@ -193,11 +264,7 @@ fn subtract_products<const B: usize, const FMA: bool, const G: usize>(
     first: usize,
     x: &mut [[f64; B]],
 ) {
-    let (w, p) = (node.width, node.pattern.len());
-    let columns: [&[f64]; G] = std::array::from_fn(|g| {
-        let at = (first + g) * (w + p) + w;
-        &node.values[at..at + p]
-    });
+    let columns = node.columns_below::<G>(first);
     let tops: [[f64; B]; G] = std::array::from_fn(|g| x[node.start + first + g]);
     for (t, &r) in node.pattern.iter().enumerate() {
         let mut sum = [0.0; B];
@@ -216,16 +283,7 @@ fn subtract_products<const B: usize, const FMA: bool, const G: usize>(
 #[inline(always)]
 fn backward_sweep<const B: usize, const FMA: bool>(node: &Supernode<'_>, x: &mut [[f64; B]]) {
     let (w, ld) = (node.width, node.width + node.pattern.len());
-    let mut j = 0;
-    while j < w {
-        match w - j {
-            1 => subtract_dots::<B, FMA, 1>(node, j, x),
-            2 => subtract_dots::<B, FMA, 2>(node, j, x),
-            3 => subtract_dots::<B, FMA, 3>(node, j, x),
-            _ => subtract_dots::<B, FMA, GROUP>(node, j, x),
-        }
-        j += GROUP;
-    }
+    in_column_groups!(subtract_dots, node, &mut *x);
     let top = &mut x[node.start..node.start + w];
     for j in (0..w).rev() {
         let column = &node.values[j * ld..j * ld + w];
@@ -247,11 +305,7 @@ fn subtract_dots<const B: usize, const FMA: bool, const G: usize>(
     first: usize,
     x: &mut [[f64; B]],
 ) {
-    let (w, p) = (node.width, node.pattern.len());
-    let columns: [&[f64]; G] = std::array::from_fn(|g| {
-        let at = (first + g) * (w + p) + w;
-        &node.values[at..at + p]
-    });
+    let columns = node.columns_below::<G>(first);
     let mut sums = [[0.0; B]; G];
     for (t, &r) in node.pattern.iter().enumerate() {
         let xr = x[r];
@@ -318,44 +372,33 @@ mod tests {
             SupernodalThreshold::FORCE_SIMPLICIAL,
             SupernodalThreshold::FORCE_SUPERNODAL,
         ] {
-            let symbolic = factorize_symbolic_cholesky(
-                k.symbolic(),
-                Side::Lower,
-                SymmetricOrdering::Amd,
-                CholeskySymbolicParams {
-                    supernodal_flop_ratio_threshold: threshold,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
-            let mut values = vec![0.0; symbolic.len_val()];
-            let mut buffer = MemBuffer::new(
-                symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-            );
-            symbolic
-                .factorize_numeric_llt(
-                    &mut values,
-                    k.as_ref(),
+            let symbolic = Arc::new(
+                factorize_symbolic_cholesky(
+                    k.symbolic(),
                     Side::Lower,
-                    Default::default(),
-                    Par::Seq,
-                    MemStack::new(&mut buffer),
-                    Default::default(),
+                    SymmetricOrdering::Amd,
+                    CholeskySymbolicParams {
+                        supernodal_flop_ratio_threshold: threshold,
+                        ..Default::default()
+                    },
                 )
-                .unwrap();
+                .unwrap(),
+            );
+            let factor = Factor::new(Arc::clone(&symbolic), &k, 8).unwrap();
+            let values = &factor.values;
             for width in [1, 3, 6, 8, 11] {
                 let b = Mat::<f64>::from_fn(n, width, |i, j| ((i * 7 + j * 13) % 17) as f64 - 8.0);
                 let mut expected = b.clone();
                 let mut scratch =
                     MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(width, Par::Seq));
-                LltRef::new(&symbolic, &values).solve_in_place_with_conj(
+                LltRef::new(&symbolic, values).solve_in_place_with_conj(
                     Conj::No,
                     expected.as_mut(),
                     Par::Seq,
                     MemStack::new(&mut scratch),
                 );
                 let mut got = b.clone();
-                solve_in_place(&symbolic, &values, got.as_mut(), &mut Vec::new());
+                solve_in_place(&symbolic, values, got.as_mut(), &mut Vec::new());
                 let scale = expected.norm_max();
                 assert!((&got - &expected).norm_max() <= 1e-13 * scale);
                 if width == 6 {
@@ -363,7 +406,7 @@ mod tests {
                     let mut portable = b.clone();
                     solve_lanes_with::<6, false>(
                         &symbolic,
-                        &values,
+                        values,
                         portable.as_mut(),
                         &mut Vec::new(),
                     );

@@ -13,18 +13,15 @@
 //! form). All n-sized buffers are allocated once. A block of `b` vectors captures every copy of an eigenvalue of multiplicity
 //! up to `b`. Cost per restart: the solves, plus O(n·m²) dense work for a basis of m columns.
 
-use std::sync::Arc;
-
 use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors};
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::sparse::linalg::cholesky::SymbolicCholesky;
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
-use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
-use crate::block_solve;
+use crate::block_solve::Factor;
 use crate::eigen::{EigenError, EigenOptions, Eigenpairs, SolverStats};
 use crate::mass::Mass;
 use crate::phase_times::{Phase, PhaseTimes};
@@ -34,46 +31,6 @@ use crate::symbolic::cholesky_symbolic;
 /// Columns of the basis whose operator image is known, before a restart: `3k + 2b`.
 pub(crate) fn basis_columns(k: usize, block: usize) -> usize {
     3 * k + 2 * block
-}
-
-/// A Cholesky factor of `K = S − σM`.
-struct Factor {
-    symbolic: Arc<SymbolicCholesky<usize>>,
-    values: Vec<f64>,
-    /// Solve scratch: the right-hand sides interleaved ([`block_solve`]).
-    rows: Vec<f64>,
-}
-
-impl Factor {
-    fn new(k: &Csc, shift: f64, block: usize) -> Result<Self, EigenError> {
-        let fail = |reason: String| EigenError::Factorization { shift, reason };
-        let symbolic = cholesky_symbolic(k, shift)?;
-        let mut values = vec![0.0; symbolic.len_val()];
-        let mut buffer = MemBuffer::new(
-            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-        );
-        symbolic
-            .factorize_numeric_llt(
-                &mut values,
-                k.as_ref(),
-                Side::Lower,
-                Default::default(),
-                Par::Seq,
-                MemStack::new(&mut buffer),
-                Default::default(),
-            )
-            .map_err(|e| fail(format!("{e:?}")))?;
-        Ok(Self {
-            symbolic,
-            values,
-            rows: Vec::with_capacity(k.nrows() * block.min(block_solve::MAX_LANES)),
-        })
-    }
-
-    /// `rhs ← K⁻¹ rhs` for at most `block` columns.
-    fn solve_in_place(&mut self, rhs: MatMut<'_, f64>) {
-        block_solve::solve_in_place(&self.symbolic, &self.values, rhs, &mut self.rows);
-    }
 }
 
 /// `out ← M x`.
@@ -333,7 +290,9 @@ pub(crate) fn smallest_eigenpairs(
     let shifted = mass.shifted(stiffness, shift);
     let mut times = PhaseTimes::default();
     let started = times.start();
-    let mut factor = Factor::new(&shifted, shift, block)?;
+    let symbolic = cholesky_symbolic(&shifted, shift)?;
+    let mut factor = Factor::new(symbolic, &shifted, block)
+        .map_err(|reason| EigenError::Factorization { shift, reason })?;
     drop(shifted);
     times.stop(Phase::Factor, started);
 
