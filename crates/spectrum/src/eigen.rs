@@ -175,14 +175,15 @@ mod tests {
 
     /// The default block finds every copy of the icosphere's triples, quintuples and the split
     /// l = 3 level (a 3 and a 4) for every k up to 30, as the dense solver does; blocks of 3 and 4
-    /// missed one at k = 9 and k = 16.
+    /// missed one at k = 9 and k = 16. (k below the block width restarts with fewer columns than
+    /// the basis holds: k = 3 once kept more vectors than fit.)
     #[test]
     fn the_default_block_finds_every_copy_on_the_icosphere() {
         let mesh = shapes::icosphere(3);
         let laplacian = Laplacian::assemble(&mesh, MassKind::Lumped, BoundaryCondition::Neumann);
         let (s, m) = (&laplacian.stiffness, &laplacian.mass);
         let exact = dense::smallest_eigenpairs(s, m, 30, false).unwrap().values;
-        for k in 9..=30 {
+        for k in 1..=30 {
             let pairs = smallest_eigenpairs(
                 s,
                 m,

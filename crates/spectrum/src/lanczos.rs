@@ -386,6 +386,9 @@ pub(crate) fn smallest_eigenpairs(
         let started = times.start();
         stats.restarts += 1;
         let (m, width) = (krylov.with_image, krylov.cols - krylov.with_image);
+        // The kept vectors and the last block must fit in the m columns being replaced
+        // (m ≥ max_image + 1 − b ≥ k + b + 1, so at least k are kept).
+        let keep = keep.min(m - width);
         right_multiply_in_place(
             krylov.v.as_mut(),
             ritz.vectors.as_ref().subcols(0, keep),
