@@ -18,7 +18,7 @@ use std::sync::Arc;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering,
 };
-use faer::sparse::linalg::SymbolicSupernodalParams;
+use faer::sparse::linalg::{SupernodalThreshold, SymbolicSupernodalParams};
 use faer::Side;
 
 use crate::eigen::EigenError;
@@ -37,7 +37,9 @@ pub const MEMO_LIMIT: usize = 1 << 20;
 /// eigensolver runs ~20 block solves per factorization, which read every stored zero again.
 /// cap_120k: 7.90M → 7.47M stored entries (6.10M nonzeros), 20 five-column solves 0.50 → 0.46 s,
 /// the factorization 0.197 → 0.205 s (medians of 7 alternating rounds; cap_30k 0.129 → 0.123 s
-/// in all).
+/// in all). The supernodal layout is used at every size: at cap_7k (faer's heuristic chose
+/// simplicial) factorization 7.3 → 4.8 ms and the 22 block solves 16.7 → 12.7 ms, at a 5k batch mesh
+/// 4.8 → 3.3 and 12.1 → 9.1 ms, unchanged at 30k (`--features phase-times`, two alternating runs).
 const SUPERNODE_RELAXATION: &[(usize, f64)] = &[(8, 0.5)];
 
 /// A pattern and its analysis.
@@ -78,6 +80,10 @@ pub(crate) fn cholesky_symbolic(
         supernodal_params: SymbolicSupernodalParams {
             relax: Some(SUPERNODE_RELAXATION),
         },
+        // faer picks the simplicial factorization for small or sparse factors (cap_7k, a 5k
+        // batch mesh) by the flops of one factorization; the eigensolver then solves ~20 blocks
+        // with it, which the supernodal layout serves better (see `SUPERNODE_RELAXATION`).
+        supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
         ..Default::default()
     };
     let symbolic = Arc::new(
