@@ -328,10 +328,10 @@ pub(crate) fn smallest_eigenpairs(
     krylov.orthonormalize_block(block);
     krylov.cols = block;
 
-    // The Ritz pairs are tested after every block once the basis could hold them (a projected
-    // eigenproblem of at most m × m, against a block solve and orthogonalization that cost
-    // O(nnz(L)·b + n·m·b)): at cap_30k a test only at restarts solved 144 vectors where 120 do.
+    // The Ritz pairs are tested between restarts too, once the basis could hold them: at cap_30k
+    // a test only at restarts solved 144 vectors where 120 do. How often: [`TestSchedule`].
     let first_test = (k + block).min(max_image);
+    let mut schedule = TestSchedule::new(options.tolerance);
     let mut ritz;
     loop {
         // Expand: OP applied to the newest block, orthogonalized into the next block.
@@ -361,12 +361,14 @@ pub(crate) fn smallest_eigenpairs(
             krylov.with_image = cols;
         }
         let full = krylov.cols > max_image;
-        if krylov.with_image < first_test && !full {
+        let due = schedule.next_block();
+        if !full && (krylov.with_image < first_test || !due) {
             continue;
         }
         let started = times.start();
         ritz = RitzPairs::of(&krylov, k, options.tolerance)?;
         times.stop(Phase::RayleighRitz, started);
+        schedule.tested(ritz.worst_residual);
         if ritz.converged >= k {
             break;
         }
@@ -433,6 +435,52 @@ pub(crate) fn smallest_eigenpairs(
         vectors,
         stats,
     })
+}
+
+/// When to solve the projected eigenproblem between restarts. A test costs O(m³) (m ≤ 3k + 2b),
+/// which on a small mesh is a third of a block (5k vertices, k = 20: 0.3 ms against 0.8 ms); so
+/// while the worst residual is predicted, from its rate of decrease over the last tests, to need
+/// many more blocks, up to two blocks go untested (half the predicted distance, so the test lands
+/// before the predicted convergence).
+struct TestSchedule {
+    tolerance: f64,
+    /// Blocks expanded so far.
+    block: usize,
+    /// Block of the next test.
+    next: usize,
+    /// Block and worst residual of the last test.
+    last: Option<(usize, f64)>,
+}
+
+impl TestSchedule {
+    fn new(tolerance: f64) -> Self {
+        Self {
+            tolerance,
+            block: 0,
+            next: 0,
+            last: None,
+        }
+    }
+
+    /// Counts a block; whether the Ritz pairs are due for a test.
+    fn next_block(&mut self) -> bool {
+        self.block += 1;
+        self.block >= self.next
+    }
+
+    fn tested(&mut self, worst_residual: f64) {
+        let mut wait = 0;
+        if let Some((block, previous)) = self.last {
+            let blocks = (self.block - block) as f64;
+            let rate = (worst_residual / previous).powf(1.0 / blocks);
+            if rate < 1.0 && worst_residual > self.tolerance {
+                let predicted = (self.tolerance / worst_residual).ln() / rate.ln();
+                wait = ((0.5 * predicted).floor() as usize).min(2);
+            }
+        }
+        self.last = Some((self.block, worst_residual));
+        self.next = self.block + 1 + wait;
+    }
 }
 
 /// The Rayleigh–Ritz pairs of the columns with a known image, `H y = θ y` with `H = VᵀM·OP·V`
