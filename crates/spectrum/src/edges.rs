@@ -3,7 +3,7 @@
 //! Corner `c = 3t + i` stands for the edge from `triangles[t][i]` to `triangles[t][(i + 1) % 3]`.
 //! An edge used by one corner lies on the boundary, by two is manifold, by three or more is
 //! non-manifold. Built by a counting sort of the 3F corners by their edge's smaller vertex
-//! ([`crate::buckets`]) and a stable sort by the larger one inside each (small) bucket: O(F), in
+//! (`buckets.rs`) and a stable sort by the larger one inside each (small) bucket: O(F), in
 //! parallel, with a result that does not depend on the thread count.
 
 use std::sync::atomic::{AtomicUsize, Ordering};

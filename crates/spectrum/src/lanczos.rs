@@ -1,17 +1,19 @@
 //! Block Krylov–Schur (thick-restart block Lanczos) for the smallest eigenvalues of `S φ = λ M φ`.
 //!
 //! Shift-invert: with `K = S − σM = LLᵀ` (faer's sparse Cholesky, AMD ordering; the analysis
-//! memoized by [`crate::symbolic`]; the block solves by [`crate::block_solve`]) the operator
+//! memoized by [`crate::symbolic`]; the block solves by `block_solve.rs`) the operator
 //! `OP = K⁻¹M` is self-adjoint in the M-inner product and has eigenvalues `θ = 1/(λ − σ)`, so the
 //! smallest λ above σ are the largest θ. A block of `b` random vectors is expanded into an
 //! M-orthonormal basis `V` (full re-orthogonalization: a pass over the newest blocks, then classical
 //! Gram–Schmidt over all of V, repeated only when it cancels more than half the norm) with one
-//! multi-right-hand-side solve per block; `H = VᵀM·OP·V` is kept block by block. After every block
-//! (once the basis could hold k pairs) the Ritz pairs of `H` are tested (`‖OP y − θ y‖_M`, read
-//! off the last block's coefficients); when the basis is full, the best `(k + m) / 2` Ritz vectors
-//! are kept with the last block, and expansion continues (Stewart's Krylov–Schur relation, block
-//! form). All n-sized buffers are allocated once. A block of `b` vectors captures every copy of an eigenvalue of multiplicity
-//! up to `b`. Cost per restart: the solves, plus O(n·m²) dense work for a basis of m columns.
+//! multi-right-hand-side solve per block; `H = VᵀM·OP·V` is kept block by block. Between restarts
+//! (once the basis could hold k pairs; every block, or every second or third while the residual is
+//! far from the tolerance: `TestSchedule`) the Ritz pairs of `H` are tested (`‖OP y − θ y‖_M`,
+//! read off the last block's coefficients); when the basis is full, the best `(k + m) / 2` Ritz
+//! vectors are kept with the last block, and expansion continues (Stewart's Krylov–Schur relation,
+//! block form). All n-sized buffers are allocated once. A block of `b` vectors captures every copy
+//! of an eigenvalue of multiplicity up to `b`. Cost per restart: the solves, plus O(n·m²) dense
+//! work for a basis of m columns.
 
 use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
