@@ -302,8 +302,10 @@ pub(crate) fn smallest_eigenpairs(
         .basis_size
         .unwrap_or(basis_columns(k, block))
         .max(k + 2 * block);
-    // Keeping half the basis beyond the k wanted vectors at a restart saves ~25% of the solves
-    // against keeping k + b (cap_120k: 120 columns instead of 156 at m = 72).
+    // Keeping half the basis beyond the k wanted vectors at a restart saved ~25% of the solves
+    // against keeping k + b when convergence was tested only at restarts (cap_120k: 120 columns
+    // instead of 156 at m = 72); with tests between restarts and blocks of 5, keeping 30 % to 80 %
+    // of it gave the same solves on the 5k, 7k, 30k and 120k meshes.
     let keep = ((k + max_image) / 2).clamp(k, max_image - block);
     let capacity = max_image + block;
     let mut krylov = Krylov {
@@ -331,7 +333,8 @@ pub(crate) fn smallest_eigenpairs(
     krylov.cols = block;
 
     // The Ritz pairs are tested between restarts too, once the basis could hold them: at cap_30k
-    // a test only at restarts solved 144 vectors where 120 do. How often: [`TestSchedule`].
+    // (blocks of 6) a test only at restarts solved 144 vectors where 126 do. How often:
+    // [`TestSchedule`].
     let first_test = (k + block).min(max_image);
     let mut schedule = TestSchedule::new(options.tolerance);
     let mut ritz;
