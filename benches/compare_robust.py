@@ -4,10 +4,12 @@ pybind11), building S and M only (no eigensolve), on Fibonacci spheres of 10k an
 
   robust-laplacian  robust_laplacian.point_cloud_laplacian(points) from an in-memory array
                     (single-threaded C++), best and median of N repeats
-  specunion         target/release/examples/robust_laplacian_time FILE THREADS N: reads the XYZ
+  specunion         target/release/examples/robust_laplacian_time FILE 1,2 N: reads the XYZ
                     file once, then times PointCloud::new + point_cloud_laplacian N times in a rayon
-                    pool of 1 or 2 threads (kNN, fans, the tufted cover's gluing, the flip test
-                    and the assembly in parallel; the flips themselves are sequential)
+                    pool of 1 thread and in one of 2 threads, alternating (kNN and fans, the
+                    tufted cover's gluing, the flip test and the assembly in parallel; the flips
+                    themselves are sequential); 2 threads vs 1 is also given as the median of
+                    the N paired ratios (each pair ran back to back, so both saw the same load)
 The machine's own ceiling for 2 threads: two 1-thread runs at once, as two processes (nothing
 shared), whose throughput against one alone is 2 · t_alone / t_together (medians); on a shared
 virtual machine it can be well below 2, and then no 2-thread program reaches 2 either.
@@ -59,11 +61,15 @@ def time_peer(points: np.ndarray, repeats: int) -> tuple[float, float, float]:
     return times[0], times[len(times) // 2], mass
 
 
-def time_ours(binary: Path, path: Path, threads: int, repeats: int) -> tuple[float, float, float]:
-    out = subprocess.run([str(binary), str(path), str(threads), str(repeats)],
+def time_ours(binary: Path, path: Path, repeats: int) -> tuple[tuple[float, float, float],
+                                                              tuple[float, float, float], float]:
+    """(best, median, mass) on 1 thread and on 2, alternating, and the median paired ratio."""
+    out = subprocess.run([str(binary), str(path), "1,2", str(repeats)],
                          check=True, capture_output=True, text=True).stdout
     r = json.loads(out)
-    return r["best"], r["median"], r["mass"]
+    one, two = r["threads"]["1"], r["threads"]["2"]
+    return ((one["best"], one["median"], r["mass"]), (two["best"], two["median"], r["mass"]),
+            r["paired"]["2"])
 
 
 def time_ours_together(binary: Path, path: Path, repeats: int) -> float:
@@ -89,11 +95,10 @@ def main() -> None:
             path = Path(tmp) / f"fib{n}.xyz"
             np.savetxt(path, pts, fmt="%.17g")
             peer = time_peer(pts, args.repeats)
-            one = time_ours(args.bin, path, 1, args.repeats)
-            two = time_ours(args.bin, path, 2, args.repeats)
+            one, two, paired = time_ours(args.bin, path, args.repeats)
             together = time_ours_together(args.bin, path, args.repeats)
-            rows.append((n, peer, one, two, together))
-            print(n, peer, one, two, together, file=sys.stderr)
+            rows.append((n, peer, one, two, paired, together))
+            print(n, peer, one, two, paired, together, file=sys.stderr)
     load_end = os.getloadavg()[0]
     four_pi = 4 * np.pi
     lines = [
@@ -108,15 +113,16 @@ def main() -> None:
         "other work shared the cores).",
         "",
         "| points | robust-laplacian (1 thread) | specunion 1 thread | specunion 2 threads "
-        "| speed-up vs peer (1 / 2 threads) | 2 threads vs 1 (best / median) "
+        "| speed-up vs peer (1 / 2 threads) | 2 threads vs 1 (best / median / paired) "
         "| machine ceiling (two 1-thread processes) | mass / 4π peer | mass / 4π ours |",
         "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for n, peer, one, two, together in rows:
+    for n, peer, one, two, paired, together in rows:
         lines.append(
             f"| {n:,} | {peer[0]:.3f} / {peer[1]:.3f} | {one[0]:.3f} / {one[1]:.3f} | "
             f"{two[0]:.3f} / {two[1]:.3f} | {peer[0] / one[0]:.2f}× / {peer[0] / two[0]:.2f}× | "
-            f"{one[0] / two[0]:.2f}× / {one[1] / two[1]:.2f}× | {2 * one[1] / together:.2f}× | "
+            f"{one[0] / two[0]:.2f}× / {one[1] / two[1]:.2f}× / {paired:.2f}× | "
+            f"{2 * one[1] / together:.2f}× | "
             f"{peer[2] / four_pi:.4f} | {one[2] / four_pi:.4f} |"
         )
     lines += ["", END]

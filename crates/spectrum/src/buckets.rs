@@ -1,52 +1,74 @@
-//! Grouping items by a bucket index (a counting sort), in parallel over ranges of buckets, with a
-//! result that does not depend on the thread count: within a bucket, items keep the order in which
-//! they are emitted.
+//! Grouping items by a bucket index (a counting sort), in parallel over ranges of the sources, with
+//! a result that does not depend on the thread count: within a bucket, items keep the order in
+//! which they are emitted.
+
+use std::ops::Range;
 
 use rayon::prelude::*;
 
 /// Groups what `emit` emits as `(bucket, item)` pairs (buckets below `buckets`): returns `start`
 /// (`buckets + 1` offsets) and the items, bucket b's at `items[start[b]..start[b + 1]]` in emission
-/// order. `emit` is called twice per part (one part per thread, each keeping the buckets of its
-/// range), so it must emit the same sequence every time. Cost O(parts · emitted + buckets).
-pub(crate) fn group_by_bucket<T, E>(buckets: usize, emit: E) -> (Vec<usize>, Vec<T>)
+/// order. `emit(range, out)` emits the pairs of the sources in `range` (a part of `0..sources`),
+/// in source order; it is called twice per part (one part per thread: a count, then a scatter), so
+/// it must emit the same sequence every time. The order within a bucket is that of one serial
+/// pass over all sources, whatever the thread count. Cost O(emitted + parts · buckets).
+pub(crate) fn group_by_bucket<T, E>(buckets: usize, sources: usize, emit: E) -> (Vec<usize>, Vec<T>)
 where
     T: Copy + Default + Send + Sync,
-    E: Fn(&mut dyn FnMut(usize, T)) + Sync,
+    E: Fn(Range<usize>, &mut dyn FnMut(usize, T)) + Sync,
 {
-    let parts = rayon::current_num_threads().clamp(1, buckets.max(1));
-    let bounds: Vec<usize> = (0..=parts).map(|p| p * buckets / parts).collect();
-    let counts: Vec<Vec<usize>> = (0..parts)
+    let parts = rayon::current_num_threads().clamp(1, sources.max(1));
+    let bounds: Vec<usize> = (0..=parts).map(|p| p * sources / parts).collect();
+    // Per part, the count of each bucket, turned below into the part's first slot in the bucket.
+    let mut cursors: Vec<Vec<usize>> = (0..parts)
         .into_par_iter()
         .map(|p| {
-            let range = bounds[p]..bounds[p + 1];
-            let mut count = vec![0usize; range.len()];
-            emit(&mut |b, _| {
-                if range.contains(&b) {
-                    count[b - range.start] += 1;
-                }
-            });
+            let mut count = vec![0usize; buckets];
+            emit(bounds[p]..bounds[p + 1], &mut |b, _| count[b] += 1);
             count
         })
         .collect();
-    let start = prefix_sums(counts.iter().flatten().copied());
-    drop(counts);
-    let mut items = vec![T::default(); start[buckets]];
-    let ranges = split_by(
-        &mut items,
-        bounds.windows(2).map(|w| start[w[1]] - start[w[0]]),
-    );
-    ranges.into_par_iter().enumerate().for_each(|(p, out)| {
-        let range = bounds[p]..bounds[p + 1];
-        let base = start[range.start];
-        let mut fill: Vec<usize> = start[range.clone()].iter().map(|s| s - base).collect();
-        emit(&mut |b, item| {
-            if range.contains(&b) {
-                out[fill[b - range.start]] = item;
-                fill[b - range.start] += 1;
-            }
+    let mut start = Vec::with_capacity(buckets + 1);
+    start.push(0);
+    let mut at = 0;
+    for b in 0..buckets {
+        for cursor in cursors.iter_mut() {
+            let count = cursor[b];
+            cursor[b] = at;
+            at += count;
+        }
+        start.push(at);
+    }
+    let mut items = vec![T::default(); at];
+    let out = Scatter(items.as_mut_ptr(), items.len());
+    cursors
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(p, mut cursor)| {
+            emit(bounds[p]..bounds[p + 1], &mut |b, item| {
+                // SAFETY: part p's slots in bucket b are cursor[b] (as counted) onwards, below the
+                // next part's first slot there; no two (part, bucket) pairs share a slot.
+                unsafe { out.write(cursor[b], item) };
+                cursor[b] += 1;
+            });
         });
-    });
     (start, items)
+}
+
+/// A slice written from several threads at disjoint indices ([`group_by_bucket`]).
+struct Scatter<T>(*mut T, usize);
+
+// SAFETY: each index is written by one thread only (the caller's promise in `write`), and the
+// buffer outlives the scatter.
+unsafe impl<T: Send> Sync for Scatter<T> {}
+
+impl<T> Scatter<T> {
+    /// # Safety
+    /// No other thread writes or reads index `i` while the scatter lasts.
+    unsafe fn write(&self, i: usize, value: T) {
+        assert!(i < self.1, "scatter index {i} out of {}", self.1);
+        unsafe { self.0.add(i).write(value) };
+    }
 }
 
 /// `[0, x0, x0 + x1, ...]`.
@@ -55,6 +77,25 @@ pub(crate) fn prefix_sums(counts: impl Iterator<Item = usize>) -> Vec<usize> {
     for c in counts {
         out.push(out[out.len() - 1] + c);
     }
+    out
+}
+
+/// `f` of every item of `parts`, concatenated in order (filled in parallel, part by part).
+pub(crate) fn concat_map<S, T, F>(parts: &[&[S]], f: F) -> Vec<T>
+where
+    S: Sync,
+    T: Copy + Default + Send,
+    F: Fn(&S) -> T + Sync,
+{
+    let mut out = vec![T::default(); parts.iter().map(|p| p.len()).sum()];
+    split_by(&mut out, parts.iter().map(|p| p.len()))
+        .into_par_iter()
+        .zip(parts)
+        .for_each(|(out, part)| {
+            for (o, s) in out.iter_mut().zip(part.iter()) {
+                *o = f(s);
+            }
+        });
     out
 }
 
@@ -84,9 +125,9 @@ mod tests {
                 .build()
                 .unwrap()
                 .install(|| {
-                    group_by_bucket(53, |out| {
-                        for (i, &k) in keys.iter().enumerate() {
-                            out(k, i);
+                    group_by_bucket(53, keys.len(), |range, out| {
+                        for i in range {
+                            out(keys[i], i);
                         }
                     })
                 })

@@ -34,8 +34,8 @@ impl EdgeTable {
         };
         let corners = 3 * triangles.len();
         // (larger vertex, corner) by smaller vertex; corners ascending inside each bucket.
-        let (start, mut bucketed) = group_by_bucket(vertex_count, |out| {
-            for corner in 0..corners {
+        let (start, mut bucketed) = group_by_bucket(vertex_count, corners, |range, out| {
+            for corner in range {
                 let (a, b) = key(corner);
                 out(a, (b, corner));
             }

@@ -16,7 +16,7 @@ use std::collections::VecDeque;
 
 use rayon::prelude::*;
 
-use crate::buckets::{group_by_bucket, split_by};
+use crate::buckets::{concat_map, group_by_bucket, prefix_sums, split_by};
 use crate::sparse::{from_compressed, Csc};
 
 /// See the module documentation.
@@ -283,10 +283,13 @@ impl CoverMesh {
             .par_iter()
             .map(|&h| (self.tail[h], self.tail[self.twin[h]]))
             .collect();
-        let (start, mut entries) = group_by_bucket(vertex_count, |out| {
-            for (e, &(i, j)) in ends.iter().enumerate().filter(|(_, (i, j))| i != j) {
-                out(i, (j, weights[e]));
-                out(j, (i, weights[e]));
+        let (start, mut entries) = group_by_bucket(vertex_count, ends.len(), |range, out| {
+            for e in range {
+                let (i, j) = ends[e];
+                if i != j {
+                    out(i, (j, weights[e]));
+                    out(j, (i, weights[e]));
+                }
             }
         });
         // Each column: rows sorted (stable), duplicates summed in edge order, the diagonal
@@ -316,18 +319,10 @@ impl CoverMesh {
                 out
             })
             .collect();
-        let mut col_ptr = Vec::with_capacity(vertex_count + 1);
-        col_ptr.push(0);
-        let nnz: usize = columns.iter().map(Vec::len).sum();
-        let mut row_idx = Vec::with_capacity(nnz);
-        let mut values = Vec::with_capacity(nnz);
-        for column in &columns {
-            for &(r, v) in column {
-                row_idx.push(r);
-                values.push(v);
-            }
-            col_ptr.push(row_idx.len());
-        }
+        let col_ptr = prefix_sums(columns.iter().map(Vec::len));
+        let columns: Vec<&[(usize, f64)]> = columns.iter().map(|c| &c[..]).collect();
+        let row_idx = concat_map(&columns, |e| e.0);
+        let values = concat_map(&columns, |e| e.1);
         Some((
             from_compressed(vertex_count, col_ptr, row_idx, values),
             mass,

@@ -289,13 +289,20 @@ pub fn point_cloud_laplacian(
         on_boundary,
         neighbors: k,
     } = local_fans(cloud, options)?;
-    let tufted = tufted_laplacian(points, &triangles, options.mollify, 1.0 / 3.0)?;
+    // The union–find is serial: it runs beside the (parallel) tufted Laplacian.
+    let (tufted, mut forest) = rayon::join(
+        || tufted_laplacian(points, &triangles, options.mollify, 1.0 / 3.0),
+        || {
+            let mut forest = DisjointSets::new(n);
+            for t in &triangles {
+                forest.union(t[0], t[1]);
+                forest.union(t[1], t[2]);
+            }
+            forest
+        },
+    );
+    let tufted = tufted?;
     let isolated_points = tufted.mass.iter().filter(|&&m| m <= 0.0).count();
-    let mut forest = DisjointSets::new(n);
-    for t in &triangles {
-        forest.union(t[0], t[1]);
-        forest.union(t[1], t[2]);
-    }
     let components = (0..n)
         .filter(|&v| tufted.mass[v] > 0.0 && forest.find(v) == v)
         .count();
@@ -333,13 +340,9 @@ pub fn local_fans(
         return Err(PointCloudError::TooFewNeighbors(options.neighbors));
     }
     let k = options.neighbors.min(n - 1);
-    let neighbors = nearest_neighbors(points, k, options.parallel)?;
-    let fan = |i: usize| local_fan(points, i, &neighbors[i * k..(i + 1) * k], options.reference);
-    let fans: Vec<Fan> = if options.parallel {
-        (0..n).into_par_iter().map(fan).collect()
-    } else {
-        (0..n).map(fan).collect()
-    };
+    let (neighbors, fans) = nearest_neighbors(points, k, options.parallel, |i, row| {
+        local_fan(points, i, row, options.reference)
+    })?;
     let triangles: Vec<[usize; 3]> = fans
         .par_iter()
         .enumerate()
@@ -409,12 +412,15 @@ fn boundary_chains(mut flags: Vec<bool>, neighbors: &[usize], k: usize) -> Vec<b
     flags
 }
 
-/// The k nearest other points of every point, nearest first (ties by index), flattened n × k.
-fn nearest_neighbors(
+/// The k nearest other points of every point, nearest first (ties by index), flattened n × k,
+/// and `then(i, row)` of each point i and its row, called as soon as the row is known (so that
+/// the per-point work after the query shares its pass and its cache).
+fn nearest_neighbors<R: Send>(
     points: &[[f64; 3]],
     k: usize,
     parallel: bool,
-) -> Result<Vec<usize>, PointCloudError> {
+    then: impl Fn(usize, &[usize]) -> R + Sync,
+) -> Result<(Vec<usize>, Vec<R>), PointCloudError> {
     let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(points)
         .map_err(|e| PointCloudError::KdTree(format!("{e:?}")))?;
     let wanted = NonZero::new(k + 1).expect("k + 1 > 0");
@@ -438,14 +444,15 @@ fn nearest_neighbors(
         for (r, (_, j)) in row.iter_mut().zip(found) {
             *r = j;
         }
+        then(i, row)
     };
     let mut lists = vec![0usize; points.len() * k];
-    if parallel {
-        lists.par_chunks_mut(k).enumerate().for_each(query);
+    let results = if parallel {
+        lists.par_chunks_mut(k).enumerate().map(query).collect()
     } else {
-        lists.chunks_mut(k).enumerate().for_each(query);
-    }
-    Ok(lists)
+        lists.chunks_mut(k).enumerate().map(query).collect()
+    };
+    Ok((lists, results))
 }
 
 /// One point's fan: pairs (j, l) of global indices forming triangles (i, j, l), and the widest

@@ -20,6 +20,7 @@
 use rayon::prelude::*;
 
 use crate::boundary::boundary_vertices_of;
+use crate::buckets::concat_map;
 use crate::edges::EdgeTable;
 use crate::intrinsic::{tangent_basis, CoverMesh};
 use crate::io::PolygonSoup;
@@ -338,6 +339,7 @@ fn build_cover(
     // geometry-central numbers edges by first use (`by_edge` lists each edge's corners in
     // ascending order, so that is the edge's first corner).
     let order: Vec<usize> = (0..edges.of_corner.len())
+        .into_par_iter()
         .filter_map(|corner| {
             let e = edges.of_corner[corner];
             (by_edge[start[e]] == corner).then_some(e)
@@ -406,14 +408,13 @@ fn build_cover(
         })
         .collect();
     let (twin, edge): (Vec<usize>, Vec<usize>) = glued.into_par_iter().unzip();
-    let glues = || {
-        chunks
-            .iter()
-            .flat_map(|(finals, _)| finals)
-            .chain(chunks.iter().flat_map(|(_, later)| later))
-    };
-    let edge_halfedge: Vec<usize> = glues().map(|g| g.0).collect();
-    let length: Vec<f64> = glues().map(|g| g.2).collect();
+    let glues: Vec<&[Glue]> = chunks
+        .iter()
+        .map(|(finals, _)| &finals[..])
+        .chain(chunks.iter().map(|(_, later)| &later[..]))
+        .collect();
+    let edge_halfedge = concat_map(&glues, |g| g.0);
+    let length = concat_map(&glues, |g| g.2);
     CoverMesh::from_parts(tail, twin, edge, edge_halfedge, length)
 }
 
