@@ -139,4 +139,37 @@ mod tests {
         }
         assert_eq!(run(3), (start, items));
     }
+
+    #[test]
+    fn sources_may_emit_several_items_or_none() {
+        // Source i emits (i mod 7, 2i) and, when i is even, (i mod 5, 2i + 1); more threads than
+        // sources leaves parts empty.
+        let emit = |range: Range<usize>, out: &mut dyn FnMut(usize, usize)| {
+            for i in range {
+                out(i % 7, 2 * i);
+                if i % 2 == 0 {
+                    out(i % 5, 2 * i + 1);
+                }
+            }
+        };
+        let run = |threads: usize, sources: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| group_by_bucket(7, sources, emit))
+        };
+        let mut serial = Vec::new();
+        emit(0..100, &mut |b, item| serial.push((b, item)));
+        let (start, items) = run(1, 100);
+        for b in 0..7 {
+            let want: Vec<usize> = serial.iter().filter(|e| e.0 == b).map(|e| e.1).collect();
+            assert_eq!(&items[start[b]..start[b + 1]], &want[..]);
+        }
+        for threads in [2, 3, 8] {
+            assert_eq!(run(threads, 100), (start.clone(), items.clone()));
+        }
+        assert_eq!(run(8, 3), run(1, 3));
+        assert_eq!(run(2, 0), (vec![0; 8], vec![]));
+    }
 }

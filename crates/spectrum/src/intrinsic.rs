@@ -16,7 +16,7 @@ use std::collections::VecDeque;
 
 use rayon::prelude::*;
 
-use crate::buckets::{concat_map, group_by_bucket, prefix_sums, split_by};
+use crate::buckets::{group_by_bucket, prefix_sums, split_by};
 use crate::sparse::{from_compressed, Csc};
 
 /// See the module documentation.
@@ -294,35 +294,46 @@ impl CoverMesh {
         });
         // Each column: rows sorted (stable), duplicates summed in edge order, the diagonal
         // Σ w inserted in place.
-        let slices = split_by(&mut entries, start.windows(2).map(|w| w[1] - w[0]));
-        let columns: Vec<Vec<(usize, f64)>> = slices
-            .into_par_iter()
-            .enumerate()
-            .map(|(c, column)| {
+        let mut slices = split_by(&mut entries, start.windows(2).map(|w| w[1] - w[0]));
+        // (diagonal, stored entries) of each column, its entries sorted; a column with no edge
+        // stores nothing (not even its zero diagonal).
+        let shape: Vec<(f64, usize)> = slices
+            .par_iter_mut()
+            .map(|column| {
                 let diagonal: f64 = column.iter().map(|&(_, w)| w).sum();
                 column.sort_by_key(|&(r, _)| r);
-                let mut out: Vec<(usize, f64)> = Vec::with_capacity(column.len() + 1);
-                let mut diagonal_done = column.is_empty();
-                for &(r, w) in column.iter() {
-                    if !diagonal_done && r > c {
-                        out.push((c, diagonal));
-                        diagonal_done = true;
-                    }
-                    match out.last_mut() {
-                        Some(last) if last.0 == r => last.1 -= w,
-                        _ => out.push((r, -w)),
-                    }
-                }
-                if !diagonal_done {
-                    out.push((c, diagonal));
-                }
-                out
+                let runs = column.chunk_by(|a, b| a.0 == b.0).count();
+                (diagonal, if runs == 0 { 0 } else { 1 + runs })
             })
             .collect();
-        let col_ptr = prefix_sums(columns.iter().map(Vec::len));
-        let columns: Vec<&[(usize, f64)]> = columns.iter().map(|c| &c[..]).collect();
-        let row_idx = concat_map(&columns, |e| e.0);
-        let values = concat_map(&columns, |e| e.1);
+        let col_ptr = prefix_sums(shape.iter().map(|&(_, stored)| stored));
+        let mut row_idx = vec![0usize; col_ptr[vertex_count]];
+        let mut values = vec![0.0f64; col_ptr[vertex_count]];
+        let rows = split_by(&mut row_idx, shape.iter().map(|&(_, stored)| stored));
+        let vals = split_by(&mut values, shape.iter().map(|&(_, stored)| stored));
+        slices
+            .into_par_iter()
+            .zip(rows)
+            .zip(vals)
+            .zip(&shape)
+            .enumerate()
+            .filter(|(_, (((column, _), _), _))| !column.is_empty())
+            .for_each(|(c, (((column, rows), vals), &(diagonal, _)))| {
+                let mut at = 0;
+                let mut put = |r: usize, v: f64| {
+                    rows[at] = r;
+                    vals[at] = v;
+                    at += 1;
+                };
+                let (below, above) = column.split_at(column.partition_point(|&(r, _)| r < c));
+                for run in below.chunk_by(|a, b| a.0 == b.0) {
+                    put(run[0].0, run.iter().fold(0.0, |v, &(_, w)| v - w));
+                }
+                put(c, diagonal);
+                for run in above.chunk_by(|a, b| a.0 == b.0) {
+                    put(run[0].0, run.iter().fold(0.0, |v, &(_, w)| v - w));
+                }
+            });
         Some((
             from_compressed(vertex_count, col_ptr, row_idx, values),
             mass,

@@ -159,17 +159,25 @@ impl PointCloud {
         }
         let mut report = CloudReport::default();
         let finite: Vec<usize> = (0..points.len())
+            .into_par_iter()
             .filter(|&i| points[i].iter().all(|c| c.is_finite()))
             .collect();
         report.non_finite_points = points.len() - finite.len();
+        // Equal coordinates (0 and −0 alike) sort next to each other, the first index first.
         let key = |p: &[f64; 3]| p.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
-        let mut order = finite.clone();
-        order.par_sort_unstable_by_key(|&i| (key(&points[i]), i));
-        let mut keep = vec![false; points.len()];
-        for (w, &i) in order.iter().enumerate() {
-            keep[i] = w == 0 || key(&points[order[w - 1]]) != key(&points[i]);
+        let mut sorted: Vec<([u64; 3], usize)> =
+            finite.par_iter().map(|&i| (key(&points[i]), i)).collect();
+        sorted.par_sort_unstable();
+        let mut keep = vec![true; points.len()];
+        let repeats: Vec<usize> = (1..sorted.len())
+            .into_par_iter()
+            .filter(|&w| sorted[w].0 == sorted[w - 1].0)
+            .map(|w| sorted[w].1)
+            .collect();
+        for i in repeats {
+            keep[i] = false;
         }
-        let source: Vec<usize> = finite.into_iter().filter(|&i| keep[i]).collect();
+        let source: Vec<usize> = finite.into_par_iter().filter(|&i| keep[i]).collect();
         report.duplicate_points = points.len() - report.non_finite_points - source.len();
         if source.len() < 3 {
             return Err(PointCloudError::TooFew {
@@ -178,7 +186,7 @@ impl PointCloud {
         }
         Ok((
             Self {
-                positions: source.iter().map(|&i| points[i]).collect(),
+                positions: source.par_iter().map(|&i| points[i]).collect(),
                 source,
                 input_count: points.len(),
             },
