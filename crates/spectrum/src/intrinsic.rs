@@ -255,25 +255,32 @@ impl CoverMesh {
                 }
             })
             .collect();
-        let mut mass = vec![0.0; vertex_count];
-        for (h, &third) in thirds.iter().enumerate() {
-            let h1 = self.next[h];
-            if !(h < h1 && h < self.next[h1]) {
-                continue;
+        // The lumped mass is a serial scatter: it runs beside the (parallel) edge weights.
+        let lumped_mass = || {
+            let mut mass = vec![0.0; vertex_count];
+            for (h, &third) in thirds.iter().enumerate() {
+                let h1 = self.next[h];
+                if !(h < h1 && h < self.next[h1]) {
+                    continue;
+                }
+                if !(third > 0.0) {
+                    return None;
+                }
+                let mut g = h;
+                for _ in 0..3 {
+                    mass[self.tail[g]] += scale * third;
+                    g = self.next[g];
+                }
             }
-            if !(third > 0.0) {
-                return None;
-            }
-            let mut g = h;
-            for _ in 0..3 {
-                mass[self.tail[g]] += scale * third;
-                g = self.next[g];
-            }
-        }
-        let weights: Vec<f64> = (0..self.edge_count())
-            .into_par_iter()
-            .map(|e| scale * self.weight(e))
-            .collect();
+            Some(mass)
+        };
+        let (mass, weights) = rayon::join(lumped_mass, || {
+            (0..self.edge_count())
+                .into_par_iter()
+                .map(|e| scale * self.weight(e))
+                .collect::<Vec<f64>>()
+        });
+        let mass = mass?;
         if !weights.iter().all(|w| w.is_finite()) {
             return None;
         }
