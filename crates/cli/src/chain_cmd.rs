@@ -8,9 +8,9 @@ use clap::Args;
 use serde::Serialize;
 
 use crate::common::{thread_pool, Common};
-use crate::output::Sink;
+use crate::output::{numbers, Sink};
 use crate::parts::{self, InputRecord};
-use crate::union_cmd::{describe_model, numbers, Format};
+use crate::union_cmd::{describe_model, Format};
 
 #[derive(Args)]
 pub struct ChainArgs {

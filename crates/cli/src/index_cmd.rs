@@ -15,7 +15,7 @@ use spectrum::Recipe;
 
 use crate::common::{progress_bar, thread_pool, Common};
 use crate::inputs;
-use crate::output::Sink;
+use crate::output::{significant, Sink};
 use crate::parts::MeshOptions;
 use crate::spectrum_cmd::{compute, Robust};
 use crate::union_cmd::Format;
@@ -326,11 +326,11 @@ fn list(args: ListArgs) -> Result<ExitCode> {
             let mut out = String::new();
             for s in &shapes {
                 out.push_str(&format!(
-                    "{:>6}  {:<16}  {:>8} vertices  area {:<12.6}  k = {:<3}  {}\n",
+                    "{:>6}  {:<16}  {:>8} vertices  area {:<12}  k = {:<3}  {}\n",
                     s.id,
                     s.data.label.as_deref().unwrap_or("-"),
                     s.data.vertices,
-                    s.data.area,
+                    significant(s.data.area),
                     s.data.eigenvalues.len(),
                     s.data.path
                 ));

@@ -113,3 +113,54 @@ pub fn write_npy(
     }
     std::fs::write(path, bytes).with_context(|| format!("{}: cannot write", path.display()))
 }
+
+/// The eigenvalues as ` 3.057320 61.70994 ...` ([`significant`] digits each), for text output.
+pub fn numbers(values: &[f64]) -> String {
+    values
+        .iter()
+        .map(|&v| format!(" {}", significant(v)))
+        .collect()
+}
+
+/// `x` to seven significant digits, for text output (JSON keeps every digit): fixed-point from
+/// 1e-3 to 1e7 (`3.057320`, `61.70994`, `1999992`), scientific outside (`1.999992e12`,
+/// `-1.184238e-15`), so that a mesh in millimetres or in kilometres reads as well as one in metres.
+pub fn significant(x: f64) -> String {
+    const DIGITS: i32 = 7;
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let magnitude = x.abs().log10().floor() as i32;
+    if (-3..7).contains(&magnitude) {
+        let decimals = (DIGITS - 1 - magnitude).max(0) as usize;
+        let fixed = format!("{x:.decimals$}");
+        // Rounding may carry into a new digit (9.9999996 → 10.000000): one decimal fewer.
+        let carried = fixed
+            .parse::<f64>()
+            .is_ok_and(|r| r.abs() >= 10f64.powi(magnitude + 1));
+        if carried && decimals > 0 {
+            return format!("{x:.0$}", decimals - 1);
+        }
+        fixed
+    } else {
+        format!("{x:.0$e}", (DIGITS - 1) as usize)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::significant;
+
+    #[test]
+    fn seven_significant_digits_at_any_scale() {
+        assert_eq!(significant(3.0573201445404297), "3.057320");
+        assert_eq!(significant(61.709935624082906), "61.70994");
+        assert_eq!(significant(1999991.89), "1999992");
+        assert_eq!(significant(1999991890007.1956), "1.999992e12");
+        assert_eq!(significant(0.0012345678), "0.001234568");
+        assert_eq!(significant(-1.1842378929335002e-15), "-1.184238e-15");
+        assert_eq!(significant(9.9999996), "10.00000");
+        assert_eq!(significant(0.0), "0");
+        assert_eq!(significant(f64::NAN), "NaN");
+    }
+}

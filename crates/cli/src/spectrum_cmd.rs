@@ -16,7 +16,7 @@ use spectrum::{
 
 use crate::common::{progress_bar, thread_pool, Common};
 use crate::inputs;
-use crate::output::{refuse_existing, write_npy, Sink};
+use crate::output::{numbers, refuse_existing, significant, write_npy, Sink};
 
 #[derive(Args)]
 pub struct SpectrumArgs {
@@ -531,23 +531,20 @@ fn render(outcomes: &[Outcome], format: Format, k: usize) -> Result<String> {
                 match o {
                     Outcome::Ok(r) => {
                         out.push_str(&format!(
-                            "{}: {} vertices, {} faces, area {:.6}, {} component(s), {} boundary vertices\n  \
-                             λ (k = {}, {}, {}, {}):",
+                            "{}: {} vertices, {} faces, area {}, {} component(s), {} boundary vertices\n  \
+                             λ (k = {}, {}, {}, {}):{}\n",
                             r.path,
                             r.vertices,
                             r.faces,
-                            r.area,
+                            significant(r.area),
                             r.components,
                             r.boundary_vertices,
                             r.k,
                             r.bc.name(),
                             r.mass.name(),
-                            r.laplacian.name()
+                            r.laplacian.name(),
+                            numbers(&r.eigenvalues)
                         ));
-                        for v in &r.eigenvalues {
-                            out.push_str(&format!(" {v:.6}"));
-                        }
-                        out.push('\n');
                     }
                     Outcome::Failed(f) => {
                         out.push_str(&format!("{}: FAILED: {}\n", f.path, f.error))

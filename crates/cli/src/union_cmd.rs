@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::common::{progress_bar, thread_pool, Common};
 use crate::lists::{self, Arity};
-use crate::output::Sink;
+use crate::output::{numbers, Sink};
 use crate::parts::{self, InputRecord, MeshOptions};
 
 #[derive(Args)]
@@ -90,11 +90,6 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     sink.write(&text)?;
     sink.finish()?;
     Ok(ExitCode::SUCCESS)
-}
-
-/// The eigenvalues as ` 1.234567 ...`, as `specunion spectrum` prints them.
-pub fn numbers(values: &[f64]) -> String {
-    values.iter().map(|v| format!(" {v:.6}")).collect()
 }
 
 /// One line naming a model: source, version, variant, training hash, engine, and a placeholder
