@@ -2,6 +2,8 @@
 //!
 //! ```text
 //! [n]                  optional first line holding one integer, the point count (Leica PTS)
+//! [x y z ...]          or a header of column names (CSV exports): a first line none of whose
+//!                      first three fields is a number
 //! x y z [extra ...]    one point per line; extra columns (intensity, colour, normal) are ignored
 //! ```
 //!
@@ -40,7 +42,15 @@ pub fn read(bytes: &[u8]) -> Result<PolygonSoup, LoadError> {
             first_record = false;
             continue; // a PTS point count
         }
+        let header = first_record
+            && rest.len() >= 2
+            && [first, rest[0], rest[1]]
+                .iter()
+                .all(|t| parse_f64(t).is_none());
         first_record = false;
+        if header {
+            continue;
+        }
         if rest.len() < 2 {
             return Err(err(format!(
                 "line {number}: expected `x y z`, got {} field(s)",
@@ -75,6 +85,18 @@ mod tests {
         assert_eq!(soup.polygon_count(), 0);
         let nan = read(b"nan 0 0\n1 1 1\n").unwrap();
         assert!(nan.positions[0][0].is_nan());
+    }
+
+    #[test]
+    fn a_header_of_column_names_is_skipped_and_only_it() {
+        let soup = read(b"X,Y,Z,Intensity\n1,2,3,0.5\n4,5,6,0.7\n").unwrap();
+        assert_eq!(soup.positions, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
+        // A first line with one number in it is data, and its bad field is reported.
+        let e = read(b"1 y z\n1 2 3\n").unwrap_err().to_string();
+        assert!(e.contains("line 1") && e.contains("\"y\""), "{e}");
+        // Names after the first record are errors, not headers.
+        let e = read(b"1 2 3\nx y z\n").unwrap_err().to_string();
+        assert!(e.contains("line 2"), "{e}");
     }
 
     #[test]
