@@ -537,3 +537,40 @@ fn a_query_list_answers_every_query_in_order_and_reports_the_bad_one() {
         stderr(&empty)
     );
 }
+
+#[test]
+fn a_point_cloud_query_searches_the_meshes() {
+    let dir = scratch("cloud-query");
+    let shapes = dir.join("shapes");
+    std::fs::create_dir_all(&shapes).unwrap();
+    for i in 0..6 {
+        ellipsoid(3, axes(2 * i), &shapes.join(format!("e{i:03}.off")));
+    }
+    let db = s(&dir.join("index.db"));
+    ok(&specunion(&[
+        "index",
+        "add",
+        "--db",
+        &db,
+        "-q",
+        &s(&shapes),
+    ]));
+    // Ellipsoid 3 given as its vertices only: another discretization of the same shape.
+    let mesh = spectrum::shapes::icosphere(3).map_positions(|p| {
+        let a = axes(6);
+        [a[0] * p[0], a[1] * p[1], a[2] * p[2]]
+    });
+    let mut xyz = String::new();
+    for p in mesh.positions() {
+        writeln!(xyz, "{} {} {}", p[0], p[1], p[2]).unwrap();
+    }
+    let cloud = dir.join("e003_points.xyz");
+    std::fs::write(&cloud, xyz).unwrap();
+    let out = specunion(&["retrieve", "--db", &db, "--format", "json", &s(&cloud)]);
+    let answer = json(ok(&out));
+    assert_eq!(answer["query"]["laplacian"], "point-cloud");
+    let top = answer["matches"][0]["path"].as_str().unwrap();
+    assert!(top.ends_with("e003.off"), "{answer}");
+    let warning = stderr(&out);
+    assert!(warning.contains("point-cloud Laplacian"), "{warning}");
+}

@@ -247,3 +247,48 @@ fn chain_folds_left_and_reports_its_order() {
         "a chain of one part is a usage error"
     );
 }
+
+#[test]
+fn a_point_cloud_part_is_taken_with_a_note() {
+    // The hemisphere's vertices as a point cloud: its spectrum is the point-cloud Laplacian's,
+    // another discretization of the operator the model was trained on.
+    let dir = scratch("cloud");
+    let text = std::fs::read_to_string(mesh("hemisphere.off")).unwrap();
+    let mut lines = text
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+    lines.next(); // OFF
+    let nv: usize = lines
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let points: String = lines.take(nv).map(|l| format!("{l}\n")).collect();
+    let cloud = dir.join("hemisphere.xyz");
+    std::fs::write(&cloud, points).unwrap();
+    let cloud = cloud.to_str().unwrap();
+    let cap = mesh("bumpy_cap.off");
+
+    let with_note = specunion(&["union", "--format", "json", cloud, &cap]);
+    let record = json(ok(&with_note));
+    let l = eigenvalues(&record);
+    assert!(l.len() == 20 && l.windows(2).all(|w| w[0] <= w[1]), "{l:?}");
+    let warning = String::from_utf8_lossy(&with_note.stderr).into_owned();
+    assert!(
+        warning.contains("hemisphere.xyz") && warning.contains("point-cloud Laplacian"),
+        "{warning}"
+    );
+    let quiet = specunion(&["union", "-q", "--format", "json", cloud, &cap]);
+    assert_eq!(eigenvalues(&json(ok(&quiet))), l);
+    assert!(
+        quiet.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&quiet.stderr)
+    );
+    // A mesh pair gives no such note.
+    let meshes = specunion(&["union", &mesh("hemisphere.off"), &cap]);
+    assert!(!String::from_utf8_lossy(&ok(&meshes).stderr).contains("Laplacian"));
+}

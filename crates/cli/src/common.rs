@@ -35,6 +35,7 @@ impl Common {
                 weld: !self.no_weld,
                 ..Default::default()
             },
+            quiet: self.quiet,
             ..Default::default()
         }
     }

@@ -18,6 +18,8 @@ use crate::spectrum_cmd::{compute, Robust};
 pub struct MeshOptions {
     pub clean: CleanOptions,
     pub eigen: EigenOptions,
+    /// No warnings on stderr.
+    pub quiet: bool,
 }
 
 /// One input as reported in JSON `inputs`.
@@ -96,15 +98,16 @@ pub fn load(
                 record.k
             );
         }
-        let recipe = Recipe {
+        let found = Recipe {
             k: record.k,
             bc: record.bc,
             mass: record.mass,
             laplacian: record.laplacian,
         };
+        note_discretization(&label, recipe, &found, options);
         let spectrum = union::Spectrum {
             eigenvalues: record.eigenvalues.clone(),
-            recipe,
+            recipe: found,
             provenance: union::Provenance::Shape {
                 label: label.clone(),
                 vertices: record.vertices,
@@ -138,6 +141,7 @@ pub fn load(
             recipe.k
         );
     }
+    note_discretization(&label, recipe, &s.recipe, options);
     let record = InputRecord {
         path: label.clone(),
         source: "mesh",
@@ -147,6 +151,14 @@ pub fn load(
         eigenvalues: s.eigenvalues.clone(),
     };
     Ok((union::Spectrum::from_computed(&s, label), record))
+}
+
+/// Warns (unless quiet) when `found` discretizes the Laplacian otherwise than the model's training
+/// spectra ([`union::discretization_note`]).
+fn note_discretization(label: &str, want: &Recipe, found: &Recipe, options: &MeshOptions) {
+    if let Some(note) = union::discretization_note(want, found).filter(|_| !options.quiet) {
+        eprintln!("warning: {label}: {note}");
+    }
 }
 
 /// Reads or computes every input's spectrum on `pool`, in order; the first failure is the error.

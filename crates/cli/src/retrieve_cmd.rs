@@ -8,9 +8,9 @@ use std::process::ExitCode;
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use rayon::prelude::*;
-use retrieve::{Match, Query, SearchResult, ShapeIndex, Signature};
+use retrieve::{IndexError, Match, Query, SearchResult, ShapeIndex, Signature};
 use serde::Serialize;
-use spectrum::Recipe;
+use spectrum::{LaplacianKind, Recipe};
 
 use crate::common::{progress_bar, thread_pool, Common};
 use crate::lists::{self, Arity};
@@ -137,16 +137,30 @@ fn single_recipe(wanted: Option<usize>) -> Recipe {
     }
 }
 
+/// How to search: eigenvalues compared (default: all of the query's), signature, matches kept,
+/// and whether warnings are printed.
+#[derive(Clone, Copy)]
+struct Ask {
+    wanted: Option<usize>,
+    signature: Signature,
+    top: usize,
+    quiet: bool,
+}
+
 /// Searches with one part's spectrum, or with the union of several folded by `model`.
 fn answer(
     index: &mut ShapeIndex,
     model: Option<&union::UnionModel>,
     spectra: &[union::Spectrum],
     records: &[InputRecord],
-    wanted: Option<usize>,
-    signature: Signature,
-    top: usize,
+    ask: &Ask,
 ) -> Result<Answer> {
+    let Ask {
+        wanted,
+        signature,
+        top,
+        quiet,
+    } = *ask;
     let (query, area) = match model {
         _ if spectra.len() == 1 => (spectra[0].clone(), records[0].area),
         None => bail!("{} parts need the union model", spectra.len()),
@@ -160,15 +174,52 @@ fn answer(
             query.label()
         );
     }
-    let found = index.search(
-        &Query {
-            eigenvalues: &query.eigenvalues[..n],
-            recipe: query.recipe,
-            area,
-            signature,
-        },
-        top,
-    )?;
+    // The query's own discretization first; then, if the index holds none of it, another
+    // discretization of the same operator (a point-cloud query against meshes, say).
+    let own = query.recipe.laplacian;
+    let mut search = |laplacian: LaplacianKind| {
+        index.search(
+            &Query {
+                eigenvalues: &query.eigenvalues[..n],
+                recipe: Recipe {
+                    laplacian,
+                    ..query.recipe
+                },
+                area,
+                signature,
+            },
+            top,
+        )
+    };
+    let found = match search(own) {
+        Err(first @ IndexError::NothingComparable { .. }) => {
+            let other = [
+                LaplacianKind::Cotan,
+                LaplacianKind::Tufted,
+                LaplacianKind::PointCloud,
+            ]
+            .into_iter()
+            .filter(|&l| l != own)
+            .find_map(|l| match search(l) {
+                Err(IndexError::NothingComparable { .. }) => None,
+                found => Some((l, found)),
+            });
+            let Some((laplacian, found)) = other else {
+                return Err(first.into());
+            };
+            // Reading a part whose Laplacian is not the expected (cotan) one already said so.
+            if !quiet && laplacian != Recipe::default().laplacian {
+                let held = Recipe {
+                    laplacian,
+                    ..query.recipe
+                };
+                let note = union::discretization_note(&held, &query.recipe).expect("differs");
+                eprintln!("warning: {}: {note}", query.label());
+            }
+            found?
+        }
+        found => found?,
+    };
     Ok(Answer {
         query,
         area,
@@ -207,9 +258,12 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
             model.as_ref(),
             &spectra,
             &records,
-            wanted,
-            signature,
-            args.top as usize,
+            &Ask {
+                wanted,
+                signature,
+                top: args.top as usize,
+                quiet: args.common.quiet,
+            },
         )
     })?;
     let found = &answered.found;
@@ -325,9 +379,12 @@ fn run_queries(
                     model,
                     &spectra,
                     &records,
-                    wanted,
-                    signature,
-                    args.top as usize,
+                    &Ask {
+                        wanted,
+                        signature,
+                        top: args.top as usize,
+                        quiet: args.common.quiet,
+                    },
                 )
             })
             .and_then(|a| Ok(serde_json::to_string(&a.output(&records, model))?))

@@ -4,7 +4,11 @@
 //! `mass` (`lumped`|`consistent`), `normalization` (`shared-scale: ...` or `none ...`), `variant`,
 //! `version`, `train_hash`, and informational ones (`parameters`, `epochs`, `units`, `placeholder`).
 //! `laplacian` (`cotan`|`tufted`|`point-cloud`) is optional and means `cotan` when absent: the
-//! training data are linear-FEM spectra of meshes.
+//! training data are linear-FEM spectra of meshes. An input must match the model's k, boundary
+//! condition and mass exactly; its Laplacian may be another discretization of the same
+//! Laplace–Beltrami operator (a point cloud's, a non-manifold mesh's tufted one), which the model
+//! takes with a note ([`discretization_note`]): the paper's point is that spectra let point clouds
+//! and meshes be treated alike, at some cost in accuracy.
 
 use std::collections::BTreeMap;
 
@@ -134,8 +138,11 @@ impl Contract {
 
 /// Refuses a spectrum computed with `found` where `want` is needed (any model with a fixed
 /// recipe: the union model's contract, the localization model), naming the flags that would match.
+/// Only k, the boundary condition and the mass must agree; the Laplacian's discretization may
+/// differ (see [`discretization_note`]).
 pub fn check_recipe(want: &Recipe, found: &Recipe) -> Result<(), RecipeMismatch> {
-    if want == found {
+    let operator = |r: &Recipe| (r.k, r.bc, r.mass);
+    if operator(want) == operator(found) {
         return Ok(());
     }
     let mut differences = Vec::new();
@@ -160,22 +167,26 @@ pub fn check_recipe(want: &Recipe, found: &Recipe) -> Result<(), RecipeMismatch>
         ));
         flags.push(format!("--mass {}", want.mass.name()));
     }
-    if want.laplacian != found.laplacian {
-        differences.push(format!(
-            "the {} Laplacian (the model expects {})",
-            found.laplacian.name(),
-            want.laplacian.name()
-        ));
-        flags.push(match want.laplacian {
-            LaplacianKind::PointCloud => "--points".to_owned(),
-            other => format!("--laplacian {} (a mesh, without --points)", other.name()),
-        });
-    }
     Err(RecipeMismatch {
         expected: *want,
         found: *found,
         differences: differences.join(", "),
         flags: flags.join(" "),
+    })
+}
+
+/// What to tell a user whose spectrum `found` discretizes the Laplacian otherwise than the
+/// model's training spectra `want` (a point cloud given to a model trained on meshes); `None` when
+/// they agree.
+pub fn discretization_note(want: &Recipe, found: &Recipe) -> Option<String> {
+    (want.laplacian != found.laplacian).then(|| {
+        format!(
+            "computed with the {} Laplacian where {} spectra are expected: taken as another \
+             discretization of the same operator, with a larger error (python_train/RESULTS.md, \
+             the `_points` rows)",
+            found.laplacian.name(),
+            want.laplacian.name()
+        )
     })
 }
 
@@ -257,5 +268,24 @@ mod tests {
         assert!(e.contains("k = 30") && e.contains("consistent mass"), "{e}");
         assert!(e.contains("-k 20 --mass lumped"), "{e}");
         assert!(c.check(&Recipe::default()).is_ok());
+    }
+
+    #[test]
+    fn another_discretization_passes_with_a_note() {
+        let c = Contract::from_metadata(shipped()).unwrap();
+        let cloud = Recipe {
+            laplacian: LaplacianKind::PointCloud,
+            ..Recipe::default()
+        };
+        assert!(c.check(&cloud).is_ok());
+        let note = discretization_note(&c.recipe, &cloud).unwrap();
+        assert!(
+            note.contains("point-cloud") && note.contains("cotan"),
+            "{note}"
+        );
+        assert!(discretization_note(&c.recipe, &Recipe::default()).is_none());
+        // The discretization does not excuse another k.
+        let e = c.check(&Recipe { k: 10, ..cloud }).unwrap_err().to_string();
+        assert!(e.contains("k = 10") && !e.contains("Laplacian"), "{e}");
     }
 }

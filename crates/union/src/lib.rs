@@ -92,7 +92,9 @@ pub mod native;
 pub mod spectra;
 
 pub use chain::{chain, fold_order, Chain, Order};
-pub use contract::{check_recipe, Contract, ContractError, Normalization, RecipeMismatch};
+pub use contract::{
+    check_recipe, discretization_note, Contract, ContractError, Normalization, RecipeMismatch,
+};
 pub use error::{UnionError, WeightsError};
 pub use model::{Engine, ModelInfo, UnionModel, CHUNK, EMBEDDED_ONNX};
 pub use spectra::{Provenance, Spectrum};
