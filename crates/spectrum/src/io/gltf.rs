@@ -7,6 +7,12 @@
 //! `M` a matrix or `T R S`), computed and applied in f64. Non-indexed primitives get sequential
 //! indices. Skins and morph targets are ignored (bind pose).
 //!
+//! Positions are `FLOAT`, or, under `KHR_mesh_quantization` (gltfpack's default output), signed
+//! or unsigned 8- and 16-bit integers, normalized (`c / 255`, `max(c / 127, −1)`, `c / 65535`,
+//! `max(c / 32767, −1)`) or not, which the node transform then scales back (read also when a file
+//! forgets to declare the extension). Geometry compressed with `KHR_draco_mesh_compression` or
+//! `EXT_meshopt_compression` is refused with a message saying so (decompress it first).
+//!
 //! Buffers are resolved here: the GLB binary chunk, base64 `data:` URIs, or files relative to the
 //! `.gltf` file's directory. Every accessor's byte range is checked against its buffer before it
 //! is read. Cost: one pass over the positions and indices of each mesh instance.
@@ -26,6 +32,12 @@ use super::{LoadError, PolygonSoup};
 pub const FORMAT: &str = "glTF";
 /// The name used in error messages for `.glb` files.
 pub const FORMAT_GLB: &str = "GLB";
+
+/// The extension that allows integer positions (read here).
+const QUANTIZATION: &str = "KHR_mesh_quantization";
+
+/// Extensions whose geometry lives in a compressed stream (not read here).
+const COMPRESSIONS: [&str; 2] = ["KHR_draco_mesh_compression", "EXT_meshopt_compression"];
 
 /// A column-major 4 × 4 matrix: `m[column][row]`.
 type Matrix = [[f64; 4]; 4];
@@ -129,6 +141,14 @@ fn parse(bytes: &[u8]) -> Result<Gltf, String> {
             }
         }
     }
+    for compression in COMPRESSIONS {
+        if root.extensions_required.iter().any(|e| e == compression) {
+            return Err(format!(
+                "its geometry is compressed ({compression}), which specunion does not decode: \
+                 export the mesh without compression (or decompress it with a glTF tool) first"
+            ));
+        }
+    }
     let mut errors = Vec::new();
     root.validate(root, ::gltf::json::Path::new, &mut |path, error| {
         errors.push((path(), error))
@@ -137,7 +157,10 @@ fn parse(bytes: &[u8]) -> Result<Gltf, String> {
         .iter()
         .filter(|(path, error)| {
             let bound = path.as_str().ends_with(".min") || path.as_str().ends_with(".max");
-            !(bound && *error == Invalid::Missing)
+            let quantization = path.as_str().starts_with("extensionsRequired")
+                && *error == Invalid::Unsupported
+                && root.extensions_required.iter().any(|e| e == QUANTIZATION);
+            !(bound && *error == Invalid::Missing) && !quantization
         })
         .collect();
     if fatal.is_empty() {
@@ -404,9 +427,47 @@ fn multiply(a: &Matrix, b: &Matrix) -> Matrix {
     m
 }
 
-fn transform_point(m: &Matrix, p: [f32; 3]) -> [f64; 3] {
-    let [x, y, z] = p.map(f64::from);
+fn transform_point(m: &Matrix, [x, y, z]: [f64; 3]) -> [f64; 3] {
     [0, 1, 2].map(|r| m[0][r] * x + m[1][r] * y + m[2][r] * z + m[3][r])
+}
+
+/// The positions of a `FLOAT` or (`KHR_mesh_quantization`) integer accessor, in f64, normalized
+/// integers mapped as the spec says; `None` when the accessor has no data (all zeros).
+fn read_positions(accessor: &Accessor, buffers: &[Cow<[u8]>]) -> Option<Vec<[f64; 3]>> {
+    use ::gltf::accessor::{util::Item, Iter};
+    /// Each component as f64, divided by `divisor` and, when `floor` is set, clamped below at −1
+    /// (signed normalized integers: −128 and −127 both map to −1).
+    fn read<'a, T: Item + Copy + Into<f64>>(
+        accessor: &Accessor<'a>,
+        buffers: &'a [Cow<[u8]>],
+        divisor: f64,
+        floor: bool,
+    ) -> Option<Vec<[f64; 3]>> {
+        let get = |buffer: ::gltf::Buffer<'a>| buffers.get(buffer.index()).map(|b| &b[..]);
+        let map = |c: T| {
+            let x = c.into() / divisor;
+            if floor {
+                x.max(-1.0)
+            } else {
+                x
+            }
+        };
+        Some(
+            Iter::<[T; 3]>::new(accessor.clone(), get)?
+                .map(|p| p.map(map))
+                .collect(),
+        )
+    }
+    let n = accessor.normalized();
+    let unit = |max: f64| if n { max } else { 1.0 };
+    match accessor.data_type() {
+        DataType::F32 => read::<f32>(accessor, buffers, 1.0, false),
+        DataType::I8 => read::<i8>(accessor, buffers, unit(127.0), n),
+        DataType::U8 => read::<u8>(accessor, buffers, unit(255.0), false),
+        DataType::I16 => read::<i16>(accessor, buffers, unit(32767.0), n),
+        DataType::U16 => read::<u16>(accessor, buffers, unit(65535.0), false),
+        _ => None,
+    }
 }
 
 /// Checks that `count` elements of `size` bytes at `offset` in `view` lie inside the view and
@@ -519,9 +580,16 @@ fn append_primitive(
         return Err(format!("{what} has no POSITION attribute"));
     };
     let position_what = format!("{what}: the POSITION accessor");
+    let position_types = [
+        DataType::F32,
+        DataType::I8,
+        DataType::U8,
+        DataType::I16,
+        DataType::U16,
+    ];
     check_accessor(
         &positions,
-        &[DataType::F32],
+        &position_types,
         Dimensions::Vec3,
         buffers,
         &position_what,
@@ -533,10 +601,10 @@ fn append_primitive(
     let reader = primitive.reader(|buffer| buffers.get(buffer.index()).map(|b| &b[..]));
     let base = soup.positions.len();
     soup.positions.reserve(count);
-    match reader.read_positions() {
-        Some(iter) => soup
+    match read_positions(&positions, buffers) {
+        Some(points) => soup
             .positions
-            .extend(iter.map(|p| transform_point(matrix, p))),
+            .extend(points.into_iter().map(|p| transform_point(matrix, p))),
         // No buffer view and no sparse storage: the spec says all zeros.
         None => soup
             .positions
@@ -724,6 +792,103 @@ mod tests {
 
     fn message(result: Result<PolygonSoup, LoadError>) -> String {
         result.unwrap_err().to_string()
+    }
+
+    /// One triangle whose positions are 3 × 3 integers of `component_type` (the bytes given,
+    /// `stride` apart), `normalized` or not, under a node scaled by 2 and moved by (10, 0, 0), with
+    /// `required` extensions.
+    fn quantized_json(
+        component_type: u32,
+        normalized: bool,
+        (positions, stride): (&[u8], usize),
+        required: &str,
+    ) -> String {
+        let mut bytes = positions.to_vec();
+        while bytes.len() % 4 != 0 {
+            bytes.push(0);
+        }
+        let index_offset = bytes.len();
+        for i in [0u16, 1, 2] {
+            bytes.extend_from_slice(&i.to_le_bytes());
+        }
+        format!(
+            r#"{{
+  "asset": {{"version": "2.0"}},
+  "extensionsUsed": [{required}], "extensionsRequired": [{required}],
+  "scene": 0, "scenes": [{{"nodes": [0]}}],
+  "nodes": [{{"mesh": 0, "scale": [2, 2, 2], "translation": [10, 0, 0]}}],
+  "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0}}, "indices": 1}}]}}],
+  "buffers": [{{"uri": "data:application/octet-stream;base64,{}", "byteLength": {}}}],
+  "bufferViews": [
+    {{"buffer": 0, "byteOffset": 0, "byteLength": {}, "byteStride": {}}},
+    {{"buffer": 0, "byteOffset": {index_offset}, "byteLength": 6}}
+  ],
+  "accessors": [
+    {{"bufferView": 0, "componentType": {component_type}, "normalized": {normalized},
+      "count": 3, "type": "VEC3"}},
+    {{"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}}
+  ]
+}}"#,
+            encode_base64(&bytes),
+            bytes.len(),
+            positions.len(),
+            stride,
+        )
+    }
+
+    #[test]
+    fn quantized_positions_are_read_and_compressed_ones_refused() {
+        let quantization = r#""KHR_mesh_quantization""#;
+        // u16, normalized: 0, 65535 and 32768 of 65535, then the node's scale 2 and shift 10.
+        let mut u16s = Vec::new();
+        for p in [[0u16, 0, 0], [65535, 0, 0], [0, 32768, 0]] {
+            for c in p {
+                u16s.extend_from_slice(&c.to_le_bytes());
+            }
+            u16s.extend_from_slice(&[0, 0]); // stride 8
+        }
+        let json = quantized_json(5123, true, (&u16s[..22], 8), quantization);
+        let soup = read(json.as_bytes(), None).unwrap();
+        let y = 2.0 * 32768.0 / 65535.0;
+        assert_eq!(
+            soup.positions,
+            vec![[10.0, 0.0, 0.0], [12.0, 0.0, 0.0], [10.0, y, 0.0]]
+        );
+        // i8, normalized: −128 and −127 are both −1; i8, not normalized: the integers themselves.
+        let i8s: Vec<u8> = [[-128i8, 127, 0], [-127, 0, 64], [0, 0, 1]]
+            .iter()
+            .flat_map(|p| p.iter().map(|&c| c as u8).chain([0]))
+            .collect();
+        let normalized = read(
+            quantized_json(5120, true, (&i8s[..11], 4), quantization).as_bytes(),
+            None,
+        )
+        .unwrap();
+        assert_eq!(normalized.positions[0], [8.0, 2.0, 0.0]);
+        assert_eq!(normalized.positions[1], [8.0, 0.0, 2.0 * 64.0 / 127.0]);
+        let raw = read(
+            quantized_json(5120, false, (&i8s[..11], 4), quantization).as_bytes(),
+            None,
+        )
+        .unwrap();
+        assert_eq!(raw.positions[1], [10.0 - 254.0, 0.0, 128.0]);
+        // A file that uses integer positions without declaring the extension is read alike.
+        let undeclared = read(
+            quantized_json(5123, true, (&u16s[..22], 8), "").as_bytes(),
+            None,
+        );
+        assert_eq!(undeclared.unwrap().positions, soup.positions);
+        let draco = quantized_json(
+            5123,
+            true,
+            (&u16s[..22], 8),
+            r#""KHR_draco_mesh_compression""#,
+        );
+        let e = message(read(draco.as_bytes(), None));
+        assert!(
+            e.contains("compressed") && e.contains("KHR_draco_mesh_compression"),
+            "{e}"
+        );
     }
 
     #[test]
