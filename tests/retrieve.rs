@@ -349,10 +349,19 @@ fn a_killed_writer_loses_nothing_committed_and_leaves_no_half_row() {
 
 /// An index of `n` small ellipsoids in `dir`.
 fn small_index(dir: &Path, n: usize) -> String {
+    index_of_ellipsoids(dir, 2, (0..n).map(axes))
+}
+
+/// An index of icosphere(`level`) ellipsoids with the given axes, `shapes/e000.off`, ... in `dir`.
+fn index_of_ellipsoids(
+    dir: &Path,
+    level: usize,
+    all_axes: impl Iterator<Item = [f64; 3]>,
+) -> String {
     let shapes = dir.join("shapes");
     std::fs::create_dir_all(&shapes).unwrap();
-    for i in 0..n {
-        ellipsoid(2, axes(i), &shapes.join(format!("e{i:03}.off")));
+    for (i, a) in all_axes.enumerate() {
+        ellipsoid(level, a, &shapes.join(format!("e{i:03}.off")));
     }
     let db = s(&dir.join("index.db"));
     ok(&specunion(&[
@@ -541,20 +550,7 @@ fn a_query_list_answers_every_query_in_order_and_reports_the_bad_one() {
 #[test]
 fn a_point_cloud_query_searches_the_meshes() {
     let dir = scratch("cloud-query");
-    let shapes = dir.join("shapes");
-    std::fs::create_dir_all(&shapes).unwrap();
-    for i in 0..6 {
-        ellipsoid(3, axes(2 * i), &shapes.join(format!("e{i:03}.off")));
-    }
-    let db = s(&dir.join("index.db"));
-    ok(&specunion(&[
-        "index",
-        "add",
-        "--db",
-        &db,
-        "-q",
-        &s(&shapes),
-    ]));
+    let db = index_of_ellipsoids(&dir, 3, (0..6).map(|i| axes(2 * i)));
     // Ellipsoid 3 given as its vertices only: another discretization of the same shape.
     let mesh = spectrum::shapes::icosphere(3).map_positions(|p| {
         let a = axes(6);
