@@ -570,3 +570,29 @@ fn a_point_cloud_query_searches_the_meshes() {
     let warning = stderr(&out);
     assert!(warning.contains("point-cloud Laplacian"), "{warning}");
 }
+
+#[test]
+fn a_query_in_other_units_is_warned_about() {
+    let dir = scratch("units");
+    let db = small_index(&dir, 4);
+    let same = ellipsoid(2, axes(1), &dir.join("same.off"));
+    let a = axes(1);
+    let millimetres = ellipsoid(2, a.map(|x| 1000.0 * x), &dir.join("mm.off"));
+    let quiet = specunion(&["retrieve", "--db", &db, &same]);
+    assert!(!stderr(ok(&quiet)).contains("units"), "{}", stderr(&quiet));
+    let warned = specunion(&["retrieve", "--db", &db, &millimetres]);
+    let message = stderr(ok(&warned));
+    assert!(
+        message.contains("mm.off") && message.contains("other units"),
+        "{message}"
+    );
+    // The area signature removes the scale: no warning, and the shape is found.
+    let area = retrieve_json(&db, &["--signature", "area", &millimetres]);
+    assert!(
+        area["matches"][0]["path"]
+            .as_str()
+            .unwrap()
+            .ends_with("e001.off"),
+        "{area}"
+    );
+}

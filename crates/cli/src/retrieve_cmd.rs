@@ -137,6 +137,38 @@ fn single_recipe(wanted: Option<usize>) -> Recipe {
     }
 }
 
+/// Warns when the best match's eigenvalues are far from the query's under the raw signature (the
+/// only one that keeps their scale; area and log remove it): the median of λ_i(query) / λ_i(match) over the compared eigenvalues
+/// beyond 4 or below 1/4 (a length scale off by 2×) suggests shapes in other units (a scan in
+/// millimetres against an index in metres gives 10⁶).
+fn warn_on_units(query: &union::Spectrum, best: &[f64], n: usize, signature: Signature) {
+    if signature != Signature::Raw {
+        return;
+    }
+    let mut ratios: Vec<f64> = query
+        .eigenvalues
+        .iter()
+        .zip(best)
+        .take(n)
+        .filter(|(q, m)| **q > 0.0 && **m > 0.0 && q.is_finite() && m.is_finite())
+        .map(|(q, m)| q / m)
+        .collect();
+    if ratios.len() < 3 {
+        return;
+    }
+    ratios.sort_by(f64::total_cmp);
+    let ratio = ratios[ratios.len() / 2];
+    if !(0.25..=4.0).contains(&ratio) {
+        eprintln!(
+            "warning: {}: the query's eigenvalues are {}× the best match's: if the shapes are in \
+             other units (millimetres against metres: 10⁶×), rescale them, or compare without \
+             the scale (--signature area for one complete shape, log for a union)",
+            query.label(),
+            crate::output::significant(ratio)
+        );
+    }
+}
+
 /// How to search: eigenvalues compared (default: all of the query's), signature, matches kept,
 /// and whether warnings are printed.
 #[derive(Clone, Copy)]
@@ -268,6 +300,9 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
     })?;
     let found = &answered.found;
     let (query, n) = (&answered.query, answered.compared);
+    if let Some(best) = found.matches.first().filter(|_| !args.common.quiet) {
+        warn_on_units(query, &best.shape.data.eigenvalues, n, found.signature);
+    }
 
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let text = match args.format {
