@@ -26,6 +26,13 @@
 //! - Its wrap-around angular gap is computed as `θ_first − θ_last − 2π` (always negative), so a
 //!   boundary gap that straddles the tangent basis's −x direction is never seen and the fan wraps
 //!   across the boundary. We use `θ_first + 2π − θ_last`.
+//! - When more than three points lie on an empty circle (every square of an exact grid, flat or
+//!   on a cylinder), any triangulation of them is Delaunay, and its sweep lets each point take the
+//!   diagonals through itself: the union of the fans then covers those squares four times, not
+//!   three (mass 4/3 of the area on a flat grid, 1.35× on a half cylinder sampled on a (θ, z)
+//!   grid). Every point takes the same triangulation instead, the star from the polygon's vertex of
+//!   smallest index (`cocircular_star`): the flat grid's mass is then its area, the cylinder's within
+//!   1.5 %, and its Dirichlet eigenvalues within 1 % of the analytic ones (3–4 % low before).
 //!
 //! The sign of a normal is arbitrary but not harmless: it mirrors the tangent frame, which
 //! reverses that point's fan triangles and their order, and around an edge shared by repeated
@@ -661,6 +668,11 @@ fn local_fan(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool
     let rot90 = |p: [f64; 2]| [-p[1], p[0]];
     let cross2 = |a: [f64; 2], b: [f64; 2]| a[0] * b[1] - a[1] * b[0];
     let search_end = k + usize::from(!has_boundary);
+    // Position in `order` of each neighbour (for the cocircular case below).
+    let mut position = vec![0; k];
+    for (p, &t) in order.iter().enumerate() {
+        position[t] = p;
+    }
     let mut edge_start = 0;
     while edge_start < k {
         let i_start = order[edge_start];
@@ -685,20 +697,47 @@ fn local_fan(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool
             let cc = [r1s[0] + t1 * r1d[0], r1s[1] + t1 * r1d[1]];
             let radius = norm2(cc);
             let conservative = (radius - len_scale * OUTSIDE_EPS).powi(2);
+            let beyond = (radius + len_scale * OUTSIDE_EPS).powi(2);
             let mut nearest_sq = f64::INFINITY;
+            let mut on_circle = false;
             for (t, p) in xy.iter().enumerate() {
                 if t == i_start || t == i_end {
                     continue;
                 }
                 let d = (cc[0] - p[0]).powi(2) + (cc[1] - p[1]).powi(2);
                 nearest_sq = nearest_sq.min(d);
+                on_circle |= d <= beyond;
                 if nearest_sq < conservative {
                     break;
                 }
             }
             if nearest_sq.sqrt() + len_scale * OUTSIDE_EPS > radius {
-                fan.pairs.push([neighbors[i_start], neighbors[i_end]]);
-                edge_start = edge_end;
+                let tie = if reference || !on_circle {
+                    None
+                } else {
+                    cocircular_star(CocircularCase {
+                        centre: i,
+                        xy: &xy,
+                        angles: &angles,
+                        neighbors,
+                        order: &order,
+                        position: &position,
+                        start: edge_start,
+                        search_end,
+                        circle: (cc, radius),
+                        tolerance: len_scale * OUTSIDE_EPS,
+                    })
+                };
+                match tie {
+                    Some((pairs, last)) => {
+                        fan.pairs.extend(pairs);
+                        edge_start = last;
+                    }
+                    None => {
+                        fan.pairs.push([neighbors[i_start], neighbors[i_end]]);
+                        edge_start = edge_end;
+                    }
+                }
                 found = true;
                 break;
             }
@@ -708,6 +747,90 @@ fn local_fan(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool
         }
     }
     fan
+}
+
+/// An empty circle of a fan's sweep, through the centre and `order[start]`, and what is needed
+/// to find the other neighbours on it ([`cocircular_star`]).
+struct CocircularCase<'a> {
+    /// The fan's point (global index).
+    centre: usize,
+    xy: &'a [[f64; 2]],
+    /// Angle of each neighbour in the tangent plane.
+    angles: &'a [f64],
+    neighbors: &'a [usize],
+    order: &'a [usize],
+    position: &'a [usize],
+    start: usize,
+    search_end: usize,
+    /// Centre and radius in tangent coordinates.
+    circle: ([f64; 2], f64),
+    /// Distances within this of the radius count as on the circle.
+    tolerance: f64,
+}
+
+/// The fan's triangles inside a cocircular polygon, when more than three points lie on the empty
+/// circle (a regular grid's squares, say): any triangulation of such a polygon is Delaunay, and if
+/// every point picked its own (the sweep takes the diagonals through the centre) the union of the
+/// fans would cover each square four times instead of three (mass 4/3 of the area on a flat grid).
+/// All points take the same one instead, the star from the polygon's vertex of smallest global
+/// index v*: the centre's triangles in it are (j, v*) and (v*, m), j and m its polygon neighbours
+/// (the first and last on the circle in angular order), or all of them when v* is the centre.
+/// Returns the pairs and the position of m to go on from; `None` when only three points lie on
+/// the circle or v* is the centre (the sweep's own choice is the star then).
+fn cocircular_star(case: CocircularCase) -> Option<(Vec<[usize; 2]>, usize)> {
+    let CocircularCase {
+        centre,
+        xy,
+        angles,
+        neighbors,
+        order,
+        position,
+        start,
+        search_end,
+        circle: (cc, radius),
+        tolerance,
+    } = case;
+    let k = order.len();
+    // Members after `start` in the sweep, as (offset from start, local index): on the circle and
+    // less than π ahead of order[start] (a circle through the centre spans less than π there).
+    let first = order[start];
+    let ahead = |t: usize| {
+        let d = (angles[t] - angles[first]).rem_euclid(2.0 * std::f64::consts::PI);
+        d > 0.0 && d < std::f64::consts::PI
+    };
+    let mut members: Vec<(usize, usize)> = xy
+        .iter()
+        .enumerate()
+        .filter(|&(t, p)| {
+            let d = ((cc[0] - p[0]).powi(2) + (cc[1] - p[1]).powi(2)).sqrt();
+            t != first && (d - radius).abs() <= tolerance && ahead(t)
+        })
+        .map(|(t, _)| ((position[t] + k - start) % k, t))
+        .map(|(offset, t)| (if offset == 0 { k } else { offset }, t))
+        .filter(|&(offset, _)| start + offset < search_end)
+        .collect();
+    if members.len() < 2 {
+        return None;
+    }
+    members.sort_unstable();
+    let j = neighbors[first];
+    let (last_offset, last) = *members.last().expect("two members");
+    let m = neighbors[last];
+    let star = members
+        .iter()
+        .map(|&(_, t)| neighbors[t])
+        .chain([j])
+        .min()
+        .expect("members");
+    if star > centre {
+        return None;
+    }
+    let pairs = if star == j || star == m {
+        vec![[j, m]]
+    } else {
+        vec![[j, star], [star, m]]
+    };
+    Some((pairs, start + last_offset))
 }
 
 #[cfg(test)]
@@ -783,8 +906,7 @@ mod tests {
 
     #[test]
     fn a_jittered_flat_grid_has_its_area_and_its_rim() {
-        // Jittered: on an exact grid every square is cocircular, the fans disagree on diagonals and
-        // cover the plane 4 times instead of 3 (robust-laplacian too: mass 4.79 for 3.61 here).
+        // Jittered (exact grids: `exact_grids_are_covered_three_times_not_four`).
         let mut pts = Vec::new();
         let mut state = 12345u64;
         let mut jitter = || {
@@ -813,6 +935,49 @@ mod tests {
             assert_eq!(l.on_boundary[v], rim.contains(&v), "point {v}");
         }
         assert_eq!(l.components, 1);
+    }
+
+    #[test]
+    fn exact_grids_are_covered_three_times_not_four() {
+        // Every square of an exact grid is cocircular: if each fan took its own diagonals (the
+        // sweep's choice, and robust-laplacian's), the fans would cover the plane 4 times, not 3.
+        let flat: Vec<[f64; 3]> = (0..400)
+            .map(|v| [(v / 20) as f64 * 0.1, (v % 20) as f64 * 0.1, 0.0])
+            .collect();
+        let (cloud, _) = PointCloud::new(&flat).unwrap();
+        let area = |options: &PointCloudOptions| -> f64 {
+            point_cloud_laplacian(&cloud, options)
+                .unwrap()
+                .mass
+                .iter()
+                .sum()
+        };
+        let ours = area(&PointCloudOptions::default());
+        assert!((ours - 1.9 * 1.9).abs() < 1e-9, "area {ours}");
+        let peer = area(&PointCloudOptions {
+            reference: true,
+            ..Default::default()
+        });
+        assert!(peer > 1.25 * 1.9 * 1.9, "reference mode area {peer}");
+        // A half cylinder (radius 1, height 2, area 2π) sampled on a (θ, z) grid: its squares are
+        // cocircular in the tangent plane too.
+        let cylinder: Vec<[f64; 3]> = (0..60 * 40)
+            .map(|v| {
+                let (t, z) = (
+                    std::f64::consts::PI * (v % 60) as f64 / 59.0,
+                    (v / 60) as f64 / 19.5,
+                );
+                [t.cos(), t.sin(), z]
+            })
+            .collect();
+        let (cloud, _) = PointCloud::new(&cylinder).unwrap();
+        let l = point_cloud_laplacian(&cloud, &PointCloudOptions::default()).unwrap();
+        let area: f64 = l.mass.iter().sum();
+        let exact = 2.0 * std::f64::consts::PI;
+        assert!(
+            (area / exact - 1.0).abs() < 0.025,
+            "area {area} for {exact}"
+        );
     }
 
     #[test]
