@@ -6,18 +6,25 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 
+/// At most this many parts (threads) group at once: each holds a count per bucket, so the counts
+/// take `parts · buckets` words and their prefix pass as many steps.
+const MAX_PARTS: usize = 8;
+
 /// Groups what `emit` emits as `(bucket, item)` pairs (buckets below `buckets`): returns `start`
 /// (`buckets + 1` offsets) and the items, bucket b's at `items[start[b]..start[b + 1]]` in emission
 /// order. `emit(range, out)` emits the pairs of the sources in `range` (a part of `0..sources`),
 /// in source order; it is called twice per part (one part per thread: a count, then a scatter), so
 /// it must emit the same sequence every time. The order within a bucket is that of one serial
-/// pass over all sources, whatever the thread count. Cost O(emitted + parts · buckets).
+/// pass over all sources, whatever the thread count. Cost O(emitted + parts · buckets), parts at
+/// most `MAX_PARTS`.
 pub(crate) fn group_by_bucket<T, E>(buckets: usize, sources: usize, emit: E) -> (Vec<usize>, Vec<T>)
 where
     T: Copy + Default + Send + Sync,
     E: Fn(Range<usize>, &mut dyn FnMut(usize, T)) + Sync,
 {
-    let parts = rayon::current_num_threads().clamp(1, sources.max(1));
+    let parts = rayon::current_num_threads()
+        .min(MAX_PARTS)
+        .clamp(1, sources.max(1));
     let bounds: Vec<usize> = (0..=parts).map(|p| p * sources / parts).collect();
     // Per part, the count of each bucket, turned below into the part's first slot in the bucket.
     let mut cursors: Vec<Vec<usize>> = (0..parts)
