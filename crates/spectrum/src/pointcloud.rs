@@ -33,6 +33,14 @@
 //!   grid). Every point takes the same triangulation instead, the star from the polygon's vertex of
 //!   smallest index (`cocircular_star`): the flat grid's mass is then its area, the cylinder's within
 //!   1.5 %, and its Dirichlet eigenvalues within 1 % of the analytic ones (3–4 % low before).
+//!   "On the circle" means within the sweep's own tolerance (10⁻⁴ of the neighbourhood's radius).
+//!   Quadrilaterals that are nearly but not quite cocircular in every point's tangent plane, as a
+//!   latitude–longitude grid's trapezoids, still get each fan's own diagonals: a 10k-point lat–long
+//!   sphere has mass 1.28 × 4π (robust-laplacian 1.32) and its first Neumann eigenvalues 5–10 % off.
+//!   A band of 10⁻³ fixed that case (1.00 × 4π, 1–2 %) but broke grids jittered by 0.1 % of their
+//!   spacing (mass 0.988, λ1 1.9 % low: the points disagree on which neighbours are on the
+//!   circle), so the band stays at the sweep's tolerance. Random and Fibonacci samples do not
+//!   notice either way (mass and eigenvalues alike to 10⁻⁴).
 //!
 //! The sign of a normal is arbitrary but not harmless: it mirrors the tangent frame, which
 //! reverses that point's fan triangles and their order, and around an edge shared by repeated
