@@ -12,7 +12,7 @@
 //!
 //! Forward pass (f32, as PyTorch): x = (f − mean) / std; per hidden layer h ← ELU(LayerNorm(W h + b))
 //! (LayerNorm ε = `layer_norm_eps`, default 1e-5); z = W_out h + b_out; for a compact model each
-//! template vertex v gets Σ_j w_vj z[idx_vj]; p = σ(z).
+//! template vertex v gets `Σ_j w_vj z[idx_vj]`; p = σ(z).
 
 use std::collections::BTreeMap;
 use std::path::Path;
