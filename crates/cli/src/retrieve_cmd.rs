@@ -225,17 +225,13 @@ fn answer(
     };
     let found = match search(own) {
         Err(first @ IndexError::NothingComparable { .. }) => {
-            let other = [
-                LaplacianKind::Cotan,
-                LaplacianKind::Tufted,
-                LaplacianKind::PointCloud,
-            ]
-            .into_iter()
-            .filter(|&l| l != own)
-            .find_map(|l| match search(l) {
-                Err(IndexError::NothingComparable { .. }) => None,
-                found => Some((l, found)),
-            });
+            let other = LaplacianKind::ALL
+                .into_iter()
+                .filter(|&l| l != own)
+                .find_map(|l| match search(l) {
+                    Err(IndexError::NothingComparable { .. }) => None,
+                    found => Some((l, found)),
+                });
             let Some((laplacian, found)) = other else {
                 return Err(first.into());
             };

@@ -996,13 +996,9 @@ fn parse_recipe(k: i64, bc: &str, mass: &str, laplacian: &str) -> Option<Recipe>
         mass: [MassKind::Lumped, MassKind::Consistent]
             .into_iter()
             .find(|m| m.name() == mass)?,
-        laplacian: [
-            LaplacianKind::Cotan,
-            LaplacianKind::Tufted,
-            LaplacianKind::PointCloud,
-        ]
-        .into_iter()
-        .find(|l| l.name() == laplacian)?,
+        laplacian: LaplacianKind::ALL
+            .into_iter()
+            .find(|l| l.name() == laplacian)?,
     })
 }
 

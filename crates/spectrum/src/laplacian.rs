@@ -49,6 +49,13 @@ pub enum LaplacianKind {
 }
 
 impl LaplacianKind {
+    /// Every kind, the default first.
+    pub const ALL: [LaplacianKind; 3] = [
+        LaplacianKind::Cotan,
+        LaplacianKind::Tufted,
+        LaplacianKind::PointCloud,
+    ];
+
     /// The name used on the command line and in JSON.
     pub fn name(self) -> &'static str {
         match self {

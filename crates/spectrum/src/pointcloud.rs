@@ -676,11 +676,6 @@ fn local_fan(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool
     let rot90 = |p: [f64; 2]| [-p[1], p[0]];
     let cross2 = |a: [f64; 2], b: [f64; 2]| a[0] * b[1] - a[1] * b[0];
     let search_end = k + usize::from(!has_boundary);
-    // Position in `order` of each neighbour (for the cocircular case below).
-    let mut position = vec![0; k];
-    for (p, &t) in order.iter().enumerate() {
-        position[t] = p;
-    }
     let mut edge_start = 0;
     while edge_start < k {
         let i_start = order[edge_start];
@@ -729,7 +724,6 @@ fn local_fan(points: &[[f64; 3]], i: usize, neighbors: &[usize], reference: bool
                         angles: &angles,
                         neighbors,
                         order: &order,
-                        position: &position,
                         start: edge_start,
                         search_end,
                         circle: (cc, radius),
@@ -767,7 +761,6 @@ struct CocircularCase<'a> {
     angles: &'a [f64],
     neighbors: &'a [usize],
     order: &'a [usize],
-    position: &'a [usize],
     start: usize,
     search_end: usize,
     /// Centre and radius in tangent coordinates.
@@ -792,7 +785,6 @@ fn cocircular_star(case: CocircularCase) -> Option<(Vec<[usize; 2]>, usize)> {
         angles,
         neighbors,
         order,
-        position,
         start,
         search_end,
         circle: (cc, radius),
@@ -813,7 +805,10 @@ fn cocircular_star(case: CocircularCase) -> Option<(Vec<[usize; 2]>, usize)> {
             let d = ((cc[0] - p[0]).powi(2) + (cc[1] - p[1]).powi(2)).sqrt();
             t != first && (d - radius).abs() <= tolerance && ahead(t)
         })
-        .map(|(t, _)| ((position[t] + k - start) % k, t))
+        .map(|(t, _)| {
+            let position = order.iter().position(|&o| o == t).expect("a neighbour");
+            ((position + k - start) % k, t)
+        })
         .map(|(offset, t)| (if offset == 0 { k } else { offset }, t))
         .filter(|&(offset, _)| start + offset < search_end)
         .collect();
