@@ -1,0 +1,26 @@
+"""The template route's bookkeeping (specunion_train.template_union): the size scale and the hybrid rule."""
+
+import numpy as np
+
+from specunion_train.template_union import hybrid, log_scale
+
+
+def test_log_scale_recovers_a_uniform_scale_and_skips_zero_eigenvalues():
+    rng = np.random.default_rng(0)
+    ref = np.sort(rng.uniform(1.0, 50.0, size=(3, 20)), axis=1)
+    ref[1, 0] = 0.0  # a closed region: λ1 = 0 in both, left out
+    s = np.array([0.5, 2.0, 1e-3])
+    lam = s[:, None] * ref
+    assert np.allclose(log_scale(lam, ref), np.log(s), rtol=0, atol=1e-12)
+    lam[0, 5] *= 1.1  # one eigenvalue off by 10 %: the mean over 20 moves by log(1.1) / 20
+    assert np.isclose(log_scale(lam, ref)[0], np.log(0.5) + np.log(1.1) / 20)
+
+
+def test_hybrid_keeps_the_model_only_where_its_union_is_closed():
+    model = np.array([[0.0, 2.0, 3.0], [1.0, 2.0, 3.0], [0.15, 2.0, 3.0], [0.3, 2.0, 3.0]])
+    template = np.full((4, 3), 9.0)
+    out = hybrid(model, template)
+    assert np.array_equal(out[0], model[0])  # λ1 = 0: the whole body
+    assert np.array_equal(out[1], template[1])  # open
+    assert np.array_equal(out[2], model[2])  # λ1 / λ2 = 0.075: closed up to the model's error
+    assert np.array_equal(out[3], template[3])  # 0.15: open
