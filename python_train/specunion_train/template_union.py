@@ -65,10 +65,14 @@ def log_scale(lam: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return (ratio * ok).sum(1) / np.maximum(ok.sum(1), 1)
 
 
+def closed(lam: np.ndarray) -> np.ndarray:
+    """Per row, whether the spectrum is that of a closed surface (λ1 < CLOSED · λ2)."""
+    return lam[:, 0] < CLOSED * lam[:, 1]
+
+
 def hybrid(model: np.ndarray, template: np.ndarray) -> np.ndarray:
-    """Per row, the model's union where it is closed (λ1 < CLOSED · λ2), else the template's."""
-    closed = model[:, 0] < CLOSED * model[:, 1]
-    return np.where(closed[:, None], model, template)
+    """Per row, the model's union where it is closed, else the template's."""
+    return np.where(closed(model)[:, None], model, template)
 
 
 def evaluate(data: str, split: str, t: L.Template, loc, union, cache: SpectrumCache, remeshed: bool,
@@ -99,11 +103,10 @@ def evaluate(data: str, split: str, t: L.Template, loc, union, cache: SpectrumCa
     fa, fb, fu = faces_of(pa), faces_of(pb), faces_of(pu)
     scale = np.exp(0.5 * (log_scale(lam_a, on_template(fa)) + log_scale(lam_b, on_template(fb))))
     template = scale[:, None] * on_template(fu)
-    closed = model[:, 0] < CLOSED * model[:, 1]
     true_scale = np.exp(0.5 * (log_scale(lam_a, on_template(ma)) + log_scale(lam_b, on_template(mb))))
     oracle = true_scale[:, None] * on_template(ma | mb)
     return {"truth": lam_u, "model": model, "template": template, "hybrid": hybrid(model, template), "oracle": oracle,
-            "closed": closed}
+            "closed": closed(model)}
 
 
 def main() -> None:
