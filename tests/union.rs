@@ -292,3 +292,107 @@ fn a_point_cloud_part_is_taken_with_a_note() {
     let meshes = specunion(&["union", &mesh("hemisphere.off"), &cap]);
     assert!(!String::from_utf8_lossy(&ok(&meshes).stderr).contains("Laplacian"));
 }
+
+#[test]
+fn the_template_and_hybrid_methods_report_what_gave_the_union() {
+    let part = |n: &str| {
+        repo()
+            .join("examples/localize")
+            .join(n)
+            .display()
+            .to_string()
+    };
+    let (a, b) = (part("part_a.ply"), part("part_b.ply"));
+    let run = |method: &str| {
+        json(&specunion(&[
+            "union", "--method", method, "--format", "json", &a, &b,
+        ]))
+    };
+    let (model, template, hybrid) = (run("model"), run("template"), run("hybrid"));
+    let default = json(&specunion(&["union", "--format", "json", &a, &b]));
+    assert_eq!(eigenvalues(&model), eigenvalues(&default));
+    assert_eq!(model["method"], "model");
+    assert_eq!(template["method"], "template");
+    let (m, t) = (eigenvalues(&model), eigenvalues(&template));
+    assert_eq!(t.len(), 20);
+    assert!(t.iter().all(|l| l.is_finite() && *l > 0.0));
+    assert!(t.windows(2).all(|w| w[0] <= w[1]), "{t:?}");
+    assert_ne!(t, m);
+    // These parts' union is open (the model's λ1 is not near 0): the hybrid takes the template's.
+    assert!(m[0] > 0.1 * m[1]);
+    assert_eq!(hybrid["method"], "template");
+    assert_eq!(eigenvalues(&hybrid), t);
+    // In a pairs list every line says its method; a missing part fails its line only.
+    let dir = scratch("template_pairs");
+    let csv = dir.join("pairs.csv");
+    std::fs::write(&csv, format!("{a},{b}\nmissing.ply,{a}\n")).unwrap();
+    let out = specunion(&[
+        "union",
+        "--method",
+        "template",
+        "--pairs",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["method"], "template");
+    assert_eq!(eigenvalues(&lines[0]), t);
+    assert!(lines[1]["error"].as_str().unwrap().contains("missing.ply"));
+}
+
+/// A binary PLY of double x, y, z vertices with every coordinate multiplied by `s`.
+fn scaled_ply(src: &str, s: f64, dst: &Path) {
+    let bytes = std::fs::read(src).unwrap();
+    let end = b"end_header\n";
+    let at = bytes.windows(end.len()).position(|w| w == end).unwrap() + end.len();
+    let header = std::str::from_utf8(&bytes[..at]).unwrap();
+    assert!(header.contains("property double x"), "{header}");
+    let nv: usize = header
+        .lines()
+        .find_map(|l| l.strip_prefix("element vertex "))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    let mut out = bytes.clone();
+    for c in out[at..at + 24 * nv].chunks_exact_mut(8) {
+        let x = f64::from_le_bytes(c.try_into().unwrap()) * s;
+        c.copy_from_slice(&x.to_le_bytes());
+    }
+    std::fs::write(dst, out).unwrap();
+}
+
+#[test]
+fn the_template_method_is_unit_free_too() {
+    let dir = scratch("template_mm");
+    let part = |n: &str| {
+        repo()
+            .join("examples/localize")
+            .join(n)
+            .display()
+            .to_string()
+    };
+    let (a, b) = (part("part_a.ply"), part("part_b.ply"));
+    let (am, bm) = (dir.join("a_mm.ply"), dir.join("b_mm.ply"));
+    scaled_ply(&a, 1000.0, &am);
+    scaled_ply(&b, 1000.0, &bm);
+    let metres = eigenvalues(&json(&specunion(&[
+        "union", "--method", "template", "--format", "json", &a, &b,
+    ])));
+    let mm = eigenvalues(&json(&specunion(&[
+        "union",
+        "--method",
+        "template",
+        "--format",
+        "json",
+        am.to_str().unwrap(),
+        bm.to_str().unwrap(),
+    ])));
+    for (x, y) in metres.iter().zip(&mm) {
+        assert!((y * 1e6 / x - 1.0).abs() < 1e-6, "{x} vs {y}");
+    }
+}

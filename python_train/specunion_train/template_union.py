@@ -105,7 +105,7 @@ def evaluate(data: str, split: str, t: L.Template, loc, union, cache: SpectrumCa
     template = scale[:, None] * on_template(fu)
     true_scale = np.exp(0.5 * (log_scale(lam_a, on_template(ma)) + log_scale(lam_b, on_template(mb))))
     oracle = true_scale[:, None] * on_template(ma | mb)
-    return {"truth": lam_u, "model": model, "template": template, "hybrid": hybrid(model, template), "oracle": oracle,
+    return {"a": lam_a, "b": lam_b, "scale": scale, "truth": lam_u, "model": model, "template": template, "hybrid": hybrid(model, template), "oracle": oracle,
             "closed": closed(model)}
 
 
@@ -117,6 +117,8 @@ def main() -> None:
     ap.add_argument("--remeshed", action="store_true", help="also the re-meshed rows")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default=".", help="folder for RESULTS_template.md and results_template.json")
+    ap.add_argument("--vectors", metavar="JSON", help="also write the first rows of test_b/known (inputs, the "
+                    "template route's output and scale) as test vectors for crates/localize")
     args = ap.parse_args()
     t0 = time.time()
     t = L.Template.load(args.data)
@@ -132,6 +134,12 @@ def main() -> None:
         rows[split]["closed_predicted"] = float(r["closed"].mean())
         rows[split]["closed_true"] = float((r["truth"][:, 0] < 1e-6).mean())
         print(split, {m: f"{rows[split][m]['rel']:.2%}" for m in METHODS}, f"{time.time() - t0:.0f} s", flush=True)
+        if args.vectors and split == "test_b/known":
+            n = 8
+            vectors = {"source": "python -m specunion_train.template_union --vectors (first rows of test_b/known)",
+                       "rows": [{"a": r["a"][i].tolist(), "b": r["b"][i].tolist(), "template": r["template"][i].tolist(),
+                                 "scale": float(r["scale"][i])} for i in range(n)]}
+            Path(args.vectors).write_text(json.dumps(vectors, indent=1) + "\n")
     out = Path(args.out)
     command = "python -m specunion_train.template_union --data " + args.data + (" --remeshed" if args.remeshed else "")
     (out / "results_template.json").write_text(json.dumps({"command": command, "rows": rows}, indent=2))

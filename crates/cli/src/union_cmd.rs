@@ -27,11 +27,92 @@ pub struct UnionArgs {
     pairs: Option<PathBuf>,
     #[command(flatten)]
     model: parts::ModelArgs,
+    /// How the union is predicted: `model` (the union model, the paper's method), `template`
+    /// (localize each part on the embedded template body, cut the union of their regions out of it,
+    /// scale that region's spectrum to the parts' size: better on unions unlike the training set's,
+    /// wrong on whole-body unions), or `hybrid` (the model where its union is closed, i.e. the whole
+    /// body, the template elsewhere). Errors on the union report's test rows:
+    /// python_train/RESULTS_template.md.
+    #[arg(long, value_enum, default_value_t = Method::Model)]
+    method: Method,
     /// Output format (--pairs always writes JSONL).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
     #[command(flatten)]
     common: Common,
+}
+
+#[derive(Clone, Copy, PartialEq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    Model,
+    Template,
+    Hybrid,
+}
+
+impl Method {
+    fn name(self) -> &'static str {
+        match self {
+            Method::Model => "model",
+            Method::Template => "template",
+            Method::Hybrid => "hybrid",
+        }
+    }
+}
+
+/// The union's eigenvalues by `method`, and the method that gave them (`hybrid` resolves to one of
+/// the other two).
+fn predict(
+    method: Method,
+    model: &union::UnionModel,
+    template: Option<&localize::LocalizationModel>,
+    a: &union::Spectrum,
+    b: &union::Spectrum,
+    model_union: Option<Vec<f64>>,
+) -> Result<(Vec<f64>, Method)> {
+    let by_model = |known: Option<Vec<f64>>| -> Result<Vec<f64>> {
+        Ok(match known {
+            Some(u) => u,
+            None => model.union(a, b)?.eigenvalues,
+        })
+    };
+    if method == Method::Model {
+        return Ok((by_model(model_union)?, Method::Model));
+    }
+    if method == Method::Hybrid {
+        let u = by_model(model_union)?;
+        if localize::through_template::prefer_model(&u) {
+            return Ok((u, Method::Model));
+        }
+    }
+    let template = template.expect("loaded for template and hybrid");
+    let t = localize::union_through_template(
+        template,
+        &[&a.eigenvalues, &b.eigenvalues],
+        &[&a.label(), &b.label()],
+    )?;
+    Ok((t.eigenvalues, Method::Template))
+}
+
+/// The embedded localization model when `method` needs it, checked against the union model's
+/// recipe.
+fn template_model(
+    method: Method,
+    model: &union::UnionModel,
+) -> Result<Option<localize::LocalizationModel>> {
+    if method == Method::Model {
+        return Ok(None);
+    }
+    let t = localize::LocalizationModel::embedded()?;
+    let (want, have) = (model.contract().recipe, t.info().recipe);
+    anyhow::ensure!(
+        want.k == have.k && want.bc == have.bc && want.mass == have.mass,
+        "--method {}: the localization model's recipe (k = {}) is not the union model's (k = {})",
+        method.name(),
+        have.k,
+        want.k
+    );
+    Ok(Some(t))
 }
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
@@ -45,6 +126,8 @@ pub enum Format {
 struct Record<'a> {
     eigenvalues: &'a [f64],
     k: usize,
+    /// What gave the eigenvalues (`model` or `template`).
+    method: Method,
     inputs: [&'a InputRecord; 2],
     model: &'a union::ModelInfo,
 }
@@ -65,26 +148,37 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     })?;
     let [(a, ra), (b, rb)] = <[_; 2]>::try_from(loaded).expect("clap requires two inputs");
     let u = model.union(&a, &b)?;
+    let template = template_model(args.method, &model)?;
+    let (eigenvalues, method) = predict(
+        args.method,
+        &model,
+        template.as_ref(),
+        &a,
+        &b,
+        Some(u.eigenvalues.clone()),
+    )?;
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let text = match args.format {
         Format::Json => {
             let record = Record {
-                eigenvalues: &u.eigenvalues,
+                eigenvalues: &eigenvalues,
                 k: u.recipe.k,
+                method,
                 inputs: [&ra, &rb],
                 model: model.info(),
             };
             serde_json::to_string_pretty(&record)? + "\n"
         }
         Format::Text => format!(
-            "{}\n  model: {}\n  λ (k = {}, {}, {}, {}):{}\n",
+            "{}\n  model: {}\n  method: {}\n  λ (k = {}, {}, {}, {}):{}\n",
             u.label(),
             describe_model(model.info()),
+            method.name(),
             u.recipe.k,
             u.recipe.bc.name(),
             u.recipe.mass.name(),
             u.recipe.laplacian.name(),
-            numbers(&u.eigenvalues)
+            numbers(&eigenvalues)
         ),
     };
     sink.write(&text)?;
@@ -121,6 +215,7 @@ enum PairLine<'a> {
         a: String,
         b: String,
         eigenvalues: &'a [f64],
+        method: Method,
         inputs: [&'a InputRecord; 2],
         model: &'a union::ModelInfo,
     },
@@ -188,23 +283,44 @@ fn run_pairs(
         bar.inc(group.len() as u64);
     }
     bar.finish_and_clear();
+    let template = template_model(args.method, model)?;
+    // The template route per pair (a failure fails that pair only).
+    let predicted: Vec<Result<(Vec<f64>, Method), String>> = good
+        .par_iter()
+        .zip(unions)
+        .map(|(&i, u)| {
+            let (a, b) = (spectrum_of(&pairs[i].0), spectrum_of(&pairs[i].1));
+            predict(args.method, model, template.as_ref(), a, b, Some(u))
+                .map_err(|e| crate::describe(&e))
+        })
+        .collect();
 
     let mut out = String::new();
-    let mut result = good.iter().zip(&unions);
+    let mut result = good.iter().zip(&predicted);
     let mut next = result.next();
     let mut failed = 0;
     for (i, (a, b)) in pairs.iter().enumerate() {
         let (sa, sb) = (a.display().to_string(), b.display().to_string());
         let line = match next {
-            Some((&j, eigenvalues)) if j == i => {
+            Some((&j, Ok((eigenvalues, method)))) if j == i => {
                 next = result.next();
                 let record = |p: &PathBuf| &loaded[p].as_ref().expect("a good pair").1;
                 PairLine::Ok {
                     a: sa,
                     b: sb,
                     eigenvalues,
+                    method: *method,
                     inputs: [record(a), record(b)],
                     model: model.info(),
+                }
+            }
+            Some((&j, Err(e))) if j == i => {
+                next = result.next();
+                failed += 1;
+                PairLine::Failed {
+                    a: sa,
+                    b: sb,
+                    error: e.clone(),
                 }
             }
             _ => {

@@ -25,6 +25,9 @@ pub enum LocalizeError {
     },
     #[error("{label}: the largest eigenvalue is {value}; the spectrum is degenerate (all zero?)")]
     Degenerate { label: String, value: f64 },
+    /// The template route ([`crate::through_template`]) could not compute a region's spectrum.
+    #[error("{label}: through the template: {reason}")]
+    Region { label: String, reason: String },
     #[error("{label}: {found} vertices, the model's template has {expected}")]
     TemplateMismatch {
         label: String,

@@ -27,9 +27,11 @@ pub mod error;
 pub mod features;
 pub mod model;
 pub mod template;
+pub mod through_template;
 pub mod write;
 
 pub use combine::{combine, Combine, Combined};
 pub use error::LocalizeError;
 pub use model::{Localization, LocalizationModel, ModelInfo, EMBEDDED_MODEL};
 pub use template::Template;
+pub use through_template::{union_through_template, TemplateUnion};

@@ -1,0 +1,138 @@
+//! The spectrum of a union through the template, an alternative to the union model for unions it
+//! never saw: localize every part ([`LocalizationModel::localize`]), take the union of their regions
+//! on the template ([`crate::combine::parts`]: each mirrored to overlap the ones before, pointwise
+//! maximum), cut that region (faces whose three vertices average ≥ 0.5) out of the template and
+//! compute its spectrum with the model's recipe, then bring it to the parts' size by one factor:
+//!
+//! `s = exp(mean over parts p and eigenvalues i of ln(λ_p,i / λ_T(region_p),i))`, `λ(∪) ≈ s · λ_T(∪)`.
+//!
+//! Only the parts' spectra go in (no correspondence, no alignment). Measured on the union report's
+//! test rows (`python_train/RESULTS_template.md`, the same route in Python): unseen unions (TEST B)
+//! 12.0–12.2 % mean relative error against the union model's 19.7–20.3 %; whole-body unions fail
+//! (41–44 %): a closed surface is matched only by a region complete to the last face, so
+//! [`prefer_model`] keeps the union model's answer where that answer is closed.
+
+use spectrum::{compute_spectrum, EigenOptions, Mesh};
+
+use crate::error::LocalizeError;
+use crate::model::LocalizationModel;
+
+/// λ1 / λ2 below this: a closed surface (λ1 = 0 up to the model's error).
+pub const CLOSED_RATIO: f64 = 0.1;
+
+/// A union spectrum through the template.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TemplateUnion {
+    pub eigenvalues: Vec<f64>,
+    /// The size factor s (dimensionless: the parts' eigenvalues over the template regions').
+    pub scale: f64,
+    /// Area fraction of the template the union region covers.
+    pub covered_area_fraction: f64,
+}
+
+/// Whether a spectrum (ascending) is that of a closed surface by [`CLOSED_RATIO`].
+pub fn is_closed(eigenvalues: &[f64]) -> bool {
+    eigenvalues.len() >= 2 && eigenvalues[0] < CLOSED_RATIO * eigenvalues[1]
+}
+
+/// The hybrid rule: keep the union model's spectrum where it is closed (the whole body, which the
+/// template route cannot match), else take the template's.
+pub fn prefer_model(model_union: &[f64]) -> bool {
+    is_closed(model_union)
+}
+
+/// The union of `parts` (spectra with the model's recipe; `labels` name them in errors).
+pub fn union_through_template(
+    model: &LocalizationModel,
+    parts: &[&[f64]],
+    labels: &[&str],
+) -> Result<TemplateUnion, LocalizeError> {
+    let masks = parts
+        .iter()
+        .zip(labels)
+        .map(|(p, l)| Ok(model.localize(p, l)?.probabilities))
+        .collect::<Result<Vec<_>, LocalizeError>>()?;
+    let union_mask = crate::combine::parts(model.template(), &masks);
+    let mut log_ratio = 0.0;
+    for ((part, mask), label) in parts.iter().zip(&masks).zip(labels) {
+        let region = region_spectrum(model, mask, label)?;
+        log_ratio += mean_log_ratio(part, &region);
+    }
+    let scale = (log_ratio / parts.len() as f64).exp();
+    let region = region_spectrum(model, &union_mask, "the union")?;
+    Ok(TemplateUnion {
+        eigenvalues: region.iter().map(|l| scale * l).collect(),
+        scale,
+        covered_area_fraction: model.template().covered_fraction(&union_mask),
+    })
+}
+
+/// Mean over eigenvalues above 1e-6 in both of ln(λ / λ_ref) (0 when there are none).
+fn mean_log_ratio(lam: &[f64], reference: &[f64]) -> f64 {
+    let (sum, count) = lam
+        .iter()
+        .zip(reference)
+        .filter(|(a, b)| **a > 1e-6 && **b > 1e-6)
+        .fold((0.0, 0usize), |(s, c), (a, b)| (s + (a / b).ln(), c + 1));
+    if count == 0 {
+        0.0
+    } else {
+        sum / count as f64
+    }
+}
+
+/// The spectrum (the model's recipe) of the template's faces whose vertices' probabilities
+/// average at least 0.5.
+fn region_spectrum(
+    model: &LocalizationModel,
+    probabilities: &[f32],
+    label: &str,
+) -> Result<Vec<f64>, LocalizeError> {
+    let template = model.template();
+    let triangles: Vec<[usize; 3]> = template
+        .faces
+        .iter()
+        .filter(|f| f.iter().map(|&v| probabilities[v as usize]).sum::<f32>() / 3.0 >= 0.5)
+        .map(|f| f.map(|v| v as usize))
+        .collect();
+    let region = |reason: String| LocalizeError::Region {
+        label: label.to_string(),
+        reason,
+    };
+    if triangles.is_empty() {
+        return Err(region("its region on the template is empty".into()));
+    }
+    let positions = template.vertices.iter().map(|p| p.map(f64::from)).collect();
+    let mesh = Mesh::from_triangles(positions, &triangles).map_err(|e| region(e.to_string()))?;
+    let recipe = &model.info().recipe;
+    let (spectrum, _) = compute_spectrum(&mesh, recipe, &EigenOptions::default(), false)
+        .map_err(|e| region(e.to_string()))?;
+    if spectrum.eigenvalues.len() < recipe.k {
+        return Err(region(format!(
+            "its region has only {} eigenvalues",
+            spectrum.eigenvalues.len()
+        )));
+    }
+    Ok(spectrum.eigenvalues)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_mean_log_ratio_recovers_a_uniform_scale_and_skips_zeros() {
+        let reference = [0.0, 2.0, 5.0, 9.0];
+        let lam: Vec<f64> = reference.iter().map(|l| 0.25 * l).collect();
+        assert!((mean_log_ratio(&lam, &reference) - 0.25f64.ln()).abs() < 1e-14);
+        assert_eq!(mean_log_ratio(&[0.0], &[0.0]), 0.0);
+    }
+
+    #[test]
+    fn only_closed_model_unions_are_kept() {
+        assert!(prefer_model(&[0.0, 2.0, 3.0]));
+        assert!(prefer_model(&[0.15, 2.0, 3.0]));
+        assert!(!prefer_model(&[0.3, 2.0, 3.0]));
+        assert!(!prefer_model(&[1.0, 2.0, 3.0]));
+    }
+}
