@@ -60,30 +60,22 @@ impl Method {
     }
 }
 
-/// The union's eigenvalues by `method`, and the method that gave them (`hybrid` resolves to one of
-/// the other two).
+/// The union's eigenvalues by `method`, given the model's union `model_union` of `a` and `b`, and
+/// the method that gave them (`hybrid` resolves to one of the other two).
 fn predict(
     method: Method,
-    model: &union::UnionModel,
     template: Option<&localize::LocalizationModel>,
     a: &union::Spectrum,
     b: &union::Spectrum,
-    model_union: Option<Vec<f64>>,
+    model_union: Vec<f64>,
 ) -> Result<(Vec<f64>, Method)> {
-    let by_model = |known: Option<Vec<f64>>| -> Result<Vec<f64>> {
-        Ok(match known {
-            Some(u) => u,
-            None => model.union(a, b)?.eigenvalues,
-        })
+    let keep_model = match method {
+        Method::Model => true,
+        Method::Hybrid => localize::through_template::prefer_model(&model_union),
+        Method::Template => false,
     };
-    if method == Method::Model {
-        return Ok((by_model(model_union)?, Method::Model));
-    }
-    if method == Method::Hybrid {
-        let u = by_model(model_union)?;
-        if localize::through_template::prefer_model(&u) {
-            return Ok((u, Method::Model));
-        }
+    if keep_model {
+        return Ok((model_union, Method::Model));
     }
     let template = template.expect("loaded for template and hybrid");
     let t = localize::union_through_template(
@@ -107,10 +99,15 @@ fn template_model(
     let (want, have) = (model.contract().recipe, t.info().recipe);
     anyhow::ensure!(
         want.k == have.k && want.bc == have.bc && want.mass == have.mass,
-        "--method {}: the localization model's recipe (k = {}) is not the union model's (k = {})",
+        "--method {}: the localization model's recipe (k = {}, {}, {}) is not the union model's \
+         (k = {}, {}, {})",
         method.name(),
         have.k,
-        want.k
+        have.bc.name(),
+        have.mass.name(),
+        want.k,
+        want.bc.name(),
+        want.mass.name()
     );
     Ok(Some(t))
 }
@@ -151,11 +148,10 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     let template = template_model(args.method, &model)?;
     let (eigenvalues, method) = predict(
         args.method,
-        &model,
         template.as_ref(),
         &a,
         &b,
-        Some(u.eigenvalues.clone()),
+        u.eigenvalues.clone(),
     )?;
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let text = match args.format {
@@ -290,8 +286,7 @@ fn run_pairs(
         .zip(unions)
         .map(|(&i, u)| {
             let (a, b) = (spectrum_of(&pairs[i].0), spectrum_of(&pairs[i].1));
-            predict(args.method, model, template.as_ref(), a, b, Some(u))
-                .map_err(|e| crate::describe(&e))
+            predict(args.method, template.as_ref(), a, b, u).map_err(|e| crate::describe(&e))
         })
         .collect();
 

@@ -8,9 +8,10 @@
 //!
 //! Only the parts' spectra go in (no correspondence, no alignment). Measured on the union report's
 //! test rows (`python_train/RESULTS_template.md`, the same route in Python): unseen unions (TEST B)
-//! 12.0–12.2 % mean relative error against the union model's 19.7–20.3 %; whole-body unions fail
-//! (41–44 %): a closed surface is matched only by a region complete to the last face, so
-//! [`prefer_model`] keeps the union model's answer where that answer is closed.
+//! 12.0–12.2 % mean relative error against the union model's 19.7–20.3 %; on TEST A, three quarters
+//! of whose unions are the whole body, 41–44 % against 6.4–7.5 %: a closed surface is matched only
+//! by a region complete to the last face, so [`prefer_model`] keeps the union model's answer where
+//! that answer is closed.
 
 use spectrum::{compute_spectrum, EigenOptions, Mesh};
 
