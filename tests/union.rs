@@ -17,6 +17,15 @@ fn mesh(name: &str) -> String {
         .to_string()
 }
 
+/// A part of `examples/localize` (a region of an anny body, metres).
+fn example_part(name: &str) -> String {
+    repo()
+        .join("examples/localize")
+        .join(name)
+        .display()
+        .to_string()
+}
+
 /// An OFF file with every coordinate multiplied by `s`.
 fn scaled_off(src: &str, s: f64, dst: &Path) {
     let text = std::fs::read_to_string(src).unwrap();
@@ -295,14 +304,7 @@ fn a_point_cloud_part_is_taken_with_a_note() {
 
 #[test]
 fn the_template_and_hybrid_methods_report_what_gave_the_union() {
-    let part = |n: &str| {
-        repo()
-            .join("examples/localize")
-            .join(n)
-            .display()
-            .to_string()
-    };
-    let (a, b) = (part("part_a.ply"), part("part_b.ply"));
+    let (a, b) = (example_part("part_a.ply"), example_part("part_b.ply"));
     let run = |method: &str| {
         json(&specunion(&[
             "union", "--method", method, "--format", "json", &a, &b,
@@ -369,14 +371,7 @@ fn scaled_ply(src: &str, s: f64, dst: &Path) {
 #[test]
 fn the_template_method_is_unit_free_too() {
     let dir = scratch("template_mm");
-    let part = |n: &str| {
-        repo()
-            .join("examples/localize")
-            .join(n)
-            .display()
-            .to_string()
-    };
-    let (a, b) = (part("part_a.ply"), part("part_b.ply"));
+    let (a, b) = (example_part("part_a.ply"), example_part("part_b.ply"));
     let (am, bm) = (dir.join("a_mm.ply"), dir.join("b_mm.ply"));
     scaled_ply(&a, 1000.0, &am);
     scaled_ply(&b, 1000.0, &bm);
