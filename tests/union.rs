@@ -391,3 +391,24 @@ fn the_template_method_is_unit_free_too() {
         assert!((y * 1e6 / x - 1.0).abs() < 1e-6, "{x} vs {y}");
     }
 }
+
+#[test]
+fn chain_takes_the_template_method_too() {
+    let (a, b) = (example_part("part_a.ply"), example_part("part_b.ply"));
+    let run = |cmd: &str| {
+        json(&specunion(&[
+            cmd, "--method", "template", "--format", "json", &a, &b,
+        ]))
+    };
+    let (chain, union) = (run("chain"), run("union"));
+    assert_eq!(chain["method"], "template");
+    assert_eq!(eigenvalues(&chain), eigenvalues(&union));
+    // The steps are the model's folds; the answer is not.
+    let model = json(&specunion(&["chain", "--format", "json", &a, &b]));
+    assert_eq!(model["method"], "model");
+    assert_eq!(
+        numbers(&chain["steps"][0]["eigenvalues"]),
+        eigenvalues(&model)
+    );
+    assert_ne!(eigenvalues(&chain), eigenvalues(&model));
+}

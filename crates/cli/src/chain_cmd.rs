@@ -10,7 +10,7 @@ use serde::Serialize;
 use crate::common::{thread_pool, Common};
 use crate::output::{numbers, Sink};
 use crate::parts::{self, InputRecord};
-use crate::union_cmd::{describe_model, Format};
+use crate::union_cmd::{describe_model, predict, template_model, Format, Method};
 
 #[derive(Args)]
 pub struct ChainArgs {
@@ -25,6 +25,11 @@ pub struct ChainArgs {
     verbose: bool,
     #[command(flatten)]
     model: parts::ModelArgs,
+    /// How the union is predicted, as `union --method`: `model` folds the parts with the union
+    /// model; `template` takes the union of all the parts' regions on the template at once (no
+    /// folding); `hybrid` keeps the model's fold where it is closed.
+    #[arg(long, value_enum, default_value_t = Method::Model)]
+    method: Method,
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -43,6 +48,8 @@ struct Step<'a> {
 struct Record<'a> {
     eigenvalues: &'a [f64],
     k: usize,
+    /// What gave the eigenvalues (`model` or `template`); `steps` are always the model's folds.
+    method: Method,
     order: union::Order,
     /// The parts' paths in folding order.
     folded: Vec<&'a str>,
@@ -61,14 +68,24 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
     let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
     let order = union::Order::from(args.order);
     let chain = pool.install(|| union::chain(&model, &spectra, order))?;
+    let template = template_model(args.method, &model)?;
+    // In folding order: each part's region is mirrored to overlap the ones before it.
+    let all: Vec<&union::Spectrum> = chain.order.iter().map(|&i| &spectra[i]).collect();
+    let (eigenvalues, method) = predict(
+        args.method,
+        template.as_ref(),
+        &all,
+        chain.union.eigenvalues.clone(),
+    )?;
     let paths: Vec<&str> = records.iter().map(|r| r.path.as_str()).collect();
     let folded: Vec<&str> = chain.order.iter().map(|&i| paths[i]).collect();
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let text = match args.format {
         Format::Json => {
             let record = Record {
-                eigenvalues: &chain.union.eigenvalues,
+                eigenvalues: &eigenvalues,
                 k: recipe.k,
+                method,
                 order,
                 folded: folded.clone(),
                 weyl_areas: spectra.iter().map(|s| s.weyl_area()).collect(),
@@ -88,9 +105,10 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
         }
         Format::Text => {
             let mut out = format!(
-                "{}\n  model: {}\n",
+                "{}\n  model: {}\n  method: {}\n",
                 chain.union.label(),
-                describe_model(model.info())
+                describe_model(model.info()),
+                method.name()
             );
             if args.verbose {
                 for (i, s) in chain.steps.iter().enumerate() {
@@ -108,7 +126,7 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
                 recipe.bc.name(),
                 recipe.mass.name(),
                 recipe.laplacian.name(),
-                numbers(&chain.union.eigenvalues)
+                numbers(&eigenvalues)
             ));
             out
         }

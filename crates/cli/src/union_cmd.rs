@@ -51,7 +51,7 @@ pub enum Method {
 }
 
 impl Method {
-    fn name(self) -> &'static str {
+    pub fn name(self) -> &'static str {
         match self {
             Method::Model => "model",
             Method::Template => "template",
@@ -60,13 +60,12 @@ impl Method {
     }
 }
 
-/// The union's eigenvalues by `method`, given the model's union `model_union` of `a` and `b`, and
-/// the method that gave them (`hybrid` resolves to one of the other two).
-fn predict(
+/// The union's eigenvalues by `method`, given the model's union `model_union` of `parts`, and the
+/// method that gave them (`hybrid` resolves to one of the other two).
+pub fn predict(
     method: Method,
     template: Option<&localize::LocalizationModel>,
-    a: &union::Spectrum,
-    b: &union::Spectrum,
+    parts: &[&union::Spectrum],
     model_union: Vec<f64>,
 ) -> Result<(Vec<f64>, Method)> {
     let keep_model = match method {
@@ -78,17 +77,16 @@ fn predict(
         return Ok((model_union, Method::Model));
     }
     let template = template.expect("loaded for template and hybrid");
-    let t = localize::union_through_template(
-        template,
-        &[&a.eigenvalues, &b.eigenvalues],
-        &[&a.label(), &b.label()],
-    )?;
+    let eigenvalues: Vec<&[f64]> = parts.iter().map(|p| p.eigenvalues.as_slice()).collect();
+    let labels: Vec<String> = parts.iter().map(|p| p.label()).collect();
+    let labels: Vec<&str> = labels.iter().map(String::as_str).collect();
+    let t = localize::union_through_template(template, &eigenvalues, &labels)?;
     Ok((t.eigenvalues, Method::Template))
 }
 
 /// The embedded localization model when `method` needs it, checked against the union model's
 /// recipe.
-fn template_model(
+pub fn template_model(
     method: Method,
     model: &union::UnionModel,
 ) -> Result<Option<localize::LocalizationModel>> {
@@ -149,8 +147,7 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     let (eigenvalues, method) = predict(
         args.method,
         template.as_ref(),
-        &a,
-        &b,
+        &[&a, &b],
         u.eigenvalues.clone(),
     )?;
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
@@ -286,7 +283,7 @@ fn run_pairs(
         .zip(unions)
         .map(|(&i, u)| {
             let (a, b) = (spectrum_of(&pairs[i].0), spectrum_of(&pairs[i].1));
-            predict(args.method, template.as_ref(), a, b, u).map_err(|e| crate::describe(&e))
+            predict(args.method, template.as_ref(), &[a, b], u).map_err(|e| crate::describe(&e))
         })
         .collect();
 
