@@ -58,6 +58,15 @@ impl Method {
             Method::Hybrid => "hybrid",
         }
     }
+
+    /// Whether the union model's answer `model_union` stands (`hybrid`: where it is closed).
+    fn keeps_model(self, model_union: &[f64]) -> bool {
+        match self {
+            Method::Model => true,
+            Method::Hybrid => localize::through_template::prefer_model(model_union),
+            Method::Template => false,
+        }
+    }
 }
 
 /// The union's eigenvalues by `method`, given the model's union `model_union` of `parts`, and the
@@ -68,12 +77,7 @@ pub fn predict(
     parts: &[&union::Spectrum],
     model_union: Vec<f64>,
 ) -> Result<(Vec<f64>, Method)> {
-    let keep_model = match method {
-        Method::Model => true,
-        Method::Hybrid => localize::through_template::prefer_model(&model_union),
-        Method::Template => false,
-    };
-    if keep_model {
+    if method.keeps_model(&model_union) {
         return Ok((model_union, Method::Model));
     }
     let template = template.expect("loaded for template and hybrid");
@@ -277,13 +281,42 @@ fn run_pairs(
     }
     bar.finish_and_clear();
     let template = template_model(args.method, model)?;
-    // The template route per pair (a failure fails that pair only).
+    // The template route where the method asks for it, each part it needs placed once; a failure
+    // fails its pairs only.
+    let by_template: Vec<bool> = unions.iter().map(|u| !args.method.keeps_model(u)).collect();
+    let mut needed: Vec<&PathBuf> = good
+        .iter()
+        .zip(&by_template)
+        .filter(|(_, &t)| t)
+        .flat_map(|(&i, _)| [&pairs[i].0, &pairs[i].1])
+        .collect();
+    needed.sort();
+    needed.dedup();
+    let placed: HashMap<&PathBuf, Result<localize::PlacedPart, String>> = match &template {
+        Some(t) => needed
+            .par_iter()
+            .map(|&p| {
+                let s = spectrum_of(p);
+                let placed = localize::place_part(t, &s.eigenvalues, &s.label());
+                (p, placed.map_err(|e| e.to_string()))
+            })
+            .collect(),
+        None => HashMap::new(),
+    };
     let predicted: Vec<Result<(Vec<f64>, Method), String>> = good
         .par_iter()
         .zip(unions)
-        .map(|(&i, u)| {
-            let (a, b) = (spectrum_of(&pairs[i].0), spectrum_of(&pairs[i].1));
-            predict(args.method, template.as_ref(), &[a, b], u).map_err(|e| crate::describe(&e))
+        .zip(&by_template)
+        .map(|((&i, u), &t)| {
+            if !t {
+                return Ok((u, Method::Model));
+            }
+            let a = placed[&pairs[i].0].as_ref().map_err(Clone::clone)?;
+            let b = placed[&pairs[i].1].as_ref().map_err(Clone::clone)?;
+            let template = template.as_ref().expect("loaded for template and hybrid");
+            localize::union_of_placed(template, &[a, b])
+                .map(|t| (t.eigenvalues, Method::Template))
+                .map_err(|e| e.to_string())
         })
         .collect();
 

@@ -34,4 +34,6 @@ pub use combine::{combine, Combine, Combined};
 pub use error::LocalizeError;
 pub use model::{Localization, LocalizationModel, ModelInfo, EMBEDDED_MODEL};
 pub use template::Template;
-pub use through_template::{union_through_template, TemplateUnion};
+pub use through_template::{
+    place_part, union_of_placed, union_through_template, PlacedPart, TemplateUnion,
+};

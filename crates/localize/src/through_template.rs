@@ -31,15 +31,50 @@ pub struct TemplateUnion {
     pub covered_area_fraction: f64,
 }
 
-/// Whether a spectrum (ascending) is that of a closed surface by [`CLOSED_RATIO`].
-pub fn is_closed(eigenvalues: &[f64]) -> bool {
-    eigenvalues.len() >= 2 && eigenvalues[0] < CLOSED_RATIO * eigenvalues[1]
+/// The hybrid rule: keep the union model's spectrum where it is that of a closed surface by
+/// [`CLOSED_RATIO`] (the whole body, which the template route cannot match), else take the
+/// template's.
+pub fn prefer_model(model_union: &[f64]) -> bool {
+    model_union.len() >= 2 && model_union[0] < CLOSED_RATIO * model_union[1]
 }
 
-/// The hybrid rule: keep the union model's spectrum where it is closed (the whole body, which the
-/// template route cannot match), else take the template's.
-pub fn prefer_model(model_union: &[f64]) -> bool {
-    is_closed(model_union)
+/// One part placed on the template: its mask and ln of its size factor (the mean over eigenvalues
+/// of ln(λ_part / λ_template(region))). A part in many unions is placed once.
+#[derive(Debug, Clone)]
+pub struct PlacedPart {
+    pub probabilities: Vec<f32>,
+    pub log_scale: f64,
+}
+
+/// Places a part (a spectrum with the model's recipe; `label` names it in errors).
+pub fn place_part(
+    model: &LocalizationModel,
+    eigenvalues: &[f64],
+    label: &str,
+) -> Result<PlacedPart, LocalizeError> {
+    let probabilities = model.localize(eigenvalues, label)?.probabilities;
+    let region = region_spectrum(model, &probabilities, label)?;
+    Ok(PlacedPart {
+        log_scale: mean_log_ratio(eigenvalues, &region),
+        probabilities,
+    })
+}
+
+/// The union of placed parts: their regions' union (in the given order), its spectrum, the mean
+/// size factor.
+pub fn union_of_placed(
+    model: &LocalizationModel,
+    parts: &[&PlacedPart],
+) -> Result<TemplateUnion, LocalizeError> {
+    let masks: Vec<Vec<f32>> = parts.iter().map(|p| p.probabilities.clone()).collect();
+    let union_mask = crate::combine::parts(model.template(), &masks);
+    let scale = (parts.iter().map(|p| p.log_scale).sum::<f64>() / parts.len() as f64).exp();
+    let region = region_spectrum(model, &union_mask, "the union")?;
+    Ok(TemplateUnion {
+        eigenvalues: region.iter().map(|l| scale * l).collect(),
+        scale,
+        covered_area_fraction: model.template().covered_fraction(&union_mask),
+    })
 }
 
 /// The union of `parts` (spectra with the model's recipe; `labels` name them in errors).
@@ -48,24 +83,12 @@ pub fn union_through_template(
     parts: &[&[f64]],
     labels: &[&str],
 ) -> Result<TemplateUnion, LocalizeError> {
-    let masks = parts
+    let placed = parts
         .iter()
         .zip(labels)
-        .map(|(p, l)| Ok(model.localize(p, l)?.probabilities))
+        .map(|(p, l)| place_part(model, p, l))
         .collect::<Result<Vec<_>, LocalizeError>>()?;
-    let union_mask = crate::combine::parts(model.template(), &masks);
-    let mut log_ratio = 0.0;
-    for ((part, mask), label) in parts.iter().zip(&masks).zip(labels) {
-        let region = region_spectrum(model, mask, label)?;
-        log_ratio += mean_log_ratio(part, &region);
-    }
-    let scale = (log_ratio / parts.len() as f64).exp();
-    let region = region_spectrum(model, &union_mask, "the union")?;
-    Ok(TemplateUnion {
-        eigenvalues: region.iter().map(|l| scale * l).collect(),
-        scale,
-        covered_area_fraction: model.template().covered_fraction(&union_mask),
-    })
+    union_of_placed(model, &placed.iter().collect::<Vec<_>>())
 }
 
 /// Mean over eigenvalues above 1e-6 in both of ln(λ / λ_ref) (0 when there are none).
