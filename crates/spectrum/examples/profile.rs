@@ -1,6 +1,7 @@
 //! Times one spectrum (k = 20, Dirichlet, lumped) with chosen solver settings, for tuning:
-//! `cargo run --release --example profile -- MESH [BLOCK] [BASIS] [TOLERANCE] [REPEATS]`, where MESH is
-//! a hemisphere's ring count or a mesh file. Prints the median of REPEATS (default 5) runs.
+//! `cargo run --release --example profile -- MESH [BLOCK] [BASIS] [TOLERANCE] [REPEATS] [VERIFY]`, where
+//! MESH is a hemisphere's ring count or a mesh file, 0 keeps a default and VERIFY = 1 counts the
+//! eigenvalues by inertia ([`EigenOptions::verify`]). Prints the median of REPEATS (default 5) runs.
 use std::path::Path;
 use std::time::Instant;
 
@@ -29,7 +30,10 @@ fn main() {
     let options = EigenOptions {
         block_size: arg(2).filter(|&b| b > 0.0).map(|b| b as usize),
         basis_size: arg(3).filter(|&m| m > 0.0).map(|m| m as usize),
-        tolerance: arg(4).unwrap_or(EigenOptions::default().tolerance),
+        tolerance: arg(4)
+            .filter(|&t| t > 0.0)
+            .unwrap_or(EigenOptions::default().tolerance),
+        verify: arg(6).is_some_and(|v| v > 0.0),
         ..Default::default()
     };
     let repeats = arg(5).unwrap_or(5.0) as usize;

@@ -14,12 +14,16 @@
 //! block form). All n-sized buffers are allocated once. A block of `b` vectors captures every copy
 //! of an eigenvalue of multiplicity up to `b`. Cost per restart: the solves, plus O(n·m²) dense
 //! work for a basis of m columns.
+//!
+//! A lumped (diagonal) M is first brought to standard form, `x = M^½ φ`: the operator becomes
+//! `M^½ K⁻¹ M^½`, symmetric in the Euclidean inner product, so the orthogonalization multiplies
+//! nothing by M (each product was a read and a write of an n × b block; [`InnerProduct`]).
 
 use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors};
 use faer::linalg::matmul::matmul;
-use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::reborrow::{IntoConst, Reborrow, ReborrowMut};
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
@@ -35,19 +39,49 @@ pub(crate) fn basis_columns(k: usize, block: usize) -> usize {
     3 * k + 2 * block
 }
 
-/// `out ← M x`.
-fn apply_mass(mass: &Mass, x: MatRef<'_, f64>, mut out: MatMut<'_, f64>) {
-    match mass {
-        Mass::Lumped(d) => {
-            for j in 0..x.ncols() {
-                let (xj, oj) = (x.col(j), out.rb_mut().col_mut(j));
-                for (o, (&xi, &di)) in oj.iter_mut().zip(xj.iter().zip(d)) {
-                    *o = di * xi;
-                }
+/// The inner product the basis is orthonormal in, and with it the operator's form: Euclidean for a
+/// lumped mass (the problem in standard form, `x = M^½ φ`, `OP = M^½ K⁻¹ M^½`; holds the diagonal
+/// of `M^½`), `⟨x, y⟩ = xᵀ M y` with `OP = K⁻¹ M` for a consistent one.
+#[derive(Clone, Copy)]
+enum InnerProduct<'a> {
+    Euclidean(&'a [f64]),
+    Mass(&'a Csc),
+}
+
+impl InnerProduct<'_> {
+    /// `M y`, as a view: `y` itself for the Euclidean product, else written into `my`.
+    fn weigh<'b>(self, y: MatRef<'b, f64>, mut my: MatMut<'b, f64>) -> MatRef<'b, f64> {
+        match self {
+            InnerProduct::Euclidean(_) => y,
+            InnerProduct::Mass(m) => {
+                sparse_dense_matmul(my.rb_mut(), Accum::Replace, m.as_ref(), y, 1.0, Par::Seq);
+                my.into_const()
             }
         }
-        Mass::Consistent(m) => {
-            sparse_dense_matmul(out, Accum::Replace, m.as_ref(), x, 1.0, Par::Seq)
+    }
+
+    /// `out ← OP x` with the factor of `K = S − σM`.
+    fn apply_operator(self, factor: &mut Factor, x: MatRef<'_, f64>, mut out: MatMut<'_, f64>) {
+        match self {
+            InnerProduct::Euclidean(root) => {
+                out.copy_from(x);
+                scale_rows(root, out.rb_mut());
+                factor.solve_in_place(out.rb_mut());
+                scale_rows(root, out);
+            }
+            InnerProduct::Mass(m) => {
+                sparse_dense_matmul(out.rb_mut(), Accum::Replace, m.as_ref(), x, 1.0, Par::Seq);
+                factor.solve_in_place(out);
+            }
+        }
+    }
+}
+
+/// `x ← diag(d) x`, row i of every column scaled by `d[i]`.
+fn scale_rows(d: &[f64], mut x: MatMut<'_, f64>) {
+    for j in 0..x.ncols() {
+        for (xi, &di) in x.rb_mut().col_mut(j).iter_mut().zip(d) {
+            *xi *= di;
         }
     }
 }
@@ -97,7 +131,7 @@ impl SplitMix64 {
     }
 }
 
-/// Column j of `a` M-dotted with column j of `b`, given `mb = M b`.
+/// Column j of `a` dotted with column j of `mb` (with `mb = M b`: the M-inner products).
 fn column_dots(a: MatRef<'_, f64>, mb: MatRef<'_, f64>) -> Vec<f64> {
     (0..a.ncols())
         .map(|j| {
@@ -110,16 +144,15 @@ fn column_dots(a: MatRef<'_, f64>, mb: MatRef<'_, f64>) -> Vec<f64> {
         .collect()
 }
 
-/// One classical Gram–Schmidt pass in the M-inner product: `c = basisᵀ M y`, `y ← y − basis c`.
+/// One classical Gram–Schmidt pass in the inner product: `c = basisᵀ M y`, `y ← y − basis c`.
 /// `my` (n × y.ncols()) is scratch; returns c.
 fn gram_schmidt_pass(
-    mass: &Mass,
+    inner: InnerProduct<'_>,
     basis: MatRef<'_, f64>,
     mut y: MatMut<'_, f64>,
-    mut my: MatMut<'_, f64>,
+    my: MatMut<'_, f64>,
 ) -> Mat<f64> {
-    apply_mass(mass, y.rb(), my.rb_mut());
-    let c = product(basis.transpose(), my.rb());
+    let c = product(basis.transpose(), inner.weigh(y.rb(), my));
     matmul(y.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0, Par::Seq);
     c
 }
@@ -131,7 +164,7 @@ fn gram_schmidt_pass(
 /// 1/√2 of each column's M-norm ("twice is enough", Daniel–Gragg–Kaufman–Stewart), at most three.
 /// Usually that is one full pass: two reads of the basis.
 fn orthogonalize_against(
-    mass: &Mass,
+    inner: InnerProduct<'_>,
     v: MatRef<'_, f64>,
     local: usize,
     mut y: MatMut<'_, f64>,
@@ -142,13 +175,13 @@ fn orthogonalize_against(
     let mut total = Mat::<f64>::zeros(cols, width);
     let lo = cols.saturating_sub(local);
     if lo > 0 {
-        let c = gram_schmidt_pass(mass, v.subcols(lo, cols - lo), y.rb_mut(), my.rb_mut());
+        let c = gram_schmidt_pass(inner, v.subcols(lo, cols - lo), y.rb_mut(), my.rb_mut());
         total.as_mut().subrows_mut(lo, cols - lo).copy_from(&c);
     }
     for _ in 0..3 {
-        apply_mass(mass, y.rb(), my.rb_mut());
-        let before = column_dots(y.rb(), my.rb());
-        let c = product(v.transpose(), my.rb());
+        let my = inner.weigh(y.rb(), my.rb_mut());
+        let before = column_dots(y.rb(), my);
+        let c = product(v.transpose(), my);
         matmul(y.rb_mut(), Accum::Add, v, c.as_ref(), -1.0, Par::Seq);
         total += &c;
         // ‖y − V c‖²_M = ‖y‖²_M − ‖c‖² for M-orthonormal V.
@@ -165,8 +198,8 @@ fn orthogonalize_against(
 
 /// The M-orthonormal basis and its projected operator.
 struct Krylov<'a> {
-    mass: &'a Mass,
-    /// Basis columns (n × capacity); the first `cols` are M-orthonormal.
+    inner: InnerProduct<'a>,
+    /// Basis columns (n × capacity); the first `cols` are orthonormal in `inner`.
     v: Mat<f64>,
     /// `hx[(i, j)]`: the coefficient of `v_i` in `OP v_j`, for `j < with_image`.
     hx: Mat<f64>,
@@ -186,7 +219,7 @@ impl Krylov<'_> {
         let cols = self.cols;
         let (basis, rest) = self.v.as_mut().split_at_col_mut(cols);
         let mut y = rest.subcols_mut(0, width);
-        let c = orthogonalize_against(self.mass, basis.rb(), local, y.rb_mut(), &mut self.my);
+        let c = orthogonalize_against(self.inner, basis.rb(), local, y.rb_mut(), &mut self.my);
         let r = self.orthonormalize_block(width);
         self.cols = cols + width;
         (c, r)
@@ -201,9 +234,8 @@ impl Krylov<'_> {
         let mut r_total = Mat::<f64>::identity(width, width);
         for _ in 0..2 {
             let y = self.v.as_mut().subcols_mut(cols, width);
-            let mut my = self.my.as_mut().subcols_mut(0, width);
-            apply_mass(self.mass, y.rb(), my.rb_mut());
-            let gram = product(y.rb().transpose(), my.rb());
+            let my = self.my.as_mut().subcols_mut(0, width);
+            let gram = product(y.rb().transpose(), self.inner.weigh(y.rb(), my));
             let Some((r_inverse, r)) = cholesky_upper_inverse(gram.as_ref()) else {
                 let r = self.orthonormalize_block_gram_schmidt(width);
                 return product(r.as_ref(), r_total.as_ref());
@@ -251,7 +283,7 @@ impl Krylov<'_> {
             }
             let (basis, rest) = self.v.as_mut().split_at_col_mut(cols);
             let y = rest.subcols_mut(j - cols, 1);
-            orthogonalize_against(self.mass, basis.rb(), 0, y, &mut self.my);
+            orthogonalize_against(self.inner, basis.rb(), 0, y, &mut self.my);
             for _ in 0..2 {
                 for i in cols..j {
                     let c = self.m_dot(i, j);
@@ -269,9 +301,9 @@ impl Krylov<'_> {
 
     /// `v_aᵀ M v_b`.
     fn m_dot(&mut self, a: usize, b: usize) -> f64 {
-        let mut mb = self.my.as_mut().subcols_mut(0, 1);
-        apply_mass(self.mass, self.v.as_ref().subcols(b, 1), mb.rb_mut());
-        column_dots(self.v.as_ref().subcols(a, 1), mb.rb())[0]
+        let mb = self.my.as_mut().subcols_mut(0, 1);
+        let mb = self.inner.weigh(self.v.as_ref().subcols(b, 1), mb);
+        column_dots(self.v.as_ref().subcols(a, 1), mb)[0]
     }
 
     fn m_norm(&mut self, a: usize) -> f64 {
@@ -297,6 +329,14 @@ pub(crate) fn smallest_eigenpairs(
         .map_err(|reason| EigenError::Factorization { shift, reason })?;
     drop(shifted);
     times.stop(Phase::Factor, started);
+    let root_mass: Vec<f64> = match mass {
+        Mass::Lumped(d) => d.iter().map(|m| m.sqrt()).collect(),
+        Mass::Consistent(_) => Vec::new(),
+    };
+    let inner = match mass {
+        Mass::Lumped(_) => InnerProduct::Euclidean(&root_mass),
+        Mass::Consistent(m) => InnerProduct::Mass(m),
+    };
 
     let max_image = options
         .basis_size
@@ -309,13 +349,14 @@ pub(crate) fn smallest_eigenpairs(
     let keep = ((k + max_image) / 2).clamp(k, max_image - block);
     let capacity = max_image + block;
     let mut krylov = Krylov {
-        mass,
+        inner,
         v: Mat::zeros(n, capacity),
         hx: Mat::zeros(capacity, max_image),
         cols: 0,
         with_image: 0,
         rng: SplitMix64(options.seed),
-        my: Mat::zeros(n, block),
+        // M times a block: only the consistent mass needs the room.
+        my: Mat::zeros(if root_mass.is_empty() { n } else { 0 }, block),
         chunk: Mat::zeros(ROW_CHUNK, capacity),
     };
     let mut stats = SolverStats {
@@ -346,8 +387,7 @@ pub(crate) fn smallest_eigenpairs(
             let (old, mut new) = krylov.v.as_mut().split_at_col_mut(cols);
             let mut y = new.rb_mut().subcols_mut(0, width);
             let started = times.start();
-            apply_mass(mass, old.rb().subcols(first, width), y.rb_mut());
-            factor.solve_in_place(y);
+            inner.apply_operator(&mut factor, old.rb().subcols(first, width), y.rb_mut());
             stats.solves += width;
             times.stop(Phase::Solve, started);
             let started = times.start();
@@ -430,10 +470,15 @@ pub(crate) fn smallest_eigenpairs(
     let values = theta[..k].iter().map(|&t| shift + 1.0 / t).collect();
     let m = krylov.with_image;
     let vectors = want_vectors.then(|| {
-        product(
+        let mut phi = product(
             krylov.v.as_ref().subcols(0, m),
             ritz.vectors.as_ref().subcols(0, k),
-        )
+        );
+        if let InnerProduct::Euclidean(root) = inner {
+            let inverse: Vec<f64> = root.iter().map(|r| 1.0 / r).collect();
+            scale_rows(&inverse, phi.as_mut());
+        }
+        phi
     });
     Ok(Eigenpairs {
         values,
