@@ -16,6 +16,9 @@ meshes: Dirichlet (boundary vertices removed), lumped mass, one thread. Timed pe
   specunion        `specunion spectrum -k 20 --bc dirichlet --mass lumped --format json -j 1 FILE`
                    as a subprocess, wall time including process start and file reading;
                    also reported minus the median `specunion --version` time
+  specunion library  the same work in process, as the peers are timed: `examples/time_spectrum`
+                   reads the mesh once, then each repeat assembles and solves (symbolic analysis
+                   included: every repeat starts with an empty memo); skipped when not built
 Python peers are timed from in-memory vertex/face arrays (file reading excluded). All
 eigenvalues are checked against scipy+CHOLMOD (max relative difference must be < 1e-6).
 Batch: `specunion spectrum -j 1` vs `-j 2` on the 200 batch meshes, one process, all files
@@ -27,6 +30,7 @@ Run from the repository root:
     pip install -r benches/requirements.txt       # needs libsuitesparse-dev for scikit-sparse
     python benches/make_meshes.py
     cargo build --release                         # gives target/release/specunion
+    cargo build --release -p specunion-spectrum --example time_spectrum   # the library column
     python benches/compare.py [--bin PATH] [--repeats 5] [--repeats-large 3] [--sizes 7k,30k,120k]
     python benches/compare.py --peers-only        # without the binary: peers only
 """
@@ -61,6 +65,7 @@ K = 20
 SIGMA = -0.01
 TOL_AGREE = 1e-6
 CHOLMOD_MODE = "simplicial"  # faster than "supernodal" here: Debian's CHOLMOD links the reference BLAS
+LIBRARY = "specunion library"  # in-process column (examples/time_spectrum)
 BEGIN, END = "<!-- compare.py begin -->", "<!-- compare.py end -->"
 Array = np.ndarray
 
@@ -241,6 +246,13 @@ def specunion_one(binary: Path, path: Path) -> tuple[float, Array, int]:
                          f"'eigenvalues' ({err}); stdout began {out[:200]!r}") from None
 
 
+def specunion_library(timer: Path, path: Path, repeats: int) -> tuple[float, Array]:
+    """Median in-process assembly + solve time of `examples/time_spectrum`, and its eigenvalues."""
+    _, out = run_timed([str(timer), str(path), str(repeats)])
+    doc = json.loads(out)
+    return statistics.median(doc["times"]), np.asarray(doc["eigenvalues"], dtype=float)
+
+
 def startup_time(binary: Path, repeats: int = 10) -> float:
     return statistics.median(run_timed([str(binary), "--version"])[0] for _ in range(repeats))
 
@@ -283,7 +295,7 @@ def median_time(fn: Callable[[], Array], repeats: int) -> tuple[float, Array]:
 
 
 def measure_mesh(path: Path, tools: dict[str, Callable[[Array, Array], Array]], binary: Path | None,
-                 repeats: int, startup: float | None) -> Row:
+                 timer: Path | None, repeats: int, startup: float | None) -> Row:
     v, f = read_mesh(path)
     row = Row(path.stem, len(v), len(interior_vertices(f, len(v))), startup=startup)
     ref: Array | None = None
@@ -302,6 +314,10 @@ def measure_mesh(path: Path, tools: dict[str, Callable[[Array, Array], Array]], 
         row.solves["specunion"] = runs[-1][2]
         print(f"  {path.stem:10s} {'specunion':16s} {row.times['specunion']:9.3f} s   "
               f"max rel diff {row.diffs['specunion']:.1e}", flush=True)
+    if timer is not None:
+        t, w = specunion_library(timer, path, repeats)
+        row.times[LIBRARY], row.diffs[LIBRARY] = t, rel_diff(w, ref)
+        print(f"  {path.stem:10s} {LIBRARY:16s} {t:9.3f} s   max rel diff {row.diffs[LIBRARY]:.1e}", flush=True)
     return row
 
 
@@ -401,10 +417,13 @@ def markdown(rows: list[Row], batch: Batch | None, tools: list[str], binary: Pat
         "Median wall time of " + ", ".join(f"{n} repeats ({m})" for m, n in repeats.items()) + ". "
         "Python peers start from in-memory arrays (assembly + boundary removal + factor + eigsh); "
         "specunion is a subprocess (process start + file read + everything); the `− start` column "
-        "subtracts the median `specunion --version` time.",
+        "subtracts the median `specunion --version` time; `specunion library` is the same work in process, "
+        "from a mesh read beforehand, as the peers are timed (`examples/time_spectrum`: assembly + boundary "
+        "removal + symbolic analysis + factor + eigensolve, a fresh analysis every repeat).",
         "",
     ]
-    cols = tools + (["specunion", "specunion − start"] if binary else [])
+    library = binary is not None and all(LIBRARY in r.times for r in rows)
+    cols = tools + (["specunion", "specunion − start"] if binary else []) + ([LIBRARY] if library else [])
     lines.append("| mesh | vertices | interior | " + " | ".join(cols) + " |")
     lines.append("|---|---:|---:|" + "---:|" * len(cols))
     for r in rows:
@@ -412,15 +431,19 @@ def markdown(rows: list[Row], batch: Batch | None, tools: list[str], binary: Pat
         if binary:
             su = r.times["specunion"]
             cells += [fmt_s(su), fmt_s(su - (r.startup or 0.0))]
+        if library:
+            cells.append(fmt_s(r.times[LIBRARY]))
         lines.append(f"| {r.name} | {r.vertices} | {r.interior} | " + " | ".join(cells) + " |")
     if binary:
-        lines += ["", "specunion speed-up (peer time / specunion time, with process start; in brackets without):", "",
+        lines += ["", ("specunion speed-up (peer time / specunion time, with process start; in brackets without"
+                       + ("; then the library in process" if library else "") + "):"), "",
                   "| mesh | " + " | ".join(tools) + " |", "|---|" + "---:|" * len(tools)]
         for r in rows:
             su, su0 = r.times["specunion"], r.times["specunion"] - (r.startup or 0.0)
             lines.append(f"| {r.name} | " + " | ".join(
-                f"{r.times[t] / su:.1f}× ({r.times[t] / max(su0, 1e-9):.1f}×)" for t in tools) + " |")
-    acc = tools[1:] + (["specunion"] if binary else [])
+                f"{r.times[t] / su:.1f}× ({r.times[t] / max(su0, 1e-9):.1f}×)"
+                + (f"; {r.times[t] / r.times[LIBRARY]:.1f}×" if library else "") for t in tools) + " |")
+    acc = tools[1:] + (["specunion"] if binary else []) + ([LIBRARY] if library else [])
     lines += ["", (f"Agreement: max relative difference of the {K} eigenvalues against scipy+CHOLMOD "
                    f"(must be < {TOL_AGREE:g}):"), "", "| mesh | " + " | ".join(acc) + " |", "|---|" + "---:|" * len(acc)]
     for r in rows:
@@ -467,6 +490,8 @@ def write_section(path: Path, body: str) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description="specunion vs scipy+CHOLMOD / SuperLU / LaPy")
     ap.add_argument("--bin", type=Path, default=REPO / "target" / "release" / "specunion")
+    ap.add_argument("--timer", type=Path, default=REPO / "target" / "release" / "examples" / "time_spectrum",
+                    help="the in-process timer (examples/time_spectrum); its column is left out when missing")
     ap.add_argument("--data", type=Path, default=REPO / "benches" / "data")
     ap.add_argument("--sizes", default="7k,30k,120k", help="comma list of cap sizes to run")
     ap.add_argument("--repeats", type=int, default=5)
@@ -490,6 +515,10 @@ def main() -> int:
         raise SystemExit(f"missing {', '.join(missing)}: run `python benches/make_meshes.py` first")
     if binary is not None:
         specunion_one(binary, files[0])  # fail fast, before minutes of peer timing
+    timer = args.timer.resolve() if binary is not None and args.timer.is_file() else None
+    if binary is not None and timer is None:
+        print(f"note: {args.timer} not built, so no library column "
+              "(cargo build --release -p specunion-spectrum --example time_spectrum)")
     startup = startup_time(binary) if binary else None
     if startup is not None:
         print(f"specunion --version: {startup * 1000:.1f} ms (median of 10)")
@@ -497,7 +526,7 @@ def main() -> int:
     for p in files:
         n = args.repeats_large if p.stem.endswith("120k") else args.repeats
         repeats[p.stem.removeprefix("cap_")] = n
-        rows.append(measure_mesh(p, tools, binary, n, startup))
+        rows.append(measure_mesh(p, tools, binary, timer, n, startup))
     batch = None
     if not args.no_batch:
         bfiles = sorted((args.data / "batch").glob("*.ply"))
