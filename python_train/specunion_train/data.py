@@ -368,6 +368,70 @@ def make_layout(cfg: DataConfig, g: M.Geometry, tpl, out: Path) -> tuple[list[Pa
     return types, split, samples, triples
 
 
+LAYOUT_FILE = "layout.npz"
+
+
+def layout_key(cfg: DataConfig, tpl) -> str:
+    """What `make_layout` draws from: the config (less where it writes and how many jobs), the template,
+    and the code that draws it (this file and masks.py: any edit there draws the layout anew)."""
+    config = {k: v for k, v in asdict(cfg).items() if k not in ("out", "jobs")}
+    h = hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode())
+    h.update(np.ascontiguousarray(tpl.faces, dtype=np.int64).tobytes())
+    h.update(np.ascontiguousarray(tpl.rest, dtype=np.float64).tobytes())
+    for source in (Path(__file__), Path(M.__file__)):
+        h.update(source.read_bytes())
+    return h.hexdigest()
+
+
+def _packed(masks: list[np.ndarray], n_faces: int) -> np.ndarray:
+    return np.packbits(np.stack(masks), axis=1) if masks else np.zeros((0, (n_faces + 7) // 8), np.uint8)
+
+
+def _unpacked(bits: np.ndarray, n_faces: int) -> list[np.ndarray]:
+    return list(np.unpackbits(bits, axis=1, count=n_faces).astype(bool))
+
+
+def save_layout(path: Path, key: str, layout: tuple, n_faces: int) -> None:
+    """`make_layout`'s result as one npz (face masks bit-packed), written atomically, so that a build
+    that stops (after the bodies and masks, during the spectra) resumes without drawing the masks again."""
+    types, split, samples, triples = layout
+    arrays = {
+        "key": np.array(key), "n_faces": np.array(n_faces),
+        "types/scenario": np.array([t.scenario for t in types], dtype=np.int64),
+        "types/kinds": np.array(json.dumps([[t.kind_a, t.kind_b] for t in types])),
+        "types/a": _packed([t.a for t in types], n_faces), "types/b": _packed([t.b for t in types], n_faces),
+        "split": np.array(json.dumps(split)),
+        "samples/split": np.array(json.dumps([s.split for s in samples])),
+        "samples/meta": np.array([[s.identity, s.pose, s.type_id, int(s.augmented)] for s in samples],
+                                 dtype=np.int64).reshape(-1, 4),
+        "samples/a": _packed([s.a for s in samples], n_faces), "samples/b": _packed([s.b for s in samples], n_faces),
+        "triples/ip": np.array([[i, p] for i, p, *_ in triples], dtype=np.int64).reshape(-1, 2),
+        **{f"triples/{name}": _packed([t[2 + j] for t in triples], n_faces) for j, name in enumerate("abc")},
+    }
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    tmp.replace(path)
+
+
+def load_layout(path: Path, key: str, n_faces: int) -> tuple | None:
+    """The layout saved by `save_layout` if it was drawn with the same `layout_key`, else None."""
+    if not path.exists():
+        return None
+    with np.load(path) as z:
+        if str(z["key"]) != key or int(z["n_faces"]) != n_faces:
+            return None
+        kinds = json.loads(str(z["types/kinds"]))
+        types = [PairType(int(sc), ka, kb, a, b) for sc, (ka, kb), a, b in zip(
+            z["types/scenario"], kinds, _unpacked(z["types/a"], n_faces), _unpacked(z["types/b"], n_faces))]
+        split = json.loads(str(z["split"]))
+        samples = [Sample(name, int(i), int(p), int(t), a, b, bool(aug)) for name, (i, p, t, aug), a, b in zip(
+            json.loads(str(z["samples/split"])), z["samples/meta"], _unpacked(z["samples/a"], n_faces),
+            _unpacked(z["samples/b"], n_faces))]
+        triples = [(int(i), int(p), a, b, c) for (i, p), a, b, c in zip(
+            z["triples/ip"], *(_unpacked(z[f"triples/{name}"], n_faces) for name in "abc"))]
+    return types, split, samples, triples
+
+
 def sample_meta(samples: list[Sample], types: list[PairType] | None = None) -> np.ndarray:
     """(n, 5) identity, pose, type id, scenario, augmented: the `meta` array of dataset.npz."""
     return np.array([[s.identity, s.pose, s.type_id, types[s.type_id].scenario if types else -1, int(s.augmented)]
@@ -443,13 +507,19 @@ def build(cfg: DataConfig) -> dict:
           f"({body_meta['poses_tried']} poses tried), {timings['bodies_s']:.0f} s")
 
     t = time.time()
-    types, split, samples, triples = make_layout(cfg, g, tpl, out)
+    key = layout_key(cfg, tpl)
+    layout = load_layout(out / LAYOUT_FILE, key, len(tpl.faces))
+    drawn = layout is None
+    if layout is None:
+        layout = make_layout(cfg, g, tpl, out)
+        save_layout(out / LAYOUT_FILE, key, layout, len(tpl.faces))
+    types, split, samples, triples = layout
     save_masks(out, samples, tpl, g)
     timings["masks_s"] = time.time() - t
     print(f"pair types: {len(types)} (scenario 1: {sum(t.scenario == 1 for t in types)}); "
           f"train {len(split['train'])} (scenario 2: {sum(types[i].scenario == 2 for i in split['train'])}), "
           f"test_a {len(split['test_a'])}, test_b {len(split['test_b'])}; "
-          f"{timings['masks_s']:.0f} s")
+          f"{timings['masks_s']:.0f} s" + ("" if drawn else f" (the layout from {out / LAYOUT_FILE})"))
 
     # Every mesh whose spectrum is needed, by key; spectra computed in batches.
     t = time.time()
