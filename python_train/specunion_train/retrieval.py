@@ -11,7 +11,8 @@ Top-1/5/10 identity accuracy, always leaving the query's own body out of the ran
 - (b) ShapeDNA on one partial shape (part A of each pair);
 - (c) ours: the union spectrum of A and B predicted by the embedded model (`specunion union --pairs`,
   one batch), then searched with `specunion retrieve` (what `specunion retrieve A B` does per query,
-  without paying the model's load 4,400 times);
+  without paying the model's load 4,400 times); with `--union-methods model,hybrid` also the union by
+  `union --method hybrid` (row `c_hybrid`; `c_ours` is always the model's);
 
 each under every signature that applies (area: λ·A/i; raw: λ/i; log: scale-robust), so the default can
 be chosen by these numbers. Writes `results_retrieval.json` and a section file `RESULTS_retrieval.md`.
@@ -75,6 +76,8 @@ def main() -> None:
     ap.add_argument("--pairs-per-body", type=int, default=10)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default=".")
+    ap.add_argument("--union-methods", default="model",
+                    help="comma list of `union --method` values for (c): model (row c_ours), template, hybrid")
     ap.add_argument("--spectra-only", action="store_true", help="fill the spectrum cache and stop")
     ap.add_argument("--keep", default=None, help="move the work folder (the parts' and unions' spectra "
                     "as JSON, the database, the query lists) here instead of removing it")
@@ -135,19 +138,25 @@ def main() -> None:
     part = lambda name: work / "parts" / f"{name}.json"  # noqa: E731
     pair_names = [f"{body_name(i, p)}_q{q}" for i, p in chosen for q in range(args.pairs_per_body)]
     (work / "pairs.csv").write_text("".join(f"{part(n + 'a')},{part(n + 'b')}\n" for n in pair_names))
-    t = time.time()
-    subprocess.run([str(binary), "union", "--pairs", str(work / "pairs.csv"), "-o", str(work / "unions.jsonl"),
-                    "--quiet", "-j", str(args.jobs)], check=True)
-    by_inputs = {}
-    for line in (work / "unions.jsonl").read_text().splitlines():
-        rec = json.loads(line)
-        by_inputs[(rec["inputs"][0]["path"], rec["inputs"][1]["path"])] = rec
-    for n in pair_names:
-        rec = by_inputs[(str(part(n + "a")), str(part(n + "b")))]
-        (work / "parts" / f"{n}_union.json").write_text(json.dumps({"path": f"{n}_union", **recipe,
-                                                                     "eigenvalues": rec["eigenvalues"]}))
-    union_s = time.time() - t
-    print(f"unions: {len(pair_names)} pairs in {union_s:.1f} s", flush=True)
+    methods = [m for m in args.union_methods.split(",") if m]
+    if "model" not in methods:
+        methods.insert(0, "model")
+    union_s = {}
+    for method in methods:
+        t = time.time()
+        subprocess.run([str(binary), "union", "--pairs", str(work / "pairs.csv"), "-o", str(work / "unions.jsonl"),
+                        "--method", method, "--force", "--quiet", "-j", str(args.jobs)], check=True)
+        by_inputs = {}
+        for line in (work / "unions.jsonl").read_text().splitlines():
+            rec = json.loads(line)
+            by_inputs[(rec["inputs"][0]["path"], rec["inputs"][1]["path"])] = rec
+        suffix = "union" if method == "model" else f"union_{method}"
+        for n in pair_names:
+            rec = by_inputs[(str(part(n + "a")), str(part(n + "b")))]
+            (work / "parts" / f"{n}_{suffix}.json").write_text(json.dumps({"path": f"{n}_{suffix}", **recipe,
+                                                                          "eigenvalues": rec["eigenvalues"]}))
+        union_s[method] = time.time() - t
+        print(f"unions ({method}): {len(pair_names)} pairs in {union_s[method]:.1f} s", flush=True)
 
     # The three methods under each signature; the query's own body is left out of its ranking.
     queries = {
@@ -156,9 +165,11 @@ def main() -> None:
                        for q in range(args.pairs_per_body)],
         "c_ours": [([part(f"{body_name(i, p)}_q{q}_union")], (i, p)) for i, p in chosen
                    for q in range(args.pairs_per_body)],
+        **{f"c_{m}": [([part(f"{body_name(i, p)}_q{q}_union_{m}")], (i, p)) for i, p in chosen
+                      for q in range(args.pairs_per_body)] for m in methods if m != "model"},
     }
     signatures = {"a_complete": ["area", "raw", "log"], "b_one_part": ["area", "raw", "log"],
-                  "c_ours": ["raw", "log"]}
+                  **{name: ["raw", "log"] for name in queries if name.startswith("c_")}}
     rows: dict[str, dict] = {}
     for method, qs in queries.items():
         for sig in signatures[method]:
@@ -179,7 +190,8 @@ def main() -> None:
     (out / "results_retrieval.json").write_text(json.dumps(res, indent=2))
     lines = ["## Retrieval from partial views (the paper's Table 4 protocol)", "",
              f"Regenerate with `python -m specunion_train.retrieval --data {args.data} --seed {args.seed} "
-             f"--identities {args.identities} --poses {args.poses} --pairs-per-body {args.pairs_per_body}`. "
+             f"--identities {args.identities} --poses {args.poses} --pairs-per-body {args.pairs_per_body}"
+             + (f" --union-methods {args.union_methods}" if args.union_methods != "model" else "") + "`. "
              f"{len(chosen)} complete bodies ({args.identities} identities × {args.poses} poses) indexed by "
              f"`specunion index add`; the queries of each row by one `specunion retrieve --queries`, each query's own body left out. "
              "Paper (SMPL bodies): ours 86.14 / 97.75 / 99.20 %, ShapeDNA on complete shapes "
