@@ -347,6 +347,65 @@ fn the_template_and_hybrid_methods_report_what_gave_the_union() {
 }
 
 /// A binary PLY of double x, y, z vertices with every coordinate multiplied by `s`.
+/// Two parts of a whole body (the first closed row of the template route's test vectors, as
+/// spectrum JSON): the model's union is closed, so `hybrid` blends it with the whole template.
+#[test]
+fn hybrid_blends_a_closed_union_with_the_whole_template() {
+    let vectors: Value = serde_json::from_str(
+        &std::fs::read_to_string(repo().join("crates/localize/models/template_union_vectors.json"))
+            .unwrap(),
+    )
+    .unwrap();
+    let row = &vectors["closed"][0];
+    let dir = scratch("hybrid_closed");
+    let part = |name: &str| {
+        let path = dir.join(format!("{name}.json"));
+        let record = serde_json::json!({
+            "path": name, "k": 20, "bc": "dirichlet", "mass": "lumped", "eigenvalues": row[name],
+        });
+        std::fs::write(&path, record.to_string()).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let (a, b) = (part("a"), part("b"));
+    let run = |method: &str| {
+        json(&specunion(&[
+            "union", "--method", method, "--format", "json", &a, &b,
+        ]))
+    };
+    let (model, hybrid) = (run("model"), run("hybrid"));
+    let m = eigenvalues(&model);
+    assert!(m[0] < 0.1 * m[1], "the model's union is closed: {m:?}");
+    assert_eq!(hybrid["method"], "hybrid");
+    let (h, whole) = (eigenvalues(&hybrid), numbers(&row["whole"]));
+    for i in 1..20 {
+        let want = (m[i] * whole[i]).sqrt();
+        assert!(
+            (h[i] / want - 1.0).abs() < 1e-4,
+            "λ{}: {} vs {want}",
+            i + 1,
+            h[i]
+        );
+    }
+    // Python's blend came from onnxruntime's model union; the embedded engine agrees closely.
+    for (got, want) in h.iter().zip(numbers(&row["hybrid"])).skip(1) {
+        assert!((got / want - 1.0).abs() < 1e-3, "{got} vs {want}");
+    }
+    // A pairs list gives the same line.
+    let csv = dir.join("pairs.csv");
+    std::fs::write(&csv, format!("{a},{b}\n")).unwrap();
+    let out = specunion(&[
+        "union",
+        "--method",
+        "hybrid",
+        "--pairs",
+        csv.to_str().unwrap(),
+    ]);
+    ok(&out);
+    let line: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap();
+    assert_eq!(line["method"], "hybrid");
+    assert_eq!(eigenvalues(&line), h);
+}
+
 fn scaled_ply(src: &str, s: f64, dst: &Path) {
     let bytes = std::fs::read(src).unwrap();
     let end = b"end_header\n";

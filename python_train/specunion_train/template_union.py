@@ -14,10 +14,15 @@ only the two spectra go in.
 Methods per row (truth: the spectrum of A ∪ B on the posed body):
 - `model`: the shipped union model (`crates/union/models/union.onnx`, run by onnxruntime);
 - `template`: the route above;
-- `hybrid`: `model` where its union is closed (λ1 < 0.1 λ2: the whole body, which a template region
+- `hybrid`: where the model's union is closed (λ1 < 0.1 λ2: the whole body, which a template region
   can only match when it is complete to the last face: one uncovered face opens a Dirichlet boundary
-  and shifts every eigenvalue by one index), `template` elsewhere. This rule was chosen after looking
-  at every fourth row of the test splits (not on training rows): its numbers here are optimistic;
+  and shifts every eigenvalue by one index), the geometric mean, eigenvalue by eigenvalue, of the
+  model's union and the whole template's spectrum scaled by s (two estimates of the whole body whose
+  errors are partly independent); `template` elsewhere. The closed/open rule was chosen after looking
+  at every fourth row of the test splits (rows 0, 4, 8, ...; not on training rows), so the report
+  gives every method again on the other three quarters (`held out`: rows the rule was not chosen on);
+  the equal-weight mean on closed unions was the one blend tried, after the closed TEST A rows had
+  shown model 5.6 % and whole template × s 5.7–5.8 %, on all rows (2026-12-19);
 - `oracle`: the true masks of A, B and A ∪ B on the template, the scale from the true part masks: the
   floor of the template route (identity shape beyond size and pose are what it cannot see).
 
@@ -44,6 +49,12 @@ from .spectra import REPO_ROOT, SpectrumCache, submesh
 SPLITS = ["test_a/known", "test_a/unknown", "test_b/known", "test_b/unknown"]
 METHODS = ["model", "template", "hybrid", "oracle"]
 CLOSED = 0.1  # λ1 / λ2 below this: the predicted union is closed
+VIEWED_EVERY = 4  # rows 0, 4, 8, ... of each test split were looked at when the hybrid rule was chosen
+
+
+def held_out(n: int) -> np.ndarray:
+    """Rows of a split that were not looked at when the hybrid rule was chosen."""
+    return np.arange(n) % VIEWED_EVERY != 0
 
 
 def onnx_union(path: Path):
@@ -70,9 +81,11 @@ def closed(lam: np.ndarray) -> np.ndarray:
     return lam[:, 0] < CLOSED * lam[:, 1]
 
 
-def hybrid(model: np.ndarray, template: np.ndarray) -> np.ndarray:
-    """Per row, the model's union where it is closed, else the template's."""
-    return np.where(closed(model)[:, None], model, template)
+def hybrid(model: np.ndarray, template: np.ndarray, whole: np.ndarray) -> np.ndarray:
+    """Per row, where the model's union is closed the geometric mean of it and `whole` (the whole
+    template's spectrum times the row's size factor), else the template's union."""
+    blend = np.sqrt(np.maximum(model, 0.0) * np.maximum(whole, 0.0))
+    return np.where(closed(model)[:, None], blend, template)
 
 
 def evaluate(data: str, split: str, t: L.Template, loc, union, cache: SpectrumCache, remeshed: bool,
@@ -103,10 +116,11 @@ def evaluate(data: str, split: str, t: L.Template, loc, union, cache: SpectrumCa
     fa, fb, fu = faces_of(pa), faces_of(pb), faces_of(pu)
     scale = np.exp(0.5 * (log_scale(lam_a, on_template(fa)) + log_scale(lam_b, on_template(fb))))
     template = scale[:, None] * on_template(fu)
+    whole = scale[:, None] * on_template(np.ones((1, len(t.faces)), dtype=bool))
     true_scale = np.exp(0.5 * (log_scale(lam_a, on_template(ma)) + log_scale(lam_b, on_template(mb))))
     oracle = true_scale[:, None] * on_template(ma | mb)
-    return {"a": lam_a, "b": lam_b, "scale": scale, "truth": lam_u, "model": model, "template": template, "hybrid": hybrid(model, template), "oracle": oracle,
-            "closed": closed(model)}
+    return {"a": lam_a, "b": lam_b, "scale": scale, "truth": lam_u, "model": model, "template": template,
+            "hybrid": hybrid(model, template, whole), "whole": whole, "oracle": oracle, "closed": closed(model)}
 
 
 def main() -> None:
@@ -118,7 +132,8 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default=".", help="folder for RESULTS_template.md and results_template.json")
     ap.add_argument("--vectors", metavar="JSON", help="also write the first rows of test_b/known (inputs, the "
-                    "template route's output and scale) as test vectors for crates/localize")
+                    "template route's output and scale) and of test_a/known's closed unions (hybrid's blend) "
+                    "as test vectors for crates/localize")
     args = ap.parse_args()
     t0 = time.time()
     t = L.Template.load(args.data)
@@ -127,19 +142,29 @@ def main() -> None:
     cache = SpectrumCache(Path(args.data) / "cache", jobs=args.jobs)
     splits = SPLITS + ([f"{s}_remeshed" for s in SPLITS] if args.remeshed else [])
     rows: dict[str, dict] = {}
+    vectors: dict = {"source": "python -m specunion_train.template_union --vectors: `rows`, the first rows of "
+                     "test_b/known (the template route); `closed`, the first rows of test_a/known whose model "
+                     "union is closed (hybrid's blend with the whole template; `model` from onnxruntime)"}
     for split in splits:
         r = evaluate(args.data, split, t, loc, union, cache, split.endswith("_remeshed"))
         rows[split] = {m: metrics(r[m], r["truth"]) for m in METHODS}
         rows[split]["n"] = int(len(r["truth"]))
+        rest = held_out(len(r["truth"]))
+        rows[split]["held_out"] = {m: metrics(r[m][rest], r["truth"][rest]) for m in METHODS}
+        rows[split]["held_out"]["n"] = int(rest.sum())
         rows[split]["closed_predicted"] = float(r["closed"].mean())
         rows[split]["closed_true"] = float((r["truth"][:, 0] < 1e-6).mean())
         print(split, {m: f"{rows[split][m]['rel']:.2%}" for m in METHODS}, f"{time.time() - t0:.0f} s", flush=True)
-        if args.vectors and split == "test_b/known":
-            n = 8
-            vectors = {"source": "python -m specunion_train.template_union --vectors (first rows of test_b/known)",
-                       "rows": [{"a": r["a"][i].tolist(), "b": r["b"][i].tolist(), "template": r["template"][i].tolist(),
-                                 "scale": float(r["scale"][i])} for i in range(n)]}
-            Path(args.vectors).write_text(json.dumps(vectors, indent=1) + "\n")
+        n = 8
+        if split == "test_b/known":
+            vectors["rows"] = [{"a": r["a"][i].tolist(), "b": r["b"][i].tolist(), "template": r["template"][i].tolist(),
+                                "scale": float(r["scale"][i])} for i in range(n)]
+        if split == "test_a/known":
+            vectors["closed"] = [{"a": r["a"][i].tolist(), "b": r["b"][i].tolist(), "model": r["model"][i].tolist(),
+                                  "whole": r["whole"][i].tolist(), "hybrid": r["hybrid"][i].tolist(),
+                                  "scale": float(r["scale"][i])} for i in np.flatnonzero(r["closed"])[:n]]
+    if args.vectors:
+        Path(args.vectors).write_text(json.dumps(vectors, indent=1) + "\n")
     out = Path(args.out)
     command = "python -m specunion_train.template_union --data " + args.data + (" --remeshed" if args.remeshed else "")
     (out / "results_template.json").write_text(json.dumps({"command": command, "rows": rows}, indent=2))
@@ -154,8 +179,17 @@ def main() -> None:
     for split, v in rows.items():
         lines.append(f"| {split} | {v['n']} | " + " | ".join(f"{v[m]['rel']:.2%}" for m in METHODS)
                      + f" | {v['closed_predicted']:.2f} / {v['closed_true']:.2f} |")
-    lines += ["", "`hybrid`'s rule was chosen after looking at every fourth test row: an optimistic number, "
-              "not a held-out one. Nothing here is shipped."]
+    lines += ["", f"`hybrid`'s closed/open rule was chosen after looking at every {VIEWED_EVERY}th test row "
+              f"(rows 0, {VIEWED_EVERY}, {2 * VIEWED_EVERY}, ...), so the rows above are optimistic for it. The "
+              "same methods on the other rows only, which that choice did not look at (the equal-weight blend "
+              "on closed unions, the one blend tried, was added after the model and the whole template alone had "
+              "been measured on the closed rows of all of TEST A, so for it no test row is held out):", "",
+              "| row (held out) | n | model | template | hybrid | oracle |", "|---|---:|---:|---:|---:|---:|"]
+    for split, v in rows.items():
+        h = v["held_out"]
+        lines.append(f"| {split} | {h['n']} | " + " | ".join(f"{h[m]['rel']:.2%}" for m in METHODS) + " |")
+    lines += ["", "Shipped as `specunion union --method template|hybrid` (and `chain --method ...`); the "
+              "default stays `model`."]
     (out / "RESULTS_template.md").write_text("\n".join(lines) + "\n")
 
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from specunion_train.template_union import hybrid, log_scale
+from specunion_train.template_union import VIEWED_EVERY, held_out, hybrid, log_scale
 
 
 def test_log_scale_recovers_a_uniform_scale_and_skips_zero_eigenvalues():
@@ -16,11 +16,19 @@ def test_log_scale_recovers_a_uniform_scale_and_skips_zero_eigenvalues():
     assert np.isclose(log_scale(lam, ref)[0], np.log(0.5) + np.log(1.1) / 20)
 
 
-def test_hybrid_keeps_the_model_only_where_its_union_is_closed():
+def test_hybrid_blends_the_model_with_the_whole_template_where_its_union_is_closed():
     model = np.array([[0.0, 2.0, 3.0], [1.0, 2.0, 3.0], [0.15, 2.0, 3.0], [0.3, 2.0, 3.0]])
     template = np.full((4, 3), 9.0)
-    out = hybrid(model, template)
-    assert np.array_equal(out[0], model[0])  # λ1 = 0: the whole body
+    whole = np.array([[0.0, 8.0, 12.0]] * 4)
+    out = hybrid(model, template, whole)
+    assert np.allclose(out[0], [0.0, 4.0, 6.0])  # λ1 = 0: the whole body, √(model · whole)
     assert np.array_equal(out[1], template[1])  # open
-    assert np.array_equal(out[2], model[2])  # λ1 / λ2 = 0.075: closed up to the model's error
+    assert np.allclose(out[2], np.sqrt(model[2] * whole[2]))  # λ1 / λ2 = 0.075: closed up to the model's error
     assert np.array_equal(out[3], template[3])  # 0.15: open
+
+
+def test_held_out_rows_are_exactly_those_the_hybrid_rule_was_not_chosen_on():
+    rows = held_out(10)
+    assert not rows[0] and not rows[VIEWED_EVERY] and not rows[2 * VIEWED_EVERY]  # looked at
+    assert rows.sum() == 10 - len(range(0, 10, VIEWED_EVERY))
+    assert np.array_equal(np.flatnonzero(~rows), np.arange(0, 10, VIEWED_EVERY))

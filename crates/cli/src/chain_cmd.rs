@@ -27,7 +27,7 @@ pub struct ChainArgs {
     model: parts::ModelArgs,
     /// How the union is predicted, as `union --method`: `model` folds the parts with the union
     /// model; `template` takes the union of all the parts' regions on the template at once (no
-    /// folding); `hybrid` keeps the model's fold where it is closed.
+    /// folding); `hybrid` blends the model's fold with the whole template where the fold is closed.
     #[arg(long, value_enum, default_value_t = Method::Model)]
     method: Method,
     /// Output format.
@@ -48,7 +48,8 @@ struct Step<'a> {
 struct Record<'a> {
     eigenvalues: &'a [f64],
     k: usize,
-    /// What gave the eigenvalues (`model` or `template`); `steps` are always the model's folds.
+    /// What gave the eigenvalues (`model`, `template` or `hybrid`, as in `union`); `steps` are
+    /// always the model's folds.
     method: Method,
     order: union::Order,
     /// The parts' paths in folding order.

@@ -30,9 +30,9 @@ pub struct UnionArgs {
     /// How the union is predicted: `model` (the union model, the paper's method), `template`
     /// (localize each part on the embedded template body, cut the union of their regions out of it,
     /// scale that region's spectrum to the parts' size: better on unions unlike the training set's,
-    /// wrong on whole-body unions), or `hybrid` (the model where its union is closed, i.e. the whole
-    /// body, the template elsewhere). Errors on the union report's test rows:
-    /// python_train/RESULTS_template.md.
+    /// wrong on whole-body unions), or `hybrid` (where the model's union is closed, i.e. the whole
+    /// body, the geometric mean of it and the whole template scaled to the parts' size; the template
+    /// elsewhere). Errors on the union report's test rows: python_train/RESULTS_template.md.
     #[arg(long, value_enum, default_value_t = Method::Model)]
     method: Method,
     /// Output format (--pairs always writes JSONL).
@@ -58,34 +58,46 @@ impl Method {
             Method::Hybrid => "hybrid",
         }
     }
-
-    /// Whether the union model's answer `model_union` stands (`hybrid`: where it is closed).
-    fn keeps_model(self, model_union: &[f64]) -> bool {
-        match self {
-            Method::Model => true,
-            Method::Hybrid => localize::through_template::prefer_model(model_union),
-            Method::Template => false,
-        }
-    }
 }
 
 /// The union's eigenvalues by `method`, given the model's union `model_union` of `parts`, and the
-/// method that gave them (`hybrid` resolves to one of the other two).
+/// method that gave them (`hybrid` gives `template` where the model's union is open).
 pub fn predict(
     method: Method,
     template: Option<&localize::LocalizationModel>,
     parts: &[&union::Spectrum],
     model_union: Vec<f64>,
 ) -> Result<(Vec<f64>, Method)> {
-    if method.keeps_model(&model_union) {
+    if method == Method::Model {
         return Ok((model_union, Method::Model));
     }
     let template = template.expect("loaded for template and hybrid");
-    let eigenvalues: Vec<&[f64]> = parts.iter().map(|p| p.eigenvalues.as_slice()).collect();
-    let labels: Vec<String> = parts.iter().map(|p| p.label()).collect();
-    let labels: Vec<&str> = labels.iter().map(String::as_str).collect();
-    let t = localize::union_through_template(template, &eigenvalues, &labels)?;
-    Ok((t.eigenvalues, Method::Template))
+    let placed = parts
+        .iter()
+        .map(|p| localize::place_part(template, &p.eigenvalues, &p.label()))
+        .collect::<Result<Vec<_>, _>>()?;
+    let placed: Vec<&localize::PlacedPart> = placed.iter().collect();
+    Ok(through_template(method, template, &placed, model_union)?)
+}
+
+/// `template` or `hybrid` from the parts placed on the template: the union of their regions, or
+/// (`hybrid`, where the model's union is closed) the blend of the model's union with the whole
+/// template.
+fn through_template(
+    method: Method,
+    template: &localize::LocalizationModel,
+    placed: &[&localize::PlacedPart],
+    model_union: Vec<f64>,
+) -> Result<(Vec<f64>, Method), localize::LocalizeError> {
+    if method == Method::Hybrid && localize::through_template::prefer_model(&model_union) {
+        let whole = localize::whole_of_placed(template, placed)?;
+        return Ok((
+            localize::blend_closed(&model_union, &whole.eigenvalues),
+            Method::Hybrid,
+        ));
+    }
+    let union = localize::union_of_placed(template, placed)?;
+    Ok((union.eigenvalues, Method::Template))
 }
 
 /// The embedded localization model when `method` needs it, checked against the union model's
@@ -125,7 +137,8 @@ pub enum Format {
 struct Record<'a> {
     eigenvalues: &'a [f64],
     k: usize,
-    /// What gave the eigenvalues (`model` or `template`).
+    /// What gave the eigenvalues (`model`, `template`, or `hybrid`: its blend of the model with the
+    /// whole template, for a union the model predicts closed).
     method: Method,
     inputs: [&'a InputRecord; 2],
     model: &'a union::ModelInfo,
@@ -281,42 +294,37 @@ fn run_pairs(
     }
     bar.finish_and_clear();
     let template = template_model(args.method, model)?;
-    // The template route where the method asks for it, each part it needs placed once; a failure
-    // fails its pairs only.
-    let by_template: Vec<bool> = unions.iter().map(|u| !args.method.keeps_model(u)).collect();
-    let mut needed: Vec<&PathBuf> = good
-        .iter()
-        .zip(&by_template)
-        .filter(|(_, &t)| t)
-        .flat_map(|(&i, _)| [&pairs[i].0, &pairs[i].1])
-        .collect();
-    needed.sort();
-    needed.dedup();
+    // The template route where the method asks for it, each part placed once; a failure fails its
+    // pairs only.
     let placed: HashMap<&PathBuf, Result<localize::PlacedPart, String>> = match &template {
-        Some(t) => needed
-            .par_iter()
-            .map(|&p| {
-                let s = spectrum_of(p);
-                let placed = localize::place_part(t, &s.eigenvalues, &s.label());
-                (p, placed.map_err(|e| e.to_string()))
-            })
-            .collect(),
+        Some(t) => {
+            let mut needed: Vec<&PathBuf> = good
+                .iter()
+                .flat_map(|&i| [&pairs[i].0, &pairs[i].1])
+                .collect();
+            needed.sort();
+            needed.dedup();
+            needed
+                .par_iter()
+                .map(|&p| {
+                    let s = spectrum_of(p);
+                    let placed = localize::place_part(t, &s.eigenvalues, &s.label());
+                    (p, placed.map_err(|e| e.to_string()))
+                })
+                .collect()
+        }
         None => HashMap::new(),
     };
     let predicted: Vec<Result<(Vec<f64>, Method), String>> = good
         .par_iter()
         .zip(unions)
-        .zip(&by_template)
-        .map(|((&i, u), &t)| {
-            if !t {
+        .map(|(&i, u)| {
+            let Some(template) = &template else {
                 return Ok((u, Method::Model));
-            }
+            };
             let a = placed[&pairs[i].0].as_ref().map_err(Clone::clone)?;
             let b = placed[&pairs[i].1].as_ref().map_err(Clone::clone)?;
-            let template = template.as_ref().expect("loaded for template and hybrid");
-            localize::union_of_placed(template, &[a, b])
-                .map(|t| (t.eigenvalues, Method::Template))
-                .map_err(|e| e.to_string())
+            through_template(args.method, template, &[a, b], u).map_err(|e| e.to_string())
         })
         .collect();
 

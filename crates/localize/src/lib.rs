@@ -35,5 +35,6 @@ pub use error::LocalizeError;
 pub use model::{Localization, LocalizationModel, ModelInfo, EMBEDDED_MODEL};
 pub use template::Template;
 pub use through_template::{
-    place_part, union_of_placed, union_through_template, PlacedPart, TemplateUnion,
+    blend_closed, place_part, union_of_placed, union_through_template, whole_of_placed, PlacedPart,
+    TemplateUnion,
 };

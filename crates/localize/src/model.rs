@@ -89,6 +89,9 @@ pub struct LocalizationModel {
     layer_norm_eps: f32,
     scale_feature: bool,
     template: Template,
+    /// The whole template's spectrum (the model's recipe), computed on first use
+    /// ([`crate::through_template`]).
+    pub(crate) whole_spectrum: std::sync::OnceLock<Vec<f64>>,
 }
 
 /// One localization: a probability per template vertex.
@@ -266,6 +269,7 @@ impl LocalizationModel {
             layer_norm_eps,
             scale_feature,
             template,
+            whole_spectrum: std::sync::OnceLock::new(),
         })
     }
 

@@ -10,8 +10,11 @@
 //! test rows (`python_train/RESULTS_template.md`, the same route in Python): unseen unions (TEST B)
 //! 12.0–12.2 % mean relative error against the union model's 19.7–20.3 %; on TEST A, three quarters
 //! of whose unions are the whole body, 41–44 % against 6.4–7.5 %: a closed surface is matched only
-//! by a region complete to the last face, so [`prefer_model`] keeps the union model's answer where
-//! that answer is closed.
+//! by a region complete to the last face. So `hybrid` ([`prefer_model`]) keeps the union model where
+//! its answer is closed (the whole body) and there takes the geometric mean, eigenvalue by
+//! eigenvalue, of that answer and the whole template's spectrum scaled by s ([`whole_of_placed`],
+//! [`blend_closed`]): two estimates of the whole body whose errors are partly independent (closed
+//! TEST A rows: 5.6–5.8 % alone, 4.6 % together).
 
 use spectrum::{compute_spectrum, EigenOptions, Mesh};
 
@@ -32,8 +35,8 @@ pub struct TemplateUnion {
 }
 
 /// The hybrid rule: keep the union model's spectrum where it is that of a closed surface by
-/// [`CLOSED_RATIO`] (the whole body, which the template route cannot match), else take the
-/// template's.
+/// [`CLOSED_RATIO`] (the whole body, which the template route cannot match; blended with the whole
+/// template by [`blend_closed`]), else take the template's.
 pub fn prefer_model(model_union: &[f64]) -> bool {
     model_union.len() >= 2 && model_union[0] < CLOSED_RATIO * model_union[1]
 }
@@ -68,13 +71,50 @@ pub fn union_of_placed(
 ) -> Result<TemplateUnion, LocalizeError> {
     let masks: Vec<Vec<f32>> = parts.iter().map(|p| p.probabilities.clone()).collect();
     let union_mask = crate::combine::parts(model.template(), &masks);
-    let scale = (parts.iter().map(|p| p.log_scale).sum::<f64>() / parts.len() as f64).exp();
+    let scale = size_factor(parts);
     let region = region_spectrum(model, &union_mask, "the union")?;
     Ok(TemplateUnion {
         eigenvalues: region.iter().map(|l| scale * l).collect(),
         scale,
         covered_area_fraction: model.template().covered_fraction(&union_mask),
     })
+}
+
+/// The whole template at the placed parts' size: `s · λ_T(template)` (the template's spectrum
+/// computed once per model).
+pub fn whole_of_placed(
+    model: &LocalizationModel,
+    parts: &[&PlacedPart],
+) -> Result<TemplateUnion, LocalizeError> {
+    let whole = match model.whole_spectrum.get() {
+        Some(w) => w,
+        None => {
+            let all = vec![1.0f32; model.template().vertices.len()];
+            let w = region_spectrum(model, &all, "the whole template")?;
+            model.whole_spectrum.get_or_init(|| w)
+        }
+    };
+    let scale = size_factor(parts);
+    Ok(TemplateUnion {
+        eigenvalues: whole.iter().map(|l| scale * l).collect(),
+        scale,
+        covered_area_fraction: 1.0,
+    })
+}
+
+/// Hybrid's answer for a union the model predicts closed: `√(λ_model,i · λ_whole,i)` for each i
+/// (negative values, a model's error around λ1 = 0, count as 0).
+pub fn blend_closed(model_union: &[f64], whole: &[f64]) -> Vec<f64> {
+    model_union
+        .iter()
+        .zip(whole)
+        .map(|(m, w)| (m.max(0.0) * w.max(0.0)).sqrt())
+        .collect()
+}
+
+/// `s`: the geometric mean of the parts' size factors.
+fn size_factor(parts: &[&PlacedPart]) -> f64 {
+    (parts.iter().map(|p| p.log_scale).sum::<f64>() / parts.len() as f64).exp()
 }
 
 /// The union of `parts` (spectra with the model's recipe; `labels` name them in errors).
@@ -150,6 +190,12 @@ mod tests {
         let lam: Vec<f64> = reference.iter().map(|l| 0.25 * l).collect();
         assert!((mean_log_ratio(&lam, &reference) - 0.25f64.ln()).abs() < 1e-14);
         assert_eq!(mean_log_ratio(&[0.0], &[0.0]), 0.0);
+    }
+
+    #[test]
+    fn the_blend_is_the_geometric_mean_and_clamps_a_negative_model_value() {
+        let got = blend_closed(&[-1e-3, 2.0, 3.0], &[0.0, 8.0, 12.0]);
+        assert_eq!(got, vec![0.0, 4.0, 6.0]);
     }
 
     #[test]

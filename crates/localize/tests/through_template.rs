@@ -49,3 +49,37 @@ fn an_empty_part_list_entry_is_an_error_not_a_panic() {
     let err = union_through_template(&model, &[&good, &short], &["A", "B"]).unwrap_err();
     assert!(err.to_string().contains("B"), "{err}");
 }
+
+#[test]
+fn the_hybrid_blend_matches_python_on_closed_unions() {
+    let model = LocalizationModel::embedded().unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(include_str!("../models/template_union_vectors.json")).unwrap();
+    let rows = v["closed"].as_array().unwrap();
+    assert!(rows.len() >= 8);
+    let mut worst = 0f64;
+    for (r, row) in rows.iter().enumerate() {
+        let (a, b) = (numbers(&row["a"]), numbers(&row["b"]));
+        let placed = [
+            localize::place_part(&model, &a, "A").unwrap(),
+            localize::place_part(&model, &b, "B").unwrap(),
+        ];
+        let whole = localize::whole_of_placed(&model, &[&placed[0], &placed[1]]).unwrap();
+        let scale = row["scale"].as_f64().unwrap();
+        assert!((whole.scale / scale - 1.0).abs() < 1e-4, "row {r}");
+        // The model's union as Python had it (onnxruntime), blended here.
+        let blend = localize::blend_closed(&numbers(&row["model"]), &whole.eigenvalues);
+        // λ1 of a closed surface is 0 up to rounding: compare from λ2.
+        for (got, want) in whole.eigenvalues.iter().zip(numbers(&row["whole"])).skip(1) {
+            worst = worst.max((got / want - 1.0).abs());
+        }
+        for (got, want) in blend.iter().zip(numbers(&row["hybrid"])).skip(1) {
+            worst = worst.max((got / want - 1.0).abs());
+        }
+        assert!(blend[0].abs() < 1e-3 * blend[1], "row {r}: λ1 {}", blend[0]);
+    }
+    assert!(
+        worst < 1e-4,
+        "largest relative difference from Python {worst}"
+    );
+}
