@@ -26,11 +26,23 @@ const NAMES: [&str; 5] = [
     "restart",
 ];
 
-/// Seconds per phase.
-#[derive(Default)]
+/// Seconds per phase, and since the solver began (the rest of the total: setup, allocation).
 pub(crate) struct PhaseTimes {
     #[cfg(feature = "phase-times")]
     seconds: [f64; 5],
+    #[cfg(feature = "phase-times")]
+    began: std::time::Instant,
+}
+
+impl Default for PhaseTimes {
+    fn default() -> Self {
+        Self {
+            #[cfg(feature = "phase-times")]
+            seconds: [0.0; 5],
+            #[cfg(feature = "phase-times")]
+            began: std::time::Instant::now(),
+        }
+    }
 }
 
 /// A started phase ([`PhaseTimes::start`]).
@@ -66,8 +78,10 @@ impl PhaseTimes {
                 .zip(self.seconds)
                 .map(|(name, s)| format!("{name} {s:.4}"))
                 .collect();
+            let total = self.began.elapsed().as_secs_f64();
+            let rest = total - self.seconds.iter().sum::<f64>();
             eprintln!(
-                "phase times (s), n = {n}, {solves} solves: {}",
+                "phase times (s), n = {n}, {solves} solves: {}, other {rest:.4} (total {total:.4})",
                 phases.join(", ")
             );
         }
