@@ -203,6 +203,47 @@ mod tests {
         }
     }
 
+    /// `M x` for either mass.
+    fn times_mass(mass: &Mass, x: faer::MatRef<'_, f64>) -> Mat<f64> {
+        match mass {
+            Mass::Lumped(d) => Mat::from_fn(x.nrows(), x.ncols(), |i, j| d[i] * x[(i, j)]),
+            Mass::Consistent(m) => m.as_ref() * x,
+        }
+    }
+
+    /// The Krylov solver's eigenvectors are M-orthonormal and solve `S φ = λ M φ`, with either
+    /// mass, on a hemisphere large enough for thick restarts: the basis stays orthogonal where the
+    /// orthogonalization skips its update pass ([`lanczos`]'s `ORTHOGONAL_ENOUGH`, 1e-11; measured
+    /// |ΦᵀMΦ − I| 3.4e-12 lumped, 2.2e-14 when every pass updates). The residual bound is loose:
+    /// the 1e-8 tolerance is on the shift-inverted residual, which leaves up to 9.4e-7 here.
+    #[test]
+    fn eigenvectors_are_mass_orthonormal_with_small_residuals() {
+        let mesh = shapes::hemisphere(60);
+        for kind in [MassKind::Lumped, MassKind::Consistent] {
+            let laplacian = Laplacian::assemble(&mesh, kind, BoundaryCondition::Dirichlet);
+            let (s, m) = (&laplacian.stiffness, &laplacian.mass);
+            let pairs =
+                smallest_eigenpairs(s, m, 20, true, mesh.area(), &Default::default()).unwrap();
+            assert_eq!(pairs.stats.method, "block-krylov-schur");
+            assert!(pairs.stats.restarts > 0, "{:?}", pairs.stats);
+            let phi = pairs.vectors.unwrap();
+            let m_phi = times_mass(m, phi.as_ref());
+            let gram = phi.transpose() * &m_phi;
+            let identity = Mat::<f64>::identity(20, 20);
+            let loss = (&gram - &identity).norm_max();
+            assert!(loss <= 1e-10, "{kind:?}: |ΦᵀMΦ − I| = {loss:e}");
+            let s_phi = s.as_ref() * phi.as_ref();
+            for (j, &lambda) in pairs.values.iter().enumerate() {
+                let residual = (s_phi.col(j) - lambda * m_phi.col(j)).norm_l2();
+                let scale = lambda * m_phi.col(j).norm_l2();
+                assert!(
+                    residual <= 1e-5 * scale,
+                    "{kind:?}: residual {j} {residual:e} of {scale:e}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn the_threshold_sits_below_the_top_cluster() {
         let (threshold, below) = below_top_cluster(&[0.0, 2.0, 2.0, 2.0, 6.0, 6.0 + 1e-9]);

@@ -157,12 +157,23 @@ fn gram_schmidt_pass(
     c
 }
 
+/// A full Gram–Schmidt pass whose coefficients are all at most this fraction of their column's
+/// M-norm subtracts nothing: `y` is already orthogonal to the basis to that level. After the
+/// local pass of a Lanczos step they are round-off, 1e-15 to 1e-14 on cap_30k and up to 4e-12 on
+/// cap_120k (the first block after a thick restart, which meets the kept Ritz vectors, has 0.07
+/// to 0.9), so the step reads the basis once (`Vᵀ M y`) instead of twice. Every basis vector stays
+/// orthogonal to the earlier ones to this level, far inside the semi-orthogonality (√ε ≈ 1.5e-8)
+/// under which Lanczos' Ritz values are as accurate as with full reorthogonalization (Simon 1984);
+/// on the benchmark caps the eigenvalues moved by at most 1.6e-14 relative even at 1e-10.
+const ORTHOGONAL_ENOUGH: f64 = 1e-11;
+
 /// `y ← y − V Vᵀ M y` over the basis `v` (M-orthonormal columns); returns the coefficients.
 ///
 /// First a pass over the newest `local` columns, which carry almost all of `y` in a Lanczos
 /// recurrence, then classical Gram–Schmidt passes over the whole basis until one keeps at least
-/// 1/√2 of each column's M-norm ("twice is enough", Daniel–Gragg–Kaufman–Stewart), at most three.
-/// Usually that is one full pass: two reads of the basis.
+/// 1/√2 of each column's M-norm ("twice is enough", Daniel–Gragg–Kaufman–Stewart), at most three,
+/// or finds nothing to subtract ([`ORTHOGONAL_ENOUGH`]). Usually that is one measuring pass: one
+/// read of the basis.
 fn orthogonalize_against(
     inner: InnerProduct<'_>,
     v: MatRef<'_, f64>,
@@ -182,6 +193,9 @@ fn orthogonalize_against(
         let my = inner.weigh(y.rb(), my.rb_mut());
         let before = column_dots(y.rb(), my);
         let c = product(v.transpose(), my);
+        if (0..width).all(|j| c.col(j).norm_max() <= ORTHOGONAL_ENOUGH * before[j].sqrt()) {
+            break;
+        }
         matmul(y.rb_mut(), Accum::Add, v, c.as_ref(), -1.0, Par::Seq);
         total += &c;
         // ‖y − V c‖²_M = ‖y‖²_M − ‖c‖² for M-orthonormal V.
@@ -321,8 +335,8 @@ pub(crate) fn smallest_eigenpairs(
     options: &EigenOptions,
 ) -> Result<Eigenpairs, EigenError> {
     let n = stiffness.nrows();
-    let shifted = mass.shifted(stiffness, shift);
     let mut times = PhaseTimes::default();
+    let shifted = mass.shifted(stiffness, shift);
     let started = times.start();
     let symbolic = cholesky_symbolic(&shifted, shift)?;
     let mut factor = Factor::new(symbolic, &shifted, block)
