@@ -27,6 +27,7 @@ use faer::reborrow::{IntoConst, Reborrow, ReborrowMut};
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
+use crate::basis_dots::transpose_product;
 use crate::block_solve::Factor;
 use crate::eigen::{EigenError, EigenOptions, Eigenpairs, SolverStats};
 use crate::mass::Mass;
@@ -152,7 +153,7 @@ fn gram_schmidt_pass(
     mut y: MatMut<'_, f64>,
     my: MatMut<'_, f64>,
 ) -> Mat<f64> {
-    let c = product(basis.transpose(), inner.weigh(y.rb(), my));
+    let c = transpose_product(basis, inner.weigh(y.rb(), my));
     matmul(y.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0, Par::Seq);
     c
 }
@@ -192,7 +193,7 @@ fn orthogonalize_against(
     for _ in 0..3 {
         let my = inner.weigh(y.rb(), my.rb_mut());
         let before = column_dots(y.rb(), my);
-        let c = product(v.transpose(), my);
+        let c = transpose_product(v, my);
         if (0..width).all(|j| c.col(j).norm_max() <= ORTHOGONAL_ENOUGH * before[j].sqrt()) {
             break;
         }
@@ -249,7 +250,7 @@ impl Krylov<'_> {
         for _ in 0..2 {
             let y = self.v.as_mut().subcols_mut(cols, width);
             let my = self.my.as_mut().subcols_mut(0, width);
-            let gram = product(y.rb().transpose(), self.inner.weigh(y.rb(), my));
+            let gram = transpose_product(y.rb(), self.inner.weigh(y.rb(), my));
             let Some((r_inverse, r)) = cholesky_upper_inverse(gram.as_ref()) else {
                 let r = self.orthonormalize_block_gram_schmidt(width);
                 return product(r.as_ref(), r_total.as_ref());

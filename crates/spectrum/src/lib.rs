@@ -17,6 +17,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod basis_dots;
 mod block_solve;
 pub mod boundary;
 mod buckets;
