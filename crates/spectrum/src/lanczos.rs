@@ -17,7 +17,7 @@
 //!
 //! A lumped (diagonal) M is first brought to standard form, `x = M^½ φ`: the operator becomes
 //! `M^½ K⁻¹ M^½`, symmetric in the Euclidean inner product, so the orthogonalization multiplies
-//! nothing by M (each product was a read and a write of an n × b block; [`InnerProduct`]).
+//! nothing by M (each product was a read and a write of an n × b block; `InnerProduct`).
 
 use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
