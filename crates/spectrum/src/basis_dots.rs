@@ -13,6 +13,7 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par};
 
 /// The widest `Y` the dot-product kernel takes.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) const MAX_WIDTH: usize = 8;
 
 /// `aᵀ b` (a.ncols() × b.ncols()).
@@ -41,6 +42,7 @@ fn faer_product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
 }
 
 /// The columns of `m` as slices, if each is contiguous.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 fn columns(m: MatRef<'_, f64>) -> Option<Vec<&[f64]>> {
     (0..m.ncols())
         .map(|j| m.col(j).try_as_col_major().map(|c| c.as_slice()))
