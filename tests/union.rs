@@ -302,14 +302,17 @@ fn a_point_cloud_part_is_taken_with_a_note() {
     assert!(!String::from_utf8_lossy(&ok(&meshes).stderr).contains("Laplacian"));
 }
 
+/// `specunion union --method METHOD --format json a b`, parsed.
+fn union_by(method: &str, a: &str, b: &str) -> Value {
+    json(&specunion(&[
+        "union", "--method", method, "--format", "json", a, b,
+    ]))
+}
+
 #[test]
 fn the_template_and_hybrid_methods_report_what_gave_the_union() {
     let (a, b) = (example_part("part_a.ply"), example_part("part_b.ply"));
-    let run = |method: &str| {
-        json(&specunion(&[
-            "union", "--method", method, "--format", "json", &a, &b,
-        ]))
-    };
+    let run = |method: &str| union_by(method, &a, &b);
     let (model, template, hybrid) = (run("model"), run("template"), run("hybrid"));
     let default = json(&specunion(&["union", "--format", "json", &a, &b]));
     assert_eq!(eigenvalues(&model), eigenvalues(&default));
@@ -346,7 +349,6 @@ fn the_template_and_hybrid_methods_report_what_gave_the_union() {
     assert!(lines[1]["error"].as_str().unwrap().contains("missing.ply"));
 }
 
-/// A binary PLY of double x, y, z vertices with every coordinate multiplied by `s`.
 /// Two parts of a whole body (the first closed row of the template route's test vectors, as
 /// spectrum JSON): the model's union is closed, so `hybrid` blends it with the whole template.
 #[test]
@@ -367,11 +369,7 @@ fn hybrid_blends_a_closed_union_with_the_whole_template() {
         path.to_str().unwrap().to_string()
     };
     let (a, b) = (part("a"), part("b"));
-    let run = |method: &str| {
-        json(&specunion(&[
-            "union", "--method", method, "--format", "json", &a, &b,
-        ]))
-    };
+    let run = |method: &str| union_by(method, &a, &b);
     let (model, hybrid) = (run("model"), run("hybrid"));
     let m = eigenvalues(&model);
     assert!(m[0] < 0.1 * m[1], "the model's union is closed: {m:?}");
@@ -400,12 +398,14 @@ fn hybrid_blends_a_closed_union_with_the_whole_template() {
         "--pairs",
         csv.to_str().unwrap(),
     ]);
-    ok(&out);
-    let line: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap();
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 1);
+    let line = &lines[0];
     assert_eq!(line["method"], "hybrid");
-    assert_eq!(eigenvalues(&line), h);
+    assert_eq!(eigenvalues(line), h);
 }
 
+/// A binary PLY of double x, y, z vertices with every coordinate multiplied by `s`.
 fn scaled_ply(src: &str, s: f64, dst: &Path) {
     let bytes = std::fs::read(src).unwrap();
     let end = b"end_header\n";

@@ -12,13 +12,19 @@ fn numbers(v: &serde_json::Value) -> Vec<f64> {
         .collect()
 }
 
+/// The rows under `key` of the committed vectors (at least eight).
+fn vector_rows(key: &str) -> Vec<serde_json::Value> {
+    let v: serde_json::Value =
+        serde_json::from_str(include_str!("../models/template_union_vectors.json")).unwrap();
+    let rows = v[key].as_array().unwrap().clone();
+    assert!(rows.len() >= 8);
+    rows
+}
+
 #[test]
 fn the_template_route_matches_python_on_test_rows() {
     let model = LocalizationModel::embedded().unwrap();
-    let v: serde_json::Value =
-        serde_json::from_str(include_str!("../models/template_union_vectors.json")).unwrap();
-    let rows = v["rows"].as_array().unwrap();
-    assert!(rows.len() >= 8);
+    let rows = vector_rows("rows");
     let mut worst = 0f64;
     for (r, row) in rows.iter().enumerate() {
         let (a, b) = (numbers(&row["a"]), numbers(&row["b"]));
@@ -53,10 +59,7 @@ fn an_empty_part_list_entry_is_an_error_not_a_panic() {
 #[test]
 fn the_hybrid_blend_matches_python_on_closed_unions() {
     let model = LocalizationModel::embedded().unwrap();
-    let v: serde_json::Value =
-        serde_json::from_str(include_str!("../models/template_union_vectors.json")).unwrap();
-    let rows = v["closed"].as_array().unwrap();
-    assert!(rows.len() >= 8);
+    let rows = vector_rows("closed");
     let mut worst = 0f64;
     for (r, row) in rows.iter().enumerate() {
         let (a, b) = (numbers(&row["a"]), numbers(&row["b"]));

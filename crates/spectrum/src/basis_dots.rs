@@ -19,7 +19,7 @@ pub(crate) const MAX_WIDTH: usize = 8;
 /// `aᵀ b` (a.ncols() × b.ncols()).
 pub(crate) fn transpose_product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+    if crate::has_avx2_fma() {
         if let Some(c) = avx2::transpose_product(a, b) {
             return c;
         }

@@ -146,7 +146,7 @@ fn solve_lanes<const B: usize>(
     rows: &mut Vec<f64>,
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+    if crate::has_avx2_fma() {
         // SAFETY: the CPU supports AVX2 and FMA, checked just above.
         return unsafe { solve_lanes_avx2_fma::<B>(symbolic, values, rhs, rows) };
     }

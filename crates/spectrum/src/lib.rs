@@ -43,6 +43,13 @@ pub mod tufted;
 
 use std::path::{Path, PathBuf};
 
+/// Whether the CPU has AVX2 and FMA, which the block solve and the basis dot products use where
+/// present (checked at run time; the result is cached by the standard library).
+#[cfg(target_arch = "x86_64")]
+pub(crate) fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
 pub use eigen::{smallest_eigenpairs, EigenError, EigenOptions, Eigenpairs, SolverStats};
 pub use io::{LoadError, PolygonSoup};
 pub use laplacian::{BoundaryCondition, Laplacian, LaplacianKind};
