@@ -11,7 +11,7 @@ use crate::sparse::{from_compressed, Csc};
 
 /// Assembles S for every vertex of `mesh`. Cost O(F).
 pub fn stiffness(mesh: &Mesh) -> Csc {
-    stiffness_on(mesh, &EdgeTable::new(mesh.vertex_count(), mesh.triangles()))
+    stiffness_on(mesh, mesh.edges())
 }
 
 /// [`stiffness`] with the mesh's edge table already built. The pattern comes straight from the

@@ -5,7 +5,6 @@
 
 use crate::boundary::boundary_vertices_of;
 use crate::cotan::stiffness_on;
-use crate::edges::EdgeTable;
 use crate::mass::{Mass, MassKind};
 use crate::mesh::Mesh;
 use crate::sparse::{principal_submatrix, Csc};
@@ -86,11 +85,10 @@ impl Laplacian {
     /// Assembles S and M for `mesh` and applies `bc`. Cost O(F).
     pub fn assemble(mesh: &Mesh, mass: MassKind, bc: BoundaryCondition) -> Self {
         let n = mesh.vertex_count();
-        let edges = EdgeTable::new(n, mesh.triangles());
-        let s = stiffness_on(mesh, &edges);
+        let edges = mesh.edges();
+        let s = stiffness_on(mesh, edges);
         let m = Mass::assemble(mesh, mass);
-        let on_boundary = boundary_vertices_of(n, &edges);
-        drop(edges);
+        let on_boundary = boundary_vertices_of(n, edges);
         let boundary_vertex_count = on_boundary.iter().filter(|&&b| b).count();
         if bc == BoundaryCondition::Neumann || boundary_vertex_count == 0 {
             return Self {

@@ -7,6 +7,8 @@
 //! non-finite coordinates, indices out of range) is refused with a [`MeshError`]. Everything done is
 //! counted in a [`CleanReport`].
 
+use std::sync::OnceLock;
+
 use crate::edges::EdgeTable;
 use crate::io::PolygonSoup;
 
@@ -15,10 +17,21 @@ use crate::io::PolygonSoup;
 /// Invariants (upheld by every constructor): at least one triangle, every index in range, every
 /// position finite, every vertex used, no triangle with a repeated vertex or zero area, every edge
 /// shared by at most two triangles.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Mesh {
     positions: Vec<[f64; 3]>,
     triangles: Vec<[usize; 3]>,
+    /// The edge table of `triangles`, built once: cleaning builds it anyway and hands it on, so
+    /// the Laplacian's assembly does not build it again (cap_120k: ~25 ms).
+    edges: OnceLock<EdgeTable>,
+}
+
+/// Meshes are equal when their positions and triangles are (the cached edge table follows from
+/// the triangles).
+impl PartialEq for Mesh {
+    fn eq(&self, other: &Self) -> bool {
+        self.positions == other.positions && self.triangles == other.triangles
+    }
 }
 
 /// What [`Mesh::from_soup`] may repair.
@@ -187,9 +200,18 @@ impl Mesh {
                 faces: polygon_count,
             });
         }
-        report.duplicate_faces = drop_duplicate_faces(&mut triangles);
-
-        let edges = EdgeTable::new(n, &triangles);
+        let mut edges = EdgeTable::new(n, &triangles);
+        let duplicate = duplicate_faces(&triangles, &edges);
+        if duplicate.iter().any(|&d| d) {
+            let before = triangles.len();
+            let mut face = 0;
+            triangles.retain(|_| {
+                face += 1;
+                !duplicate[face - 1]
+            });
+            report.duplicate_faces = before - triangles.len();
+            edges = EdgeTable::new(n, &triangles);
+        }
         let nonmanifold: Vec<usize> = (0..edges.len())
             .filter(|&e| edges.use_count(e) > 2)
             .collect();
@@ -231,10 +253,20 @@ impl Mesh {
                 *v = new_index[*v];
             }
         }
+        // The renumbering is increasing, so it keeps every edge's `a < b` and the table's order:
+        // the table stays that of the triangles. A split changed the triangles after it was built.
+        let cached = OnceLock::new();
+        if split.added == 0 {
+            for pair in &mut edges.vertices {
+                *pair = pair.map(|v| new_index[v]);
+            }
+            let _ = cached.set(edges);
+        }
         Ok((
             Self {
                 positions: kept,
                 triangles,
+                edges: cached,
             },
             report,
         ))
@@ -248,6 +280,13 @@ impl Mesh {
     /// Triangles as indices into [`Mesh::positions`].
     pub fn triangles(&self) -> &[[usize; 3]] {
         &self.triangles
+    }
+
+    /// The undirected edges of [`Mesh::triangles`] and the corners that use each (built on first
+    /// use when cleaning did not leave it).
+    pub fn edges(&self) -> &EdgeTable {
+        self.edges
+            .get_or_init(|| EdgeTable::new(self.positions.len(), &self.triangles))
     }
 
     /// Number of vertices.
@@ -277,6 +316,7 @@ impl Mesh {
         Self {
             positions: self.positions.iter().map(|&p| f(p)).collect(),
             triangles: self.triangles.clone(),
+            edges: self.edges.clone(),
         }
     }
 }
@@ -373,7 +413,29 @@ pub(crate) fn triangulate(corners: &[usize], out: &mut Vec<[usize; 3]>, degenera
     }
 }
 
-/// Removes faces whose vertex set repeats an earlier face's; returns how many were removed.
+/// `true` for each face whose vertex set repeats an earlier face's, found through `edges` (the
+/// table of `triangles`): two such faces share every edge and, on each, the third vertex. Cost
+/// O(Σ over edges of (faces on the edge)²), O(F) for a mesh; no sort of the faces.
+fn duplicate_faces(triangles: &[[usize; 3]], edges: &EdgeTable) -> Vec<bool> {
+    let third = |c: usize| triangles[c / 3][(c % 3 + 2) % 3];
+    let mut duplicate = vec![false; triangles.len()];
+    for e in 0..edges.len() {
+        let corners = edges.corners_of(e);
+        for (i, &c) in corners.iter().enumerate() {
+            for &d in &corners[i + 1..] {
+                // Corners ascend, so d's face is the later one.
+                if third(c) == third(d) {
+                    duplicate[d / 3] = true;
+                }
+            }
+        }
+    }
+    duplicate
+}
+
+/// Removes faces whose vertex set repeats an earlier face's; returns how many were removed. For a
+/// soup without an edge table (the tufted mesh); [`Mesh::from_soup`] finds them through its table
+/// ([`duplicate_faces`]).
 pub(crate) fn drop_duplicate_faces(triangles: &mut Vec<[usize; 3]>) -> usize {
     let mut keyed: Vec<([usize; 3], usize)> = triangles
         .iter()
@@ -635,5 +697,47 @@ mod tests {
         let (mesh, report) = Mesh::from_soup(&s, &CleanOptions::default()).unwrap();
         assert_eq!(report.duplicate_faces, 1);
         assert_eq!(mesh.face_count(), 2);
+        // Three copies of one face (one reversed) and a twin of the other: the first of each stays.
+        let s = soup(
+            unit_square_corners(),
+            &[&[0, 2, 3], &[0, 1, 2], &[3, 2, 0], &[1, 2, 0], &[0, 3, 2]],
+        );
+        let (mesh, report) = Mesh::from_soup(&s, &CleanOptions::default()).unwrap();
+        assert_eq!(report.duplicate_faces, 3);
+        assert_eq!(mesh.triangles(), &[[0, 2, 3], [0, 1, 2]]);
+    }
+
+    /// The edge table a mesh carries out of cleaning is the one its triangles give.
+    #[test]
+    fn the_cached_edge_table_is_the_triangles_table() {
+        let fresh = |mesh: &Mesh| EdgeTable::new(mesh.vertex_count(), mesh.triangles());
+        // Welded (a split corner), an unreferenced vertex first, a duplicate face.
+        let mut p = vec![[5.0, 5.0, 5.0]];
+        p.extend(unit_square_corners());
+        p.push([0.0, 0.0, 0.0]);
+        p.push([2.0, 0.5, 0.0]);
+        let s = soup(p, &[&[1, 2, 3], &[3, 2, 1], &[5, 3, 4], &[2, 6, 3]]);
+        let (mesh, report) = Mesh::from_soup(&s, &CleanOptions::default()).unwrap();
+        assert_eq!(report.welded_vertices, 1);
+        assert_eq!(report.unreferenced_vertices, 1);
+        assert_eq!(report.duplicate_faces, 1);
+        assert!(mesh.edges.get().is_some(), "no split: cleaning's table is kept");
+        assert_eq!(mesh.edges(), &fresh(&mesh));
+        // A bowtie is split after the table was built: the mesh builds its own on first use.
+        let bowtie = soup(
+            vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+                [-1.0, 0.0, 0.0],
+                [-1.0, -1.0, 0.0],
+            ],
+            &[&[0, 1, 2], &[0, 3, 4]],
+        );
+        let mesh = Mesh::from_soup(&bowtie, &CleanOptions::default()).unwrap().0;
+        assert!(mesh.edges.get().is_none());
+        assert_eq!(mesh.edges(), &fresh(&mesh));
+        let moved = mesh.map_positions(|q| [q[0] + 1.0, q[1], q[2]]);
+        assert_eq!(moved.edges(), &fresh(&mesh));
     }
 }
