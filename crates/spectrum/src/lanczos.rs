@@ -159,13 +159,17 @@ fn gram_schmidt_pass(
 }
 
 /// A full Gram–Schmidt pass whose coefficients are all at most this fraction of their column's
-/// M-norm subtracts nothing: `y` is already orthogonal to the basis to that level. After the
-/// local pass of a Lanczos step they are round-off, 1e-15 to 1e-14 on cap_30k and up to 4e-12 on
-/// cap_120k (the first block after a thick restart, which meets the kept Ritz vectors, has 0.07
-/// to 0.9), so the step reads the basis once (`Vᵀ M y`) instead of twice. Every basis vector stays
-/// orthogonal to the earlier ones to this level, far inside the semi-orthogonality (√ε ≈ 1.5e-8)
-/// under which Lanczos' Ritz values are as accurate as with full reorthogonalization (Simon 1984);
-/// on the benchmark caps the eigenvalues moved by at most 1.6e-14 relative even at 1e-10.
+/// M-norm subtracts nothing: `y` is already orthogonal to the basis to that level, and the step
+/// reads the basis once (`Vᵀ M y`) instead of twice. After the local pass the largest relative
+/// coefficient of a block is, on the 5k batch mesh and cap_7k/30k/120k alike, 0.07 to 0.9 for the
+/// 4 start and post-restart blocks (they meet the kept Ritz vectors), 1e-14 to 1e-11 for about 8
+/// of the other ~19 blocks (these skip) and 1e-11 to 5e-10 for the rest: the loss grows about
+/// 10-100× per step where nothing is subtracted, so at 1e-10 it reached 3e-9 within two steps and
+/// skipped no more blocks, and measuring only every other block (periodic reorthogonalization)
+/// found the unmeasured block's successor above 1e-11. Every basis vector stays orthogonal to the
+/// earlier ones to this level, far inside the semi-orthogonality (√ε ≈ 1.5e-8) under which
+/// Lanczos' Ritz values are as accurate as with full reorthogonalization (Simon 1984); on the
+/// benchmark caps the eigenvalues moved by at most 1.6e-14 relative even at 1e-10.
 const ORTHOGONAL_ENOUGH: f64 = 1e-11;
 
 /// `y ← y − V Vᵀ M y` over the basis `v` (M-orthonormal columns); returns the coefficients.
