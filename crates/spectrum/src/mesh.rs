@@ -570,6 +570,18 @@ mod tests {
         s
     }
 
+    /// Two triangles touching at vertex 0 only.
+    fn bowtie() -> PolygonSoup {
+        let p = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [-1.0, -1.0, 0.0],
+        ];
+        soup(p, &[&[0, 1, 2], &[0, 3, 4]])
+    }
+
     fn unit_square_corners() -> Vec<[f64; 3]> {
         vec![
             [0.0, 0.0, 0.0],
@@ -667,15 +679,7 @@ mod tests {
 
     #[test]
     fn bowtie_vertex_is_split() {
-        // Two triangles touching at vertex 0 only.
-        let p = vec![
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [1.0, 1.0, 0.0],
-            [-1.0, 0.0, 0.0],
-            [-1.0, -1.0, 0.0],
-        ];
-        let s = soup(p, &[&[0, 1, 2], &[0, 3, 4]]);
+        let s = bowtie();
         let (mesh, report) = Mesh::from_soup(&s, &CleanOptions::default()).unwrap();
         assert_eq!(report.split_vertices, 1);
         assert_eq!(mesh.vertex_count(), 6);
@@ -721,20 +725,15 @@ mod tests {
         assert_eq!(report.welded_vertices, 1);
         assert_eq!(report.unreferenced_vertices, 1);
         assert_eq!(report.duplicate_faces, 1);
-        assert!(mesh.edges.get().is_some(), "no split: cleaning's table is kept");
+        assert!(
+            mesh.edges.get().is_some(),
+            "no split: cleaning's table is kept"
+        );
         assert_eq!(mesh.edges(), &fresh(&mesh));
         // A bowtie is split after the table was built: the mesh builds its own on first use.
-        let bowtie = soup(
-            vec![
-                [0.0, 0.0, 0.0],
-                [1.0, 0.0, 0.0],
-                [1.0, 1.0, 0.0],
-                [-1.0, 0.0, 0.0],
-                [-1.0, -1.0, 0.0],
-            ],
-            &[&[0, 1, 2], &[0, 3, 4]],
-        );
-        let mesh = Mesh::from_soup(&bowtie, &CleanOptions::default()).unwrap().0;
+        let mesh = Mesh::from_soup(&bowtie(), &CleanOptions::default())
+            .unwrap()
+            .0;
         assert!(mesh.edges.get().is_none());
         assert_eq!(mesh.edges(), &fresh(&mesh));
         let moved = mesh.map_positions(|q| [q[0] + 1.0, q[1], q[2]]);
