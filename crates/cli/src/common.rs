@@ -67,3 +67,20 @@ pub fn progress_bar(len: usize, what: &str, quiet: bool) -> ProgressBar {
     bar.set_draw_target(ProgressDrawTarget::stderr());
     bar
 }
+
+/// A spinner with `message` and the elapsed time on stderr, for one long piece of work (a single
+/// big mesh: ~15 s at a million vertices); hidden when `quiet` or stderr is not a terminal.
+pub fn spinner(message: &str, quiet: bool) -> ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let spinner = ProgressBar::new_spinner();
+    spinner.set_style(
+        ProgressStyle::with_template("{spinner} {msg}, {elapsed}")
+            .expect("a valid spinner template"),
+    );
+    spinner.set_draw_target(ProgressDrawTarget::stderr());
+    spinner.set_message(message.to_owned());
+    spinner.enable_steady_tick(std::time::Duration::from_millis(120));
+    spinner
+}

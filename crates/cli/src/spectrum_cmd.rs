@@ -14,7 +14,7 @@ use spectrum::{
     PointCloudOptions, RawMesh, Recipe, ShapeCounts, SolverStats,
 };
 
-use crate::common::{progress_bar, thread_pool, Common};
+use crate::common::{progress_bar, spinner, thread_pool, Common};
 use crate::inputs;
 use crate::output::{numbers, refuse_existing, significant, write_npy, Sink};
 
@@ -198,7 +198,10 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         ..Default::default()
     };
 
-    let progress = progress_bar(files.len(), "meshes", args.common.quiet || files.len() <= 1);
+    let progress = match files.as_slice() {
+        [one] => spinner(&format!("{}", one.display()), args.common.quiet),
+        _ => progress_bar(files.len(), "meshes", args.common.quiet),
+    };
 
     let pool = thread_pool(args.common.jobs)?;
     let vectors_path = args.vectors.as_deref();
