@@ -6,6 +6,8 @@ Writes into benches/data/ (gitignored; about 70 MB):
         open bumpy, anisotropically scaled hemispheres (boundary = rim, for Dirichlet):
         jittered rings on the unit disk, Delaunay, conformal map onto the hemisphere,
         seeded Gaussian bumps. Irregular but well-shaped triangles (min angle > 12 deg everywhere).
+    cap_1m.ply (only with --million; ~48 MB, ~15 s to generate)
+        the same kind of cap with about a million vertices, for one-huge-mesh runs by hand.
     batch/b000.ply ... batch/b199.ply
         200 open meshes of ~5k vertices: even indices are bumpy caps (seeded bumps,
         anisotropy and grading), odd ones deformed open cylinders (jittered grid, random
@@ -14,7 +16,7 @@ All files are binary little-endian PLY: vertex x, y, z as double, faces as
 "property list uchar int vertex_indices", consistently oriented.
 
 Run from the repository root:
-    python benches/make_meshes.py [--out benches/data] [--batch 200] [--skip-large]
+    python benches/make_meshes.py [--out benches/data] [--batch 200] [--skip-large] [--million]
 Needs numpy and scipy (benches/requirements.txt).
 """
 
@@ -144,6 +146,7 @@ def main() -> int:
     ap.add_argument("--batch", type=int, default=200, help="number of ~5k-vertex batch meshes")
     ap.add_argument("--batch-vertices", type=int, default=5000)
     ap.add_argument("--skip-large", action="store_true")
+    ap.add_argument("--million", action="store_true", help="also write cap_1m.ply (about 10^6 vertices)")
     args = ap.parse_args()
     (args.out / "batch").mkdir(parents=True, exist_ok=True)
     if not args.skip_large:
@@ -152,6 +155,11 @@ def main() -> int:
             check(v, f, name)
             write_ply(args.out / f"{name}.ply", v, f, f"specunion benches bumpy_cap n={n} seed={seed}")
             print(f"{name}.ply: {len(v)} vertices, {len(f)} faces")
+    if args.million:
+        v, f = bumpy_cap(1_000_000, 7)
+        check(v, f, "cap_1m")
+        write_ply(args.out / "cap_1m.ply", v, f, "specunion benches bumpy_cap n=1000000 seed=7")
+        print(f"cap_1m.ply: {len(v)} vertices, {len(f)} faces")
     counts = []
     for i in range(args.batch):
         if i % 2 == 0:
