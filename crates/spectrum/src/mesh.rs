@@ -413,19 +413,36 @@ pub(crate) fn triangulate(corners: &[usize], out: &mut Vec<[usize; 3]>, degenera
     }
 }
 
+/// Faces on one edge up to which [`duplicate_faces`] compares every pair; a (non-manifold) edge
+/// with more is sorted by third vertex instead, so a soup with one edge in 10⁵ faces stays
+/// O(F log F).
+const PAIRWISE_CORNERS: usize = 8;
+
 /// `true` for each face whose vertex set repeats an earlier face's, found through `edges` (the
-/// table of `triangles`): two such faces share every edge and, on each, the third vertex. Cost
-/// O(Σ over edges of (faces on the edge)²), O(F) for a mesh; no sort of the faces.
+/// table of `triangles`): two such faces share every edge and, on each, the third vertex. O(F) for
+/// a mesh (two faces per edge); no sort of all the faces.
 fn duplicate_faces(triangles: &[[usize; 3]], edges: &EdgeTable) -> Vec<bool> {
     let third = |c: usize| triangles[c / 3][(c % 3 + 2) % 3];
     let mut duplicate = vec![false; triangles.len()];
+    let mut by_third = Vec::new();
     for e in 0..edges.len() {
         let corners = edges.corners_of(e);
-        for (i, &c) in corners.iter().enumerate() {
-            for &d in &corners[i + 1..] {
-                // Corners ascend, so d's face is the later one.
-                if third(c) == third(d) {
-                    duplicate[d / 3] = true;
+        if corners.len() <= PAIRWISE_CORNERS {
+            for (i, &c) in corners.iter().enumerate() {
+                for &d in &corners[i + 1..] {
+                    // Corners ascend, so d's face is the later one.
+                    if third(c) == third(d) {
+                        duplicate[d / 3] = true;
+                    }
+                }
+            }
+        } else {
+            by_third.clear();
+            by_third.extend(corners.iter().map(|&c| (third(c), c)));
+            by_third.sort_unstable();
+            for pair in by_third.windows(2) {
+                if pair[0].0 == pair[1].0 {
+                    duplicate[pair[1].1 / 3] = true;
                 }
             }
         }
@@ -709,6 +726,30 @@ mod tests {
         let (mesh, report) = Mesh::from_soup(&s, &CleanOptions::default()).unwrap();
         assert_eq!(report.duplicate_faces, 3);
         assert_eq!(mesh.triangles(), &[[0, 2, 3], [0, 1, 2]]);
+    }
+
+    /// On an edge with more faces than [`PAIRWISE_CORNERS`] (sorted, not compared pairwise) the
+    /// same faces are found as by sorting all faces.
+    #[test]
+    fn duplicates_on_a_crowded_edge_are_the_sorted_ones() {
+        // Twenty faces on edge (0, 1), three of them repeated (one reversed), and one elsewhere.
+        let mut triangles: Vec<[usize; 3]> = (2..22).map(|k| [0, 1, k]).collect();
+        triangles.extend([[1, 0, 5], [0, 1, 9], [0, 1, 21], [2, 3, 4], [4, 3, 2]]);
+        let edges = EdgeTable::new(22, &triangles);
+        assert!(edges.corners_of(0).len() > PAIRWISE_CORNERS);
+        let found = duplicate_faces(&triangles, &edges);
+        let mut kept: Vec<[usize; 3]> = triangles
+            .iter()
+            .zip(&found)
+            .filter(|(_, &d)| !d)
+            .map(|(t, _)| *t)
+            .collect();
+        assert_eq!(found.iter().filter(|&&d| d).count(), 4);
+        let mut sorted = triangles.clone();
+        assert_eq!(drop_duplicate_faces(&mut sorted), 4);
+        kept.sort_unstable();
+        sorted.sort_unstable();
+        assert_eq!(kept, sorted);
     }
 
     /// The edge table a mesh carries out of cleaning is the one its triangles give.
