@@ -199,7 +199,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     };
 
     let progress = match files.as_slice() {
-        [one] => spinner(&format!("{}", one.display()), args.common.quiet),
+        [one] => spinner(&one.display().to_string(), args.common.quiet),
         _ => progress_bar(files.len(), "meshes", args.common.quiet),
     };
 

@@ -201,15 +201,8 @@ impl Mesh {
             });
         }
         let mut edges = EdgeTable::new(n, &triangles);
-        let duplicate = duplicate_faces(&triangles, &edges);
-        if duplicate.iter().any(|&d| d) {
-            let before = triangles.len();
-            let mut face = 0;
-            triangles.retain(|_| {
-                face += 1;
-                !duplicate[face - 1]
-            });
-            report.duplicate_faces = before - triangles.len();
+        report.duplicate_faces = drop_duplicate_faces(&mut triangles, &edges);
+        if report.duplicate_faces > 0 {
             edges = EdgeTable::new(n, &triangles);
         }
         let nonmanifold: Vec<usize> = (0..edges.len())
@@ -450,31 +443,15 @@ fn duplicate_faces(triangles: &[[usize; 3]], edges: &EdgeTable) -> Vec<bool> {
     duplicate
 }
 
-/// Removes faces whose vertex set repeats an earlier face's; returns how many were removed. For a
-/// soup without an edge table (the tufted mesh); [`Mesh::from_soup`] finds them through its table
-/// ([`duplicate_faces`]).
-pub(crate) fn drop_duplicate_faces(triangles: &mut Vec<[usize; 3]>) -> usize {
-    let mut keyed: Vec<([usize; 3], usize)> = triangles
-        .iter()
-        .enumerate()
-        .map(|(i, t)| {
-            let mut k = *t;
-            k.sort_unstable();
-            (k, i)
-        })
-        .collect();
-    keyed.sort_unstable();
-    let mut keep = vec![true; triangles.len()];
-    for w in keyed.windows(2) {
-        if w[0].0 == w[1].0 {
-            keep[w[1].1] = false;
-        }
-    }
+/// Removes faces whose vertex set repeats an earlier face's ([`duplicate_faces`], with `edges` the
+/// table of `triangles`, which is stale afterwards when any was removed); returns how many.
+pub(crate) fn drop_duplicate_faces(triangles: &mut Vec<[usize; 3]>, edges: &EdgeTable) -> usize {
+    let duplicate = duplicate_faces(triangles, edges);
     let before = triangles.len();
-    let mut i = 0;
+    let mut face = 0;
     triangles.retain(|_| {
-        i += 1;
-        keep[i - 1]
+        face += 1;
+        !duplicate[face - 1]
     });
     before - triangles.len()
 }
@@ -728,6 +705,33 @@ mod tests {
         assert_eq!(mesh.triangles(), &[[0, 2, 3], [0, 1, 2]]);
     }
 
+    /// The reference: faces keyed by their sorted vertices, all sorted; the first of each key stays.
+    fn drop_duplicate_faces_by_sorting(triangles: &mut Vec<[usize; 3]>) -> usize {
+        let mut keyed: Vec<([usize; 3], usize)> = triangles
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let mut k = *t;
+                k.sort_unstable();
+                (k, i)
+            })
+            .collect();
+        keyed.sort_unstable();
+        let mut keep = vec![true; triangles.len()];
+        for w in keyed.windows(2) {
+            if w[0].0 == w[1].0 {
+                keep[w[1].1] = false;
+            }
+        }
+        let before = triangles.len();
+        let mut i = 0;
+        triangles.retain(|_| {
+            i += 1;
+            keep[i - 1]
+        });
+        before - triangles.len()
+    }
+
     /// On an edge with more faces than [`PAIRWISE_CORNERS`] (sorted, not compared pairwise) the
     /// same faces are found as by sorting all faces.
     #[test]
@@ -746,7 +750,7 @@ mod tests {
             .collect();
         assert_eq!(found.iter().filter(|&&d| d).count(), 4);
         let mut sorted = triangles.clone();
-        assert_eq!(drop_duplicate_faces(&mut sorted), 4);
+        assert_eq!(drop_duplicate_faces_by_sorting(&mut sorted), 4);
         kept.sort_unstable();
         sorted.sort_unstable();
         assert_eq!(kept, sorted);

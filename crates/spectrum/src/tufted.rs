@@ -144,7 +144,8 @@ impl RawMesh {
                 faces: polygon_count,
             });
         }
-        report.duplicate_faces = drop_duplicate_faces(&mut triangles);
+        let edges = EdgeTable::new(n, &triangles);
+        report.duplicate_faces = drop_duplicate_faces(&mut triangles, &edges);
         let mut new_index = vec![usize::MAX; n];
         for t in &triangles {
             for &v in t {
@@ -502,6 +503,26 @@ mod tests {
     use crate::cotan::stiffness;
     use crate::mass::{Mass, MassKind};
     use crate::mesh::Mesh;
+
+    /// The raw mesh keeps a non-manifold edge but drops repeated faces (the first of each stays).
+    #[test]
+    fn raw_meshes_drop_duplicate_faces_on_non_manifold_edges() {
+        let mut soup = crate::io::PolygonSoup::new();
+        soup.positions = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.5, 1.0, 0.0],
+            [0.5, -1.0, 0.0],
+            [0.5, 0.0, 1.0],
+        ];
+        // Edge (0, 1) in three faces, and two more copies of the first (one reversed).
+        for face in [[0, 1, 2], [1, 0, 3], [0, 1, 4], [2, 1, 0], [0, 1, 2]] {
+            soup.push_polygon(&face);
+        }
+        let (mesh, report) = RawMesh::from_soup(&soup, &CleanOptions::default()).unwrap();
+        assert_eq!(report.duplicate_faces, 2);
+        assert_eq!(mesh.triangles(), &[[0, 1, 2], [1, 0, 3], [0, 1, 4]]);
+    }
 
     #[test]
     fn equals_cotan_on_a_delaunay_manifold_mesh() {
