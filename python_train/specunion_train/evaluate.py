@@ -61,8 +61,33 @@ def nearest(train: dict[str, np.ndarray], a: np.ndarray, b: np.ndarray) -> np.nd
     return out
 
 
+class OnnxUnion:
+    """An exported union model (`.onnx`, e.g. the embedded one) run by onnxruntime, called as the torch
+    models are: (λA, λB) float32 tensors in, the union's tensor out."""
+
+    def __init__(self, path: Path) -> None:
+        import onnx
+        import onnxruntime as ort
+
+        self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+        self.info = {"onnx": str(path), "parameters": int(meta["parameters"]), "epochs": int(meta["epochs"]),
+                     "train_hash": meta["train_hash"], "variant": meta["variant"]}
+
+    def __call__(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        out = self.session.run(None, {"lambda_a": a.numpy(), "lambda_b": b.numpy()})[0]
+        return torch.from_numpy(out)
+
+
 def evaluate(data: str, runs: dict[str, str]) -> dict:
-    models = {name: load_model(Path(p) / "model.pt") for name, p in runs.items()}
+    """Every row for every run: a run directory (its model.pt) or an exported `.onnx` file."""
+    models = {}
+    for name, p in runs.items():
+        if str(p).endswith(".onnx"):
+            m = OnnxUnion(Path(p))
+            models[name] = (m, m.info)
+        else:
+            models[name] = load_model(Path(p) / "model.pt")
     train = load_split(data, "train")
     rows: dict[str, dict] = {}
     for row in ROWS:
@@ -99,8 +124,9 @@ def evaluate(data: str, runs: dict[str, str]) -> dict:
         assoc[name] = {"left_vs_truth": metrics(left, truth), "right_vs_truth": metrics(right, truth),
                        "left_vs_right": metrics(left, right), "n": int(len(tri))}
     assoc["merge"] = {"left_vs_truth": metrics(merge(merge(tri[:, 0], tri[:, 1]), tri[:, 2]), tri[:, 5])}
-    info = {name: {k: ck[k] for k in ("parameters", "epochs", "wall_s", "final_train_mse", "final_val_mse",
-                                        "train_hash", "train_config")}
+    info = {name: ck if "onnx" in ck else
+            {k: ck[k] for k in ("parameters", "epochs", "wall_s", "final_train_mse", "final_val_mse",
+                                "train_hash", "train_config")}
             for name, (_, ck) in models.items()}
     summary = json.loads((Path(data) / "summary.json").read_text())
     return {"rows": rows, "associativity": assoc, "models": info, "test_hash": test_hash(data),
@@ -183,6 +209,11 @@ def markdown(res: dict, cmd: str) -> str:
             lines.append(f"| {name} | {r['left_vs_truth']['rel']:.2%} | | |")
     lines += ["", "## Models", ""]
     for name, m in res["models"].items():
+        if "onnx" in m:
+            lines.append(f"- {name}: `{m['onnx']}` run by onnxruntime ({m['variant']} variant, "
+                         f"{m['parameters']:,} parameters, {m['epochs']} epochs, trained on the set with hash "
+                         f"{m['train_hash'][:12]}…)")
+            continue
         carried = (f" (carried from the previous report's `{m['carried_from']}`: evaluated there on these test "
                    f"rows; trained on the set with hash {m['train_hash'][:12]}…)" if "carried_from" in m else "")
         lines.append(f"- {name}{carried}: {m['parameters']:,} parameters, {m['epochs']} epochs, "
@@ -207,21 +238,22 @@ def main() -> None:
     ap.add_argument("--ours", default="runs/default")
     ap.add_argument("--faithful", default="runs/faithful")
     ap.add_argument("--also", action="append", default=[], metavar="NAME=RUN",
-                    help="another run to report as a column (an ablation)")
+                    help="another run (a run directory, or an exported .onnx file) to report as a column")
     ap.add_argument("--carry", action="append", default=[], metavar="OLD[=NEW]",
                     help="a column of the previous report (--out's results.json) whose run is not at hand")
     ap.add_argument("--out", default=".")
     args = ap.parse_args()
     torch.set_num_threads(1)
     named = [("ours", args.ours), ("faithful", args.faithful)] + [tuple(a.split("=", 1)) for a in args.also]
-    runs = {n: p for n, p in named if (Path(p) / "model.pt").exists()}
+    runs = {n: p for n, p in named if (Path(p) / "model.pt").exists() or (p.endswith(".onnx") and Path(p).exists())}
     res = evaluate(args.data, runs)
     out = Path(args.out)
     if args.carry:
         carry(res, json.loads((out / "results.json").read_text()), args.carry)
     (out / "results.json").write_text(json.dumps(res, indent=2))
     cmd = (f"python -m specunion_train.evaluate --data {args.data} --ours {args.ours} --faithful {args.faithful}"
-           + "".join(f" --also {a}" for a in args.also) + "".join(f" --carry {c}" for c in args.carry))
+           + "".join(f" --also {a}" for a in args.also) + "".join(f" --carry {c}" for c in args.carry)
+           + (f" --out {args.out}" if args.out != "." else ""))
     (out / "RESULTS.md").write_text(markdown(res, cmd))
     print(markdown(res, cmd))
 

@@ -42,6 +42,8 @@ NORMALIZATION = {
     "default": "shared-scale: inputs divided by s = max(lambda_a[k-1], lambda_b[k-1]) / input_gain, "
                "output multiplied by s",
     "faithful": "none (raw eigenvalues)",
+    "mlp": "shared-scale: features ln(max(lambda / s, 1e-4)) with s = max(lambda_a[k-1], lambda_b[k-1]), "
+           "output multiplied by s / input_gain",
 }
 BUFFERS = ("embed.pe",)  # tensors outside the state_dict, which the exporter folds into Constant nodes
 WEIGHTS = "initializers named by state_dict key, <key>.T when transposed; embed.pe the positional table"

@@ -12,6 +12,11 @@ Two variants of one network:
   for every c > 0 (a mesh scaled by t has eigenvalues divided by t²), up to float rounding.
 
 Both are exactly commutative in eval mode: the two T_A passes are summed, and float addition commutes.
+
+A third, ``mlp`` (an experiment, not the paper's network): the default's contract (shared scale s,
+softplus offsets, exact commutativity) around a plain MLP g on [ln(λA/s) ‖ ln(λB/s)] (each held to
+``LOG_FLOOR`` so that a zero eigenvalue stays finite), z = g(a, b) + g(b, a), offsets = softplus(W z)
+× s / input_gain. ``build_model`` picks the class from ``ModelConfig.variant``.
 """
 
 from __future__ import annotations
@@ -39,6 +44,9 @@ class ModelConfig:
     # default variant: the shared scale is s = max(λA_k, λB_k) / input_gain, so that the normalized
     # offsets are O(1) (with gain 1 they are ~1/k, and the value channel drowns under the positional code)
     input_gain: float = 1.0
+    # mlp variant: hidden width and number of hidden layers
+    mlp_width: int = 512
+    mlp_depth: int = 3
 
 
 def offsets(lam: torch.Tensor) -> torch.Tensor:
@@ -112,11 +120,44 @@ class UnionTransformer(nn.Module):
         return torch.cumsum(off, dim=-1)
 
 
+LOG_FLOOR = 1e-4  # mlp variant: λ/s is held to this before the logarithm (a closed part's λ_1 = 0)
+
+
+class UnionMLP(nn.Module):
+    """U(λA, λB) by an MLP (variant ``mlp``; see the module doc): same inputs, outputs and contract as
+    the default UnionTransformer."""
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__()
+        if cfg.variant != "mlp":
+            raise ValueError(f"UnionMLP is the 'mlp' variant, not {cfg.variant!r}")
+        self.cfg = cfg
+        layers: list[nn.Module] = []
+        width = 2 * cfg.k
+        for _ in range(cfg.mlp_depth):
+            layers += [nn.Linear(width, cfg.mlp_width), nn.GELU(), nn.Dropout(cfg.dropout)]
+            width = cfg.mlp_width
+        self.g = nn.Sequential(*layers)
+        self.rho = nn.Linear(width, cfg.k)
+
+    def forward(self, lam_a: torch.Tensor, lam_b: torch.Tensor) -> torch.Tensor:
+        s = torch.maximum(lam_a[..., -1:], lam_b[..., -1:]).clamp_min(1e-12)
+        fa = torch.log(torch.clamp(lam_a / s, min=LOG_FLOOR))
+        fb = torch.log(torch.clamp(lam_b / s, min=LOG_FLOOR))
+        z = self.g(torch.cat([fa, fb], dim=-1)) + self.g(torch.cat([fb, fa], dim=-1))
+        return torch.cumsum(F.softplus(self.rho(z)), dim=-1) * (s / self.cfg.input_gain)
+
+
+def build_model(cfg: ModelConfig) -> nn.Module:
+    """The network of ``cfg.variant``: UnionTransformer (default, faithful) or UnionMLP (mlp)."""
+    return UnionMLP(cfg) if cfg.variant == "mlp" else UnionTransformer(cfg)
+
+
 def count_parameters(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters() if p.requires_grad)
 
 
 if __name__ == "__main__":
-    for variant in ("faithful", "default"):
-        m = UnionTransformer(ModelConfig(variant=variant))
+    for variant in ("faithful", "default", "mlp"):
+        m = build_model(ModelConfig(variant=variant))
         print(f"{variant}: {count_parameters(m):,} parameters")

@@ -8,7 +8,9 @@ With `--resume RUN`, training continues RUN's model from its last epoch (same co
 sampling stream is replayed, and the optimizer state restored when RUN saved it) up to `--epochs`.
 With `--minutes`, training stops at a restart-cycle end (10, 30, 70, 150, ... epochs): at each one it goes
 on to the next only if the mean epoch time so far says that one fits the budget; otherwise it runs
-`--epochs`.
+`--epochs`. `--optimizer adamw --schedule onecycle` (the `mlp` variant's recipe) replaces Adam and the
+restarts by AdamW and one cycle over all `--epochs` to `--lr`, stepped per batch (`--minutes` then only
+stops at `--epochs`).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import torch
 import torch.nn.functional as F
 
 from .data import load_split
-from .model import ModelConfig, UnionTransformer, count_parameters
+from .model import ModelConfig, build_model, count_parameters
 
 
 @dataclass
@@ -48,6 +50,10 @@ class TrainConfig:
     input_gain: float = 1.0  # ModelConfig.input_gain (default variant)
     dropout: float = 0.1  # ModelConfig.dropout (the paper: 0.1)
     resume: str = ""  # a run directory to continue from (see the module doc)
+    optimizer: str = "adam"  # "adam" (the paper) or "adamw"
+    schedule: str = "cosine_restarts"  # "cosine_restarts" (the paper, per epoch) or "onecycle" (per batch)
+    mlp_width: int = 512  # ModelConfig.mlp_width (mlp variant)
+    mlp_depth: int = 3  # ModelConfig.mlp_depth (mlp variant)
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -134,12 +140,12 @@ def train(cfg: TrainConfig) -> dict:
     a, b, u = (torch.tensor(d[k], dtype=torch.float32) for k in ("lam_a", "lam_b", "lam_u"))
 
     mcfg = ModelConfig(variant=cfg.variant, k=a.shape[1], input_gain=cfg.input_gain,
-                       dropout=cfg.dropout)
-    model = UnionTransformer(mcfg)
+                       dropout=cfg.dropout, mlp_width=cfg.mlp_width, mlp_depth=cfg.mlp_depth)
+    model = build_model(mcfg)
     n_params = count_parameters(model)
     print(f"{cfg.variant}: {n_params:,} parameters; {len(tr)} training pairs, {len(va)} validation pairs")
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    sched = torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(opt, T_0=cfg.t0, T_mult=cfg.t_mult)
+    opt, sched = optimizer_and_schedule(model, cfg, batches=-(-len(tr) // cfg.batch_size))
+    per_batch = cfg.schedule == "onecycle"
 
     history: list[dict] = []
     epochs = cfg.epochs
@@ -160,9 +166,12 @@ def train(cfg: TrainConfig) -> dict:
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.clip)
             opt.step()
+            if per_batch:
+                sched.step()
             tot += loss.item() * len(idx)
             n += len(idx)
-        sched.step()
+        if not per_batch:
+            sched.step()
         epoch += 1
         val, val_rel = evaluate_loss(model, a[va], b[va], u[va])
         elapsed = time.time() - t_start
@@ -170,7 +179,7 @@ def train(cfg: TrainConfig) -> dict:
                         "elapsed_s": elapsed})
         print(f"epoch {epoch:4d}/{epochs}  train {tot / n:10.4f}  val {val:10.4f}  val rel {val_rel:7.2%}  "
               f"{elapsed:7.0f} s", flush=True)
-        if cfg.minutes is not None and (epoch == 1 or epoch in cycle_ends(cfg.t0, cfg.t_mult)):
+        if cfg.minutes is not None and not per_batch and (epoch == 1 or epoch in cycle_ends(cfg.t0, cfg.t_mult)):
             epochs = next_stop(epoch, elapsed / epoch, cfg)
             if epochs > epoch:
                 print(f"  {elapsed / epoch:.1f} s per epoch: going on to epoch {epochs} (a restart-cycle end)")
@@ -179,6 +188,21 @@ def train(cfg: TrainConfig) -> dict:
     result = save(out, model, opt, mcfg, cfg, history, summary, n_params)
     print(json.dumps({k: result[k] for k in ("epochs", "wall_s", "final_train_mse", "final_val_mse")}))
     return result
+
+
+def optimizer_and_schedule(model: torch.nn.Module, cfg: TrainConfig, batches: int
+                           ) -> tuple[torch.optim.Optimizer, torch.optim.lr_scheduler.LRScheduler]:
+    """The paper's Adam with cosine warm restarts (stepped per epoch), or AdamW with one cycle over
+    `cfg.epochs` × `batches` steps (stepped per batch)."""
+    if cfg.optimizer not in ("adam", "adamw"):
+        raise SystemExit(f"unknown optimizer {cfg.optimizer!r}; use 'adam' or 'adamw'")
+    kind = torch.optim.Adam if cfg.optimizer == "adam" else torch.optim.AdamW
+    opt = kind(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    if cfg.schedule == "cosine_restarts":
+        return opt, torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(opt, T_0=cfg.t0, T_mult=cfg.t_mult)
+    if cfg.schedule == "onecycle":
+        return opt, torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=cfg.epochs * batches)
+    raise SystemExit(f"unknown schedule {cfg.schedule!r}; use 'cosine_restarts' or 'onecycle'")
 
 
 def resume_from(run: Path, cfg: TrainConfig, mcfg: ModelConfig, summary: dict, model: torch.nn.Module,
@@ -195,14 +219,19 @@ def resume_from(run: Path, cfg: TrainConfig, mcfg: ModelConfig, summary: dict, m
     ours = {k: v for k, v in asdict(cfg).items() if k in theirs}
     if theirs != ours:
         raise SystemExit(f"{run}: trained with {theirs}, not {ours}")
+    if cfg.schedule == "onecycle" and ck["train_config"]["epochs"] != cfg.epochs:
+        raise SystemExit(f"{run}: its one cycle spans {ck['train_config']['epochs']} epochs; resume it with "
+                         f"--epochs {ck['train_config']['epochs']}")
     model.load_state_dict(ck["state_dict"])
     if "optimizer" in ck:
         opt.load_state_dict(ck["optimizer"])
     history = json.loads((run / "history.json").read_text())
+    steps = -(-len(tr) // cfg.batch_size) if cfg.schedule == "onecycle" else 1
     for _ in range(history[-1]["epoch"]):
         rng.permutation(tr)
         opt.step()  # no gradients yet: a no-op that keeps the scheduler's order check quiet
-        sched.step()
+        for _ in range(steps):
+            sched.step()
     return history
 
 
@@ -226,9 +255,9 @@ def save(out: Path, model: torch.nn.Module, opt: torch.optim.Optimizer, mcfg: Mo
     return info
 
 
-def load_model(path: str | Path) -> tuple[UnionTransformer, dict]:
+def load_model(path: str | Path) -> tuple[torch.nn.Module, dict]:
     ck = torch.load(Path(path), map_location="cpu", weights_only=False)
-    model = UnionTransformer(ModelConfig(**ck["model_config"]))
+    model = build_model(ModelConfig(**ck["model_config"]))
     model.load_state_dict(ck["state_dict"])
     model.eval()
     return model, ck

@@ -1,5 +1,6 @@
-"""The report's bookkeeping: carrying a previous report's column, refused on other test rows."""
+"""The report's bookkeeping: carrying a previous report's column, refused on other test rows; exported models."""
 
+import numpy as np
 import pytest
 
 from specunion_train.evaluate import carry, targets
@@ -34,3 +35,25 @@ def test_carry_refuses_other_test_rows():
         carry(report("h", {"ours": 0.02}), report("h", {"faithful": 0.3}, n=11), ["faithful"])
     with pytest.raises(SystemExit, match="no model"):
         carry(report("h", {"ours": 0.02}), report("h", {"faithful": 0.3}), ["nope"])
+
+
+def test_an_exported_model_is_evaluated_as_its_run(tmp_path):
+    """`--also NAME=FILE.onnx` (the embedded model, whose run is not at hand) predicts what the torch
+    model does and reports its metadata."""
+    import torch
+
+    from specunion_train.evaluate import OnnxUnion, predict
+    from specunion_train.export import export_onnx
+    from specunion_train.model import ModelConfig, build_model, count_parameters
+
+    torch.manual_seed(0)
+    m = build_model(ModelConfig(variant="mlp", input_gain=20.0)).eval()
+    info = {"model_config": {"k": 20, "variant": "mlp"}, "recipe": {"bc": "dirichlet", "mass": "lumped"},
+            "train_hash": "0" * 64, "parameters": count_parameters(m), "epochs": 0}
+    export_onnx(m, info, tmp_path / "m.onnx")
+    rng = np.random.default_rng(1)
+    a = np.cumsum(rng.uniform(0, 10, size=(5, 20)), axis=1)
+    b = np.cumsum(rng.uniform(0, 30, size=(5, 20)), axis=1)
+    exported = OnnxUnion(tmp_path / "m.onnx")
+    np.testing.assert_allclose(predict(exported, a, b), predict(m, a, b), rtol=1e-5)
+    assert exported.info["variant"] == "mlp" and exported.info["parameters"] == count_parameters(m)

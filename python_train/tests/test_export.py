@@ -6,14 +6,14 @@ import onnx
 import torch
 
 from specunion_train.export import export_onnx, named_tensor, native_tensors, onnx_outputs
-from specunion_train.model import ModelConfig, UnionTransformer, count_parameters
+from specunion_train.model import ModelConfig, UnionTransformer, build_model, count_parameters
 
 
 def test_onnx_parity_and_metadata(tmp_path):
     torch.manual_seed(0)
-    for variant in ("default", "faithful"):
+    for variant in ("default", "faithful", "mlp"):
         cfg = ModelConfig(variant=variant)
-        m = UnionTransformer(cfg).eval()
+        m = build_model(cfg).eval()
         info = {"model_config": {"k": 20, "variant": variant}, "recipe": {"bc": "dirichlet", "mass": "lumped"},
                 "train_hash": "0" * 64, "parameters": count_parameters(m), "epochs": 0}
         path = tmp_path / f"{variant}.onnx"

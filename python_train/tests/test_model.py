@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import torch
 
-from specunion_train.model import ModelConfig, UnionTransformer, count_parameters, offsets
+from specunion_train.model import ModelConfig, UnionTransformer, build_model, count_parameters, offsets
 from specunion_train.train import union_loss
 
 
@@ -21,19 +21,19 @@ def test_faithful_parameter_count():
     assert 175_000 <= n <= 185_000, n
 
 
-@pytest.mark.parametrize("variant", ["faithful", "default"])
+@pytest.mark.parametrize("variant", ["faithful", "default", "mlp"])
 def test_exactly_commutative(variant):
     torch.manual_seed(0)
-    m = UnionTransformer(ModelConfig(variant=variant)).eval()
+    m = build_model(ModelConfig(variant=variant)).eval()
     a, b = spectra(8, 1), spectra(8, 2)
     with torch.no_grad():
         assert torch.equal(m(a, b), m(b, a))
 
 
-@pytest.mark.parametrize("gain", [1.0, 20.0])
-def test_default_scale_equivariant_and_ascending(gain):
+@pytest.mark.parametrize("variant,gain", [("default", 1.0), ("default", 20.0), ("mlp", 20.0)])
+def test_scale_equivariant_and_ascending(variant, gain):
     torch.manual_seed(0)
-    m = UnionTransformer(ModelConfig(variant="default", input_gain=gain)).eval()
+    m = build_model(ModelConfig(variant=variant, input_gain=gain)).eval()
     a, b = spectra(8, 3), spectra(8, 4, 300.0)
     with torch.no_grad():
         base = m(a, b)
@@ -73,10 +73,10 @@ def test_log_loss_charges_too_high_and_too_low_alike():
 
 
 @pytest.mark.parametrize("variant,loss,lr,steps", [("faithful", "mse", 2e-3, 10), ("default", "rel_mse", 5e-4, 30),
-                                                        ("default", "log_mse", 5e-4, 30)])
+                                                        ("default", "log_mse", 5e-4, 30), ("mlp", "rel_mse", 1e-3, 30)])
 def test_training_steps_lower_the_loss(variant, loss, lr, steps):
     torch.manual_seed(0)
-    m = UnionTransformer(ModelConfig(variant=variant, input_gain=20.0, dropout=0.0))
+    m = build_model(ModelConfig(variant=variant, input_gain=20.0, dropout=0.0))
     a, b = spectra(16, 5), spectra(16, 6)
     u = torch.minimum(a, b) * 0.6
     opt = torch.optim.Adam(m.parameters(), lr=lr)
@@ -104,3 +104,14 @@ def test_time_budget_stops_at_a_cycle_end() -> None:
     assert next_stop(1, 500.0, cfg) == 10  # the first cycle always runs
     assert next_stop(10, 30.0, cfg) == 30  # 30 × 30 s = 900 s fits
     assert next_stop(30, 30.0, cfg) == 30  # 70 × 30 s = 2100 s does not: stop here
+
+
+def test_mlp_takes_a_closed_part():
+    """A closed part (λ_1 = 0, a whole body) is held to the log floor, not −∞."""
+    torch.manual_seed(0)
+    m = build_model(ModelConfig(variant="mlp", input_gain=20.0)).eval()
+    a, b = spectra(4, 11), spectra(4, 12)
+    a[:, 0] = 0.0
+    with torch.no_grad():
+        out = m(a, b)
+    assert torch.isfinite(out).all() and (out > 0).all()

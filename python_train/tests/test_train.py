@@ -46,3 +46,20 @@ def test_resume_refuses_another_configuration(tmp_path):
     other.lr = 1e-3
     with pytest.raises(SystemExit, match="trained with"):
         train(other)
+
+
+def test_one_cycle_runs_its_span_and_refuses_another(tmp_path):
+    """The mlp variant's recipe: AdamW and one cycle stepped per batch, ending far below its peak; a resume that
+    would stretch the cycle is refused."""
+    tiny_dataset(tmp_path)
+    cfg = config(tmp_path, tmp_path / "cycle", 3)
+    cfg.variant, cfg.optimizer, cfg.schedule, cfg.lr, cfg.mlp_width = "mlp", "adamw", "onecycle", 1e-3, 32
+    train(cfg)
+    history = json.loads((tmp_path / "cycle" / "history.json").read_text())
+    assert [h["epoch"] for h in history] == [1, 2, 3]
+    peak = max(h["lr"] for h in history)
+    assert peak <= 1e-3 and history[-1]["lr"] < 0.1 * peak
+    more = config(tmp_path, tmp_path / "more", 5, resume=str(tmp_path / "cycle"))
+    more.variant, more.optimizer, more.schedule, more.lr, more.mlp_width = "mlp", "adamw", "onecycle", 1e-3, 32
+    with pytest.raises(SystemExit, match="one cycle spans 3 epochs"):
+        train(more)
