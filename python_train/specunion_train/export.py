@@ -230,7 +230,9 @@ def main() -> None:
     with torch.no_grad():
         pt = model(torch.from_numpy(a), torch.from_numpy(b)).numpy()
     ox = onnx_outputs(onnx_path, a, b)
-    err = float(np.max(np.abs(ox - pt) / np.maximum(np.abs(pt), 1e-6)))
+    # Relative to each eigenvalue, held to 1e-3 of its row's largest: a nearly closed union's λ_1 (~1e-5
+    # of λ_k) differs between the two runtimes by float32 rounding of the terms that cancel to it.
+    err = float(np.max(np.abs(ox - pt) / np.maximum(np.abs(pt), 1e-3 * np.abs(pt[:, -1:]))))
     vectors = {
         "model": "union.onnx", "train_hash": info["train_hash"], "max_rel_diff_onnxruntime": err,
         "tolerance": 1e-4,

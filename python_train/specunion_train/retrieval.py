@@ -78,6 +78,8 @@ def main() -> None:
     ap.add_argument("--out", default=".")
     ap.add_argument("--union-methods", default="model",
                     help="comma list of `union --method` values for (c): model (row c_ours), template, hybrid")
+    ap.add_argument("--union-model", default=None, metavar="FILE",
+                    help="an exported union model (.onnx) for (c) instead of the embedded one, run by tract")
     ap.add_argument("--spectra-only", action="store_true", help="fill the spectrum cache and stop")
     ap.add_argument("--keep", default=None, help="move the work folder (the parts' and unions' spectra "
                     "as JSON, the database, the query lists) here instead of removing it")
@@ -145,7 +147,8 @@ def main() -> None:
     for method in methods:
         t = time.time()
         subprocess.run([str(binary), "union", "--pairs", str(work / "pairs.csv"), "-o", str(work / "unions.jsonl"),
-                        "--method", method, "--force", "--quiet", "-j", str(args.jobs)], check=True)
+                        "--method", method, "--force", "--quiet", "-j", str(args.jobs)]
+                       + (["--model", args.union_model, "--engine", "tract"] if args.union_model else []), check=True)
         by_inputs = {}
         for line in (work / "unions.jsonl").read_text().splitlines():
             rec = json.loads(line)
@@ -191,7 +194,9 @@ def main() -> None:
     lines = ["## Retrieval from partial views (the paper's Table 4 protocol)", "",
              f"Regenerate with `python -m specunion_train.retrieval --data {args.data} --seed {args.seed} "
              f"--identities {args.identities} --poses {args.poses} --pairs-per-body {args.pairs_per_body}"
-             + (f" --union-methods {args.union_methods}" if args.union_methods != "model" else "") + "`. "
+             + (f" --union-methods {args.union_methods}" if args.union_methods != "model" else "")
+             + (f" --union-model {args.union_model}" if args.union_model else "")
+             + (f" --out {args.out}" if args.out != "." else "") + "`. "
              f"{len(chosen)} complete bodies ({args.identities} identities × {args.poses} poses) indexed by "
              f"`specunion index add`; the queries of each row by one `specunion retrieve --queries`, each query's own body left out. "
              "Paper (SMPL bodies): ours 86.14 / 97.75 / 99.20 %, ShapeDNA on complete shapes "
