@@ -54,6 +54,7 @@ class TrainConfig:
     schedule: str = "cosine_restarts"  # "cosine_restarts" (the paper, per epoch) or "onecycle" (per batch)
     mlp_width: int = 512  # ModelConfig.mlp_width (mlp variant)
     mlp_depth: int = 3  # ModelConfig.mlp_depth (mlp variant)
+    absorb: bool = False  # also train on (λ(A ∪ B), λA) → λ(A ∪ B) and (λ(A ∪ B), λB) → λ(A ∪ B) (see absorption)
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -138,6 +139,8 @@ def train(cfg: TrainConfig) -> dict:
     summary = json.loads((Path(cfg.data) / "summary.json").read_text())
     tr, va = split_train_val(d, cfg.val_frac, rng)
     a, b, u = (torch.tensor(d[k], dtype=torch.float32) for k in ("lam_a", "lam_b", "lam_u"))
+    if cfg.absorb:
+        a, b, u, tr = absorption(a, b, u, tr)
 
     mcfg = ModelConfig(variant=cfg.variant, k=a.shape[1], input_gain=cfg.input_gain,
                        dropout=cfg.dropout, mlp_width=cfg.mlp_width, mlp_depth=cfg.mlp_depth)
@@ -188,6 +191,21 @@ def train(cfg: TrainConfig) -> dict:
     result = save(out, model, opt, mcfg, cfg, history, summary, n_params)
     print(json.dumps({k: result[k] for k in ("epochs", "wall_s", "final_train_mse", "final_val_mse")}))
     return result
+
+
+def absorption(a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr: np.ndarray
+               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
+    """The training pairs plus, for each, two rows the absorption law gives exactly: (A ∪ B) ∪ A = A ∪ B
+    and (A ∪ B) ∪ B = A ∪ B. So the model sees unions as inputs, closed bodies among them (λ_1 = 0), as
+    a chain U(U(a, b), c) feeds it. Appended after the original rows (their indices, and so the
+    validation rows, unchanged); returns the tensors and the training indices."""
+    n = len(a)
+    extra = torch.as_tensor(tr)
+    a2 = torch.cat([a, u[extra], u[extra]])
+    b2 = torch.cat([b, a[extra], b[extra]])
+    u2 = torch.cat([u, u[extra], u[extra]])
+    tr2 = np.concatenate([tr, n + np.arange(len(tr)), n + len(tr) + np.arange(len(tr))])
+    return a2, b2, u2, tr2
 
 
 def optimizer_and_schedule(model: torch.nn.Module, cfg: TrainConfig, batches: int

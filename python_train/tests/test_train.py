@@ -63,3 +63,17 @@ def test_one_cycle_runs_its_span_and_refuses_another(tmp_path):
     more.variant, more.optimizer, more.schedule, more.lr, more.mlp_width = "mlp", "adamw", "onecycle", 1e-3, 32
     with pytest.raises(SystemExit, match="one cycle spans 3 epochs"):
         train(more)
+
+
+def test_absorption_rows_are_exact_unions_after_the_originals():
+    from specunion_train.train import absorption
+
+    a, b = torch.rand(6, 20).cumsum(1), torch.rand(6, 20).cumsum(1)
+    u = torch.minimum(a, b) * 0.5
+    tr = np.array([0, 2, 5])
+    a2, b2, u2, tr2 = absorption(a, b, u, tr)
+    assert torch.equal(a2[:6], a) and torch.equal(b2[:6], b) and torch.equal(u2[:6], u)
+    assert list(tr2) == [0, 2, 5, 6, 7, 8, 9, 10, 11]
+    for j, i in enumerate(tr):  # (A ∪ B, A) → A ∪ B, then (A ∪ B, B) → A ∪ B
+        assert torch.equal(a2[6 + j], u[i]) and torch.equal(b2[6 + j], a[i]) and torch.equal(u2[6 + j], u[i])
+        assert torch.equal(a2[9 + j], u[i]) and torch.equal(b2[9 + j], b[i]) and torch.equal(u2[9 + j], u[i])
