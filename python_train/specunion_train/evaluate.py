@@ -143,11 +143,33 @@ def test_hash(data: str) -> str:
     return h.hexdigest()
 
 
-def carry(res: dict, previous: dict, names: list[str]) -> None:
+SAME_ROWS_RTOL = 1e-4  # --same-rows-by: how closely a re-evaluated column must repeat its old numbers
+
+
+def carry(res: dict, previous: dict, names: list[str], same_rows_by: str | None = None) -> None:
     """Add columns of a previous report (`OLD` or `OLD=NEW`) whose runs are not at hand. Refused when
-    the previous report's test rows differ (its `test_hash`; a report without one is taken as is)."""
+    the previous report's test rows differ (its `test_hash`; a report without one is taken as is),
+    unless `same_rows_by` = `NEW=OLD` names a model evaluated now (NEW, e.g. the embedded model as an
+    .onnx) that was the previous report's OLD and repeats its rel, mae and mse on every row to
+    `SAME_ROWS_RTOL`: the rows are then the same pairs, their spectra moved only in the last bits (a
+    rebuilt dataset after a change of the binary's rounding), and the bridge is recorded."""
     if previous.get("test_hash", res["test_hash"]) != res["test_hash"]:
-        raise SystemExit("--carry: the previous report was made on other test rows (test_hash differs)")
+        if same_rows_by is None:
+            raise SystemExit("--carry: the previous report was made on other test rows (test_hash differs; "
+                             "--same-rows-by NEW=OLD can show they are the same pairs)")
+        now, before = same_rows_by.split("=", 1)
+        worst = 0.0
+        for row, r in res["rows"].items():
+            if now not in r or row not in previous["rows"] or before not in previous["rows"][row]:
+                raise SystemExit(f"--same-rows-by: row {row} lacks {now!r} now or {before!r} before")
+            for metric in ("rel", "mae", "mse"):
+                x, y = r[now][metric], previous["rows"][row][before][metric]
+                worst = max(worst, abs(x - y) / max(abs(y), 1e-300))
+        if worst > SAME_ROWS_RTOL:
+            raise SystemExit(f"--same-rows-by: {now} differs from the previous {before} by {worst:.2e} "
+                             f"(> {SAME_ROWS_RTOL:g}): other test rows")
+        res["carried_across"] = {"previous_test_hash": previous["test_hash"], "checked_by": same_rows_by,
+                                 "max_rel_diff": worst}
     for spec in names:
         old, new = (spec.split("=", 1) + [spec])[:2]
         if old not in previous["models"]:
@@ -241,6 +263,9 @@ def main() -> None:
                     help="another run (a run directory, or an exported .onnx file) to report as a column")
     ap.add_argument("--carry", action="append", default=[], metavar="OLD[=NEW]",
                     help="a column of the previous report (--out's results.json) whose run is not at hand")
+    ap.add_argument("--same-rows-by", default=None, metavar="NEW=OLD",
+                    help="with --carry across a changed test_hash: a model evaluated now (NEW) that was the "
+                         "previous report's OLD must repeat its numbers on every row")
     ap.add_argument("--out", default=".")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -249,10 +274,11 @@ def main() -> None:
     res = evaluate(args.data, runs)
     out = Path(args.out)
     if args.carry:
-        carry(res, json.loads((out / "results.json").read_text()), args.carry)
+        carry(res, json.loads((out / "results.json").read_text()), args.carry, args.same_rows_by)
     (out / "results.json").write_text(json.dumps(res, indent=2))
     cmd = (f"python -m specunion_train.evaluate --data {args.data} --ours {args.ours} --faithful {args.faithful}"
            + "".join(f" --also {a}" for a in args.also) + "".join(f" --carry {c}" for c in args.carry)
+           + (f" --same-rows-by {args.same_rows_by}" if args.same_rows_by else "")
            + (f" --out {args.out}" if args.out != "." else ""))
     (out / "RESULTS.md").write_text(markdown(res, cmd))
     print(markdown(res, cmd))

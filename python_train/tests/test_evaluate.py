@@ -37,6 +37,19 @@ def test_carry_refuses_other_test_rows():
         carry(report("h", {"ours": 0.02}), report("h", {"faithful": 0.3}), ["nope"])
 
 
+def test_carry_across_a_changed_hash_needs_a_model_that_repeats_itself():
+    before = report("old", {"ours": 0.0700, "faithful": 0.3})
+    same = report("new", {"shipped": 0.0700 * (1 + 1e-6)})
+    carry(same, before, ["faithful"], same_rows_by="shipped=ours")
+    assert same["rows"]["test_a/known"]["faithful"]["rel"] == 0.3
+    assert same["carried_across"]["previous_test_hash"] == "old"
+    other = report("new", {"shipped": 0.0712})
+    with pytest.raises(SystemExit, match="other test rows"):
+        carry(other, before, ["faithful"], same_rows_by="shipped=ours")
+    with pytest.raises(SystemExit, match="lacks"):
+        carry(report("new", {"mlp": 0.07}), before, ["faithful"], same_rows_by="shipped=ours")
+
+
 def test_an_exported_model_is_evaluated_as_its_run(tmp_path):
     """`--also NAME=FILE.onnx` (the embedded model, whose run is not at hand) predicts what the torch
     model does and reports its metadata."""
