@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from .data import load_split
+from .export import OnnxUnion
 from .points import load_points
 from .train import load_model
 
@@ -59,24 +60,6 @@ def nearest(train: dict[str, np.ndarray], a: np.ndarray, b: np.ndarray) -> np.nd
         d2 = ((la - qb) ** 2).sum(1) + ((lb - qa) ** 2).sum(1)
         out[i] = train["lam_u"][np.argmin(np.minimum(d1, d2))]
     return out
-
-
-class OnnxUnion:
-    """An exported union model (`.onnx`, e.g. the embedded one) run by onnxruntime, called as the torch
-    models are: (λA, λB) float32 tensors in, the union's tensor out."""
-
-    def __init__(self, path: Path) -> None:
-        import onnx
-        import onnxruntime as ort
-
-        self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-        meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
-        self.info = {"onnx": str(path), "parameters": int(meta["parameters"]), "epochs": int(meta["epochs"]),
-                     "train_hash": meta["train_hash"], "variant": meta["variant"]}
-
-    def __call__(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-        out = self.session.run(None, {"lambda_a": a.numpy(), "lambda_b": b.numpy()})[0]
-        return torch.from_numpy(out)
 
 
 def evaluate(data: str, runs: dict[str, str]) -> dict:

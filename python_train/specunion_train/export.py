@@ -196,11 +196,26 @@ def export_onnx(model: torch.nn.Module, info: dict, path: Path, placeholder: str
     onnx.save(m, str(path))
 
 
-def onnx_outputs(path: Path, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    import onnxruntime as ort
+class OnnxUnion:
+    """An exported union model (`.onnx`, e.g. the embedded one) run by onnxruntime, called as the torch
+    models are: (λA, λB) float32 tensors in, the union's tensor out."""
 
-    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    return sess.run(["lambda_union"], {"lambda_a": a.astype(np.float32), "lambda_b": b.astype(np.float32)})[0]
+    def __init__(self, path: Path) -> None:
+        import onnxruntime as ort
+
+        self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+        self.info = {"onnx": str(path), "parameters": int(meta["parameters"]), "epochs": int(meta["epochs"]),
+                     "train_hash": meta["train_hash"], "variant": meta["variant"]}
+
+    def __call__(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        out = self.session.run(["lambda_union"], {"lambda_a": a.numpy(), "lambda_b": b.numpy()})[0]
+        return torch.from_numpy(out)
+
+
+def onnx_outputs(path: Path, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The file's outputs for float32 copies of `a` and `b`, by onnxruntime."""
+    return OnnxUnion(path)(torch.from_numpy(a.astype(np.float32)), torch.from_numpy(b.astype(np.float32))).numpy()
 
 
 def main() -> None:

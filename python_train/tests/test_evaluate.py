@@ -55,8 +55,8 @@ def test_an_exported_model_is_evaluated_as_its_run(tmp_path):
     model does and reports its metadata."""
     import torch
 
-    from specunion_train.evaluate import OnnxUnion, predict
-    from specunion_train.export import export_onnx
+    from specunion_train.evaluate import predict
+    from specunion_train.export import OnnxUnion, export_onnx
     from specunion_train.model import ModelConfig, build_model, count_parameters
 
     torch.manual_seed(0)
