@@ -6,7 +6,8 @@ union's spectrum.
 
 `python -m specunion_train.points --data data/full` writes `points.npz` (per test row: lam_a, lam_b and
 an `ok` flag; a cloud whose spectrum fails is reported and its pair left out), which
-`specunion_train.evaluate` reports as the `_points` rows.
+`specunion_train.evaluate` reports as the `_points` rows; `--train` writes `points_train.npz`, the same for
+the training pairs, which `specunion_train.train --points true` adds as training rows.
 
 Each part is sampled uniformly by area with as many points as its mesh has vertices (the same
 density), from a generator seeded by the row, so the clouds are reproducible.
@@ -38,7 +39,13 @@ def sample_surface(v: np.ndarray, f: np.ndarray, n: int, rng: np.random.Generato
     return (1 - s)[:, None] * a[t] + (s * (1 - r2))[:, None] * b[t] + (s * r2)[:, None] * c[t]
 
 
-def build(data: str, jobs: int, seed: int = 0) -> dict[str, np.ndarray]:
+def build(data: str, jobs: int, seed: int = 0, rows: list[str] | None = None,
+          filename: str = "points.npz", pairs: int | None = None) -> dict[str, np.ndarray]:
+    """The clouds of every pair of `rows` (default: the test rows) and their spectra, into `filename`
+    (`points_train.npz` for the training split: the inputs of `train --points true`). Row r's clouds
+    are drawn from the generator seeded by (seed, r's index in SPLITS, pair, part). With `pairs`, only
+    that many pairs of each row, drawn by the generator seeded by (seed, r); the others get `ok`
+    False (about 4 pairs/s on 2 cores: the 11,520 training pairs take 47 min)."""
     cfg = DataConfig()
     out = Path(data)
     bodies = np.load(out / "bodies.npy", mmap_mode="r")
@@ -48,12 +55,17 @@ def build(data: str, jobs: int, seed: int = 0) -> dict[str, np.ndarray]:
     # boundary rule may change between binaries; the clouds are recomputed on every run (~7 min).
     cache = SpectrumCache(Path(tempfile.mkdtemp(prefix="specunion-points-")), cfg.recipe, jobs=jobs)
     arrays: dict[str, np.ndarray] = {}
-    for r, name in enumerate(TEST_ROWS):
+    for name in rows or TEST_ROWS:
+        r = TEST_ROWS.index(name) if name in TEST_ROWS else len(TEST_ROWS) + SPLITS.index(name)
         t = time.time()
         meta = load_split(data, name)["meta"]
         ma, mb = load_masks(data, name)
+        chosen = np.arange(len(meta))
+        if pairs is not None and pairs < len(meta):
+            chosen = np.sort(np.random.default_rng([seed, r]).choice(len(meta), pairs, replace=False))
         clouds = []
-        for i, (ident, pose) in enumerate(meta[:, :2]):
+        for i in chosen:
+            ident, pose = meta[i, :2]
             v = np.asarray(bodies[ident, pose], dtype=np.float64)
             for m in (ma[i], mb[i]):
                 sv, sf = submesh(v, faces, m)
@@ -70,18 +82,21 @@ def build(data: str, jobs: int, seed: int = 0) -> dict[str, np.ndarray]:
                     lam[j] = cache.compute([c])[0]
                 except RuntimeError:
                     pass
-        ok = np.isfinite(lam).all(1).reshape(-1, 2).all(1)
-        arrays[f"{name}/lam_a"], arrays[f"{name}/lam_b"] = lam[0::2], lam[1::2]
-        arrays[f"{name}/ok"] = ok
-        print(f"{name}: {len(meta)} pairs, {int((~ok).sum())} left out, {time.time() - t:.0f} s", flush=True)
-    np.savez_compressed(out / "points.npz", **arrays)
+        lam_a, lam_b = (np.full((len(meta), cfg.recipe.k), np.nan) for _ in range(2))
+        lam_a[chosen], lam_b[chosen] = lam[0::2], lam[1::2]
+        ok = np.isfinite(lam_a).all(1) & np.isfinite(lam_b).all(1)
+        arrays[f"{name}/lam_a"], arrays[f"{name}/lam_b"], arrays[f"{name}/ok"] = lam_a, lam_b, ok
+        print(f"{name}: {len(chosen)} of {len(meta)} pairs, {int(len(chosen) - ok.sum())} left out, "
+              f"{time.time() - t:.0f} s", flush=True)
+    np.savez_compressed(out / filename, **arrays)
     shutil.rmtree(cache.path.parent, ignore_errors=True)
     return arrays
 
 
 def load_points(data: str, name: str) -> dict[str, np.ndarray] | None:
-    """The point-cloud inputs of test row `name`, or None when `points.npz` does not have it."""
-    path = Path(data) / "points.npz"
+    """The point-cloud inputs of row `name` (a test row from `points.npz`, `train` from
+    `points_train.npz`), or None when the file does not have it."""
+    path = Path(data) / ("points_train.npz" if name == "train" else "points.npz")
     if not path.exists():
         return None
     with np.load(path) as z:
@@ -95,8 +110,15 @@ def main() -> None:
     ap.add_argument("--data", default="data/full")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--train", action="store_true",
+                    help="the training split's clouds instead (→ points_train.npz, for train --points true)")
+    ap.add_argument("--pairs", type=int, default=None,
+                    help="only this many pairs per row, a seeded random subset (default: all)")
     args = ap.parse_args()
-    build(args.data, args.jobs, args.seed)
+    if args.train:
+        build(args.data, args.jobs, args.seed, rows=["train"], filename="points_train.npz", pairs=args.pairs)
+    else:
+        build(args.data, args.jobs, args.seed, pairs=args.pairs)
 
 
 if __name__ == "__main__":

@@ -99,16 +99,15 @@ class SpectrumCache:
     def _run(self, todo: dict[str, bytes]) -> None:
         binary = find_binary()
         with tempfile.TemporaryDirectory(prefix="specunion-") as tmp:
-            paths = []
+            meshes = Path(tmp) / "meshes"  # passed as one directory: tens of thousands of paths overflow argv
+            meshes.mkdir()
             for k, b in todo.items():
-                p = Path(tmp) / f"{k}.ply"
-                p.write_bytes(b)
-                paths.append(str(p))
+                (meshes / f"{k}.ply").write_bytes(b)
             out = Path(tmp) / "out.jsonl"
             cmd = [
                 str(binary), "spectrum", "-k", str(self.recipe.k), "--bc", self.recipe.bc,
                 "--mass", self.recipe.mass, "--format", "jsonl", "-j", str(self.jobs), "-o", str(out),
-                *paths,
+                str(meshes),
             ]
             proc = subprocess.run(cmd, capture_output=True, text=True)
             errors = []

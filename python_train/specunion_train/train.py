@@ -55,6 +55,7 @@ class TrainConfig:
     mlp_width: int = 512  # ModelConfig.mlp_width (mlp variant)
     mlp_depth: int = 3  # ModelConfig.mlp_depth (mlp variant)
     absorb: bool = False  # also train on (λ(A ∪ B), λA) → λ(A ∪ B) and (λ(A ∪ B), λB) → λ(A ∪ B) (see absorption)
+    points: bool = False  # also train on the pairs' point-cloud spectra (points_train.npz; see with_points)
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -141,6 +142,8 @@ def train(cfg: TrainConfig) -> dict:
     a, b, u = (torch.tensor(d[k], dtype=torch.float32) for k in ("lam_a", "lam_b", "lam_u"))
     if cfg.absorb:
         a, b, u, tr = absorption(a, b, u, tr)
+    if cfg.points:
+        a, b, u, tr = with_points(cfg.data, a, b, u, tr)
 
     mcfg = ModelConfig(variant=cfg.variant, k=a.shape[1], input_gain=cfg.input_gain,
                        dropout=cfg.dropout, mlp_width=cfg.mlp_width, mlp_depth=cfg.mlp_depth)
@@ -193,19 +196,45 @@ def train(cfg: TrainConfig) -> dict:
     return result
 
 
+def with_points(data: str, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr: np.ndarray
+                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
+    """The rows plus, for each training pair (not the validation ones) whose two clouds have a spectrum,
+    the same pair given as point clouds (`python -m specunion_train.points --train`: the parts sampled
+    as clouds, the robust point-cloud Laplacian), the truth still the mesh union's spectrum. So the model
+    learns that a cloud's spectrum is a perturbed mesh spectrum (the test rows' clouds are 13 % off,
+    and they decide whether a union is closed). Appended after every other row; the original rows come
+    first in `a` (their indices i < n_pairs), as `absorption` leaves them."""
+    from .points import load_points
+
+    pts = load_points(data, "train")
+    if pts is None:
+        raise SystemExit(f"--points: {data}/points_train.npz is missing (python -m specunion_train.points "
+                         f"--data {data} --train)")
+    n_pairs = len(pts["ok"])
+    pairs = tr[tr < n_pairs]
+    pairs = pairs[pts["ok"][pairs]]
+    cloud = lambda key: torch.tensor(pts[key][pairs], dtype=torch.float32)  # noqa: E731
+    return appended(a, b, u, tr, cloud("lam_a"), cloud("lam_b"), u[torch.as_tensor(pairs)])
+
+
 def absorption(a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr: np.ndarray
                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
     """The training pairs plus, for each, two rows the absorption law gives exactly: (A ∪ B) ∪ A = A ∪ B
     and (A ∪ B) ∪ B = A ∪ B. So the model sees unions as inputs, closed bodies among them (λ_1 = 0), as
     a chain U(U(a, b), c) feeds it. Appended after the original rows (their indices, and so the
     validation rows, unchanged); returns the tensors and the training indices."""
-    n = len(a)
     extra = torch.as_tensor(tr)
-    a2 = torch.cat([a, u[extra], u[extra]])
-    b2 = torch.cat([b, a[extra], b[extra]])
-    u2 = torch.cat([u, u[extra], u[extra]])
-    tr2 = np.concatenate([tr, n + np.arange(len(tr)), n + len(tr) + np.arange(len(tr))])
-    return a2, b2, u2, tr2
+    return appended(a, b, u, tr, torch.cat([u[extra], u[extra]]), torch.cat([a[extra], b[extra]]),
+                    torch.cat([u[extra], u[extra]]))
+
+
+def appended(a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr: np.ndarray, new_a: torch.Tensor,
+             new_b: torch.Tensor, new_u: torch.Tensor
+             ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
+    """The rows with (new_a, new_b) → new_u after them, as training rows: tr plus their indices."""
+    n = len(a)
+    return (torch.cat([a, new_a]), torch.cat([b, new_b]), torch.cat([u, new_u]),
+            np.concatenate([tr, n + np.arange(len(new_a))]))
 
 
 def optimizer_and_schedule(model: torch.nn.Module, cfg: TrainConfig, batches: int

@@ -77,3 +77,22 @@ def test_absorption_rows_are_exact_unions_after_the_originals():
     for j, i in enumerate(tr):  # (A ∪ B, A) → A ∪ B, then (A ∪ B, B) → A ∪ B
         assert torch.equal(a2[6 + j], u[i]) and torch.equal(b2[6 + j], a[i]) and torch.equal(u2[6 + j], u[i])
         assert torch.equal(a2[9 + j], u[i]) and torch.equal(b2[9 + j], b[i]) and torch.equal(u2[9 + j], u[i])
+
+
+def test_point_rows_are_the_training_pairs_clouds_with_the_mesh_truth(tmp_path):
+    from specunion_train.train import absorption, with_points
+
+    a, b = torch.rand(6, 20).cumsum(1), torch.rand(6, 20).cumsum(1)
+    u = torch.minimum(a, b) * 0.5
+    tr = np.array([0, 2, 5])  # 1, 3, 4 are validation pairs: never given as clouds
+    pa, pb = np.random.rand(6, 20).cumsum(1), np.random.rand(6, 20).cumsum(1)
+    ok = np.array([True, True, True, True, True, False])  # pair 5's clouds had no spectrum
+    np.savez(tmp_path / "points_train.npz", **{"train/lam_a": pa, "train/lam_b": pb, "train/ok": ok})
+    a2, b2, u2, tr2 = with_points(str(tmp_path), *absorption(a, b, u, tr))
+    assert len(a2) == 6 + 2 * 3 + 2 and list(tr2[-2:]) == [12, 13]
+    for row, i in zip((12, 13), (0, 2)):
+        assert torch.equal(a2[row], torch.tensor(pa[i], dtype=torch.float32))
+        assert torch.equal(b2[row], torch.tensor(pb[i], dtype=torch.float32))
+        assert torch.equal(u2[row], u[i])
+    with pytest.raises(SystemExit, match="points_train.npz"):
+        with_points(str(tmp_path / "none"), a, b, u, tr)
