@@ -133,9 +133,12 @@ def carry(res: dict, previous: dict, names: list[str], same_rows_by: str | None 
     """Add columns of a previous report (`OLD` or `OLD=NEW`) whose runs are not at hand. Refused when
     the previous report's test rows differ (its `test_hash`; a report without one is taken as is),
     unless `same_rows_by` = `NEW=OLD` names a model evaluated now (NEW, e.g. the embedded model as an
-    .onnx) that was the previous report's OLD and repeats its rel, mae and mse on every row to
-    `SAME_ROWS_RTOL`: the rows are then the same pairs, their spectra moved only in the last bits (a
-    rebuilt dataset after a change of the binary's rounding), and the bridge is recorded."""
+    .onnx) that was the previous report's OLD: a row where it repeats its rel, mae and mse to
+    `SAME_ROWS_RTOL` holds the same pairs, their spectra moved only in the last bits (a rebuilt dataset
+    after a change of the binary's rounding), and gets the carried columns; a row where it does not (its
+    inputs were recomputed by a changed code path) is left without them, and both are recorded in
+    `carried_across`. Refused when no row repeats."""
+    skipped: dict[str, float] = {}
     if previous.get("test_hash", res["test_hash"]) != res["test_hash"]:
         if same_rows_by is None:
             raise SystemExit("--carry: the previous report was made on other test rows (test_hash differs; "
@@ -145,19 +148,24 @@ def carry(res: dict, previous: dict, names: list[str], same_rows_by: str | None 
         for row, r in res["rows"].items():
             if now not in r or row not in previous["rows"] or before not in previous["rows"][row]:
                 raise SystemExit(f"--same-rows-by: row {row} lacks {now!r} now or {before!r} before")
-            for metric in ("rel", "mae", "mse"):
-                x, y = r[now][metric], previous["rows"][row][before][metric]
-                worst = max(worst, abs(x - y) / max(abs(y), 1e-300))
-        if worst > SAME_ROWS_RTOL:
-            raise SystemExit(f"--same-rows-by: {now} differs from the previous {before} by {worst:.2e} "
-                             f"(> {SAME_ROWS_RTOL:g}): other test rows")
+            diff = max(abs(r[now][m] - previous["rows"][row][before][m]) / max(abs(previous["rows"][row][before][m]), 1e-300)
+                       for m in ("rel", "mae", "mse"))
+            if diff > SAME_ROWS_RTOL:
+                skipped[row] = diff
+            else:
+                worst = max(worst, diff)
+        if len(skipped) == len(res["rows"]):
+            raise SystemExit(f"--same-rows-by: {now} differs from the previous {before} on every row (by at least "
+                             f"{min(skipped.values()):.2e} > {SAME_ROWS_RTOL:g}): other test rows")
         res["carried_across"] = {"previous_test_hash": previous["test_hash"], "checked_by": same_rows_by,
-                                 "max_rel_diff": worst}
+                                 "max_rel_diff": worst, "rows_not_carried": skipped}
     for spec in names:
         old, new = (spec.split("=", 1) + [spec])[:2]
         if old not in previous["models"]:
             raise SystemExit(f"--carry: no model {old!r} in the previous report")
         for row, r in res["rows"].items():
+            if row in skipped:
+                continue
             if row not in previous["rows"] or previous["rows"][row]["n"] != r["n"]:
                 raise SystemExit(f"--carry: row {row} differs in the previous report")
             r[new] = previous["rows"][row][old]
@@ -193,18 +201,30 @@ def markdown(res: dict, cmd: str) -> str:
              "| row | n | " + " | ".join(f"{c} rel" for c in cols) + " |",
              "|---|---:|" + "---:|" * len(cols)]
     for row, r in res["rows"].items():
-        lines.append(f"| {row} | {r['n']} | " + " | ".join(f"{r[c]['rel']:.2%}" for c in cols) + " |")
+        lines.append(f"| {row} | {r['n']} | " + " | ".join(f"{r[c]['rel']:.2%}" if c in r else "–" for c in cols)
+                     + " |")
     lines += ["", "| row | " + " | ".join(f"{c} mae / mse" for c in cols) + " |", "|---|" + "---:|" * len(cols)]
     for row, r in res["rows"].items():
-        lines.append(f"| {row} | " + " | ".join(f"{r[c]['mae']:.2f} / {r[c]['mse']:.1f}" for c in cols) + " |")
+        lines.append(f"| {row} | " + " | ".join(f"{r[c]['mae']:.2f} / {r[c]['mse']:.1f}" if c in r else "–"
+                                                for c in cols) + " |")
     lines += ["", "The paper's Table 1 (SMPL bodies, its own data and splits, not ours): mae 2.09–5.23 on TEST A "
               "and 2.59–6.78 on TEST B.", "",
               "`_points` rows: the same pairs with both parts given as point clouds (`python -m "
               "specunion_train.points`: as many points as the part's mesh has vertices, uniform by area; the "
               "robust point-cloud Laplacian, Dirichlet on the boundary its local fans detect), the truth the mesh "
               "union's spectrum; pairs whose cloud spectrum failed are left out (`left_out` in results.json). "
-              "They have no target (issue 6 asks for the row).",
-              "", "## Associativity (triples A, B, C on test poses)", "",
+              "They have no target (issue 6 asks for the row)."]
+    bridge = res.get("carried_across")
+    if bridge:
+        now, before = bridge["checked_by"].split("=", 1)
+        not_carried = bridge.get("rows_not_carried", {})
+        lines += ["", f"Carried columns come from the report on the rows hashed {bridge['previous_test_hash'][:12]}…, "
+                  f"the same pairs before the dataset was rebuilt: `{now}`, evaluated now, repeats that report's "
+                  f"`{before}` to {bridge['max_rel_diff']:.1e} on the rows that carry them"
+                  + ("; it differs on " + ", ".join(f"{row} ({d:.1e})" for row, d in not_carried.items())
+                     + ", whose inputs were recomputed since by changed code, so those cells are not carried (–)"
+                     if not_carried else "") + "."]
+    lines += ["", "## Associativity (triples A, B, C on test poses)", "",
               "| model | U(U(a,b),c) vs truth | U(a,U(b,c)) vs truth | left vs right |", "|---|---:|---:|---:|"]
     for name, r in res["associativity"].items():
         if "right_vs_truth" in r:
@@ -222,8 +242,9 @@ def markdown(res: dict, cmd: str) -> str:
         carried = (f" (carried from the previous report's `{m['carried_from']}`: evaluated there on these test "
                    f"rows; trained on the set with hash {m['train_hash'][:12]}…)" if "carried_from" in m else "")
         lines.append(f"- {name}{carried}: {m['parameters']:,} parameters, {m['epochs']} epochs, "
-                     f"{m['wall_s'] / 60:.1f} min, final train mse {m['final_train_mse']:.3f}, "
-                     f"val mse {m['final_val_mse']:.3f}; `{json.dumps(m['train_config'])}`")
+                     f"{m['wall_s'] / 60:.1f} min, final training loss "
+                     f"({m['train_config'].get('loss', 'mse')}) {m['final_train_mse']:.3f}, "
+                     f"validation mse (1/m²) {m['final_val_mse']:.3f}; `{json.dumps(m['train_config'])}`")
     d = res["dataset"]
     lines += ["", "## Dataset", "", f"- counts: {d['counts']}", f"- pair types: {d['pair_types']}",
               f"- near-isometry of the whole body's spectrum (relative std): within an identity across poses "

@@ -498,12 +498,25 @@ def evaluate_rows(model: MaskMLP, data: str, union: torch.nn.Module, t: Template
     return rows
 
 
+def same_rows_bridge(union_report: Path, previous_hash: str, rows_hash: str) -> dict:
+    """The union report's record that the test rows hashed `previous_hash` are the pairs now hashed
+    `rows_hash` (a model evaluated on both repeated its numbers; evaluate.carry), or SystemExit."""
+    union = json.loads(union_report.read_text()) if union_report.exists() else {}
+    bridge = union.get("carried_across")
+    if union.get("test_hash") != rows_hash or not bridge or bridge["previous_test_hash"] != previous_hash:
+        raise SystemExit("--carry: the previous localization report was made on other test rows (and "
+                         f"{union_report} does not show them to be these pairs: run evaluate with "
+                         "--same-rows-by first)")
+    return bridge
+
+
 def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_md: Path,
            carry: list[str] | None = None) -> dict:
     """results_localize.json (`rows` of the shipped run, `settings` of every run) and a section in
     RESULTS.md between markers. `carry`: settings of the previous results_localize.json whose runs are
     not at hand, kept as `LABEL*` with the union model they were evaluated with (refused when that
-    report's test rows differ)."""
+    report's test rows differ, unless the union report beside it, results.json, has shown that its
+    previous rows with that hash are the same pairs: its `carried_across`, see evaluate.carry)."""
     from .evaluate import test_hash
 
     union, _ = load_model(Path(union_run) / "model.pt")
@@ -518,15 +531,19 @@ def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_
         print(label, json.dumps({k: round(v["iou"], 4) for k, v in settings[label]["rows"].items()}), flush=True)
     if carry:
         prev = json.loads(out_json.read_text())
+        bridge = None
         if prev.get("test_hash", rows_hash) != rows_hash:
-            raise SystemExit("--carry: the previous localization report was made on other test rows")
+            bridge = same_rows_bridge(out_json.parent / "results.json", prev["test_hash"], rows_hash)
         for label in carry:
-            entry = prev["settings"][label.rstrip("*")]
-            settings[label.rstrip("*") + "*"] = {"union_model": prev["union_model"], **entry}
+            key = label.rstrip("*")  # the previous report's fresh column, or its carried one
+            entry = prev["settings"].get(key) or prev["settings"][key + "*"]
+            settings[key + "*"] = {"union_model": prev["union_model"], **entry}
     shipped = next(iter(settings))
     main_rows = {n: {k: v for k, v in r.items() if k != "methods"} for n, r in settings[shipped]["rows"].items()}
     result = {"rows": main_rows, "method": METHODS[0], "shipped": shipped, "union_model": union_run,
               "test_hash": rows_hash, "settings": settings}
+    if carry and bridge:
+        result["carried_across"] = bridge
     out_json.write_text(json.dumps(result, indent=2))
     pct = lambda x: f"{100 * x:.1f} %"  # noqa: E731
     ship = settings[shipped]["rows"]
@@ -559,6 +576,8 @@ def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_
               "single- or six-identity localization model never saw)"
               + ("; a starred column is carried from the previous report (its run is not in this checkout) and "
                  "was evaluated there, on these rows, with the union model named in its header" if carry else "")
+              + (" (the rows before the dataset was rebuilt: the same pairs, their spectra equal to float32, as "
+                 "the union report's `carried_across` shows)" if result.get("carried_across") else "")
               + ":", "",
               "| row | " + " | ".join(f"{k} ({settings[k]['model']}/{settings[k]['setting']}, "
                                      f"{settings[k]['parameters'] / 1e6:.1f} M"

@@ -1,9 +1,11 @@
 """The report's bookkeeping: carrying a previous report's column, refused on other test rows; exported models."""
 
+import json
+
 import numpy as np
 import pytest
 
-from specunion_train.evaluate import carry, targets
+from specunion_train.evaluate import carry, markdown, targets
 
 
 def report(test_hash: str, models: dict[str, float], n: int = 10) -> dict:
@@ -15,6 +17,13 @@ def report(test_hash: str, models: dict[str, float], n: int = 10) -> dict:
     assoc = {m: {"left_vs_truth": {"rel": v}} for m, v in models.items()}
     assoc["merge"] = {"left_vs_truth": {"rel": 0.4}}
     return {"rows": rows, "associativity": assoc, "models": info, "test_hash": test_hash}
+
+
+def markdown_row(res: dict, row: str) -> str:
+    """The rel table's line of `row` in the report's markdown (with a stand-in dataset section)."""
+    res = {**res, "dataset": {"counts": {}, "pair_types": {}, "train_hash": "h", "timings_s": {},
+                              "near_isometry": {"within_identity_rel_std": 0.0, "across_identities_rel_std": 0.0}}}
+    return next(line for line in markdown(res, "cmd").splitlines() if line.startswith(f"| {row} | "))
 
 
 def test_carry_adds_the_column_under_its_new_name():
@@ -46,6 +55,15 @@ def test_carry_across_a_changed_hash_needs_a_model_that_repeats_itself():
     other = report("new", {"shipped": 0.0712})
     with pytest.raises(SystemExit, match="other test rows"):
         carry(other, before, ["faithful"], same_rows_by="shipped=ours")
+    # A row whose numbers moved (its inputs recomputed) keeps its own columns and gets no carried one.
+    before["rows"]["test_a/known_points"] = {**before["rows"]["test_a/known"], "ours": {"rel": 0.3, "mae": 0.3, "mse": 0.3}}
+    both = report("new", {"shipped": 0.0700})
+    both["rows"]["test_a/known_points"] = {**both["rows"]["test_a/known"], "shipped": {"rel": 0.31, "mae": 0.31, "mse": 0.31}}
+    carry(both, before, ["faithful"], same_rows_by="shipped=ours")
+    assert both["rows"]["test_a/known"]["faithful"]["rel"] == 0.3
+    assert "faithful" not in both["rows"]["test_a/known_points"]
+    assert list(both["carried_across"]["rows_not_carried"]) == ["test_a/known_points"]
+    assert "–" in markdown_row(both, "test_a/known_points")
     with pytest.raises(SystemExit, match="lacks"):
         carry(report("new", {"mlp": 0.07}), before, ["faithful"], same_rows_by="shipped=ours")
 
@@ -70,3 +88,21 @@ def test_an_exported_model_is_evaluated_as_its_run(tmp_path):
     exported = OnnxUnion(tmp_path / "m.onnx")
     np.testing.assert_allclose(predict(exported, a, b), predict(m, a, b), rtol=1e-5)
     assert exported.info["variant"] == "mlp" and exported.info["parameters"] == count_parameters(m)
+
+
+def test_the_localization_report_crosses_a_changed_hash_only_on_the_union_reports_bridge(tmp_path):
+    from specunion_train.localize import same_rows_bridge
+
+    union = tmp_path / "results.json"
+    with pytest.raises(SystemExit, match="other test rows"):
+        same_rows_bridge(union, "old", "new")  # no union report
+    bridge = {"previous_test_hash": "old", "checked_by": "shipped=ours", "max_rel_diff": 1e-7}
+    union.write_text(json.dumps({"test_hash": "new", "carried_across": bridge}))
+    assert same_rows_bridge(union, "old", "new") == bridge
+    with pytest.raises(SystemExit, match="--same-rows-by"):
+        same_rows_bridge(union, "older", "new")  # the bridge is from other rows
+    with pytest.raises(SystemExit):
+        same_rows_bridge(union, "old", "newer")  # the union report is on other rows than these
+    union.write_text(json.dumps({"test_hash": "new"}))
+    with pytest.raises(SystemExit):
+        same_rows_bridge(union, "old", "new")  # no bridge recorded
