@@ -203,7 +203,8 @@ pub struct ModelArgs {
     #[arg(long, value_name = "FILE")]
     model: Option<PathBuf>,
     /// What runs the network: the native forward pass on the file's weights, or tract on its
-    /// ONNX graph (about 20x slower; for files the native engine cannot read, and for checking).
+    /// ONNX graph (for the shipped MLP tract is the faster; for files the native engine cannot
+    /// read, and for checking).
     #[arg(long, value_enum, default_value_t = EngineArg::Native)]
     engine: EngineArg,
 }

@@ -1,8 +1,9 @@
 //! The ONNX union model: loading, its contract, and inference by the native forward pass or tract.
 //!
 //! The network runs in f32 on (batch, k) inputs `lambda_a`, `lambda_b` and returns `lambda_union`;
-//! everything outside it is f64. Cost: one forward pass is about 7.0 M multiply-adds per pair (two
-//! T_A passes and one T_B over 20 tokens of width 32); see the crate docs for measured throughput.
+//! everything outside it is f64. Cost per pair: 1.1 M multiply-adds for the shipped MLP, 7.0 M for
+//! the paper's transformer (two T_A passes and one T_B over 20 tokens of width 32); see the crate
+//! docs for measured throughput.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -26,8 +27,8 @@ pub const CHUNK: usize = 256;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Engine {
-    /// The forward pass of this architecture written out in Rust ([`crate::native`]), on the
-    /// file's named weights: about 20× faster than tract, loads in milliseconds.
+    /// The forward pass of the exported architectures written out in Rust ([`crate::native`]),
+    /// on the file's named weights: many times faster than tract, loads in milliseconds.
     #[default]
     Native,
     /// tract-onnx on the graph as exported: any graph with these inputs and outputs, but slow

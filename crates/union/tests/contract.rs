@@ -5,11 +5,35 @@ use serde_json::Value;
 use spectrum::{MassKind, Recipe};
 use union::{Engine, Spectrum, UnionError, UnionModel};
 
+/// The transformer shipped before the MLP (variant `default`) and its PyTorch vectors, kept so
+/// that the native transformer stays checked against PyTorch and tract.
+const TRANSFORMER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/transformer.onnx");
+const TRANSFORMER_VECTORS: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/tests/data/transformer_test_vectors.json"
+);
+const EMBEDDED_VECTORS: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/models/union_test_vectors.json"
+);
+
+/// The embedded model's test vectors.
 fn vectors() -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/models/union_test_vectors.json"
-    );
+    vectors_of(EMBEDDED_VECTORS)
+}
+
+/// Each model file this crate is checked on, by engine, with its vectors.
+fn models(engine: Engine) -> [(UnionModel, &'static str); 2] {
+    [
+        (UnionModel::embedded_with(engine).unwrap(), EMBEDDED_VECTORS),
+        (
+            UnionModel::from_file_with(TRANSFORMER.as_ref(), engine).unwrap(),
+            TRANSFORMER_VECTORS,
+        ),
+    ]
+}
+
+fn vectors_of(path: &str) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
     let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let numbers = |x: &Value| -> Vec<f64> {
         x.as_array()
@@ -36,43 +60,54 @@ fn spectrum(values: &[f64], label: &str) -> Spectrum {
     Spectrum::new(values.to_vec(), Recipe::default(), label)
 }
 
-/// Both engines reproduce PyTorch on the committed vectors. The tolerance is 1e-5 in units of
-/// max(1, |λ|): outputs reach 456 here, where one f32 ulp is 3e-5, and onnxruntime itself differs
-/// from PyTorch by 6.1e-5 absolute (5e-7 relative) on these vectors.
+/// Both engines reproduce PyTorch on the committed vectors, for the embedded MLP and the
+/// transformer. The tolerance is 1e-5 in units of max(1, |λ|): outputs reach 627 here, where one
+/// f32 ulp is 6e-5, and onnxruntime itself differs from PyTorch by up to 3.7e-4 absolute (3.0e-6
+/// of max(1, |λ|)) on the MLP's vectors.
 #[test]
 fn parity_with_pytorch() {
-    let v = vectors();
-    let a: Vec<f32> = v
-        .iter()
-        .flat_map(|p| p.0.iter().map(|&x| x as f32))
-        .collect();
-    let b: Vec<f32> = v
-        .iter()
-        .flat_map(|p| p.1.iter().map(|&x| x as f32))
-        .collect();
-    let want: Vec<f64> = v.iter().flat_map(|p| p.2.iter().copied()).collect();
     for engine in [Engine::Native, Engine::Tract] {
-        let model = UnionModel::embedded_with(engine).unwrap();
-        assert_eq!(model.engine(), engine);
-        let (worst_abs, worst_scaled) = worst(&network(&model, &a, &b, v.len()), &want);
-        eprintln!(
-            "{engine:?} vs PyTorch: max |Δ| {worst_abs:.3e}, max |Δ|/max(1,|λ|) {worst_scaled:.3e}"
-        );
-        assert!(worst_scaled <= 1e-5, "{engine:?}: {worst_scaled:e}");
-        // Through the f64 API (inputs pre-divided by the shared scale): the same to f32 rounding.
-        for p in v.iter().take(10) {
-            let u = model
-                .union(&spectrum(&p.0, "a"), &spectrum(&p.1, "b"))
-                .unwrap();
-            let (_, scaled) = worst(&u.eigenvalues, &p.2);
-            assert!(
-                scaled <= 1e-5,
-                "{engine:?}: {:?} vs {:?}",
-                u.eigenvalues,
-                p.2
+        for (model, vectors) in models(engine) {
+            assert_eq!(model.engine(), engine);
+            let v = vectors_of(vectors);
+            let (a, b) = inputs(&v);
+            let want: Vec<f64> = v.iter().flat_map(|p| p.2.iter().copied()).collect();
+            let (worst_abs, worst_scaled) = worst(&network(&model, &a, &b, v.len()), &want);
+            let variant = &model.info().variant;
+            eprintln!(
+                "{variant} on {engine:?} vs PyTorch: max |Δ| {worst_abs:.3e}, \
+                 max |Δ|/max(1,|λ|) {worst_scaled:.3e}"
             );
+            assert!(
+                worst_scaled <= 1e-5,
+                "{variant} on {engine:?}: {worst_scaled:e}"
+            );
+            // Through the f64 API (inputs pre-divided by the shared scale): the same to f32
+            // rounding.
+            for p in v.iter().take(10) {
+                let u = model
+                    .union(&spectrum(&p.0, "a"), &spectrum(&p.1, "b"))
+                    .unwrap();
+                let (_, scaled) = worst(&u.eigenvalues, &p.2);
+                assert!(
+                    scaled <= 1e-5,
+                    "{variant} on {engine:?}: {:?} vs {:?}",
+                    u.eigenvalues,
+                    p.2
+                );
+            }
         }
     }
+}
+
+/// The vectors' inputs as the network takes them: row-major f32.
+fn inputs(v: &[(Vec<f64>, Vec<f64>, Vec<f64>)]) -> (Vec<f32>, Vec<f32>) {
+    let rows = |pick: fn(&(Vec<f64>, Vec<f64>, Vec<f64>)) -> &Vec<f64>| -> Vec<f32> {
+        v.iter()
+            .flat_map(|p| pick(p).iter().map(|&x| x as f32))
+            .collect()
+    };
+    (rows(|p| &p.0), rows(|p| &p.1))
 }
 
 /// The network's f32 outputs on `n` pairs, as f64.
@@ -120,41 +155,48 @@ fn random_pairs(n: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
     (a, b)
 }
 
-/// The native forward pass against tract on the same file: the committed vectors and random
-/// ascending inputs at batch 1, 7 and 1024, |Δ| / max(1, |λ|) ≤ 1e-5.
+/// The native forward pass against tract on the same file, for the embedded MLP and the
+/// transformer: the committed vectors and random ascending inputs at batch 1, 7, 8, 9 and 1024
+/// (one chunk of 8 pairs, the native engine's task, and either side of it), |Δ| / max(1, |λ|) ≤ 1e-5.
 #[test]
 fn native_matches_tract() {
-    let native = UnionModel::embedded().unwrap();
-    let tract = UnionModel::embedded_with(Engine::Tract).unwrap();
-    assert_eq!(native.engine(), Engine::Native);
-    let v = vectors();
-    let committed = (
-        v.iter()
-            .flat_map(|p| p.0.iter().map(|&x| x as f32))
-            .collect::<Vec<_>>(),
-        v.iter()
-            .flat_map(|p| p.1.iter().map(|&x| x as f32))
-            .collect::<Vec<_>>(),
-    );
-    let cases = [
-        ("committed", v.len(), committed),
-        ("random", 1, random_pairs(1, 1)),
-        ("random", 7, random_pairs(7, 2)),
-        ("random", 1024, random_pairs(1024, 3)),
-    ];
-    for (what, n, (a, b)) in cases {
-        let (abs, scaled) = worst(&network(&native, &a, &b, n), &network(&tract, &a, &b, n));
-        eprintln!(
-            "native vs tract, {what} batch {n}: max |Δ| {abs:.3e}, max |Δ|/max(1,|λ|) {scaled:.3e}"
-        );
-        assert!(scaled <= 1e-5, "{what} batch {n}: {scaled:e}");
+    for ((native, vectors), (tract, _)) in models(Engine::Native)
+        .into_iter()
+        .zip(models(Engine::Tract))
+    {
+        assert_eq!(native.engine(), Engine::Native);
+        let variant = &native.info().variant;
+        let v = vectors_of(vectors);
+        let cases = [
+            ("committed", v.len(), inputs(&v)),
+            ("random", 1, random_pairs(1, 1)),
+            ("random", 7, random_pairs(7, 2)),
+            ("random", 8, random_pairs(8, 4)),
+            ("random", 9, random_pairs(9, 5)),
+            ("random", 1024, random_pairs(1024, 3)),
+        ];
+        for (what, n, (a, b)) in cases {
+            let (abs, scaled) = worst(&network(&native, &a, &b, n), &network(&tract, &a, &b, n));
+            eprintln!(
+                "{variant}: native vs tract, {what} batch {n}: max |Δ| {abs:.3e}, \
+                 max |Δ|/max(1,|λ|) {scaled:.3e}"
+            );
+            assert!(scaled <= 1e-5, "{variant}, {what} batch {n}: {scaled:e}");
+        }
     }
 }
 
 #[test]
 fn commutative_bitwise_ascending_and_batch_independent() {
-    let model = UnionModel::embedded().unwrap();
-    let v = vectors();
+    for (model, vectors) in models(Engine::Native) {
+        commutative_bitwise_ascending_and_batch_independent_on(&model, &vectors_of(vectors));
+    }
+}
+
+fn commutative_bitwise_ascending_and_batch_independent_on(
+    model: &UnionModel,
+    v: &[(Vec<f64>, Vec<f64>, Vec<f64>)],
+) {
     let spectra: Vec<(Spectrum, Spectrum)> = v
         .iter()
         .map(|p| (spectrum(&p.0, "a"), spectrum(&p.1, "b")))
@@ -181,8 +223,13 @@ fn commutative_bitwise_ascending_and_batch_independent() {
 
 #[test]
 fn scale_equivariant() {
-    let model = UnionModel::embedded().unwrap();
-    for p in vectors().iter().take(10) {
+    for (model, vectors) in models(Engine::Native) {
+        scale_equivariant_on(&model, &vectors_of(vectors));
+    }
+}
+
+fn scale_equivariant_on(model: &UnionModel, v: &[(Vec<f64>, Vec<f64>, Vec<f64>)]) {
+    for p in v.iter().take(10) {
         let u = model
             .union(&spectrum(&p.0, "a"), &spectrum(&p.1, "b"))
             .unwrap();
@@ -263,7 +310,7 @@ fn the_embedded_model_is_trained_and_files_load_too() {
         model.info().placeholder.is_none(),
         "the embedded model says it is a placeholder"
     );
-    assert_eq!(model.contract().variant, "default");
+    assert_eq!(model.contract().variant, "mlp");
     assert_eq!(model.contract().train_hash.len(), 64);
     assert_eq!(model.contract().recipe, Recipe::default());
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/union.onnx");
