@@ -64,7 +64,7 @@ enum Net {
     Mlp(MlpNet),
 }
 
-/// The loaded network: every weight in the layout the kernels take (Linear weights as Wᵀ).
+/// The loaded network: every weight in the layout the kernels take (Linear weights in column panels).
 pub struct NativeNet {
     k: usize,
     net: Net,
@@ -182,12 +182,12 @@ impl<'a> Weights<'a> {
     }
 
     fn linear(&self, prefix: &str, n_in: usize, n_out: usize) -> Result<Linear, WeightsError> {
-        Ok(Linear {
-            wt: self.transposed(&format!("{prefix}.weight"), n_out, n_in)?,
-            b: self.tensor(&format!("{prefix}.bias"), &[n_out])?,
+        Ok(Linear::from_transposed(
+            &self.transposed(&format!("{prefix}.weight"), n_out, n_in)?,
+            self.tensor(&format!("{prefix}.bias"), &[n_out])?,
             n_in,
             n_out,
-        })
+        ))
     }
 
     /// A layer's `linear1` (d → ff) and `linear2` (ff → d).

@@ -42,16 +42,77 @@ macro_rules! simd_dispatch {
     };
 }
 
-/// Rows per register tile of [`linear`]; a tile is [`RB`] rows × 2 vectors of columns.
-const RB: usize = 4;
+/// Rows per register tile of [`linear`]; a tile is [`RB`] rows × the 1 or 2 vectors of a panel.
+const RB: usize = 6;
 
-/// A Linear layer as the kernels take it: `wt` is Wᵀ, (n_in × n_out) row-major.
+/// A Linear layer as the kernels take it: W (n_out × n_in) in column panels, each panel one
+/// contiguous (n_in × width) block, so a register tile streams its weights in order and a panel
+/// stays in cache across the row tiles that reuse it. Panels are [`PANEL`] columns wide, then
+/// one of [`LANES`] if that many columns remain, then one holding the rest: W_cj sits at
+/// `c0 · n_in + j · width + (c − c0)` in the panel that starts at column c0.
 #[derive(Debug, Clone)]
 pub struct Linear {
-    pub wt: Vec<f32>,
+    w: Vec<f32>,
     pub b: Vec<f32>,
     pub n_in: usize,
     pub n_out: usize,
+}
+
+/// Columns per full panel of a [`Linear`]: the two vectors of a register tile.
+const PANEL: usize = 2 * LANES;
+
+impl Linear {
+    /// The layer y = x Wᵀ + b from Wᵀ (`wt`, n_in × n_out row-major) and b.
+    pub fn from_transposed(wt: &[f32], b: Vec<f32>, n_in: usize, n_out: usize) -> Self {
+        assert_eq!(wt.len(), n_in * n_out, "Wᵀ of {n_in} × {n_out}");
+        assert_eq!(b.len(), n_out, "bias of {n_out}");
+        let mut w = Vec::with_capacity(n_in * n_out);
+        let mut c0 = 0;
+        while c0 < n_out {
+            let width = panel_width(n_out, c0);
+            for row in wt.chunks_exact(n_out) {
+                w.extend_from_slice(&row[c0..c0 + width]);
+            }
+            c0 += width;
+        }
+        Linear { w, b, n_in, n_out }
+    }
+
+    /// W_cj: input j's weight in output c.
+    pub fn weight(&self, j: usize, c: usize) -> f32 {
+        let mut c0 = 0;
+        loop {
+            let width = panel_width(self.n_out, c0);
+            if c < c0 + width {
+                return self.w[c0 * self.n_in + j * width + (c - c0)];
+            }
+            c0 += width;
+        }
+    }
+
+    /// Wᵀ (n_in × n_out row-major), as [`Linear::from_transposed`] takes it.
+    pub fn transposed(&self) -> Vec<f32> {
+        (0..self.n_in * self.n_out)
+            .map(|i| self.weight(i / self.n_out, i % self.n_out))
+            .collect()
+    }
+
+    /// The panel that starts at column c0: its width and its (n_in × width) block.
+    #[inline(always)]
+    fn panel(&self, c0: usize) -> (usize, &[f32]) {
+        let width = panel_width(self.n_out, c0);
+        (width, &self.w[c0 * self.n_in..][..self.n_in * width])
+    }
+}
+
+/// The width of the panel of an `n_out`-column layer that starts at column c0.
+#[inline(always)]
+fn panel_width(n_out: usize, c0: usize) -> usize {
+    match n_out - c0 {
+        r if r >= PANEL => PANEL,
+        r if r >= LANES => LANES,
+        r => r,
+    }
 }
 
 /// What [`linear`] does with y = x Wᵀ + b.
@@ -67,87 +128,126 @@ pub enum Epilogue {
 
 simd_dispatch! {
     /// One layer of the stack: y_mc = b_c + Σ_j x_mj W_cj (j ascending) for m < rows, stored
-    /// into `out[m * ldo + c]` as `ep` says; `x_mj` is `x[m * rs + j * cs]`. Cost: rows × n_in ×
-    /// n_out multiply-adds, in register tiles of [`RB`] rows × 16 columns (each weight vector
-    /// loaded once per tile), then tiles of 8 columns, then single columns.
+    /// into `out[m * ldo + c]` as `ep` says; row m of x is `x[m * ldx..][..n_in]`. Cost: rows ×
+    /// n_in × n_out multiply-adds, panel by panel ([`Linear`]): register tiles of [`RB`] rows
+    /// (fewer for the last ones) × the panel's 16 or 8 columns, each weight vector loaded once per
+    /// tile and the panel reused from cache by every row tile; single columns for a last narrow
+    /// panel.
     pub fn linear = linear_with<S>(
         simd,
         x: &[f32],
-        rs: usize,
-        cs: usize,
+        ldx: usize,
         rows: usize,
         l: &Linear,
         out: &mut [f32],
         ldo: usize,
         ep: Epilogue,
     ) {
-        let (n_in, n) = (l.n_in, l.n_out);
-        let store = |y: S::V, out: &mut [f32]| {
-            let y = match ep {
-                Epilogue::Store => y,
-                Epilogue::Relu => simd.max(simd.splat(0.0), y),
-                Epilogue::Add => simd.add(simd.load(out), y),
-            };
-            simd.store(y, out);
-        };
         let mut c0 = 0;
-        while c0 + 2 * LANES <= n {
-            let bias = [simd.load(&l.b[c0..]), simd.load(&l.b[c0 + LANES..])];
-            let mut m = 0;
-            while m + RB <= rows {
-                let mut acc = [bias; RB];
-                for j in 0..n_in {
-                    let w = &l.wt[j * n + c0..];
-                    let w = [simd.load(w), simd.load(&w[LANES..])];
-                    for (t, a) in acc.iter_mut().enumerate() {
-                        let xv = simd.splat(x[(m + t) * rs + j * cs]);
-                        a[0] = simd.madd(xv, w[0], a[0]);
-                        a[1] = simd.madd(xv, w[1], a[1]);
-                    }
-                }
-                for (t, a) in acc.iter().enumerate() {
-                    let o = &mut out[(m + t) * ldo + c0..];
-                    store(a[0], o);
-                    store(a[1], &mut o[LANES..]);
-                }
-                m += RB;
+        while c0 < l.n_out {
+            let (width, w) = l.panel(c0);
+            let b = &l.b[c0..c0 + width];
+            let tile = Tile { simd, x, ldx, n_in: l.n_in, w, b, out: &mut *out, ldo, c0, ep };
+            match width {
+                PANEL => tile.rows::<2>(rows),
+                LANES => tile.rows::<1>(rows),
+                _ => tile.columns(rows, width),
             }
-            for m in m..rows {
-                let mut a = bias;
-                for j in 0..n_in {
-                    let w = &l.wt[j * n + c0..];
-                    let xv = simd.splat(x[m * rs + j * cs]);
-                    a[0] = simd.madd(xv, simd.load(w), a[0]);
-                    a[1] = simd.madd(xv, simd.load(&w[LANES..]), a[1]);
-                }
-                let o = &mut out[m * ldo + c0..];
-                store(a[0], o);
-                store(a[1], &mut o[LANES..]);
-            }
-            c0 += 2 * LANES;
+            c0 += width;
         }
-        while c0 + LANES <= n {
-            for m in 0..rows {
-                let mut a = simd.load(&l.b[c0..]);
-                for j in 0..n_in {
-                    a = simd.madd(
-                        simd.splat(x[m * rs + j * cs]),
-                        simd.load(&l.wt[j * n + c0..]),
-                        a,
-                    );
-                }
-                store(a, &mut out[m * ldo + c0..]);
-            }
-            c0 += LANES;
+    }
+}
+
+/// One panel of [`linear`]: the inputs, the panel's weights `w` (n_in × width) and bias, and
+/// where its outputs go (columns c0.. of `out`).
+struct Tile<'a, S: Simd> {
+    simd: S,
+    x: &'a [f32],
+    ldx: usize,
+    n_in: usize,
+    w: &'a [f32],
+    b: &'a [f32],
+    out: &'a mut [f32],
+    ldo: usize,
+    c0: usize,
+    ep: Epilogue,
+}
+
+impl<S: Simd> Tile<'_, S> {
+    /// All `rows` rows of a panel of V vectors (V · LANES columns): [`RB`] rows at a time, then
+    /// the 1 to RB − 1 left.
+    #[inline(always)]
+    fn rows<const V: usize>(mut self, rows: usize) {
+        let mut m = 0;
+        while m + RB <= rows {
+            self.block::<V, RB>(m);
+            m += RB;
         }
-        for c in c0..n {
-            for m in 0..rows {
-                let mut y = l.b[c];
-                for j in 0..n_in {
-                    y = simd.madd1(x[m * rs + j * cs], l.wt[j * n + c], y);
+        match rows - m {
+            0 => {}
+            1 => self.block::<V, 1>(m),
+            2 => self.block::<V, 2>(m),
+            3 => self.block::<V, 3>(m),
+            4 => self.block::<V, 4>(m),
+            _ => self.block::<V, 5>(m), // RB = 6: at most 5 are left
+        }
+    }
+
+    /// Row m + t of x, t < R.
+    #[inline(always)]
+    fn row(&self, m: usize, t: usize) -> &[f32] {
+        &self.x[(m + t) * self.ldx..][..self.n_in]
+    }
+
+    /// Rows m..m + R of a panel of V vectors, in R × V accumulators.
+    #[inline(always)]
+    fn block<const V: usize, const R: usize>(&mut self, m: usize) {
+        let simd = self.simd;
+        let mut acc = [[simd.splat(0.0); V]; R];
+        let mut xs = [&self.x[..0]; R];
+        for (t, (a, x)) in acc.iter_mut().zip(&mut xs).enumerate() {
+            *x = self.row(m, t);
+            for (v, a) in a.iter_mut().enumerate() {
+                *a = simd.load(&self.b[v * LANES..]);
+            }
+        }
+        for (j, w) in self.w.chunks_exact(V * LANES).enumerate() {
+            let mut wv = [simd.splat(0.0); V];
+            for (v, wv) in wv.iter_mut().enumerate() {
+                *wv = simd.load(&w[v * LANES..]);
+            }
+            for (a, x) in acc.iter_mut().zip(&xs) {
+                let xv = simd.splat(x[j]);
+                for (a, &wv) in a.iter_mut().zip(&wv) {
+                    *a = simd.madd(xv, wv, *a);
                 }
-                let o = &mut out[m * ldo + c];
-                *o = match ep {
+            }
+        }
+        for (t, a) in acc.iter().enumerate() {
+            let o = &mut self.out[(m + t) * self.ldo + self.c0..];
+            for (v, &y) in a.iter().enumerate() {
+                let o = &mut o[v * LANES..];
+                let y = match self.ep {
+                    Epilogue::Store => y,
+                    Epilogue::Relu => simd.max(simd.splat(0.0), y),
+                    Epilogue::Add => simd.add(simd.load(o), y),
+                };
+                simd.store(y, o);
+            }
+        }
+    }
+
+    /// A panel narrower than a vector: one column at a time.
+    #[inline(always)]
+    fn columns(self, rows: usize, width: usize) {
+        for c in 0..width {
+            for m in 0..rows {
+                let mut y = self.b[c];
+                for (j, &x) in self.row(m, 0).iter().enumerate() {
+                    y = self.simd.madd1(x, self.w[j * width + c], y);
+                }
+                let o = &mut self.out[m * self.ldo + self.c0 + c];
+                *o = match self.ep {
                     Epilogue::Store => y,
                     Epilogue::Relu => {
                         if y > 0.0 {
@@ -214,6 +314,191 @@ simd_dispatch! {
             for ((v, &wi), &bi) in row.iter_mut().zip(w).zip(b) {
                 *v = *v * inv * wi + bi;
             }
+        }
+    }
+}
+
+// The erf below is FreeBSD's s_erff.c (as musl and the libm crate have it) evaluated on every
+// lane, its branches blended. Its coefficients carry this notice:
+//
+// Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
+// Developed at SunPro, a Sun Microsystems, Inc. business.
+// Permission to use, copy, modify, and distribute this software is freely granted, provided
+// that this notice is preserved.
+
+/// erf(1) to 24 bits (FreeBSD's `erx`).
+const ERF_ERX: f32 = 8.4506291151e-01;
+/// erf on [0, 0.84375): x + x · PP(x²) / (1 + x² · QQ(x²)); highest degree first, here and below.
+const ERF_PP: [f32; 5] = [
+    -2.3763017452e-05,
+    -5.7702702470e-03,
+    -2.8481749818e-02,
+    -3.2504209876e-01,
+    1.2837916613e-01,
+];
+
+/// Its denominator's coefficients after the 1.
+const ERF_QQ: [f32; 5] = [
+    -3.9602282413e-06,
+    1.3249473704e-04,
+    5.0813062117e-03,
+    6.5022252500e-02,
+    3.9791721106e-01,
+];
+
+/// erf on [0.84375, 1.25): ERX + PA(s) / (1 + s · QA(s)), s = |x| − 1.
+const ERF_PA: [f32; 7] = [
+    -2.1663755178e-03,
+    3.5478305072e-02,
+    -1.1089469492e-01,
+    3.1834661961e-01,
+    -3.7220788002e-01,
+    4.1485610604e-01,
+    -2.3621185683e-03,
+];
+
+/// Its denominator's coefficients after the 1.
+const ERF_QA: [f32; 6] = [
+    1.1984500103e-02,
+    1.3637083583e-02,
+    1.2617121637e-01,
+    7.1828655899e-02,
+    5.4039794207e-01,
+    1.0642088205e-01,
+];
+
+/// erfc on [1.25, 1/0.35): e^(−x² − 0.5625 + RA(s) / (1 + s · SA(s))) / x, s = 1/x².
+const ERF_RA: [f32; 8] = [
+    -9.8143291473e+00,
+    -8.1287437439e+01,
+    -1.8460508728e+02,
+    -1.6239666748e+02,
+    -6.2375331879e+01,
+    -1.0558626175e+01,
+    -6.9385856390e-01,
+    -9.8649440333e-03,
+];
+
+/// Its denominator's coefficients after the 1.
+const ERF_SA: [f32; 8] = [
+    -6.0424413532e-02,
+    6.5702495575e+00,
+    1.0863500214e+02,
+    4.2900814819e+02,
+    6.4538726807e+02,
+    4.3456588745e+02,
+    1.3765776062e+02,
+    1.9651271820e+01,
+];
+
+/// erfc on [1/0.35, 6): the same with RB and SB.
+const ERF_RB: [f32; 7] = [
+    -4.8351919556e+02,
+    -1.0250950928e+03,
+    -6.3756646729e+02,
+    -1.6063638306e+02,
+    -1.7757955551e+01,
+    -7.9928326607e-01,
+    -9.8649431020e-03,
+];
+
+/// Its denominator's coefficients after the 1.
+const ERF_SB: [f32; 7] = [
+    -2.2440952301e+01,
+    4.7452853394e+02,
+    2.5530502930e+03,
+    3.1998581543e+03,
+    1.5367296143e+03,
+    3.2579251099e+02,
+    3.0338060379e+01,
+];
+
+/// p(s) by Horner's rule, `c` highest degree first.
+#[inline(always)]
+fn horner<S: Simd>(simd: S, s: S::V, c: &[f32]) -> S::V {
+    let mut p = simd.splat(c[0]);
+    for &c in &c[1..] {
+        p = simd.madd(s, p, simd.splat(c));
+    }
+    p
+}
+
+/// p(s) / (1 + s · q(s)).
+#[inline(always)]
+fn rational<S: Simd>(simd: S, s: S::V, p: &[f32], q: &[f32]) -> S::V {
+    let one = simd.splat(1.0);
+    simd.div(horner(simd, s, p), simd.madd(s, horner(simd, s, q), one))
+}
+
+/// erf(x) in every lane, within 1e-7 of erf (about 1 ulp; tested): FreeBSD's erff with all
+/// four of its ranges computed and the right one selected per lane, |x| < 0.84375 and < 1.25
+/// by rationals in x² and |x| − 1, |x| < 6 as 1 − erfc(|x|) with erfc = e^(−z² − 0.5625) ·
+/// e^((z − |x|)(z + |x|) + R/S) / |x|, where z is |x| to 12 bits (Veltkamp's split, so z² is
+/// exact) and both exponents are negative; beyond 6 erf rounds to ±1. The sign is restored last.
+#[inline(always)]
+fn erf_vector<S: Simd>(simd: S, x: S::V) -> S::V {
+    let (zero, one) = (simd.splat(0.0), simd.splat(1.0));
+    let a = simd.max(x, simd.sub(zero, x));
+    let x2 = simd.mul(a, a);
+    let small = simd.madd(a, rational(simd, x2, &ERF_PP, &ERF_QQ), a);
+    let near_one = simd.add(
+        simd.splat(ERF_ERX),
+        rational(simd, simd.sub(a, one), &ERF_PA, &ERF_QA),
+    );
+    // The ranges a vector's lanes do not reach are skipped (the lanes' values are the same).
+    let y = if simd.all_less(a, simd.splat(1.25)) {
+        simd.select_less(a, simd.splat(0.84375), small, near_one)
+    } else {
+        let t = simd.max(simd.splat(1.25), simd.min(simd.splat(6.0), a));
+        let s = simd.div(one, simd.mul(t, t));
+        let lower = simd.splat(1.0 / 0.35);
+        let tail = if simd.all_less(t, lower) {
+            rational(simd, s, &ERF_RA, &ERF_SA)
+        } else {
+            let rb = rational(simd, s, &ERF_RB, &ERF_SB);
+            simd.select_less(t, lower, rational(simd, s, &ERF_RA, &ERF_SA), rb)
+        };
+        let split = simd.mul(t, simd.splat(4097.0));
+        let z = simd.sub(split, simd.sub(split, t));
+        let e1 = simd.exp_nonpositive(simd.sub(simd.sub(zero, simd.mul(z, z)), simd.splat(0.5625)));
+        let e2 = simd.exp_nonpositive(simd.madd(simd.sub(z, t), simd.add(z, t), tail));
+        let large = simd.sub(one, simd.div(simd.mul(e1, e2), t));
+        simd.select_less(
+            a,
+            simd.splat(0.84375),
+            small,
+            simd.select_less(a, simd.splat(1.25), near_one, large),
+        )
+    };
+    simd.select_less(x, zero, simd.sub(zero, y), y)
+}
+
+/// GELU(v) = v/2 · (1 + erf(v / √2)) in every lane.
+#[inline(always)]
+fn gelu_vector<S: Simd>(simd: S, v: S::V) -> S::V {
+    let e = erf_vector(
+        simd,
+        simd.mul(v, simd.splat(std::f32::consts::FRAC_1_SQRT_2)),
+    );
+    simd.mul(simd.mul(v, simd.splat(0.5)), simd.add(simd.splat(1.0), e))
+}
+
+simd_dispatch! {
+    /// x ← GELU(x) = x/2 · (1 + erf(x / √2)) in place, torch.nn.GELU()'s exact form, erf by
+    /// [`erf_vector`]; a tail shorter than a vector runs through the same vector operations, so
+    /// a value's result does not depend on where it sits.
+    pub fn gelu = gelu_with<S>(simd, x: &mut [f32]) {
+        let mut chunks = x.chunks_exact_mut(LANES);
+        for c in &mut chunks {
+            simd.store(gelu_vector(simd, simd.load(c)), c);
+        }
+        let tail = chunks.into_remainder();
+        if !tail.is_empty() {
+            let mut padded = [0.0f32; LANES];
+            padded[..tail.len()].copy_from_slice(tail);
+            simd.store(gelu_vector(simd, simd.load(&padded)), &mut padded);
+            let n = tail.len();
+            tail.copy_from_slice(&padded[..n]);
         }
     }
 }
@@ -437,14 +722,15 @@ pub fn heads_minor_outputs(l: &Linear, heads: usize) -> Linear {
         let (block, c) = (c / d, c % d);
         block * d + (c % heads) * dh + c / heads
     };
-    Linear {
-        wt: (0..l.n_in * l.n_out)
-            .map(|i| l.wt[(i / l.n_out) * l.n_out + from(i % l.n_out)])
-            .collect(),
-        b: (0..l.n_out).map(|c| l.b[from(c)]).collect(),
-        n_in: l.n_in,
-        n_out: l.n_out,
-    }
+    let wt: Vec<f32> = (0..l.n_in * l.n_out)
+        .map(|i| l.weight(i / l.n_out, from(i % l.n_out)))
+        .collect();
+    Linear::from_transposed(
+        &wt,
+        (0..l.n_out).map(|c| l.b[from(c)]).collect(),
+        l.n_in,
+        l.n_out,
+    )
 }
 
 /// The (d → d) output projection `l` taking heads-minor inputs ([`heads_minor_outputs`]).
@@ -452,14 +738,10 @@ pub fn heads_minor_inputs(l: &Linear, heads: usize) -> Linear {
     let d = l.n_in;
     let dh = d / heads;
     let from = |c: usize| (c % heads) * dh + c / heads;
-    Linear {
-        wt: (0..d * l.n_out)
-            .map(|i| l.wt[from(i / l.n_out) * l.n_out + i % l.n_out])
-            .collect(),
-        b: l.b.clone(),
-        n_in: d,
-        n_out: l.n_out,
-    }
+    let wt: Vec<f32> = (0..d * l.n_out)
+        .map(|i| l.weight(from(i / l.n_out), i % l.n_out))
+        .collect();
+    Linear::from_transposed(&wt, l.b.clone(), d, l.n_out)
 }
 
 #[cfg(test)]
@@ -484,41 +766,34 @@ mod tests {
             (1, 64, 16),
             (3, 1, 15),
         ] {
-            let l = Linear {
-                wt: (0..n_in * n_out).map(|_| lcg(&mut seed)).collect(),
-                b: (0..n_out).map(|_| lcg(&mut seed)).collect(),
-                n_in,
-                n_out,
-            };
+            let wt: Vec<f32> = (0..n_in * n_out).map(|_| lcg(&mut seed)).collect();
+            let bias = (0..n_out).map(|_| lcg(&mut seed)).collect();
+            let l = Linear::from_transposed(&wt, bias, n_in, n_out);
+            assert_eq!(l.transposed(), wt);
             let x: Vec<f32> = (0..rows * n_in).map(|_| lcg(&mut seed)).collect();
             let want = |m: usize, c: usize| {
                 l.b[c] as f64
                     + (0..n_in)
-                        .map(|j| x[m * n_in + j] as f64 * l.wt[j * n_out + c] as f64)
+                        .map(|j| x[m * n_in + j] as f64 * wt[j * n_out + c] as f64)
                         .sum::<f64>()
             };
             let mut out = vec![0.0; rows * n_out];
-            linear(&x, n_in, 1, rows, &l, &mut out, n_out, Epilogue::Store);
+            linear(&x, n_in, rows, &l, &mut out, n_out, Epilogue::Store);
             let mut portable = vec![0.0; rows * n_out];
             linear_with(
                 Portable,
                 &x,
                 n_in,
-                1,
                 rows,
                 &l,
                 &mut portable,
                 n_out,
                 Epilogue::Store,
             );
-            // The same input transposed (rs = 1, cs = rows) gives the same bits.
-            let xt: Vec<f32> = (0..n_in * rows)
-                .map(|i| x[(i % rows) * n_in + i / rows])
-                .collect();
             let mut relu = vec![0.0; rows * n_out];
-            linear(&xt, 1, rows, rows, &l, &mut relu, n_out, Epilogue::Relu);
+            linear(&x, n_in, rows, &l, &mut relu, n_out, Epilogue::Relu);
             let mut add = vec![1.0; rows * n_out];
-            linear(&x, n_in, 1, rows, &l, &mut add, n_out, Epilogue::Add);
+            linear(&x, n_in, rows, &l, &mut add, n_out, Epilogue::Add);
             for m in 0..rows {
                 for c in 0..n_out {
                     let y = out[m * n_out + c];
@@ -536,7 +811,6 @@ mod tests {
             linear(
                 &x[n_in * (rows - 1)..],
                 n_in,
-                1,
                 1,
                 &l,
                 &mut one,
@@ -558,20 +832,18 @@ mod tests {
             // projections (here the identity) are permuted to the kernel's heads-minor order.
             let x: Vec<f32> = (0..k * d).map(|_| 3.0 * lcg(&mut seed)).collect();
             // Weights of scale 1/√n_in, as trained layers have, keep the scores O(1).
-            let rand = |seed: &mut u64, n_in: usize, n_out: usize| Linear {
-                wt: (0..n_in * n_out)
+            let rand = |seed: &mut u64, n_in: usize, n_out: usize| {
+                let wt: Vec<f32> = (0..n_in * n_out)
                     .map(|_| lcg(seed) / (n_in as f32).sqrt())
-                    .collect(),
-                b: (0..n_out).map(|_| lcg(seed)).collect(),
-                n_in,
-                n_out,
+                    .collect();
+                Linear::from_transposed(&wt, (0..n_out).map(|_| lcg(seed)).collect(), n_in, n_out)
             };
             let (qkv, out) = (rand(&mut seed, d, 3 * d), rand(&mut seed, d, d));
             let mut torch = vec![0.0; k * 3 * d];
-            linear(&x, d, 1, k, &qkv, &mut torch, 3 * d, Epilogue::Store);
+            linear(&x, d, k, &qkv, &mut torch, 3 * d, Epilogue::Store);
             let mut mine = vec![0.0; k * 3 * d];
             let permuted = heads_minor_outputs(&qkv, heads);
-            linear(&x, d, 1, k, &permuted, &mut mine, 3 * d, Epilogue::Store);
+            linear(&x, d, k, &permuted, &mut mine, 3 * d, Epilogue::Store);
             let mut s = AttentionScratch::new(k, d, heads);
             attention(
                 &mine,
@@ -595,7 +867,6 @@ mod tests {
             linear(
                 &o,
                 d,
-                1,
                 k,
                 &heads_minor_inputs(&out, heads),
                 &mut got,
@@ -625,11 +896,47 @@ mod tests {
                 }
             }
             let mut want = vec![0.0; k * d];
-            linear(&attended, d, 1, k, &out, &mut want, d, Epilogue::Store);
+            linear(&attended, d, k, &out, &mut want, d, Epilogue::Store);
             for (g, w) in got.iter().zip(&want) {
                 assert!((g - w).abs() < 1e-5, "d {d}, {heads} heads: {g} vs {w}");
             }
         }
+    }
+
+    #[test]
+    fn gelu_is_the_exact_one_to_float_rounding() {
+        // Against x/2 · (1 + erf(x/√2)) in f64 (libm's erf): absolute error at most
+        // 1.5e-7 · max(1, |x|) on both instruction sets, and the tail gives the bits of a full
+        // vector.
+        let xs: Vec<f32> = (0..=240_001).map(|i| -12.0 + 1e-4 * i as f32).collect();
+        let want = |x: f32| {
+            let x = x as f64;
+            0.5 * x * (1.0 + libm::erf(x * std::f64::consts::FRAC_1_SQRT_2))
+        };
+        let mut got = xs.clone();
+        gelu(&mut got);
+        let mut portable = xs.clone();
+        gelu_with(Portable, &mut portable);
+        for ((&x, &g), &p) in xs.iter().zip(&got).zip(&portable) {
+            let bound = 1.5e-7 * (x.abs() as f64).max(1.0);
+            assert!(
+                (g as f64 - want(x)).abs() <= bound,
+                "GELU({x}) = {g}, want {}",
+                want(x)
+            );
+            assert!(
+                (p as f64 - want(x)).abs() <= bound,
+                "GELU({x}) = {p} (portable)"
+            );
+        }
+        assert_eq!(got.len() % LANES, 2, "the grid ends in a tail");
+        let mut alone = xs[xs.len() - 2..].to_vec();
+        gelu(&mut alone);
+        assert_eq!(alone, got[got.len() - 2..]);
+        let mut ends = [0.0f32, -20.0, 20.0, -1e30, 1e30];
+        gelu(&mut ends);
+        assert_eq!(ends[..3], [0.0, -0.0, 20.0]);
+        assert!(ends[3] == 0.0 && ends[4] == 1e30);
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //! For one pair of spectra λA, λB (k values each, f32):
 //! - s = max(λA_k, λB_k, 1e-12); features f(λ) = ln(max(λ / s, 1e-4)), one per eigenvalue;
 //! - z = g([f(λA) ‖ f(λB)]) + g([f(λB) ‖ f(λA)]), where g is `mlp_depth` × (Linear, GELU) of
-//!   width `mlp_width` on the 2k features, GELU(x) = x/2 · (1 + erf(x / √2)) (PyTorch's exact one);
+//!   width `mlp_width` on the 2k features, GELU(x) = x/2 · (1 + erf(x / √2)) (PyTorch's exact one,
+//!   erf to 1e-7: [`super::kernels::gelu`]);
 //! - out_i = Σ_{j≤i} softplus(ρ(z)_j) · s / input_gain, ρ a Linear (width → k).
 //!
 //! Weights: `g.{3i}.weight` and `g.{3i}.bias` (the Linear layers of the nn.Sequential, whose
@@ -12,14 +13,14 @@
 //! 3 × 512 network: 1.1 M multiply-adds and 3,072 erf per pair; the pairs of a chunk run as the
 //! rows of one matrix product per layer, both orders at once.
 
-use super::kernels::{linear, softplus, Epilogue, Linear};
+use super::kernels::{gelu, linear, softplus, Epilogue, Linear};
 use super::{Architecture, Forward, Weights, PAIRS_PER_TASK};
 use crate::error::WeightsError;
 
 /// The floor of λ / s under the logarithm (model.py's `LOG_FLOOR`).
 const LOG_FLOOR: f32 = 1e-4;
 
-/// The loaded MLP: every Linear weight stored as Wᵀ.
+/// The loaded MLP: every Linear weight in the kernels' panel layout.
 pub(super) struct MlpNet {
     k: usize,
     hidden: Vec<Linear>,
@@ -67,12 +68,6 @@ impl MlpNet {
     }
 }
 
-/// GELU(x) = x/2 · (1 + erf(x / √2)), as torch.nn.GELU() (approximate = "none").
-#[inline]
-fn gelu(x: f32) -> f32 {
-    x * 0.5 * (1.0 + libm::erff(x * std::f32::consts::FRAC_1_SQRT_2))
-}
-
 impl Forward for MlpNet {
     type Scratch = Scratch;
 
@@ -114,16 +109,13 @@ impl Forward for MlpNet {
             linear(
                 input,
                 layer.n_in,
-                1,
                 rows,
                 layer,
                 spare,
                 width,
                 Epilogue::Store,
             );
-            for v in &mut spare[..rows * width] {
-                *v = gelu(*v);
-            }
+            gelu(&mut spare[..rows * width]);
             std::mem::swap(h, spare);
             input = h;
         }
@@ -137,7 +129,6 @@ impl Forward for MlpNet {
         linear(
             spare,
             width,
-            1,
             n,
             &self.rho,
             &mut s.offsets,
@@ -165,27 +156,4 @@ pub(super) struct Scratch {
     x: Vec<f32>,
     h: [Vec<f32>; 2],
     offsets: Vec<f32>,
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn gelu_is_the_exact_one() {
-        // x Φ(x) with Φ the standard normal CDF: Φ(1) = 0.841344746, Φ(−2) = 0.022750132.
-        for (x, want) in [
-            (0.0f32, 0.0f64),
-            (1.0, 0.841344746),
-            (-2.0, -2.0 * 0.022750132),
-        ] {
-            assert!(
-                (gelu(x) as f64 - want).abs() < 1e-6,
-                "GELU({x}) = {}",
-                gelu(x)
-            );
-        }
-        assert_eq!(gelu(-20.0), 0.0);
-        assert_eq!(gelu(20.0), 20.0);
-    }
 }

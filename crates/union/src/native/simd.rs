@@ -31,6 +31,12 @@ pub trait Simd: Copy {
     fn madd(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
     /// b where b > a, else a (so a NaN in b is ignored).
     fn max(self, a: Self::V, b: Self::V) -> Self::V;
+    /// b where b < a, else a (so a NaN in b is ignored).
+    fn min(self, a: Self::V, b: Self::V) -> Self::V;
+    /// x where a < b, else y, lane by lane.
+    fn select_less(self, a: Self::V, b: Self::V, x: Self::V, y: Self::V) -> Self::V;
+    /// Whether a < b in every lane.
+    fn all_less(self, a: Self::V, b: Self::V) -> bool;
     /// [`exp_nonpositive`] in every lane, bit for bit.
     fn exp_nonpositive(self, x: Self::V) -> Self::V;
 
@@ -136,6 +142,18 @@ impl Simd for Portable {
         Self::zip(a, b, |a, b| if b > a { b } else { a })
     }
     #[inline(always)]
+    fn min(self, a: Self::V, b: Self::V) -> Self::V {
+        Self::zip(a, b, |a, b| if b < a { b } else { a })
+    }
+    #[inline(always)]
+    fn select_less(self, a: Self::V, b: Self::V, x: Self::V, y: Self::V) -> Self::V {
+        std::array::from_fn(|u| if a[u] < b[u] { x[u] } else { y[u] })
+    }
+    #[inline(always)]
+    fn all_less(self, a: Self::V, b: Self::V) -> bool {
+        a.iter().zip(&b).all(|(a, b)| a < b)
+    }
+    #[inline(always)]
     fn exp_nonpositive(self, x: Self::V) -> Self::V {
         Self::map(x, exp_nonpositive)
     }
@@ -207,24 +225,43 @@ impl Simd for Avx2Fma {
         unsafe { _mm256_max_ps(b, a) }
     }
     #[inline(always)]
+    fn min(self, a: Self::V, b: Self::V) -> Self::V {
+        // minps returns its second operand unless the first is less.
+        unsafe { _mm256_min_ps(b, a) }
+    }
+    #[inline(always)]
+    fn select_less(self, a: Self::V, b: Self::V, x: Self::V, y: Self::V) -> Self::V {
+        unsafe { _mm256_blendv_ps(y, x, _mm256_cmp_ps::<_CMP_LT_OQ>(a, b)) }
+    }
+    #[inline(always)]
+    fn all_less(self, a: Self::V, b: Self::V) -> bool {
+        unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(a, b)) == 0xff }
+    }
+    #[inline(always)]
     fn exp_nonpositive(self, x: Self::V) -> Self::V {
         // The steps of the scalar `exp_nonpositive`, each the same IEEE operation.
-        let s = |v: f32| self.splat(v);
-        let x = unsafe { _mm256_max_ps(x, s(EXP_MIN)) }; // f32::max: a NaN gives EXP_MIN
-        let t = self.add(self.mul(x, s(std::f32::consts::LOG2_E)), s(MAGIC));
-        let n = self.sub(t, s(MAGIC));
+        // (No closure for splat: it would not be compiled with AVX2, and its calls not inlined.)
+        let x = unsafe { _mm256_max_ps(x, self.splat(EXP_MIN)) }; // f32::max: a NaN gives EXP_MIN
+        let t = self.add(
+            self.mul(x, self.splat(std::f32::consts::LOG2_E)),
+            self.splat(MAGIC),
+        );
+        let n = self.sub(t, self.splat(MAGIC));
         let bits = unsafe {
             _mm256_sub_epi32(
                 _mm256_castps_si256(t),
                 _mm256_set1_epi32(MAGIC.to_bits() as i32),
             )
         };
-        let r = self.sub(self.sub(x, self.mul(n, s(LN2_HI))), self.mul(n, s(LN2_LO)));
-        let mut p = s(P[0]);
+        let r = self.sub(
+            self.sub(x, self.mul(n, self.splat(LN2_HI))),
+            self.mul(n, self.splat(LN2_LO)),
+        );
+        let mut p = self.splat(P[0]);
         for &c in &P[1..] {
-            p = self.add(self.mul(p, r), s(c));
+            p = self.add(self.mul(p, r), self.splat(c));
         }
-        let e = self.add(self.add(self.mul(p, self.mul(r, r)), r), s(1.0));
+        let e = self.add(self.add(self.mul(p, self.mul(r, r)), r), self.splat(1.0));
         let scale = unsafe {
             _mm256_castsi256_ps(_mm256_slli_epi32(
                 _mm256_add_epi32(bits, _mm256_set1_epi32(127)),

@@ -80,7 +80,7 @@ struct Transformer {
     decoder_norm: Norm,
 }
 
-/// The loaded transformer: every weight in the layout the kernels take (Linear weights as Wᵀ).
+/// The loaded transformer: every weight in the layout the kernels take (Linear weights in column panels).
 pub(super) struct TransformerNet {
     k: usize,
     d: usize,
@@ -139,12 +139,12 @@ impl Weights<'_> {
         d: usize,
         heads: usize,
     ) -> Result<SelfAttention, WeightsError> {
-        let qkv = Linear {
-            wt: self.transposed(&format!("{prefix}.in_proj_weight"), 3 * d, d)?,
-            b: self.tensor(&format!("{prefix}.in_proj_bias"), &[3 * d])?,
-            n_in: d,
-            n_out: 3 * d,
-        };
+        let qkv = Linear::from_transposed(
+            &self.transposed(&format!("{prefix}.in_proj_weight"), 3 * d, d)?,
+            self.tensor(&format!("{prefix}.in_proj_bias"), &[3 * d])?,
+            d,
+            3 * d,
+        );
         let out = self.linear(&format!("{prefix}.out_proj"), d, d)?;
         Ok(SelfAttention {
             qkv: heads_minor_outputs(&qkv, heads),
@@ -159,16 +159,14 @@ impl Weights<'_> {
         heads: usize,
     ) -> Result<CrossAttention, WeightsError> {
         let SelfAttention { qkv, out } = self.attention(prefix, d, heads)?;
-        let columns = |from: usize, to: usize| Linear {
-            wt: qkv
-                .wt
+        let wt = qkv.transposed();
+        let columns = |from: usize, to: usize| {
+            let part: Vec<f32> = wt
                 .chunks_exact(3 * d)
                 .flat_map(|row| &row[from..to])
                 .copied()
-                .collect(),
-            b: qkv.b[from..to].to_vec(),
-            n_in: d,
-            n_out: to - from,
+                .collect();
+            Linear::from_transposed(&part, qkv.b[from..to].to_vec(), d, to - from)
         };
         Ok(CrossAttention {
             q: columns(0, d),
@@ -340,15 +338,15 @@ impl TransformerNet {
     /// x ← x + MHA(x, x, x).
     fn self_attention(&self, a: &SelfAttention, x: &mut [f32], w: &mut Work) {
         let (k, d) = (self.k, self.d);
-        linear(x, d, 1, k, &a.qkv, &mut w.qkv, 3 * d, Epilogue::Store);
+        linear(x, d, k, &a.qkv, &mut w.qkv, 3 * d, Epilogue::Store);
         self.attend(&a.out, x, w);
     }
 
     /// y ← y + MHA(y, mem, mem).
     fn cross_attention(&self, a: &CrossAttention, y: &mut [f32], mem: &[f32], w: &mut Work) {
         let (k, d) = (self.k, self.d);
-        linear(y, d, 1, k, &a.q, &mut w.qkv, 3 * d, Epilogue::Store);
-        linear(mem, d, 1, k, &a.kv, &mut w.qkv[d..], 3 * d, Epilogue::Store);
+        linear(y, d, k, &a.q, &mut w.qkv, 3 * d, Epilogue::Store);
+        linear(mem, d, k, &a.kv, &mut w.qkv[d..], 3 * d, Epilogue::Store);
         self.attend(&a.out, y, w);
     }
 
@@ -358,14 +356,14 @@ impl TransformerNet {
         let (k, d, qkv) = (self.k, self.d, &w.qkv);
         let (q, kk, v) = (&qkv[..], &qkv[d..], &qkv[2 * d..]);
         attention(q, kk, v, 3 * d, k, d, self.heads, &mut w.attn);
-        linear(&w.attn.o, d, 1, k, out, x, d, Epilogue::Add);
+        linear(&w.attn.o, d, k, out, x, d, Epilogue::Add);
     }
 
     /// x ← x + W₂ relu(W₁ x + b₁) + b₂.
     fn feed_forward(&self, f: &FeedForward, x: &mut [f32], w: &mut Work) {
         let (k, d, ff) = (self.k, self.d, f.l1.n_out);
-        linear(x, d, 1, k, &f.l1, &mut w.hidden, ff, Epilogue::Relu);
-        linear(&w.hidden, ff, 1, k, &f.l2, x, d, Epilogue::Add);
+        linear(x, d, k, &f.l1, &mut w.hidden, ff, Epilogue::Relu);
+        linear(&w.hidden, ff, k, &f.l2, x, d, Epilogue::Add);
     }
 }
 
