@@ -203,8 +203,8 @@ pub struct ModelArgs {
     #[arg(long, value_name = "FILE")]
     model: Option<PathBuf>,
     /// What runs the network: the native forward pass on the file's weights, or tract on its
-    /// ONNX graph (for the shipped MLP tract is the faster; for files the native engine cannot
-    /// read, and for checking).
+    /// ONNX graph (for files the native engine cannot read, and for checking; for the shipped
+    /// MLP tract is about 1.2x faster in large batches, the native pass 1.5x one pair at a time).
     #[arg(long, value_enum, default_value_t = EngineArg::Native)]
     engine: EngineArg,
 }

@@ -54,13 +54,16 @@
 //! MLP that replaced it): f32, the weights read by name from
 //! the same ONNX file's initializers (export.py names them), every buffer allocated once per
 //! chunk of [`native::PAIRS_PER_TASK`] pairs, chunks in parallel on rayon's pool. Its kernels
-//! (y = x Wᵀ + b in 4 × 16 register tiles, attention, LayerNorm) are written in 8-lane vector
-//! operations, compiled for AVX2 + FMA when the CPU has them and portably otherwise; attention
+//! (y = x Wᵀ + b in 6 × 16 register tiles over weights packed in contiguous column panels,
+//! GELU with FreeBSD's erf on every lane, attention, LayerNorm) are written in 8-lane vector
+//! operations (and call no closures, which would be compiled without the CPU features), compiled for AVX2 + FMA when the CPU has them and portably otherwise; attention
 //! runs with the features in heads-minor order (the projections' weights permuted at load) so
 //! that its 8 heads fill one vector. Left to the auto-vectorizer, the first version ran at 300
 //! pairs/s: the short loops (20 tokens, 4 features per head) stayed scalar.
 //! [`Engine::Tract`] (`--engine tract`) runs the ONNX graph itself and is kept to check the
-//! native pass against (1.3–2.9 s to load and optimize; the native engine loads in 15–50 ms).
+//! native pass against (the transformer takes it 1.3–3.5 s to load and optimize, the MLP 0.02
+//! s; the native engine loads either in 10–50 ms). On the shipped MLP tract is the faster in
+//! large batches (1.2×), the native pass one pair at a time (1.5×).
 //!
 //! `benches/compare_union.py` times both engines and onnxruntime on the same file in one run
 //! (pairs per second at batch 1 and 1024, on 1 and 2 threads, each cell the best of 3 rounds) and

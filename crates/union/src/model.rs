@@ -28,11 +28,14 @@ pub const CHUNK: usize = 256;
 #[serde(rename_all = "kebab-case")]
 pub enum Engine {
     /// The forward pass of the exported architectures written out in Rust ([`crate::native`]),
-    /// on the file's named weights: many times faster than tract, loads in milliseconds.
+    /// on the file's named weights; loads in milliseconds. For the shipped MLP 1.5× tract's
+    /// pairs per second one pair at a time and 0.84× in batches of 1024; for the transformer
+    /// 8–14× (`benches/RESULTS.md`).
     #[default]
     Native,
-    /// tract-onnx on the graph as exported: any graph with these inputs and outputs, but slow
-    /// (see the crate docs) and 1.3–2.9 s to load and optimize.
+    /// tract-onnx on the graph as exported: any graph with these inputs and outputs. Loads the
+    /// MLP in 0.02 s; slow on the transformer (see the crate docs), 1.3–3.5 s to load and
+    /// optimize.
     Tract,
 }
 
