@@ -289,6 +289,65 @@ mod tests {
         extra
     }
 
+    /// The portable kernels (the path of CPUs without AVX2 and FMA) reproduce PyTorch on the
+    /// committed vectors of both architectures, as the AVX2 path does (tests/contract.rs), and
+    /// agree with the AVX2 path to rounding. Chunks of at most PAIRS_PER_TASK pairs, so every
+    /// pair runs on this thread, where the portable path is forced.
+    #[test]
+    fn portable_kernels_reproduce_pytorch() {
+        static MLP: &[u8] = include_bytes!("../models/union.onnx");
+        static MLP_VECTORS: &str = include_str!("../models/union_test_vectors.json");
+        static TRANSFORMER_VECTORS: &str =
+            include_str!("../tests/data/transformer_test_vectors.json");
+        for (bytes, vectors) in [(MLP, MLP_VECTORS), (TRANSFORMER, TRANSFORMER_VECTORS)] {
+            let (proto, contract) = parsed(bytes);
+            let net = NativeNet::from_proto(&proto, &contract).unwrap();
+            let v: serde_json::Value = serde_json::from_str(vectors).unwrap();
+            let column = |key: &str| -> Vec<f32> {
+                v["pairs"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .flat_map(|p| {
+                        p[key]
+                            .as_array()
+                            .unwrap()
+                            .iter()
+                            .map(|x| x.as_f64().unwrap() as f32)
+                    })
+                    .collect()
+            };
+            let (a, b, want) = (
+                column("lambda_a"),
+                column("lambda_b"),
+                column("lambda_union_pytorch"),
+            );
+            let run = |portable: bool| -> Vec<f32> {
+                simd::FORCE_PORTABLE.with(|f| f.set(portable));
+                let mut out = vec![0.0; want.len()];
+                let step = PAIRS_PER_TASK * net.k;
+                for ((o, a), b) in out.chunks_mut(step).zip(a.chunks(step)).zip(b.chunks(step)) {
+                    net.run(a, b, o);
+                }
+                simd::FORCE_PORTABLE.with(|f| f.set(false));
+                out
+            };
+            let (portable, detected) = (run(true), run(false));
+            let scaled = |got: &[f32], want: &[f32]| -> f64 {
+                got.iter()
+                    .zip(want)
+                    .map(|(&g, &w)| (g as f64 - w as f64).abs() / (w.abs() as f64).max(1.0))
+                    .fold(0.0, f64::max)
+            };
+            let (vs_torch, vs_detected) = (scaled(&portable, &want), scaled(&portable, &detected));
+            eprintln!("{net:?}: portable vs PyTorch {vs_torch:.3e}, vs the detected path {vs_detected:.3e}");
+            assert!(
+                vs_torch <= 1e-5 && vs_detected <= 1e-5,
+                "{vs_torch:e} {vs_detected:e}"
+            );
+        }
+    }
+
     #[test]
     fn every_transformer_tensor_and_the_architecture_are_checked() {
         let (proto, contract) = parsed(TRANSFORMER);

@@ -11,8 +11,9 @@
 use super::simd::{Simd, LANES};
 
 /// `pub fn $name(args)` and `fn $with<S: Simd>(simd: S, args)`, the body: the first runs the
-/// second compiled for AVX2 and FMA with [`super::simd::Avx2Fma`] when the CPU has both, else
-/// with [`super::simd::Portable`].
+/// second compiled for AVX2 and FMA with [`super::simd::Avx2Fma`] when the CPU has both (and a
+/// test has not asked for the portable set: [`super::simd::portable_forced`]), else with
+/// [`super::simd::Portable`].
 macro_rules! simd_dispatch {
     (
         $(#[$meta:meta])*
@@ -23,7 +24,10 @@ macro_rules! simd_dispatch {
         #[allow(clippy::too_many_arguments)]
         pub fn $name($($arg: $ty),*) {
             #[cfg(target_arch = "x86_64")]
-            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            if !super::simd::portable_forced()
+                && std::is_x86_feature_detected!("avx2")
+                && std::is_x86_feature_detected!("fma")
+            {
                 #[target_feature(enable = "avx2,fma")]
                 #[allow(clippy::too_many_arguments)]
                 unsafe fn avx2($($arg: $ty),*) {
@@ -327,8 +331,10 @@ simd_dispatch! {
 // that this notice is preserved.
 
 /// erf(1) to 24 bits (FreeBSD's `erx`).
+#[allow(clippy::excessive_precision)] // as written in s_erff.c
 const ERF_ERX: f32 = 8.4506291151e-01;
 /// erf on [0, 0.84375): x + x · PP(x²) / (1 + x² · QQ(x²)); highest degree first, here and below.
+#[allow(clippy::excessive_precision)] // as written in s_erff.c
 const ERF_PP: [f32; 5] = [
     -2.3763017452e-05,
     -5.7702702470e-03,
@@ -338,6 +344,7 @@ const ERF_PP: [f32; 5] = [
 ];
 
 /// Its denominator's coefficients after the 1.
+#[allow(clippy::excessive_precision)] // as written in s_erff.c
 const ERF_QQ: [f32; 5] = [
     -3.9602282413e-06,
     1.3249473704e-04,
@@ -347,6 +354,7 @@ const ERF_QQ: [f32; 5] = [
 ];
 
 /// erf on [0.84375, 1.25): ERX + PA(s) / (1 + s · QA(s)), s = |x| − 1.
+#[allow(clippy::excessive_precision)] // as written in s_erff.c
 const ERF_PA: [f32; 7] = [
     -2.1663755178e-03,
     3.5478305072e-02,
@@ -358,6 +366,7 @@ const ERF_PA: [f32; 7] = [
 ];
 
 /// Its denominator's coefficients after the 1.
+#[allow(clippy::excessive_precision)] // as written in s_erff.c
 const ERF_QA: [f32; 6] = [
     1.1984500103e-02,
     1.3637083583e-02,
@@ -368,6 +377,7 @@ const ERF_QA: [f32; 6] = [
 ];
 
 /// erfc on [1.25, 1/0.35): e^(−x² − 0.5625 + RA(s) / (1 + s · SA(s))) / x, s = 1/x².
+#[allow(clippy::excessive_precision)] // as written in s_erff.c
 const ERF_RA: [f32; 8] = [
     -9.8143291473e+00,
     -8.1287437439e+01,
@@ -380,6 +390,7 @@ const ERF_RA: [f32; 8] = [
 ];
 
 /// Its denominator's coefficients after the 1.
+#[allow(clippy::excessive_precision)] // as written in s_erff.c
 const ERF_SA: [f32; 8] = [
     -6.0424413532e-02,
     6.5702495575e+00,
@@ -392,6 +403,7 @@ const ERF_SA: [f32; 8] = [
 ];
 
 /// erfc on [1/0.35, 6): the same with RB and SB.
+#[allow(clippy::excessive_precision)] // as written in s_erff.c
 const ERF_RB: [f32; 7] = [
     -4.8351919556e+02,
     -1.0250950928e+03,
@@ -403,6 +415,7 @@ const ERF_RB: [f32; 7] = [
 ];
 
 /// Its denominator's coefficients after the 1.
+#[allow(clippy::excessive_precision)] // as written in s_erff.c
 const ERF_SB: [f32; 7] = [
     -2.2440952301e+01,
     4.7452853394e+02,

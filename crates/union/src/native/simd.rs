@@ -12,6 +12,22 @@ use std::arch::x86_64::*;
 /// Lanes per vector.
 pub const LANES: usize = 8;
 
+#[cfg(test)]
+thread_local! {
+    /// Set by a test to run the kernels on this thread with [`Portable`] even where the CPU has
+    /// AVX2 and FMA, so the portable path is checked end to end on the machines that run CI.
+    pub static FORCE_PORTABLE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether the kernels must take the portable path on this thread (only a test asks).
+#[inline(always)]
+pub fn portable_forced() -> bool {
+    #[cfg(test)]
+    return FORCE_PORTABLE.with(|f| f.get());
+    #[cfg(not(test))]
+    false
+}
+
 /// Vector operations on [`LANES`] f32 lanes. Each is one IEEE operation per lane except
 /// [`Simd::madd`], which rounds once where the CPU fuses multiply-add ([`Simd::fused`]).
 pub trait Simd: Copy {
