@@ -62,15 +62,38 @@ def nearest(train: dict[str, np.ndarray], a: np.ndarray, b: np.ndarray) -> np.nd
     return out
 
 
+class Ensemble:
+    """The mean of its members' unions, called as the torch models are. It keeps their contract: a mean
+    of commutative, scale-equivariant, ascending outputs is all three."""
+
+    def __init__(self, members: list) -> None:
+        self.members = members
+
+    def __call__(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        return torch.stack([m(a, b).double() for m in self.members]).mean(0)
+
+
+def load_union(spec: str) -> tuple:
+    """(model, info) of a run directory (its model.pt), an exported `.onnx` file, or several of these
+    joined by `+` (their [`Ensemble`]; its info lists the members')."""
+    if "+" in spec:
+        parts = spec.split("+")
+        members = [load_union(q) for q in parts]
+        first = members[0][1]
+        info = {"ensemble": parts, "parameters": sum(i["parameters"] for _, i in members),
+                "epochs": [i["epochs"] for _, i in members], "train_hash": first["train_hash"],
+                "variant": first.get("variant", first.get("train_config", {}).get("variant", "?"))}
+        return Ensemble([m for m, _ in members]), info
+    if spec.endswith(".onnx"):
+        m = OnnxUnion(Path(spec))
+        return m, m.info
+    return load_model(Path(spec) / "model.pt")
+
+
 def evaluate(data: str, runs: dict[str, str]) -> dict:
-    """Every row for every run: a run directory (its model.pt) or an exported `.onnx` file."""
-    models = {}
-    for name, p in runs.items():
-        if str(p).endswith(".onnx"):
-            m = OnnxUnion(Path(p))
-            models[name] = (m, m.info)
-        else:
-            models[name] = load_model(Path(p) / "model.pt")
+    """Every row for every run: a run directory (its model.pt), an exported `.onnx` file, or an
+    ensemble of them (`load_union`)."""
+    models = {name: load_union(str(p)) for name, p in runs.items()}
     train = load_split(data, "train")
     rows: dict[str, dict] = {}
     for row in ROWS:
@@ -107,7 +130,7 @@ def evaluate(data: str, runs: dict[str, str]) -> dict:
         assoc[name] = {"left_vs_truth": metrics(left, truth), "right_vs_truth": metrics(right, truth),
                        "left_vs_right": metrics(left, right), "n": int(len(tri))}
     assoc["merge"] = {"left_vs_truth": metrics(merge(merge(tri[:, 0], tri[:, 1]), tri[:, 2]), tri[:, 5])}
-    info = {name: ck if "onnx" in ck else
+    info = {name: ck if "onnx" in ck or "ensemble" in ck else
             {k: ck[k] for k in ("parameters", "epochs", "wall_s", "final_train_mse", "final_val_mse",
                                 "train_hash", "train_config")}
             for name, (_, ck) in models.items()}
@@ -234,6 +257,11 @@ def markdown(res: dict, cmd: str) -> str:
             lines.append(f"| {name} | {r['left_vs_truth']['rel']:.2%} | | |")
     lines += ["", "## Models", ""]
     for name, m in res["models"].items():
+        if "ensemble" in m:
+            lines.append(f"- {name}: the mean of {len(m['ensemble'])} models' unions, "
+                         + ", ".join(f"`{q}`" for q in m["ensemble"])
+                         + f" ({m['parameters']:,} parameters in all, epochs {m['epochs']})")
+            continue
         if "onnx" in m:
             lines.append(f"- {name}: `{m['onnx']}` run by onnxruntime ({m['variant']} variant, "
                          f"{m['parameters']:,} parameters, {m['epochs']} epochs, trained on the set with hash "
@@ -264,7 +292,8 @@ def main() -> None:
     ap.add_argument("--ours", default="runs/default")
     ap.add_argument("--faithful", default="runs/faithful")
     ap.add_argument("--also", action="append", default=[], metavar="NAME=RUN",
-                    help="another run (a run directory, or an exported .onnx file) to report as a column")
+                    help="another run (a run directory, or an exported .onnx file; several joined by + are "
+                         "evaluated as their ensemble, the mean of their unions) to report as a column")
     ap.add_argument("--carry", action="append", default=[], metavar="OLD[=NEW]",
                     help="a column of the previous report (--out's results.json) whose run is not at hand")
     ap.add_argument("--same-rows-by", default=None, metavar="NEW=OLD",
@@ -274,7 +303,8 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     named = [("ours", args.ours), ("faithful", args.faithful)] + [tuple(a.split("=", 1)) for a in args.also]
-    runs = {n: p for n, p in named if (Path(p) / "model.pt").exists() or (p.endswith(".onnx") and Path(p).exists())}
+    runs = {n: p for n, p in named if all((Path(q) / "model.pt").exists() or (q.endswith(".onnx") and Path(q).exists())
+                                          for q in p.split("+"))}
     res = evaluate(args.data, runs)
     out = Path(args.out)
     if args.carry:

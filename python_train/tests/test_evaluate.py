@@ -106,3 +106,22 @@ def test_the_localization_report_crosses_a_changed_hash_only_on_the_union_report
     union.write_text(json.dumps({"test_hash": "new"}))
     with pytest.raises(SystemExit):
         same_rows_bridge(union, "old", "new")  # no bridge recorded
+
+
+def test_an_ensemble_is_the_mean_of_its_members_and_keeps_their_contract():
+    import torch
+
+    from specunion_train.evaluate import Ensemble
+
+    def member(scale: float):
+        # commutative, scale-equivariant, ascending: the sorted mean of both inputs, scaled
+        return lambda a, b: scale * torch.sort((a + b) / 2, dim=1).values
+
+    ens = Ensemble([member(1.0), member(3.0)])
+    a = torch.tensor([[1.0, 2.0, 4.0]])
+    b = torch.tensor([[2.0, 3.0, 5.0]])
+    out = ens(a, b)
+    assert torch.allclose(out, 2.0 * torch.tensor([[1.5, 2.5, 4.5]], dtype=torch.float64))
+    assert torch.equal(out, ens(b, a))
+    assert torch.allclose(ens(10 * a, 10 * b), 10 * out)
+    assert bool((out[:, 1:] >= out[:, :-1]).all())
