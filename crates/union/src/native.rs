@@ -2,8 +2,9 @@
 //! and run on the weights of the ONNX file: the default [`crate::Engine`] (its speed against tract
 //! and onnxruntime: crate docs, "Speed").
 //!
-//! - variants `default` and `faithful`: the paper's transformer (DESIGN.md §2), [`transformer`];
-//! - variant `mlp`: the MLP in its place under the default's contract, [`mlp`].
+//! - variants `default` and `faithful`: the paper's transformer (DESIGN.md §2),
+//!   `native/transformer.rs`;
+//! - variant `mlp`: the MLP in its place under the default's contract, `native/mlp.rs`.
 //!
 //! The weights are the file's initializers, by the names `python_train/specunion_train/export.py`
 //! gives them: the PyTorch state_dict key, or `<key>.T` for a stored transpose, and `embed.pe`;
