@@ -778,6 +778,7 @@ mod tests {
             (5, 3, 24),
             (1, 64, 16),
             (3, 1, 15),
+            (10, 17, 40), // a remainder of 4 rows, panels of 16, 16 and 8 columns
         ] {
             let wt: Vec<f32> = (0..n_in * n_out).map(|_| lcg(&mut seed)).collect();
             let bias = (0..n_out).map(|_| lcg(&mut seed)).collect();
