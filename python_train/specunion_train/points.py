@@ -39,13 +39,19 @@ def sample_surface(v: np.ndarray, f: np.ndarray, n: int, rng: np.random.Generato
     return (1 - s)[:, None] * a[t] + (s * (1 - r2))[:, None] * b[t] + (s * r2)[:, None] * c[t]
 
 
-def build(data: str, jobs: int, seed: int = 0, rows: list[str] | None = None,
-          filename: str = "points.npz", pairs: int | None = None) -> dict[str, np.ndarray]:
-    """The clouds of every pair of `rows` (default: the test rows) and their spectra, into `filename`
-    (`points_train.npz` for the training split: the inputs of `train --points true`). Row r's clouds
-    are drawn from the generator seeded by (seed, r's index in SPLITS, pair, part). With `pairs`, only
-    that many pairs of each row, drawn by the generator seeded by (seed, r); the others get `ok`
-    False (about 4 pairs/s on 2 cores: the 11,520 training pairs take 47 min)."""
+def points_file(train: bool) -> str:
+    """The file of the clouds' spectra: the training split's (the inputs of `train --points true`) or
+    the test rows'."""
+    return "points_train.npz" if train else "points.npz"
+
+
+def build(data: str, jobs: int, seed: int = 0, train: bool = False,
+          pairs: int | None = None) -> dict[str, np.ndarray]:
+    """The clouds of every pair of the test rows, or of the training split with `train`, and their
+    spectra, into `points_file(train)`. Row r's clouds are drawn from the generator seeded by (seed,
+    r, pair, part), r the row's index in TEST_ROWS and len(TEST_ROWS) for the training split. With
+    `pairs`, only that many pairs of each row, drawn by the generator seeded by (seed, r); the others
+    get `ok` False (about 4 pairs/s on 2 cores: the 11,520 training pairs take 47 min)."""
     cfg = DataConfig()
     out = Path(data)
     bodies = np.load(out / "bodies.npy", mmap_mode="r")
@@ -55,8 +61,8 @@ def build(data: str, jobs: int, seed: int = 0, rows: list[str] | None = None,
     # boundary rule may change between binaries; the clouds are recomputed on every run (~7 min).
     cache = SpectrumCache(Path(tempfile.mkdtemp(prefix="specunion-points-")), cfg.recipe, jobs=jobs)
     arrays: dict[str, np.ndarray] = {}
-    for name in rows or TEST_ROWS:
-        r = TEST_ROWS.index(name) if name in TEST_ROWS else len(TEST_ROWS) + SPLITS.index(name)
+    rows = [(len(TEST_ROWS), "train")] if train else list(enumerate(TEST_ROWS))
+    for r, name in rows:
         t = time.time()
         meta = load_split(data, name)["meta"]
         ma, mb = load_masks(data, name)
@@ -88,7 +94,7 @@ def build(data: str, jobs: int, seed: int = 0, rows: list[str] | None = None,
         arrays[f"{name}/lam_a"], arrays[f"{name}/lam_b"], arrays[f"{name}/ok"] = lam_a, lam_b, ok
         print(f"{name}: {len(chosen)} of {len(meta)} pairs, {int(len(chosen) - ok.sum())} left out, "
               f"{time.time() - t:.0f} s", flush=True)
-    np.savez_compressed(out / filename, **arrays)
+    np.savez_compressed(out / points_file(train), **arrays)
     shutil.rmtree(cache.path.parent, ignore_errors=True)
     return arrays
 
@@ -96,7 +102,7 @@ def build(data: str, jobs: int, seed: int = 0, rows: list[str] | None = None,
 def load_points(data: str, name: str) -> dict[str, np.ndarray] | None:
     """The point-cloud inputs of row `name` (a test row from `points.npz`, `train` from
     `points_train.npz`), or None when the file does not have it."""
-    path = Path(data) / ("points_train.npz" if name == "train" else "points.npz")
+    path = Path(data) / points_file(name == "train")
     if not path.exists():
         return None
     with np.load(path) as z:
@@ -115,10 +121,7 @@ def main() -> None:
     ap.add_argument("--pairs", type=int, default=None,
                     help="only this many pairs per row, a seeded random subset (default: all)")
     args = ap.parse_args()
-    if args.train:
-        build(args.data, args.jobs, args.seed, rows=["train"], filename="points_train.npz", pairs=args.pairs)
-    else:
-        build(args.data, args.jobs, args.seed, pairs=args.pairs)
+    build(args.data, args.jobs, args.seed, train=args.train, pairs=args.pairs)
 
 
 if __name__ == "__main__":

@@ -191,7 +191,6 @@ impl<'a> Weights<'a> {
         ))
     }
 
-    /// A layer's `linear1` (d → ff) and `linear2` (ff → d).
     /// Refuses a file with a tensor whose name starts with `prefix`: a layer past the count that
     /// `model_config` states.
     fn nothing_under(&self, prefix: &str) -> Result<(), WeightsError> {
@@ -296,11 +295,13 @@ mod tests {
     /// pair runs on this thread, where the portable path is forced.
     #[test]
     fn portable_kernels_reproduce_pytorch() {
-        static MLP: &[u8] = include_bytes!("../models/union.onnx");
         static MLP_VECTORS: &str = include_str!("../models/union_test_vectors.json");
         static TRANSFORMER_VECTORS: &str =
             include_str!("../tests/data/transformer_test_vectors.json");
-        for (bytes, vectors) in [(MLP, MLP_VECTORS), (TRANSFORMER, TRANSFORMER_VECTORS)] {
+        for (bytes, vectors) in [
+            (crate::EMBEDDED_ONNX, MLP_VECTORS),
+            (TRANSFORMER, TRANSFORMER_VECTORS),
+        ] {
             let (proto, contract) = parsed(bytes);
             let net = NativeNet::from_proto(&proto, &contract).unwrap();
             let v: serde_json::Value = serde_json::from_str(vectors).unwrap();
@@ -346,6 +347,12 @@ mod tests {
                 vs_torch <= 1e-5 && vs_detected <= 1e-5,
                 "{vs_torch:e} {vs_detected:e}"
             );
+            // Where the CPU has AVX2 + FMA the two paths round differently (fused multiply-add),
+            // so bitwise equality would mean the portable path was not taken.
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                assert!(vs_detected > 0.0, "the portable path was not taken");
+            }
         }
     }
 
