@@ -108,8 +108,8 @@ fn index_path() -> PathBuf {
 
 fn query_over_100k(c: &mut Criterion) {
     let path = index_path();
-    // Row 4242 (id 4243) as the query: as it is for raw, which keeps the size; at another scale
-    // (λ / 2, area · 2) for area and log, which see through it.
+    // Row 4242 (id 4243) as the query: as it is for raw and relative, which keep the size; at
+    // another scale (λ / 2, area · 2) for area and log, which see through it.
     let (area, l) = synthetic(4242, 50);
     let l = &l[..20];
     let scaled: Vec<f64> = l.iter().map(|x| x * 0.5).collect();
@@ -124,9 +124,9 @@ fn query_over_100k(c: &mut Criterion) {
     );
     let mut group = c.benchmark_group("retrieve 100k shapes, n = 20, top 10");
     group.sample_size(30);
-    for signature in [Signature::Raw, Signature::Area, Signature::Log] {
+    for signature in Signature::ALL {
         let (eigenvalues, area) = match signature {
-            Signature::Raw => (l, area),
+            Signature::Raw | Signature::Relative => (l, area),
             _ => (&scaled[..], area * 2.0),
         };
         group.bench_function(format!("open + query, {}", signature.name()), |b| {

@@ -154,7 +154,7 @@ fn add_list_retrieve_remove() {
     // The query: shape 3 at twice the size, a file the index has never seen.
     let query = ellipsoid(3, axes(3).map(|a| 2.0 * a), &dir.join("query.off"));
     let auto = retrieve_json(&db, &["--top", "1", &query]);
-    assert_eq!(auto["signature"], "raw", "auto is raw");
+    assert_eq!(auto["signature"], "relative", "auto is relative");
     let found = retrieve_json(&db, &["--top", "4", "--signature", "area", &query]);
     assert_eq!(found["signature"], "area");
     assert_eq!(found["query"]["source"], "shape");
@@ -183,6 +183,18 @@ fn add_list_retrieve_remove() {
     assert!(log["matches"][0]["distance"].as_f64().unwrap() < 1e-6);
     let raw = retrieve_json(&db, &["--signature", "raw", &query]);
     assert!(raw["matches"][0]["distance"].as_f64().unwrap() > 1.0);
+    // Relative keeps the size too: the copy's every eigenvalue is ¼ of the original's, and the
+    // distance to it is |ln ¼| (the closed ellipsoids' λ_1 = 0 left out).
+    let relative = retrieve_json(&db, &["--signature", "relative", "--top", "6", &query]);
+    let to_copy = relative["matches"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["id"].as_i64().unwrap() == id_of("shape_3.off"))
+        .expect("the scaled copy is among the matches")["distance"]
+        .as_f64()
+        .unwrap();
+    assert!((to_copy - 4f64.ln()).abs() < 1e-6, "{to_copy}");
     let text = ok(&specunion(&[
         "retrieve",
         "--db",
@@ -199,21 +211,21 @@ fn add_list_retrieve_remove() {
         "{text}"
     );
 
-    // Two parts: folded by the embedded model; auto is raw for a union too.
+    // Two parts: folded by the embedded model; auto is relative for a union too.
     let (a, b) = (
         s(&repo().join("tests/data/peer/bumpy_cap.off")),
         s(&repo().join("tests/data/peer/hemisphere.off")),
     );
     let union = retrieve_json(&db, &["-q", &a, &b]);
     assert_eq!(union["query"]["source"], "union");
-    assert_eq!(union["signature"], "raw");
+    assert_eq!(union["signature"], "relative");
     assert_eq!(union["query"]["parts"].as_array().unwrap().len(), 2);
     assert_eq!(union["query"]["model"]["source"], "embedded");
     assert_eq!(union["matches"].as_array().unwrap().len(), 6);
     let area = specunion(&["retrieve", "--db", &db, "--signature", "area", "-q", &a, &b]);
     assert_eq!(area.status.code(), Some(1));
     assert!(
-        stderr(&area).contains("--signature log"),
+        stderr(&area).contains("--signature relative"),
         "{}",
         stderr(&area)
     );

@@ -14,8 +14,8 @@ Top-1/5/10 identity accuracy, always leaving the query's own body out of the ran
   without paying the model's load 4,400 times); with `--union-methods model,hybrid` also the union by
   `union --method hybrid` (row `c_hybrid`; `c_ours` is always the model's);
 
-each under every signature that applies (area: λ·A/i; raw: λ/i; log: scale-robust), so the default can
-be chosen by these numbers. Writes `results_retrieval.json` and a section file `RESULTS_retrieval.md`.
+each under every signature that applies (area: λ·A/i; raw: λ/i; log: scale-robust; relative: the RMS of
+ln(λ_query / λ_shape)), so the default can be chosen by these numbers. Writes `results_retrieval.json` and a section file `RESULTS_retrieval.md`.
 """
 
 from __future__ import annotations
@@ -171,8 +171,8 @@ def main() -> None:
         **{f"c_{m}": [([part(f"{body_name(i, p)}_q{q}_union_{m}")], (i, p)) for i, p in chosen
                       for q in range(args.pairs_per_body)] for m in methods if m != "model"},
     }
-    signatures = {"a_complete": ["area", "raw", "log"], "b_one_part": ["area", "raw", "log"],
-                  **{name: ["raw", "log"] for name in queries if name.startswith("c_")}}
+    signatures = {"a_complete": ["area", "raw", "log", "relative"], "b_one_part": ["area", "raw", "log", "relative"],
+                  **{name: ["raw", "log", "relative"] for name in queries if name.startswith("c_")}}
     rows: dict[str, dict] = {}
     for method, qs in queries.items():
         for sig in signatures[method]:
@@ -204,6 +204,14 @@ def main() -> None:
              "| method / signature | n | top-1 | top-5 | top-10 |", "|---|---:|---:|---:|---:|"]
     for name, r in rows.items():
         lines.append(f"| {name} | {r['n']} | " + " | ".join(f"{r[f'top{t}']:.2%}" for t in TOPS) + " |")
+    best = {m: max(signatures[m], key=lambda sig: (rows[f"{m}/{sig}"]["top1"], rows[f"{m}/{sig}"]["top5"]))
+            for m in ("a_complete", "c_ours")}
+    lines += ["", "Signatures (`crates/retrieve/src/signature.rs`): area λ_i·A / i and raw λ_i / i, Euclidean "
+              "(LaPy's ShapeDNA with and without its area normalization); log, the spread of ln(λ_query,i / "
+              "λ_shape,i) once the best common scale is removed; relative, the root mean square of the same log "
+              "ratios, the scale kept. Best top-1 (then top-5) here: "
+              f"{best['a_complete']} for complete shapes, {best['c_ours']} for the unions; `specunion retrieve` "
+              "searches with relative unless told otherwise (`--signature auto`)."]
     (out / "RESULTS_retrieval.md").write_text("\n".join(lines) + "\n")
     if args.keep:
         shutil.move(str(work), args.keep)

@@ -40,9 +40,9 @@ pub struct RetrieveArgs {
     /// How many matches.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
     top: u32,
-    /// The signature. auto is raw (the query in the index's units), the best of the three on the
-    /// Table 4 evaluation for complete shapes and for unions (python_train/RESULTS_retrieval.md);
-    /// area or log when the units differ.
+    /// The signature. auto is relative (the query in the index's units), the best on the Table 4
+    /// evaluation for complete shapes and for unions (python_train/RESULTS_retrieval.md); area or
+    /// log when the units differ.
     #[arg(long, value_enum, default_value_t = SignatureArg::Auto)]
     signature: SignatureArg,
     /// Eigenvalues compared (default: 20, the model's k, or all of a spectrum JSON's).
@@ -60,7 +60,7 @@ pub struct RetrieveArgs {
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
 enum SignatureArg {
-    /// raw: the best signature on the Table 4 evaluation, for one shape and for a union.
+    /// relative: the best signature on the Table 4 evaluation, for one shape and for a union.
     Auto,
     /// ShapeDNA: λ_i·A / i, Euclidean (LaPy's normalize_ev + reweight_ev).
     Area,
@@ -68,6 +68,9 @@ enum SignatureArg {
     Raw,
     /// Scale-robust: the spread of ln(λ_query / λ_shape) once the best common scale is removed.
     Log,
+    /// Relative differences: the root mean square of ln(λ_query / λ_shape), the scale kept (the
+    /// query and the index share units).
+    Relative,
 }
 
 /// The spectrum a query searches with, as written in JSON.
@@ -137,12 +140,12 @@ fn single_recipe(wanted: Option<usize>) -> Recipe {
     }
 }
 
-/// Warns when the best match's eigenvalues are far from the query's under the raw signature (the
-/// only one that keeps their scale; area and log remove it): the median of λ_i(query) / λ_i(match) over the compared eigenvalues
-/// beyond 4 or below 1/4 (a length scale off by 2×) suggests shapes in other units (a scan in
-/// millimetres against an index in metres gives 10⁶).
+/// Warns when the best match's eigenvalues are far from the query's under a signature that keeps
+/// their scale (raw, relative; area and log remove it): the median of λ_i(query) / λ_i(match) over
+/// the compared eigenvalues beyond 4 or below 1/4 (a length scale off by 2×) suggests shapes in
+/// other units (a scan in millimetres against an index in metres gives 10⁶).
 fn warn_on_units(query: &union::Spectrum, best: &[f64], n: usize, signature: Signature) {
-    if signature != Signature::Raw {
+    if !matches!(signature, Signature::Raw | Signature::Relative) {
         return;
     }
     let mut ratios: Vec<f64> = query
@@ -265,7 +268,8 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
     let signature = match args.signature {
         SignatureArg::Log => Signature::Log,
         SignatureArg::Area => Signature::Area,
-        SignatureArg::Auto | SignatureArg::Raw => Signature::Raw,
+        SignatureArg::Raw => Signature::Raw,
+        SignatureArg::Auto | SignatureArg::Relative => Signature::Relative,
     };
     if let Some(list) = &args.queries {
         return run_queries(list, &mut index, &pool, &options, wanted, signature, &args);

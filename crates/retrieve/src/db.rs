@@ -194,9 +194,9 @@ pub struct PackKey {
 
 impl PackKey {
     /// The matrices a query of shapes added with `recipe` uses by default: the first
-    /// min(k, [`DEFAULT_WIDTH`]) eigenvalues, every signature (raw is the CLI's default).
+    /// min(k, [`DEFAULT_WIDTH`]) eigenvalues, every signature (relative is the CLI's default).
     pub fn defaults(recipe: &Recipe) -> Vec<PackKey> {
-        [Signature::Raw, Signature::Area, Signature::Log]
+        Signature::ALL
             .into_iter()
             .map(|signature| PackKey {
                 group: Group::of(recipe),
@@ -1419,7 +1419,7 @@ mod tests {
             index
                 .refresh_packs(&PackKey::defaults(&all[0].recipe))
                 .unwrap(),
-            3
+            Signature::ALL.len()
         );
         let target = &shapes[17];
         // The same shape at twice the size: λ / 4, A · 4. Area and log see through it, raw not.
@@ -1451,9 +1451,9 @@ mod tests {
         let again = index.search(&narrow, 5).unwrap();
         assert!(first.rebuilt && !again.rebuilt);
         assert_eq!(again.matches, first.matches);
-        // A change makes every matrix stale; refresh rebuilds all four.
+        // A change makes every matrix stale; refresh rebuilds them all (the defaults, the narrow one).
         index.remove(Target::Id(18)).unwrap();
-        assert_eq!(index.refresh_packs(&[]).unwrap(), 4);
+        assert_eq!(index.refresh_packs(&[]).unwrap(), Signature::ALL.len() + 1);
         let found = index
             .search(&query(&scaled, Some(target.area * 4.0), Signature::Log), 1)
             .unwrap();
@@ -1464,7 +1464,10 @@ mod tests {
         let err = index
             .search(&query(&scaled, None, Signature::Area), 1)
             .unwrap_err();
-        assert!(err.to_string().contains("--signature log"), "{err}");
+        assert!(
+            err.to_string().contains("--signature relative") && err.to_string().contains("log"),
+            "{err}"
+        );
         // More eigenvalues than any row holds.
         let long = spectrum(1.0, 0.5, 60);
         let err = index

@@ -4,8 +4,9 @@
 //! transactions, the promises to concurrent readers and crashed writers). A query is a spectrum:
 //! a shape's own (plain ShapeDNA) or the union of partial views folded by the union model (the
 //! `union` crate; the CLI does the folding). It is turned into a [`Signature`] ([`signature`]:
-//! LaPy's ShapeDNA with or without area normalization, and a scale-robust log variant for unions,
-//! whose area is unknown) and compared with every comparable row by an exact scan of a packed
+//! LaPy's ShapeDNA with or without area normalization, a scale-robust log variant for unions,
+//! whose area is unknown, and the relative one, log ratios with the scale kept, the best on the
+//! Table 4 evaluation) and compared with every comparable row by an exact scan of a packed
 //! matrix ([`search`]), cached in the file and rebuilt when stale.
 //!
 //! ```no_run
@@ -15,7 +16,7 @@
 //! let mut index = ShapeIndex::open("bodies.db".as_ref())?;
 //! let union_spectrum: Vec<f64> = vec![/* 20 eigenvalues from the union model */];
 //! let found = index.search(
-//!     &Query { eigenvalues: &union_spectrum, recipe: Recipe::default(), area: None, signature: Signature::Log },
+//!     &Query { eigenvalues: &union_spectrum, recipe: Recipe::default(), area: None, signature: Signature::Relative },
 //!     10,
 //! )?;
 //! for m in &found.matches {
@@ -41,8 +42,8 @@
 //!   query fans out to every shard, each returns its local top N, a coordinator merges them
 //!   (exact: the global top N is within the union of the local ones).
 //! - Replace the scan per shard by an approximate nearest-neighbour index over the signature
-//!   vectors (HNSW or IVF-PQ; Area and Raw are Euclidean already, Log is Euclidean after
-//!   centring each row's log-spectrum), re-ranking its candidates by the exact distance.
+//!   vectors (HNSW or IVF-PQ; Area and Raw are Euclidean already, Relative is Euclidean on
+//!   ln λ, Log is Euclidean after centring each row's log-spectrum), re-ranking its candidates by the exact distance.
 //! - Move the rows from SQLite to a replicated store (one writer per shard, readers on
 //!   replicas); the generation counter becomes a per-shard log position, and the packed matrix
 //!   a per-shard snapshot built from it.

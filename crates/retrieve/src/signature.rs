@@ -16,6 +16,14 @@
 //!   D(cq, r) = D(q, r) for every c > 0; D ≈ 0.01 means the spectra agree to about 1 % once
 //!   scaled. LaPy's 1/i reweighting is a constant shift in log space and cancels in d_i, so none
 //!   is applied; the mean over m (not a sum) keeps rows with different m comparable.
+//! - [`Signature::Relative`], relative differences with the scale kept: with the same d_i,
+//!   D(q, r) = √((1/m) Σ d_i²), the root mean square of ln(q_i / r_i) (≈ the relative difference
+//!   of each eigenvalue). Like Raw it needs shared units (D(cq, q) = |ln c|); unlike Raw, whose
+//!   1/i weights still leave the largest eigenvalues with the most weight, every eigenvalue counts
+//!   by its relative error, which is how the union model errs (a few per cent of each λ_i) and how
+//!   the bodies of one identity differ between poses. On the Table 4 evaluation
+//!   (`python_train/RESULTS_retrieval.md`) it is the best signature for complete shapes and for
+//!   unions, so it is the CLI's default.
 //!
 //! # Zero eigenvalues
 //!
@@ -30,8 +38,8 @@
 //!   with `evals[1:] / arange(1, k)`, which also shifts every weight). Between two closed shapes
 //!   the term is ≈ 0 either way, and a closed query against an open shape (λ_1 > 0) is rightly
 //!   far.
-//! - Log cannot take ln 0: for a query with z_q leading zero modes and a row with z_r, the first
-//!   max(z_q, z_r) indices are left out of both. A union predicted by the model for a closed
+//! - Log and Relative cannot take ln 0: for a query with z_q leading zero modes and a row with
+//!   z_r, the first max(z_q, z_r) indices are left out of both. A union predicted by the model for a closed
 //!   body has a small positive λ_1 rather than 0; against the closed rows it is left out.
 
 use serde::{Deserialize, Serialize};
@@ -52,6 +60,8 @@ pub enum Signature {
     Raw,
     /// Standard deviation of ln(q_i / r_i): invariant to the scale of either spectrum.
     Log,
+    /// Root mean square of ln(q_i / r_i): relative differences, the scale kept.
+    Relative,
 }
 
 /// A query spectrum that cannot be turned into the signature asked for.
@@ -59,7 +69,7 @@ pub enum Signature {
 pub enum SignatureError {
     #[error(
         "the area signature needs the query's surface area, and a union of parts has none; use \
-         --signature log (scale-robust) or raw (same units)"
+         --signature relative or raw (same units), or log (scale-robust)"
     )]
     NeedsArea,
     #[error("the surface area {0} is not a positive number")]
@@ -75,13 +85,19 @@ pub enum SignatureError {
 }
 
 impl Signature {
-    pub const ALL: [Signature; 3] = [Signature::Area, Signature::Raw, Signature::Log];
+    pub const ALL: [Signature; 4] = [
+        Signature::Area,
+        Signature::Raw,
+        Signature::Log,
+        Signature::Relative,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
             Signature::Area => "area",
             Signature::Raw => "raw",
             Signature::Log => "log",
+            Signature::Relative => "relative",
         }
     }
 
@@ -90,8 +106,8 @@ impl Signature {
     }
 
     /// Writes the signature of `eigenvalues` into `out` (same length) and returns the number of
-    /// leading zero modes. Log marks zero modes NaN (they are never compared). `area` is used by
-    /// [`Signature::Area`] only.
+    /// leading zero modes. Log and Relative mark zero modes NaN (they are never compared). `area`
+    /// is used by [`Signature::Area`] only.
     pub fn transform(
         self,
         eigenvalues: &[f64],
@@ -124,7 +140,7 @@ impl Signature {
                     *o = l * factor / (i + 1) as f64;
                 }
             }
-            Signature::Log => {
+            Signature::Log | Signature::Relative => {
                 if zeros == eigenvalues.len() || last <= 0.0 {
                     return Err(SignatureError::AllZero);
                 }
@@ -146,22 +162,26 @@ impl Signature {
                 .map(|(a, b)| (a - b) * (a - b))
                 .sum::<f64>()
                 .sqrt(),
-            Signature::Log => {
+            Signature::Log | Signature::Relative => {
                 let skip = zq.max(zr).min(q.len());
                 let m = (q.len() - skip) as f64;
                 if m == 0.0 {
                     return f64::INFINITY;
                 }
-                // Two passes: mean(d²) − mean(d)² would cancel to ~1e-8 for a scaled copy.
+                // Log: two passes, as mean(d²) − mean(d)² would cancel to ~1e-8 for a scaled
+                // copy. Relative: no common scale is removed.
                 let (q, r) = (&q[skip..], &r[skip..]);
-                let mean = q.iter().zip(r).map(|(a, b)| a - b).sum::<f64>() / m;
-                let var = q
+                let offset = match self {
+                    Signature::Relative => 0.0,
+                    _ => q.iter().zip(r).map(|(a, b)| a - b).sum::<f64>() / m,
+                };
+                let mean_square = q
                     .iter()
                     .zip(r)
-                    .map(|(a, b)| (a - b - mean) * (a - b - mean))
+                    .map(|(a, b)| (a - b - offset) * (a - b - offset))
                     .sum::<f64>()
                     / m;
-                var.sqrt()
+                mean_square.sqrt()
             }
         }
     }
@@ -257,6 +277,34 @@ mod tests {
     }
 
     #[test]
+    fn relative_distance_is_the_rms_log_ratio_and_keeps_the_scale() {
+        let a: Vec<f64> = (1..=20).map(|n| 3.0 * n as f64 + 1.0).collect();
+        // Eigenvalue i off by the factor (1 + e_i): D = √(mean ln²(1 + e_i)), by hand.
+        let e: Vec<f64> = (0..20).map(|i| 0.01 * ((i * 7 % 5) as f64 - 2.0)).collect();
+        let b: Vec<f64> = a.iter().zip(&e).map(|(x, e)| x * (1.0 + e)).collect();
+        let by_hand = (e.iter().map(|e| (1.0 + e).ln().powi(2)).sum::<f64>() / 20.0).sqrt();
+        let d = distance(Signature::Relative, &a, None, &b, None);
+        assert!((d - by_hand).abs() < 1e-15, "{d} vs {by_hand}");
+        assert!(d < distance(Signature::Log, &a, None, &b, None) + 0.02);
+        // A scaled copy is |ln c| away (Log: 0), in either direction.
+        for c in [0.25, 2.0, 9.0] {
+            let ca: Vec<f64> = a.iter().map(|x| x * c).collect();
+            let d = distance(Signature::Relative, &a, None, &ca, None);
+            assert!((d - f64::ln(c).abs()).abs() < 1e-14, "{c}: {d}");
+            assert!(distance(Signature::Log, &a, None, &ca, None) < 1e-14);
+        }
+        // Every eigenvalue weighs by its relative difference: 1 % off at λ_1 costs what 1 % off at
+        // λ_20 does (Raw weighs the absolute difference of λ_i / i).
+        let off = |i: usize| {
+            let mut x = a.clone();
+            x[i] *= 1.01;
+            distance(Signature::Relative, &a, None, &x, None)
+        };
+        assert!((off(0) - off(19)).abs() < 1e-15);
+        assert_eq!(distance(Signature::Relative, &a, None, &a, None), 0.0);
+    }
+
+    #[test]
     fn zero_modes_are_counted_and_left_out_of_the_log_signature() {
         let closed = [-3e-13, 2.0, 2.0, 2.0, 6.0];
         let open = [0.5, 2.0, 2.0, 2.0, 6.0];
@@ -265,6 +313,10 @@ mod tests {
         assert_eq!(zero_modes(&[0.0, 0.0, 1.0]), 2);
         // The closed shape's λ_1 is skipped against either; what remains is equal.
         assert_eq!(distance(Signature::Log, &closed, None, &open, None), 0.0);
+        assert_eq!(
+            distance(Signature::Relative, &closed, None, &open, None),
+            0.0
+        );
         let (s, z) = signature(Signature::Log, &closed, None);
         assert!(s[0].is_nan() && z == 1 && s[1] == 2f64.ln());
         // Linear signatures keep the zero: closed vs open differ by λ_1 of the open one.
@@ -292,6 +344,11 @@ mod tests {
             Err(SignatureError::AllZero)
         );
         assert_eq!(Signature::from_name("log"), Some(Signature::Log));
+        assert_eq!(Signature::from_name("relative"), Some(Signature::Relative));
+        assert_eq!(
+            t(Signature::Relative, &[0.0, 0.0], None, &mut out),
+            Err(SignatureError::AllZero)
+        );
         assert_eq!(Signature::from_name("euclid"), None);
     }
 }
