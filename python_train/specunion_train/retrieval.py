@@ -104,7 +104,7 @@ def main() -> None:
     db = work / "index.sqlite"
     # Query parts: spectra in one batch (content-hash cache), written as spectrum JSON files.
     cache = SpectrumCache(data / "cache", cfg.recipe, jobs=args.jobs)
-    meshes, names = [], []
+    meshes, names, pair_types = [], [], {}
     for i, p in chosen:
         v = bodies[i, p].astype(np.float64)
         meshes.append((v, tpl.faces))
@@ -113,6 +113,12 @@ def main() -> None:
             for side, mask in (("a", pool[t].a), ("b", pool[t].b)):
                 meshes.append(submesh(v, tpl.faces, mask))
                 names.append(f"{body_name(i, p)}_q{q}{side}")
+            pair_types[f"{body_name(i, p)}_q{q}"] = int(t)
+    # Each query pair's type, for `retrieval_errors.py` (kept with the work folder).
+    (work / "pair_types.json").write_text(json.dumps({
+        "pairs": pair_types,
+        "types": [{"kind_a": t.kind_a, "kind_b": t.kind_b, "area_a": g.area(t.a), "area_b": g.area(t.b),
+                   "overlap": g.area(t.a & t.b)} for t in pool]}))
     recipe = {"k": cfg.recipe.k, "bc": cfg.recipe.bc, "mass": cfg.recipe.mass}
     for j in range(0, len(meshes), 400):
         lams = cache.compute(meshes[j:j + 400])

@@ -6,9 +6,12 @@ For each query pair (A, B) whose union is a whole body, the predicted U(λA, λB
 own spectrum (k = 20; the statistics leave out λ_1 = 0 of the closed body): per eigenvalue the mean
 relative error and its mean (the bias); the error split into one scale factor per query (the mean of
 ln(pred / true) over the eigenvalues) and what remains; and the top-k identity accuracy of two
-signatures on the same queries, raw (λ_i / i, Euclidean; the `retrieve` default) and log-Euclidean
-(ln λ_i, i ≥ 2: relative differences, with the scale kept), to see whether the distance or the
-predictions limit retrieval.
+signatures on the same queries, raw (λ_i / i, Euclidean) and log-Euclidean (ln λ_i, i ≥ 2: relative
+differences, with the scale kept; `retrieve --signature relative`, the default, ranks as it does), to see
+whether the distance or the predictions limit retrieval. With the folder's `pair_types.json` (written by
+`retrieval.py` since 2026-12-22), also the error by the kind of the pair (how part A was cut; B is its
+complement), the worst pair types with their parts' area fractions, and the accuracy on the queries
+whose type the model gets within a bound.
 """
 
 from __future__ import annotations
@@ -45,6 +48,31 @@ def top_k(database: np.ndarray, bodies: list[str], query: np.ndarray, own: list[
     return accuracy(ranked, [body[:4] for body in own])
 
 
+def by_pair_type(info: dict, bodies: list[str], database: np.ndarray, own: list[str], pred: np.ndarray) -> dict:
+    """The mean relative error per query (λ_2..λ_k) grouped by how part A was cut, the ten worst pair
+    types, and the log-Euclidean accuracy on the queries of the types whose mean error is within 3 / 10 %."""
+    row = {b: i for i, b in enumerate(bodies)}
+    truth = database[[row[b] for b in own]]
+    err = np.abs(pred[:, 1:] / truth[:, 1:] - 1.0).mean(axis=1)
+    # load() sorts the queries by (body, q): the same order here.
+    names = sorted(info["pairs"], key=lambda n: (n.rsplit("_q", 1)[0], int(n.rsplit("_q", 1)[1])))
+    types = np.array([info["pairs"][n] for n in names])
+    meta = info["types"]
+    per_type = {t: float(err[types == t].mean()) for t in np.unique(types)}
+    kind = np.array([meta[t]["kind_a"] for t in types])
+    out = {"by_kind_of_a": {k: {"queries": int((kind == k).sum()), "median": float(np.median(err[kind == k])),
+                                "share_over_10pct": float((err[kind == k] > 0.1).mean())}
+                            for k in sorted(set(kind))},
+           "worst_types": [{"type": int(t), "mean_rel_error": e, **meta[t]}
+                           for t, e in sorted(per_type.items(), key=lambda x: -x[1])[:10]]}
+    x_db, x_q = np.log(database[:, 1:]), np.log(pred[:, 1:])
+    for bound in (0.03, 0.10):
+        good = np.array([per_type[t] <= bound for t in types])
+        out[f"types_within_{bound:.0%}"] = {"share_of_queries": float(good.mean()),
+                                            **top_k(x_db, bodies, x_q[good], [o for o, g in zip(own, good) if g])}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("work", help="the folder given to `retrieval --keep`")
@@ -65,6 +93,9 @@ def main() -> None:
         "raw": top_k(database / index, bodies, pred / index, own),
         "log_euclidean": top_k(np.log(database[:, 1:]), bodies, np.log(pred[:, 1:]), own),
     }
+    kinds = Path(args.work) / "pair_types.json"
+    if kinds.exists():
+        report["by_pair_type"] = by_pair_type(json.loads(kinds.read_text()), bodies, database, own, pred)
     print(json.dumps(report, indent=1))
 
 

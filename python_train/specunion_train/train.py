@@ -56,6 +56,7 @@ class TrainConfig:
     mlp_depth: int = 3  # ModelConfig.mlp_depth (mlp variant)
     absorb: bool = False  # also train on (λ(A ∪ B), λA) → λ(A ∪ B) and (λ(A ∪ B), λB) → λ(A ∪ B) (see absorption)
     points: bool = False  # also train on the pairs' point-cloud spectra (points_train.npz; see with_points)
+    closed: bool = False  # also train on more whole-body pairs (closed_train.npz; see with_closed)
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -144,6 +145,8 @@ def train(cfg: TrainConfig) -> dict:
         a, b, u, tr = absorption(a, b, u, tr)
     if cfg.points:
         a, b, u, tr = with_points(cfg.data, a, b, u, tr)
+    if cfg.closed:
+        a, b, u, tr = with_closed(cfg.data, summary["train_hash"], a, b, u, tr)
 
     mcfg = ModelConfig(variant=cfg.variant, k=a.shape[1], input_gain=cfg.input_gain,
                        dropout=cfg.dropout, mlp_width=cfg.mlp_width, mlp_depth=cfg.mlp_depth)
@@ -215,6 +218,21 @@ def with_points(data: str, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr
     pairs = pairs[pts["ok"][pairs]]
     cloud = lambda key: torch.tensor(pts[key][pairs], dtype=torch.float32)  # noqa: E731
     return appended(a, b, u, tr, cloud("lam_a"), cloud("lam_b"), u[torch.as_tensor(pairs)])
+
+
+def with_closed(data: str, train_hash: str, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr: np.ndarray
+                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
+    """The rows plus every pair of `closed_train.npz` (`python -m specunion_train.closed_pairs`: fresh
+    pair types whose union is the whole body, on training bodies), all as training rows."""
+    from .closed_pairs import FILE, load_closed
+
+    rows = load_closed(data)
+    if rows is None:
+        raise SystemExit(f"--closed: {data}/{FILE} is missing (python -m specunion_train.closed_pairs --data {data})")
+    if str(rows["train_hash"]) != train_hash:
+        raise SystemExit(f"--closed: {data}/{FILE} was made for another dataset; make it again")
+    t = lambda key: torch.tensor(rows[key], dtype=torch.float32)  # noqa: E731
+    return appended(a, b, u, tr, t("lam_a"), t("lam_b"), t("lam_u"))
 
 
 def absorption(a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr: np.ndarray

@@ -130,3 +130,16 @@ def test_extra_types_fill_union_area_bins_unseen_and_reproducibly(geom):
     # The same seed gives the same types, whatever the number of worker processes.
     again = make_extra_types(replace(cfg, jobs=1), geom, [held])
     assert len(again) == len(kept) and all((p.u == q.u).all() for p, q in zip(again, kept))
+
+
+def test_fresh_closed_types_cover_the_body_and_avoid_held_out_ones(geom):
+    from specunion_train.closed_pairs import fresh_types
+
+    everything = fresh_types(geom, 12, seed=3, held_out=[], max_iou=0.9)
+    assert len(everything) == 12 and all(t.scenario == 1 and t.u.all() for t in everything)
+    # Held out: two of the same stream's types; they and anything as close are left out.
+    kept = fresh_types(geom, 12, seed=3, held_out=everything[:2], max_iou=0.9)
+    assert 0 < len(kept) <= 10
+    ious = M.iou_matrix(np.stack([t.a for t in kept]), geom.areas, np.stack([t.a for t in everything[:2]]))
+    iou_b = M.iou_matrix(np.stack([t.b for t in kept]), geom.areas, np.stack([t.b for t in everything[:2]]))
+    assert (np.minimum(ious, iou_b) < 0.9).all()

@@ -96,3 +96,22 @@ def test_point_rows_are_the_training_pairs_clouds_with_the_mesh_truth(tmp_path):
         assert torch.equal(u2[row], u[i])
     with pytest.raises(SystemExit, match="points_train.npz"):
         with_points(str(tmp_path / "none"), a, b, u, tr)
+
+
+def test_closed_rows_are_appended_as_training_rows_for_their_dataset_only(tmp_path):
+    from specunion_train.train import with_closed
+
+    a, b = torch.rand(4, 20).cumsum(1), torch.rand(4, 20).cumsum(1)
+    u = torch.minimum(a, b) * 0.5
+    tr = np.array([0, 3])
+    ca, cb, cu = (np.random.rand(3, 20).cumsum(1) for _ in range(3))
+    np.savez(tmp_path / "closed_train.npz", lam_a=ca, lam_b=cb, lam_u=cu, meta=np.zeros((3, 3), np.int64),
+             train_hash=np.array("abc"))
+    a2, b2, u2, tr2 = with_closed(str(tmp_path), "abc", a, b, u, tr)
+    assert len(a2) == 7 and list(tr2) == [0, 3, 4, 5, 6]
+    assert torch.equal(a2[:4], a) and torch.equal(u2[4:], torch.tensor(cu, dtype=torch.float32))
+    assert torch.equal(b2[6], torch.tensor(cb[2], dtype=torch.float32))
+    with pytest.raises(SystemExit, match="another dataset"):
+        with_closed(str(tmp_path), "def", a, b, u, tr)
+    with pytest.raises(SystemExit, match="closed_train.npz"):
+        with_closed(str(tmp_path / "none"), "abc", a, b, u, tr)
