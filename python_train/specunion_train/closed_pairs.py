@@ -16,13 +16,13 @@ dataset's cache.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
 from . import masks as M
+from .built import load_built
 from .data import LAYOUT_FILE, DataConfig, draw_samples, identity_sets, layout_key, load_layout, make_pair_types
 from .spectra import SpectrumCache, submesh
 
@@ -60,12 +60,8 @@ def main() -> None:
     args = ap.parse_args()
     t0 = time.time()
     data = Path(args.data)
-    summary = json.loads((data / "summary.json").read_text())
-    cfg = DataConfig(**{k: v for k, v in summary["config"].items() if k != "recipe"})
-    from .bodies import AnnyBodies
-
-    tpl = AnnyBodies().template
-    g = M.build_geometry(tpl)
+    built = load_built(data)
+    summary, cfg, tpl, g = built.summary, built.cfg, built.tpl, built.g
     layout = load_layout(data / LAYOUT_FILE, layout_key(cfg, tpl), len(tpl.faces))
     if layout is None:
         raise SystemExit(f"{data / LAYOUT_FILE}: missing or drawn by other code; build the dataset first")

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from . import masks as M
+from .built import load_built
 from .data import DataConfig, make_pair_types
 from .spectra import SpectrumCache, find_binary, ply_bytes, submesh
 
@@ -86,12 +87,8 @@ def main() -> None:
     args = ap.parse_args()
     t0 = time.time()
     data = Path(args.data)
-    summary = json.loads((data / "summary.json").read_text())
-    cfg = DataConfig(**{k: v for k, v in summary["config"].items() if k != "recipe"})
-    from .bodies import AnnyBodies
-
-    tpl = AnnyBodies().template
-    g = M.build_geometry(tpl)
+    built = load_built(data)
+    summary, cfg, tpl, g = built.summary, built.cfg, built.tpl, built.g
     bodies = np.load(data / "bodies.npy", mmap_mode="r")
     chosen = pick_bodies(cfg.n_identities, cfg.n_unknown, args.identities, cfg.n_poses, args.poses)
     binary = find_binary()
