@@ -18,12 +18,13 @@
 //!   is applied; the mean over m (not a sum) keeps rows with different m comparable.
 //! - [`Signature::Relative`], relative differences with the scale kept: with the same d_i,
 //!   D(q, r) = √((1/m) Σ d_i²), the root mean square of ln(q_i / r_i) (≈ the relative difference
-//!   of each eigenvalue). Like Raw it needs shared units (D(cq, q) = |ln c|); unlike Raw, whose
-//!   1/i weights still leave the largest eigenvalues with the most weight, every eigenvalue counts
-//!   by its relative error, which is how the union model errs (a few per cent of each λ_i) and how
-//!   the bodies of one identity differ between poses. On the Table 4 evaluation
-//!   (`python_train/RESULTS_retrieval.md`) it is the best signature for complete shapes and for
-//!   unions, so it is the CLI's default.
+//!   of each eigenvalue). Like Raw it needs shared units (D(cq, q) = |ln c|). By Weyl's law
+//!   (λ_i ≈ 4πi / A) Raw's λ_i / i are of one size for every i, so Raw is near a relative
+//!   comparison already, but weighted by the shapes' size (1/A) and linear in each error, where
+//!   Relative weighs a large and a small body alike and compresses a large error (|ln(1 + e)| <
+//!   |e| for e > 0): one eigenvalue of the union model's far off costs a match less. On the Table 4
+//!   evaluation (`python_train/RESULTS_retrieval.md`) it is the best signature for complete shapes
+//!   and for unions, so it is the CLI's default.
 //!
 //! # Zero eigenvalues
 //!
@@ -39,8 +40,9 @@
 //!   the term is ≈ 0 either way, and a closed query against an open shape (λ_1 > 0) is rightly
 //!   far.
 //! - Log and Relative cannot take ln 0: for a query with z_q leading zero modes and a row with
-//!   z_r, the first max(z_q, z_r) indices are left out of both. A union predicted by the model for a closed
-//!   body has a small positive λ_1 rather than 0; against the closed rows it is left out.
+//!   z_r, the first max(z_q, z_r) indices are left out of both. A union predicted by the model
+//!   for a closed body has a small positive λ_1 rather than 0; against the closed rows it is left
+//!   out.
 
 use serde::{Deserialize, Serialize};
 
@@ -285,7 +287,10 @@ mod tests {
         let by_hand = (e.iter().map(|e| (1.0 + e).ln().powi(2)).sum::<f64>() / 20.0).sqrt();
         let d = distance(Signature::Relative, &a, None, &b, None);
         assert!((d - by_hand).abs() < 1e-15, "{d} vs {by_hand}");
-        assert!(d < distance(Signature::Log, &a, None, &b, None) + 0.02);
+        // Relative² = Log² + (the mean log ratio)²: Log is what is left once the scale is removed.
+        let mean = e.iter().map(|e| (1.0 + e).ln()).sum::<f64>() / 20.0;
+        let log = distance(Signature::Log, &a, None, &b, None);
+        assert!((d * d - (log * log + mean * mean)).abs() < 1e-15);
         // A scaled copy is |ln c| away (Log: 0), in either direction.
         for c in [0.25, 2.0, 9.0] {
             let ca: Vec<f64> = a.iter().map(|x| x * c).collect();
