@@ -57,6 +57,7 @@ class TrainConfig:
     absorb: bool = False  # also train on (λ(A ∪ B), λA) → λ(A ∪ B) and (λ(A ∪ B), λB) → λ(A ∪ B) (see absorption)
     points: bool = False  # also train on the pairs' point-cloud spectra (points_train.npz; see with_points)
     closed: bool = False  # also train on more whole-body pairs (closed_train.npz; see with_closed)
+    closed_every: int = 1  # of those, every n-th pair
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -146,7 +147,7 @@ def train(cfg: TrainConfig) -> dict:
     if cfg.points:
         a, b, u, tr = with_points(cfg.data, a, b, u, tr)
     if cfg.closed:
-        a, b, u, tr = with_closed(cfg.data, summary["train_hash"], a, b, u, tr)
+        a, b, u, tr = with_closed(cfg.data, summary["train_hash"], a, b, u, tr, cfg.closed_every)
 
     mcfg = ModelConfig(variant=cfg.variant, k=a.shape[1], input_gain=cfg.input_gain,
                        dropout=cfg.dropout, mlp_width=cfg.mlp_width, mlp_depth=cfg.mlp_depth)
@@ -220,10 +221,10 @@ def with_points(data: str, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr
     return appended(a, b, u, tr, cloud("lam_a"), cloud("lam_b"), u[torch.as_tensor(pairs)])
 
 
-def with_closed(data: str, train_hash: str, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr: np.ndarray
-                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
-    """The rows plus every pair of `closed_train.npz` (`python -m specunion_train.closed_pairs`: fresh
-    pair types whose union is the whole body, on training bodies), all as training rows."""
+def with_closed(data: str, train_hash: str, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr: np.ndarray,
+                every: int = 1) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
+    """The rows plus every `every`-th pair of `closed_train.npz` (`python -m specunion_train.closed_pairs`:
+    fresh pair types whose union is the whole body, on training bodies), as training rows."""
     from .closed_pairs import FILE, load_closed
 
     rows = load_closed(data)
@@ -231,7 +232,7 @@ def with_closed(data: str, train_hash: str, a: torch.Tensor, b: torch.Tensor, u:
         raise SystemExit(f"--closed: {data}/{FILE} is missing (python -m specunion_train.closed_pairs --data {data})")
     if str(rows["train_hash"]) != train_hash:
         raise SystemExit(f"--closed: {data}/{FILE} was made for another dataset; make it again")
-    t = lambda key: torch.tensor(rows[key], dtype=torch.float32)  # noqa: E731
+    t = lambda key: torch.tensor(rows[key][::every], dtype=torch.float32)  # noqa: E731
     return appended(a, b, u, tr, t("lam_a"), t("lam_b"), t("lam_u"))
 
 

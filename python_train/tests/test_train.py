@@ -111,6 +111,9 @@ def test_closed_rows_are_appended_as_training_rows_for_their_dataset_only(tmp_pa
     assert len(a2) == 7 and list(tr2) == [0, 3, 4, 5, 6]
     assert torch.equal(a2[:4], a) and torch.equal(u2[4:], torch.tensor(cu, dtype=torch.float32))
     assert torch.equal(b2[6], torch.tensor(cb[2], dtype=torch.float32))
+    a3, _, u3, tr3 = with_closed(str(tmp_path), "abc", a, b, u, tr, every=2)
+    assert len(a3) == 6 and list(tr3) == [0, 3, 4, 5]
+    assert torch.equal(u3[5], torch.tensor(cu[2], dtype=torch.float32))
     with pytest.raises(SystemExit, match="another dataset"):
         with_closed(str(tmp_path), "def", a, b, u, tr)
     with pytest.raises(SystemExit, match="closed_train.npz"):
