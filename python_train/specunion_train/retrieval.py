@@ -15,7 +15,9 @@ Top-1/5/10 identity accuracy, always leaving the query's own body out of the ran
   `union --method hybrid` (row `c_hybrid`; `c_ours` is always the model's);
 
 each under every signature that applies (area: λ·A/i; raw: λ/i; log: scale-robust; relative: the RMS of
-ln(λ_query / λ_shape)), so the default can be chosen by these numbers. Writes `results_retrieval.json` and a section file `RESULTS_retrieval.md`.
+ln(λ_query / λ_shape)), so the default can be chosen by these numbers. Writes `results_retrieval.json` and
+a section file `RESULTS_retrieval.md`; with `--keep`, the work folder also has each query pair's type
+(`pair_types.json`, for `retrieval_errors.py`).
 """
 
 from __future__ import annotations
@@ -174,8 +176,9 @@ def main() -> None:
         **{f"c_{m}": [([part(f"{body_name(i, p)}_q{q}_union_{m}")], (i, p)) for i, p in chosen
                       for q in range(args.pairs_per_body)] for m in methods if m != "model"},
     }
-    signatures = {"a_complete": ["area", "raw", "log", "relative"], "b_one_part": ["area", "raw", "log", "relative"],
-                  **{name: ["raw", "log", "relative"] for name in queries if name.startswith("c_")}}
+    every = ["area", "raw", "log", "relative"]  # area needs the query's area: not a union's
+    signatures = {"a_complete": every, "b_one_part": every,
+                  **{name: every[1:] for name in queries if name.startswith("c_")}}
     rows: dict[str, dict] = {}
     for method, qs in queries.items():
         for sig in signatures[method]:
