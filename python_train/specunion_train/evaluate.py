@@ -73,6 +73,12 @@ class Ensemble:
         return torch.stack([m(a, b).double() for m in self.members]).mean(0)
 
 
+def available(spec: str) -> bool:
+    """Whether every member of `spec` (as `load_union` takes it) is at hand."""
+    return all((Path(q) / "model.pt").exists() or (q.endswith(".onnx") and Path(q).exists())
+               for q in spec.split("+"))
+
+
 def load_union(spec: str) -> tuple:
     """(model, info) of a run directory (its model.pt), an exported `.onnx` file, or several of these
     joined by `+` (their [`Ensemble`]; its info lists the members')."""
@@ -303,8 +309,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     named = [("ours", args.ours), ("faithful", args.faithful)] + [tuple(a.split("=", 1)) for a in args.also]
-    runs = {n: p for n, p in named if all((Path(q) / "model.pt").exists() or (q.endswith(".onnx") and Path(q).exists())
-                                          for q in p.split("+"))}
+    runs = {n: p for n, p in named if available(p)}
     res = evaluate(args.data, runs)
     out = Path(args.out)
     if args.carry:

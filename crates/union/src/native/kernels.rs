@@ -443,6 +443,19 @@ fn rational<S: Simd>(simd: S, s: S::V, p: &[f32], q: &[f32]) -> S::V {
     simd.div(horner(simd, s, p), simd.madd(s, horner(simd, s, q), one))
 }
 
+/// erf(a) for 0 ≤ a < 0.84375: a + a · PP(a²) / (1 + a² · QQ(a²)).
+#[inline(always)]
+fn erf_small<S: Simd>(simd: S, a: S::V) -> S::V {
+    simd.madd(a, rational(simd, simd.mul(a, a), &ERF_PP, &ERF_QQ), a)
+}
+
+/// erf(a) for 0.84375 ≤ a < 1.25: ERX + PA(a − 1) / (1 + (a − 1) · QA(a − 1)).
+#[inline(always)]
+fn erf_near_one<S: Simd>(simd: S, a: S::V) -> S::V {
+    let s = simd.sub(a, simd.splat(1.0));
+    simd.add(simd.splat(ERF_ERX), rational(simd, s, &ERF_PA, &ERF_QA))
+}
+
 /// erf(x) in every lane, within 1e-7 of erf (about 1 ulp; tested): FreeBSD's erff with all
 /// four of its ranges computed and the right one selected per lane, |x| < 0.84375 and < 1.25
 /// by rationals in x² and |x| − 1, |x| < 6 as 1 − erfc(|x|) with erfc = e^(−z² − 0.5625) ·
@@ -452,15 +465,14 @@ fn rational<S: Simd>(simd: S, s: S::V, p: &[f32], q: &[f32]) -> S::V {
 fn erf_vector<S: Simd>(simd: S, x: S::V) -> S::V {
     let (zero, one) = (simd.splat(0.0), simd.splat(1.0));
     let a = simd.max(x, simd.sub(zero, x));
-    let x2 = simd.mul(a, a);
-    let small = simd.madd(a, rational(simd, x2, &ERF_PP, &ERF_QQ), a);
-    let near_one = simd.add(
-        simd.splat(ERF_ERX),
-        rational(simd, simd.sub(a, one), &ERF_PA, &ERF_QA),
-    );
     // The ranges a vector's lanes do not reach are skipped (the lanes' values are the same).
     let y = if simd.all_less(a, simd.splat(1.25)) {
-        simd.select_less(a, simd.splat(0.84375), small, near_one)
+        simd.select_less(
+            a,
+            simd.splat(0.84375),
+            erf_small(simd, a),
+            erf_near_one(simd, a),
+        )
     } else {
         let t = simd.max(simd.splat(1.25), simd.min(simd.splat(6.0), a));
         let s = simd.div(one, simd.mul(t, t));
@@ -476,12 +488,16 @@ fn erf_vector<S: Simd>(simd: S, x: S::V) -> S::V {
         let e1 = simd.exp_nonpositive(simd.sub(simd.sub(zero, simd.mul(z, z)), simd.splat(0.5625)));
         let e2 = simd.exp_nonpositive(simd.madd(simd.sub(z, t), simd.add(z, t), tail));
         let large = simd.sub(one, simd.div(simd.mul(e1, e2), t));
-        simd.select_less(
-            a,
-            simd.splat(0.84375),
-            small,
-            simd.select_less(a, simd.splat(1.25), near_one, large),
-        )
+        if simd.all_less(simd.splat(1.25), a) {
+            large
+        } else {
+            simd.select_less(
+                a,
+                simd.splat(0.84375),
+                erf_small(simd, a),
+                simd.select_less(a, simd.splat(1.25), erf_near_one(simd, a), large),
+            )
+        }
     };
     simd.select_less(x, zero, simd.sub(zero, y), y)
 }

@@ -80,7 +80,8 @@ struct Transformer {
     decoder_norm: Norm,
 }
 
-/// The loaded transformer: every weight in the layout the kernels take (Linear weights in column panels).
+/// The loaded transformer: every weight in the layout the kernels take (Linear weights in
+/// column panels).
 pub(super) struct TransformerNet {
     k: usize,
     d: usize,
