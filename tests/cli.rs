@@ -458,3 +458,108 @@ fn point_clouds_and_non_manifold_meshes() {
     ]);
     assert!(stderr(&out).contains("lumped mass only"));
 }
+
+/// An OBJ file of `positions` and `triangles`.
+fn write_obj(path: &Path, positions: &[[f64; 3]], triangles: &[[usize; 3]]) {
+    let mut obj = String::new();
+    for p in positions {
+        obj.push_str(&format!("v {:e} {:e} {:e}\n", p[0], p[1], p[2]));
+    }
+    for t in triangles {
+        obj.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
+    }
+    std::fs::write(path, obj).unwrap();
+}
+
+/// Scan repairs: a hole filled gives back the closed sphere's spectrum (to discretization), and
+/// closed specks of debris dropped give exactly the sphere's.
+#[test]
+fn scan_repairs_fill_holes_and_drop_debris() {
+    let dir = scratch("repairs");
+    let sphere = spectrum::shapes::icosphere(3);
+    let (positions, triangles) = (sphere.positions().to_vec(), sphere.triangles().to_vec());
+    let closed = dir.join("sphere.obj");
+    write_obj(&closed, &positions, &triangles);
+    // The faces around one vertex removed: a pentagonal hole.
+    let holey: Vec<[usize; 3]> = triangles
+        .iter()
+        .copied()
+        .filter(|t| !t.contains(&0))
+        .collect();
+    let hole = dir.join("hole.obj");
+    write_obj(&hole, &positions, &holey);
+    // Two closed specks (tetrahedra of edge ~1e-2) after the sphere's vertices.
+    let (mut with_debris, mut debris_triangles) = (positions.clone(), triangles.clone());
+    for x in [3.0, 4.0] {
+        let n = with_debris.len();
+        with_debris.extend([
+            [x, 0.0, 0.0],
+            [x + 0.01, 0.0, 0.0],
+            [x, 0.01, 0.0],
+            [x, 0.0, 0.01],
+        ]);
+        for t in [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]] {
+            debris_triangles.push(t.map(|v| v + n));
+        }
+    }
+    let debris = dir.join("debris.obj");
+    write_obj(&debris, &with_debris, &debris_triangles);
+    let run = |extra: &[&str], path: &Path| {
+        let mut args = vec!["spectrum", "--format", "json", "-k", "10"];
+        args.extend_from_slice(extra);
+        args.push(path.to_str().unwrap());
+        let output = specunion(&args);
+        assert!(output.status.success(), "{}", stderr(&output));
+        json(&output)
+    };
+    let reference = eigenvalues(&run(&[], &closed));
+
+    let open = run(&[], &hole);
+    assert!(open["boundary_vertices"].as_u64().unwrap() == 5);
+    assert!(
+        eigenvalues(&open)[0] > 0.1,
+        "a Dirichlet hole lifts λ1 off 0 (0.217 here)"
+    );
+    let filled = run(&["--fill-holes", "0.5"], &hole);
+    assert_eq!(filled["boundary_vertices"], 0);
+    assert_eq!(filled["cleaning"]["filled_holes"], 1);
+    assert_eq!(filled["cleaning"]["hole_faces"], 3);
+    let got = eigenvalues(&filled);
+    assert!(got[0].abs() < 1e-9);
+    assert!(
+        max_relative_difference(&got[1..], &reference[1..]) < 0.02,
+        "{got:?}"
+    );
+    // Below the hole's perimeter (≈ 0.08 √A here) nothing is filled.
+    let left = run(&["--fill-holes", "0.01"], &hole);
+    assert_eq!(left["cleaning"]["filled_holes"], 0);
+
+    let dirty = eigenvalues(&run(&[], &debris));
+    assert!(
+        dirty[..3].iter().all(|l| l.abs() < 1e-9),
+        "three closed components: {dirty:?}"
+    );
+    let cleaned = run(&["--min-component", "0.01"], &debris);
+    assert_eq!(cleaned["components"], 1);
+    assert_eq!(cleaned["cleaning"]["dropped_components"], 2);
+    assert_eq!(cleaned["cleaning"]["dropped_component_faces"], 8);
+    assert!(max_relative_difference(&eigenvalues(&cleaned)[1..], &reference[1..]) < 1e-12);
+
+    // Bad values are usage errors; hole filling is for the cotangent Laplacian only.
+    let negative = specunion(&["spectrum", "--fill-holes=-1", hole.to_str().unwrap()]);
+    assert_eq!(negative.status.code(), Some(2), "{}", stderr(&negative));
+    let tufted = specunion(&[
+        "spectrum",
+        "--fill-holes",
+        "0.5",
+        "--laplacian",
+        "tufted",
+        hole.to_str().unwrap(),
+    ]);
+    assert!(!tufted.status.success());
+    assert!(
+        stderr(&tufted).contains("--fill-holes"),
+        "{}",
+        stderr(&tufted)
+    );
+}

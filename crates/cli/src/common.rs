@@ -22,22 +22,46 @@ pub struct Common {
     /// Do not weld mesh vertices with identical coordinates.
     #[arg(long)]
     pub no_weld: bool,
+    /// Drop connected components whose area is below FRACTION of the largest one (scan debris:
+    /// a closed speck adds an eigenvalue 0); 1 keeps only the largest.
+    #[arg(long, value_name = "FRACTION", value_parser = non_negative)]
+    pub min_component: Option<f64>,
+    /// Fill holes whose perimeter is at most RATIO · √(area of their component), unit-free: a
+    /// 5 cm hole in a 0.5 m² scan is 0.2, a cut around a limb about 1, a disk's rim 3.5. Keep it
+    /// well below 1 for partial views, whose cuts must stay open.
+    #[arg(long, value_name = "RATIO", value_parser = non_negative)]
+    pub fill_holes: Option<f64>,
     /// No progress bar and no warnings on stderr (errors are still printed).
     #[arg(short, long)]
     pub quiet: bool,
 }
 
 impl Common {
-    /// How the union commands read meshes: the model's recipe, welding as asked.
+    /// How meshes are cleaned and repaired: welding, small components, holes, as asked.
+    pub fn clean_options(&self) -> spectrum::CleanOptions {
+        spectrum::CleanOptions {
+            weld: !self.no_weld,
+            min_component_fraction: self.min_component.unwrap_or(0.0),
+            fill_holes_below: self.fill_holes.unwrap_or(0.0),
+            ..Default::default()
+        }
+    }
+
+    /// How the union commands read meshes: the model's recipe, cleaning as asked.
     pub fn mesh_options(&self) -> crate::parts::MeshOptions {
         crate::parts::MeshOptions {
-            clean: spectrum::CleanOptions {
-                weld: !self.no_weld,
-                ..Default::default()
-            },
+            clean: self.clean_options(),
             quiet: self.quiet,
             ..Default::default()
         }
+    }
+}
+
+/// A finite number ≥ 0, for clap.
+fn non_negative(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
+        _ => Err(format!("expected a number ≥ 0, found {text:?}")),
     }
 }
 

@@ -179,6 +179,12 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             "the tufted and point-cloud Laplacians have lumped mass only; drop --mass consistent"
         );
     }
+    if args.common.fill_holes.is_some() && recipe.laplacian == LaplacianKind::Tufted {
+        bail!(
+            "--fill-holes needs a manifold boundary and fills for the cotangent Laplacian only; \
+             drop it or --laplacian tufted"
+        );
+    }
     let robust = Robust {
         force_points: args.points,
         cloud: PointCloudOptions {
@@ -187,10 +193,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
             ..Default::default()
         },
     };
-    let clean = CleanOptions {
-        weld: !args.common.no_weld,
-        ..Default::default()
-    };
+    let clean = args.common.clean_options();
     let eigen = EigenOptions {
         tolerance: args.tolerance,
         seed: args.seed,
@@ -439,6 +442,8 @@ fn warnings(record: &Record) -> Vec<String> {
         (c.degenerate_faces, "degenerate faces dropped"),
         (c.duplicate_faces, "duplicate faces dropped"),
         (c.split_vertices, "non-manifold vertices split"),
+        (c.dropped_components, "small components dropped"),
+        (c.filled_holes, "holes filled"),
     ]
     .iter()
     .filter(|(n, _)| *n > 0)

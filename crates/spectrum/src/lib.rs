@@ -34,6 +34,7 @@ pub mod mass;
 pub mod mesh;
 mod phase_times;
 pub mod pointcloud;
+mod repair;
 pub mod shapes;
 pub mod sparse;
 pub mod spectrum;

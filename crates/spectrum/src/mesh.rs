@@ -11,6 +11,7 @@ use std::sync::OnceLock;
 
 use crate::edges::EdgeTable;
 use crate::io::PolygonSoup;
+use crate::repair;
 
 /// A triangle mesh: positions in file units (f64) and triangles as vertex indices.
 ///
@@ -41,6 +42,12 @@ pub struct CleanOptions {
     pub weld: bool,
     /// Split a vertex where several fans of faces meet (a "bowtie") into one vertex per fan.
     pub split_nonmanifold_vertices: bool,
+    /// Drop every connected component whose area is below this fraction of the largest
+    /// component's (scan debris; 1 keeps the largest alone, 0 keeps all).
+    pub min_component_fraction: f64,
+    /// Fill every boundary loop whose perimeter is at most this many times the square root of its
+    /// component's area (0 fills none; a disk's rim is 3.5 √A, a hemisphere's 2.5 √A).
+    pub fill_holes_below: f64,
 }
 
 impl Default for CleanOptions {
@@ -48,6 +55,8 @@ impl Default for CleanOptions {
         Self {
             weld: true,
             split_nonmanifold_vertices: true,
+            min_component_fraction: 0.0,
+            fill_holes_below: 0.0,
         }
     }
 }
@@ -67,6 +76,14 @@ pub struct CleanReport {
     pub split_vertices: usize,
     /// Vertices that no face uses, dropped.
     pub unreferenced_vertices: usize,
+    /// Connected components dropped as too small ([`CleanOptions::min_component_fraction`]).
+    pub dropped_components: usize,
+    /// Faces of the dropped components.
+    pub dropped_component_faces: usize,
+    /// Holes filled ([`CleanOptions::fill_holes_below`]).
+    pub filled_holes: usize,
+    /// Faces added to fill them.
+    pub hole_faces: usize,
 }
 
 impl CleanReport {
@@ -225,6 +242,19 @@ impl Mesh {
             });
         }
         report.split_vertices = split.added;
+        if options.min_component_fraction > 0.0 {
+            (report.dropped_components, report.dropped_component_faces) =
+                repair::drop_small_components(
+                    &positions,
+                    &mut triangles,
+                    options.min_component_fraction,
+                );
+        }
+        if options.fill_holes_below > 0.0 {
+            (report.filled_holes, report.hole_faces) =
+                repair::fill_holes(&mut positions, &mut triangles, options.fill_holes_below);
+        }
+        let repaired = report.dropped_component_faces + report.hole_faces > 0;
 
         // Drop unreferenced vertices (never used, or welded into another) and renumber in order.
         let mut new_index = vec![usize::MAX; positions.len()];
@@ -247,9 +277,10 @@ impl Mesh {
             }
         }
         // The renumbering is increasing, so it keeps every edge's `a < b` and the table's order:
-        // the table stays that of the triangles. A split changed the triangles after it was built.
+        // the table stays that of the triangles. A split or a repair changed the triangles after it
+        // was built.
         let cached = OnceLock::new();
-        if split.added == 0 {
+        if split.added == 0 && !repaired {
             for pair in &mut edges.vertices {
                 *pair = pair.map(|v| new_index[v]);
             }

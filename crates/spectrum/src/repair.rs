@@ -1,0 +1,343 @@
+//! Repairs for scanned meshes, on request ([`crate::CleanOptions`]): dropping small connected
+//! components (scan debris) and filling small holes (short boundary loops).
+//!
+//! Both change the spectrum on purpose. A closed speck of debris adds an eigenvalue 0 (and a tiny
+//! open one eigenvalues far above the k wanted), so the k smallest describe the speck as much as
+//! the shape; a hole where the scanner saw nothing adds a Dirichlet boundary that raises every
+//! eigenvalue. The thresholds are unit-free: a component is measured against the largest one, a
+//! hole's perimeter against the square root of its component's area (a disk's rim is 3.5 √A, a
+//! hemisphere's 2.5 √A, a 5 cm hole in a 0.5 m² scan 0.2 √A).
+
+use crate::edges::EdgeTable;
+use crate::mesh::{cross, norm, sub, triangle_area, DisjointSets};
+
+/// Drops the triangles of every connected component whose area is below `min_fraction` of the
+/// largest component's (`min_fraction` ≥ 1 keeps the largest alone; ties keep all that tie).
+/// Returns (components dropped, faces dropped); vertices are left for the caller to renumber.
+pub(crate) fn drop_small_components(
+    positions: &[[f64; 3]],
+    triangles: &mut Vec<[usize; 3]>,
+    min_fraction: f64,
+) -> (usize, usize) {
+    let (root, area) = component_areas(positions, triangles);
+    let largest = area.iter().copied().fold(0.0, f64::max);
+    let keep = |r: usize| area[r] >= min_fraction.min(1.0) * largest;
+    let dropped_components = (0..area.len())
+        .filter(|&r| area[r] > 0.0 && !keep(r))
+        .count();
+    let before = triangles.len();
+    triangles.retain(|t| keep(root[t[0]]));
+    (dropped_components, before - triangles.len())
+}
+
+/// For each vertex its component's root, and for each root its component's area (0 for a
+/// vertex in no triangle and for non-roots).
+fn component_areas(positions: &[[f64; 3]], triangles: &[[usize; 3]]) -> (Vec<usize>, Vec<f64>) {
+    let mut forest = DisjointSets::new(positions.len());
+    for t in triangles {
+        forest.union(t[0], t[1]);
+        forest.union(t[1], t[2]);
+    }
+    let root: Vec<usize> = (0..positions.len()).map(|v| forest.find(v)).collect();
+    let mut area = vec![0.0; positions.len()];
+    for t in triangles {
+        area[root[t[0]]] += triangle_area(positions, t);
+    }
+    (root, area)
+}
+
+/// Loops longer than this are filled by a fan from their centroid instead of the O(m³)
+/// minimum-area triangulation.
+const MAX_DYNAMIC_LOOP: usize = 200;
+
+/// Fills every boundary loop whose perimeter is at most `max_perimeter` · √(area of its
+/// component). A loop is triangulated with the least total area (dynamic programming over its
+/// vertices, Barequet–Sharir; no new vertices, no edge the mesh already has), or, when that is
+/// impossible or the loop is long, by a fan from a new vertex at its centroid. The fill keeps the
+/// orientation of the faces around the hole. Needs a manifold mesh whose vertices each lie on at
+/// most one boundary loop (what cleaning leaves). Returns (holes filled, faces added).
+pub(crate) fn fill_holes(
+    positions: &mut Vec<[f64; 3]>,
+    triangles: &mut Vec<[usize; 3]>,
+    max_perimeter: f64,
+) -> (usize, usize) {
+    let edges = EdgeTable::new(positions.len(), triangles);
+    let (root, area) = component_areas(positions, triangles);
+    let loops = boundary_loops(positions.len(), triangles, &edges);
+    let before = triangles.len();
+    let mut filled = 0;
+    for mut hole in loops {
+        let perimeter: f64 = (0..hole.len())
+            .map(|i| {
+                norm(sub(
+                    positions[hole[(i + 1) % hole.len()]],
+                    positions[hole[i]],
+                ))
+            })
+            .sum();
+        if perimeter > max_perimeter * area[root[hole[0]]].sqrt() {
+            continue;
+        }
+        // The faces around the hole run v_i → v_{i+1}; the fill must run v_{i+1} → v_i.
+        hole.reverse();
+        let fill =
+            minimum_area_fill(positions, &edges, &hole).or_else(|| centroid_fan(positions, &hole));
+        if let Some((fill, centroid)) = fill {
+            if let Some(c) = centroid {
+                positions.push(c);
+            }
+            triangles.extend(fill);
+            filled += 1;
+        }
+    }
+    (filled, triangles.len() - before)
+}
+
+/// The boundary loops, each as its vertices in the direction the faces around it traverse them.
+fn boundary_loops(
+    vertex_count: usize,
+    triangles: &[[usize; 3]],
+    edges: &EdgeTable,
+) -> Vec<Vec<usize>> {
+    let mut next = vec![usize::MAX; vertex_count];
+    for e in 0..edges.len() {
+        if edges.use_count(e) == 1 {
+            let c = edges.corners[edges.corner_start[e]];
+            let t = &triangles[c / 3];
+            next[t[c % 3]] = t[(c % 3 + 1) % 3];
+        }
+    }
+    let mut seen = vec![false; vertex_count];
+    let mut loops = Vec::new();
+    for start in 0..vertex_count {
+        if next[start] == usize::MAX || seen[start] {
+            continue;
+        }
+        let mut hole = Vec::new();
+        let mut v = start;
+        while !seen[v] && next[v] != usize::MAX {
+            seen[v] = true;
+            hole.push(v);
+            v = next[v];
+        }
+        // A walk that does not come back to its start is not a loop (cannot happen on a clean
+        // mesh; skipped rather than filled wrongly).
+        if v == start && hole.len() >= 3 {
+            loops.push(hole);
+        }
+    }
+    loops
+}
+
+/// A fill: triangles, and the centroid vertex they use (index `positions.len()`) if any.
+type Fill = (Vec<[usize; 3]>, Option<[f64; 3]>);
+
+/// The triangulation of the polygon `p` (vertex indices) with the least total area whose
+/// triangles are all non-degenerate and whose diagonals are not edges of the mesh already.
+fn minimum_area_fill(positions: &[[f64; 3]], edges: &EdgeTable, p: &[usize]) -> Option<Fill> {
+    let m = p.len();
+    if m > MAX_DYNAMIC_LOOP {
+        return None;
+    }
+    if m == 3 {
+        let t = [p[0], p[1], p[2]];
+        return (!is_sliver(positions, &t)).then(|| (vec![t], None));
+    }
+    // The table's edges are sorted, `[a, b]` with a < b.
+    let is_edge = |a: usize, b: usize| edges.vertices.binary_search(&[a.min(b), a.max(b)]).is_ok();
+    // cost[i][k]: least area of a triangulation of p_i..p_k (k > i + 1), INFINITY if none.
+    let mut cost = vec![vec![0.0_f64; m]; m];
+    let mut split = vec![vec![usize::MAX; m]; m];
+    for span in 2..m {
+        for i in 0..m - span {
+            let k = i + span;
+            cost[i][k] = f64::INFINITY;
+            // p_i p_k is a diagonal unless it closes the loop (i = 0, k = m − 1).
+            if !(i == 0 && k == m - 1) && is_edge(p[i], p[k]) {
+                continue;
+            }
+            for j in i + 1..k {
+                let t = [p[i], p[j], p[k]];
+                if is_sliver(positions, &t) {
+                    continue;
+                }
+                let c = cost[i][j] + cost[j][k] + triangle_area(positions, &t);
+                if c < cost[i][k] {
+                    cost[i][k] = c;
+                    split[i][k] = j;
+                }
+            }
+        }
+    }
+    if !cost[0][m - 1].is_finite() {
+        return None;
+    }
+    let mut fill = Vec::with_capacity(m - 2);
+    let mut stack = vec![(0, m - 1)];
+    while let Some((i, k)) = stack.pop() {
+        if k < i + 2 {
+            continue;
+        }
+        let j = split[i][k];
+        fill.push([p[i], p[j], p[k]]);
+        stack.push((i, j));
+        stack.push((j, k));
+    }
+    Some((fill, None))
+}
+
+/// A fan `(p_i, p_{i+1}, c)` from a new vertex c at the centroid of `p`, if none of its
+/// triangles is degenerate.
+fn centroid_fan(positions: &[[f64; 3]], p: &[usize]) -> Option<Fill> {
+    let m = p.len();
+    let mut c = [0.0; 3];
+    for &v in p {
+        for (ci, x) in c.iter_mut().zip(positions[v]) {
+            *ci += x / m as f64;
+        }
+    }
+    let at = positions.len();
+    let fill: Vec<[usize; 3]> = (0..m).map(|i| [p[i], p[(i + 1) % m], at]).collect();
+    let with_centroid = |v: usize| if v == at { c } else { positions[v] };
+    let sliver = fill.iter().any(|t| {
+        let q = t.map(with_centroid);
+        sliver_by_points(q[0], q[1], q[2])
+    });
+    (!sliver).then_some((fill, Some(c)))
+}
+
+/// Degenerate to rounding, as cleaning judges it: `|e1 × e2| ≤ 1e-12 · (longest edge)²`.
+fn is_sliver(positions: &[[f64; 3]], t: &[usize; 3]) -> bool {
+    sliver_by_points(positions[t[0]], positions[t[1]], positions[t[2]])
+}
+
+fn sliver_by_points(p0: [f64; 3], p1: [f64; 3], p2: [f64; 3]) -> bool {
+    let (e0, e1, e2) = (sub(p1, p0), sub(p2, p1), sub(p0, p2));
+    let longest = crate::mesh::dot(e0, e0)
+        .max(crate::mesh::dot(e1, e1))
+        .max(crate::mesh::dot(e2, e2));
+    norm(cross(e0, sub(p2, p0))) <= 1e-12 * longest
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shapes;
+
+    /// The directed edges of `triangles`, each as (from, to).
+    fn directed(triangles: &[[usize; 3]]) -> Vec<(usize, usize)> {
+        triangles
+            .iter()
+            .flat_map(|t| (0..3).map(move |i| (t[i], t[(i + 1) % 3])))
+            .collect()
+    }
+
+    /// A closed, consistently oriented mesh: every directed edge appears once and its reverse once.
+    fn assert_closed_and_oriented(triangles: &[[usize; 3]]) {
+        let mut d = directed(triangles);
+        d.sort_unstable();
+        assert!(
+            d.windows(2).all(|w| w[0] != w[1]),
+            "a directed edge repeats"
+        );
+        for &(a, b) in &d {
+            assert!(
+                d.binary_search(&(b, a)).is_ok(),
+                "edge {a}-{b} has one face"
+            );
+        }
+    }
+
+    /// An icosphere with the faces around one vertex removed: one pentagonal hole.
+    fn sphere_with_hole() -> (Vec<[f64; 3]>, Vec<[usize; 3]>) {
+        let sphere = shapes::icosphere(2);
+        let positions = sphere.positions().to_vec();
+        let triangles: Vec<[usize; 3]> = sphere
+            .triangles()
+            .iter()
+            .copied()
+            .filter(|t| !t.contains(&0))
+            .collect();
+        (positions, triangles)
+    }
+
+    #[test]
+    fn a_small_hole_is_filled_closed_and_oriented() {
+        let (mut positions, mut triangles) = sphere_with_hole();
+        let faces = triangles.len();
+        let (filled, added) = fill_holes(&mut positions, &mut triangles, 1.0);
+        assert_eq!((filled, added), (1, 3), "a pentagon takes three triangles");
+        assert_eq!(triangles.len(), faces + 3);
+        assert_closed_and_oriented(&triangles);
+    }
+
+    #[test]
+    fn a_hole_above_the_threshold_is_left() {
+        let (mut positions, mut triangles) = sphere_with_hole();
+        let faces = triangles.len();
+        // The pentagon's perimeter is ~0.16 √A on a unit icosphere of level 2.
+        assert_eq!(fill_holes(&mut positions, &mut triangles, 0.05), (0, 0));
+        assert_eq!(triangles.len(), faces);
+    }
+
+    #[test]
+    fn the_centroid_fan_of_a_square() {
+        let positions = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ];
+        let (fill, centroid) = centroid_fan(&positions, &[0, 1, 2, 3]).unwrap();
+        assert_eq!(centroid, Some([0.5, 0.5, 0.0]));
+        assert_eq!(fill, vec![[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]]);
+    }
+
+    #[test]
+    fn the_minimum_area_fill_skips_existing_diagonals() {
+        // Square 0-1-2-3 with the diagonal 0-2 already an edge (of a triangle elsewhere): the fill
+        // must use 1-3.
+        let positions = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.5, 0.5, 1.0],
+        ];
+        let others = [[0, 2, 4]];
+        let edges = EdgeTable::new(5, &others);
+        let (fill, centroid) = minimum_area_fill(&positions, &edges, &[0, 1, 2, 3]).unwrap();
+        assert_eq!(centroid, None);
+        assert!(
+            fill.iter().all(|t| t.contains(&1) && t.contains(&3)),
+            "{fill:?}"
+        );
+    }
+
+    #[test]
+    fn small_components_are_dropped_by_area() {
+        let big = shapes::icosphere(2);
+        let mut positions = big.positions().to_vec();
+        let mut triangles = big.triangles().to_vec();
+        let n = positions.len();
+        // A speck: a tetrahedron of edge ~0.01.
+        positions.extend([
+            [5.0, 0.0, 0.0],
+            [5.01, 0.0, 0.0],
+            [5.0, 0.01, 0.0],
+            [5.0, 0.0, 0.01],
+        ]);
+        for t in [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]] {
+            triangles.push(t.map(|v| v + n));
+        }
+        let faces = big.triangles().len();
+        let mut all = triangles.clone();
+        assert_eq!(drop_small_components(&positions, &mut all, 0.0), (0, 0));
+        assert_eq!(
+            drop_small_components(&positions, &mut triangles, 0.01),
+            (1, 4)
+        );
+        assert_eq!(triangles.len(), faces);
+        assert!(triangles.iter().all(|t| t.iter().all(|&v| v < n)));
+    }
+}
