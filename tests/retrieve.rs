@@ -608,3 +608,33 @@ fn a_query_in_other_units_is_warned_about() {
         "{area}"
     );
 }
+
+/// Scan repairs are part of a row's identity: the same file added with them replaces its row (as
+/// an edited file does) with the repaired spectrum, and added with them again is a no-op.
+#[test]
+fn repairs_are_part_of_a_rows_identity() {
+    let dir = scratch("repairs");
+    let db = small_index(&dir, 2);
+    let file = s(&dir.join("shapes/e000.off"));
+    let add = |extra: &[&str]| {
+        let mut args = vec!["index", "add", "--db", &db];
+        args.extend_from_slice(extra);
+        args.push(&file);
+        let out = specunion(&args);
+        ok(&out);
+        ["added", "replaced", "exists"].map(|word| lines_starting(&out, word))
+    };
+    assert_eq!(add(&[]), [0, 0, 1]);
+    assert_eq!(add(&["--min-component", "0.5"]), [0, 1, 0]);
+    assert_eq!(add(&["--min-component", "0.5"]), [0, 0, 1]);
+    let listed = rows(&db);
+    assert_eq!(listed.len(), 2);
+    let hashes: Vec<&str> = listed
+        .iter()
+        .map(|r| r["content_hash"].as_str().unwrap())
+        .collect();
+    assert!(
+        hashes.iter().any(|h| h.ends_with("+min-component=0.5")),
+        "{hashes:?}"
+    );
+}

@@ -101,6 +101,20 @@ enum Prepared {
     Repeated { path: String },
 }
 
+/// What the stored content hash adds for the scan repairs asked (nothing when none), so that one
+/// file indexed with and without them gives two rows, and re-adding it with the same ones is a
+/// no-op: `+min-component=F`, `+fill-holes=R`.
+fn repairs_suffix(clean: &spectrum::CleanOptions) -> String {
+    let mut suffix = String::new();
+    if clean.min_component_fraction > 0.0 {
+        suffix += &format!("+min-component={}", clean.min_component_fraction);
+    }
+    if clean.fill_holes_below > 0.0 {
+        suffix += &format!("+fill-holes={}", clean.fill_holes_below);
+    }
+    suffix
+}
+
 fn prepare(
     file: &Path,
     recipe: &Recipe,
@@ -109,7 +123,7 @@ fn prepare(
     claimed: &Mutex<HashSet<String>>,
 ) -> Result<Prepared> {
     let bytes = std::fs::read(file).with_context(|| format!("{}: cannot read", file.display()))?;
-    let hash = retrieve::content_hash(&bytes);
+    let hash = retrieve::content_hash(&bytes) + &repairs_suffix(&options.clean);
     let path = std::fs::canonicalize(file)
         .with_context(|| format!("{}: cannot resolve the path", file.display()))?
         .display()
@@ -299,7 +313,9 @@ fn commit(
         }
         Added::Replaced { id, previous } => {
             tally.replaced += 1;
-            format!("replaced {id} {path} (was {previous}: the file changed)\n")
+            format!(
+                "replaced {id} {path} (was {previous}: the file, or the repairs asked, changed)\n"
+            )
         }
         Added::Exists { id, path: stored } => {
             tally.existing += 1;
