@@ -563,3 +563,52 @@ fn scan_repairs_fill_holes_and_drop_debris() {
         stderr(&tufted)
     );
 }
+
+/// A cube stored as a soup whose corners were rounded apart (each copy moved by up to 1e-9): exact
+/// welding leaves separate triangles, welding within 1e-6 of the diagonal gives the cube back.
+#[test]
+fn welding_within_a_tolerance_closes_cracks() {
+    let dir = scratch("weld_tolerance");
+    let (positions, triangles) = cube_triangles(6);
+    let cube = dir.join("cube.obj");
+    write_obj(&cube, &positions, &triangles);
+    let mut soup = Vec::new();
+    for (i, t) in triangles.iter().enumerate() {
+        for (j, &v) in t.iter().enumerate() {
+            let wobble = 1e-9 * (((i * 3 + j) * 2654435761 % 1000) as f64 / 500.0 - 1.0);
+            soup.push(positions[v].map(|c| c + wobble));
+        }
+    }
+    let soup_triangles: Vec<[usize; 3]> = (0..triangles.len())
+        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+        .collect();
+    let cracked = dir.join("cracked.obj");
+    write_obj(&cracked, &soup, &soup_triangles);
+    let run = |extra: &[&str], path: &Path| {
+        let mut args = vec!["spectrum", "--format", "json", "--bc", "neumann"];
+        args.extend_from_slice(extra);
+        args.push(path.to_str().unwrap());
+        let output = specunion(&args);
+        assert!(output.status.success(), "{}", stderr(&output));
+        json(&output)
+    };
+    let reference = run(&[], &cube);
+    assert_eq!(run(&[], &cracked)["components"], triangles.len());
+    let welded = run(&["--weld-tolerance", "1e-6"], &cracked);
+    assert_eq!(welded["components"], 1);
+    assert_eq!(welded["boundary_vertices"], 0);
+    assert_eq!(welded["vertices"], reference["vertices"]);
+    let (a, b) = (eigenvalues(&welded), eigenvalues(&reference));
+    assert!(
+        max_relative_difference(&a[1..], &b[1..]) < 1e-6,
+        "{a:?} vs {b:?}"
+    );
+    let conflict = specunion(&[
+        "spectrum",
+        "--no-weld",
+        "--weld-tolerance",
+        "1e-6",
+        cube.to_str().unwrap(),
+    ]);
+    assert_eq!(conflict.status.code(), Some(2));
+}

@@ -22,6 +22,10 @@ pub struct Common {
     /// Do not weld mesh vertices with identical coordinates.
     #[arg(long)]
     pub no_weld: bool,
+    /// Also weld vertices closer than REL times the bounding box's diagonal (cracks between
+    /// stitched scan views, coordinates rounded apart), e.g. 1e-6.
+    #[arg(long, value_name = "REL", value_parser = non_negative, conflicts_with = "no_weld")]
+    pub weld_tolerance: Option<f64>,
     /// Drop connected components whose area is below FRACTION of the largest one (scan debris:
     /// a closed speck adds an eigenvalue 0); 1 keeps only the largest.
     #[arg(long, value_name = "FRACTION", value_parser = non_negative)]
@@ -41,6 +45,7 @@ impl Common {
     pub fn clean_options(&self) -> spectrum::CleanOptions {
         spectrum::CleanOptions {
             weld: !self.no_weld,
+            weld_tolerance: self.weld_tolerance.unwrap_or(0.0),
             min_component_fraction: self.min_component.unwrap_or(0.0),
             fill_holes_below: self.fill_holes.unwrap_or(0.0),
             ..Default::default()

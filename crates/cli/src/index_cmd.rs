@@ -103,9 +103,12 @@ enum Prepared {
 
 /// What the stored content hash adds for the scan repairs asked (nothing when none), so that one
 /// file indexed with and without them gives two rows, and re-adding it with the same ones is a
-/// no-op: `+min-component=F`, `+fill-holes=R`.
+/// no-op: `+weld-tolerance=T`, `+min-component=F`, `+fill-holes=R`.
 fn repairs_suffix(clean: &spectrum::CleanOptions) -> String {
     let mut suffix = String::new();
+    if clean.weld_tolerance > 0.0 {
+        suffix += &format!("+weld-tolerance={}", clean.weld_tolerance);
+    }
     if clean.min_component_fraction > 0.0 {
         suffix += &format!("+min-component={}", clean.min_component_fraction);
     }

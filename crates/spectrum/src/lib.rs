@@ -41,6 +41,7 @@ pub mod spectrum;
 pub mod svd3;
 pub mod symbolic;
 pub mod tufted;
+mod weld;
 
 use std::path::{Path, PathBuf};
 

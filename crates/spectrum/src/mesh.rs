@@ -12,6 +12,7 @@ use std::sync::OnceLock;
 use crate::edges::EdgeTable;
 use crate::io::PolygonSoup;
 use crate::repair;
+use crate::weld;
 
 /// A triangle mesh: positions in file units (f64) and triangles as vertex indices.
 ///
@@ -40,6 +41,9 @@ impl PartialEq for Mesh {
 pub struct CleanOptions {
     /// Weld vertices with bitwise-equal coordinates (STL and glTF store every corner separately).
     pub weld: bool,
+    /// With `weld`, also weld vertices closer than this fraction of the bounding box's diagonal
+    /// (cracks between scanned views, coordinates rounded apart; 0: equal coordinates only).
+    pub weld_tolerance: f64,
     /// Split a vertex where several fans of faces meet (a "bowtie") into one vertex per fan.
     pub split_nonmanifold_vertices: bool,
     /// Drop every connected component whose area is below this fraction of the largest
@@ -54,6 +58,7 @@ impl Default for CleanOptions {
     fn default() -> Self {
         Self {
             weld: true,
+            weld_tolerance: 0.0,
             split_nonmanifold_vertices: true,
             min_component_fraction: 0.0,
             fill_holes_below: 0.0,
@@ -181,11 +186,7 @@ impl Mesh {
             }
         }
 
-        let representative = if options.weld {
-            weld_map(&soup.positions, &referenced)
-        } else {
-            (0..n).collect()
-        };
+        let representative = weld::representatives(&soup.positions, &referenced, options);
         report.welded_vertices = (0..n)
             .filter(|&v| referenced[v] && representative[v] != v)
             .count();
@@ -403,25 +404,6 @@ fn is_degenerate(positions: &[[f64; 3]], t: &[usize; 3]) -> bool {
     let (e0, e1, e2) = (sub(p1, p0), sub(p2, p1), sub(p0, p2));
     let longest = dot(e0, e0).max(dot(e1, e1)).max(dot(e2, e2));
     norm(cross(e0, sub(p2, p0))) <= 1e-12 * longest
-}
-
-/// For each vertex, the first referenced vertex with bitwise-equal coordinates (`-0.0` equals `0.0`).
-pub(crate) fn weld_map(positions: &[[f64; 3]], referenced: &[bool]) -> Vec<usize> {
-    let key = |p: &[f64; 3]| p.map(|c| if c == 0.0 { 0u64 } else { c.to_bits() });
-    let mut order: Vec<usize> = (0..positions.len()).filter(|&v| referenced[v]).collect();
-    order.sort_unstable_by_key(|&v| (key(&positions[v]), v));
-    let mut representative: Vec<usize> = (0..positions.len()).collect();
-    let mut group_start = 0;
-    for i in 1..=order.len() {
-        if i == order.len() || key(&positions[order[i]]) != key(&positions[order[group_start]]) {
-            let first = order[group_start];
-            for &v in &order[group_start..i] {
-                representative[v] = first;
-            }
-            group_start = i;
-        }
-    }
-    representative
 }
 
 /// Appends the triangles of one polygon: a fan from its first corner, `(c0, c_i, c_{i+1})`, the

@@ -26,11 +26,11 @@ use crate::intrinsic::{tangent_basis, CoverMesh};
 use crate::io::PolygonSoup;
 use crate::laplacian::{BoundaryCondition, Laplacian};
 use crate::mesh::{
-    drop_duplicate_faces, norm, sub, triangulate, weld_map, CleanOptions, CleanReport, Mesh,
-    MeshError,
+    drop_duplicate_faces, norm, sub, triangulate, CleanOptions, CleanReport, Mesh, MeshError,
 };
 use crate::repair;
 use crate::sparse::Csc;
+use crate::weld;
 
 /// geometry-central's tolerance: an edge is flipped when its cotan weight is below `−DELAUNAY_EPS`.
 pub const DELAUNAY_EPS: f64 = 1e-6;
@@ -119,11 +119,7 @@ impl RawMesh {
             }
         }
         let mut report = CleanReport::default();
-        let representative = if options.weld {
-            weld_map(&soup.positions, &referenced)
-        } else {
-            (0..n).collect()
-        };
+        let representative = weld::representatives(&soup.positions, &referenced, options);
         report.welded_vertices = (0..n)
             .filter(|&v| referenced[v] && representative[v] != v)
             .count();
