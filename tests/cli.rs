@@ -612,3 +612,37 @@ fn welding_within_a_tolerance_closes_cracks() {
     ]);
     assert_eq!(conflict.status.code(), Some(2));
 }
+
+/// `--simplify N` decimates a mesh of more than N vertices to about N with its rim in place, and
+/// keeps the low spectrum: a 7k-vertex hemisphere decimated to 2,000 vertices stays within 1 % of
+/// its own spectrum (the undecimated mesh is within 0.5 % of the analytic one, DESIGN.md §1).
+#[test]
+fn simplify_keeps_the_rim_and_the_low_spectrum() {
+    let dir = scratch("simplify");
+    let mesh = spectrum::shapes::hemisphere(48);
+    let path = dir.join("hemisphere.obj");
+    write_obj(&path, mesh.positions(), mesh.triangles());
+    let run = |extra: &[&str]| {
+        let mut args = vec!["spectrum", "--format", "json", "-k", "20"];
+        args.extend_from_slice(extra);
+        args.push(path.to_str().unwrap());
+        let output = specunion(&args);
+        assert!(output.status.success(), "{}", stderr(&output));
+        json(&output)
+    };
+    let full = run(&[]);
+    let coarse = run(&["--simplify", "2000"]);
+    let vertices = coarse["vertices"].as_u64().unwrap();
+    assert!((1900..=2100).contains(&vertices), "{vertices} vertices");
+    assert_eq!(coarse["boundary_vertices"], full["boundary_vertices"]);
+    assert_eq!(
+        coarse["cleaning"]["simplified_vertices"].as_u64().unwrap(),
+        full["vertices"].as_u64().unwrap() - vertices
+    );
+    let (a, b) = (eigenvalues(&coarse), eigenvalues(&full));
+    assert!(max_relative_difference(&a, &b) < 0.01, "{a:?} vs {b:?}");
+    // A mesh already below the target is left alone.
+    let same = run(&["--simplify", "100000"]);
+    assert_eq!(same["vertices"], full["vertices"]);
+    assert_eq!(eigenvalues(&same), b);
+}

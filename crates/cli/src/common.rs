@@ -35,6 +35,11 @@ pub struct Common {
     /// well below 1 for partial views, whose cuts must stay open.
     #[arg(long, value_name = "RATIO", value_parser = non_negative)]
     pub fill_holes: Option<f64>,
+    /// Decimate meshes of more than N vertices to about N before the spectrum (quadric edge
+    /// collapse, the boundary kept in place): the low eigenvalues converge as O(h²), so a
+    /// million-vertex scan keeps them to a fraction of a percent at a small part of the cost.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(100..))]
+    pub simplify: Option<u32>,
     /// No progress bar and no warnings on stderr (errors are still printed).
     #[arg(short, long)]
     pub quiet: bool,
@@ -48,6 +53,7 @@ impl Common {
             weld_tolerance: self.weld_tolerance.unwrap_or(0.0),
             min_component_fraction: self.min_component.unwrap_or(0.0),
             fill_holes_below: self.fill_holes.unwrap_or(0.0),
+            simplify_to: self.simplify.unwrap_or(0) as usize,
             ..Default::default()
         }
     }

@@ -103,7 +103,7 @@ enum Prepared {
 
 /// What the stored content hash adds for the scan repairs asked (nothing when none), so that one
 /// file indexed with and without them gives two rows, and re-adding it with the same ones is a
-/// no-op: `+weld-tolerance=T`, `+min-component=F`, `+fill-holes=R`.
+/// no-op: `+weld-tolerance=T`, `+min-component=F`, `+fill-holes=R`, `+simplify=N`.
 fn repairs_suffix(clean: &spectrum::CleanOptions) -> String {
     let mut suffix = String::new();
     if clean.weld_tolerance > 0.0 {
@@ -114,6 +114,9 @@ fn repairs_suffix(clean: &spectrum::CleanOptions) -> String {
     }
     if clean.fill_holes_below > 0.0 {
         suffix += &format!("+fill-holes={}", clean.fill_holes_below);
+    }
+    if clean.simplify_to > 0 {
+        suffix += &format!("+simplify={}", clean.simplify_to);
     }
     suffix
 }

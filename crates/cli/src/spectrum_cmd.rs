@@ -452,6 +452,12 @@ fn warnings(record: &Record) -> Vec<String> {
     if !repairs.is_empty() {
         out.push(format!("repaired: {}", repairs.join(", ")));
     }
+    if c.simplified_vertices > 0 {
+        out.push(format!(
+            "decimated by --simplify: {} vertices removed",
+            c.simplified_vertices
+        ));
+    }
     if let Some(p) = &record.points {
         for (n, what) in [
             (

@@ -4,7 +4,7 @@
 //!
 //! - `shapes`: one row per (content, recipe): `id` (never reused), `path` (canonical, absolute),
 //!   `label` (optional: an identity or class), `content_hash` (SHA-256 of the file's bytes, hex, then
-//!   the scan repairs asked, if any, as `+weld-tolerance=T+min-component=F+fill-holes=R`),
+//!   the scan repairs asked, if any, as `+weld-tolerance=T+min-component=F+fill-holes=R+simplify=N`),
 //!   the recipe (`k`, `bc`, `mass`, `laplacian`) and `weld` (mesh cleaning), `vertices`, `faces`,
 //!   `area` (file units²), `boundary_vertices`, `components`, `count` eigenvalues (≤ k: a coarse
 //!   mesh has fewer) as `spectrum`, a little-endian f64 blob of 8·count bytes (a CHECK

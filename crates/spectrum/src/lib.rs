@@ -36,6 +36,7 @@ mod phase_times;
 pub mod pointcloud;
 mod repair;
 pub mod shapes;
+mod simplify;
 pub mod sparse;
 pub mod spectrum;
 pub mod svd3;

@@ -12,6 +12,7 @@ use std::sync::OnceLock;
 use crate::edges::EdgeTable;
 use crate::io::PolygonSoup;
 use crate::repair;
+use crate::simplify;
 use crate::weld;
 
 /// A triangle mesh: positions in file units (f64) and triangles as vertex indices.
@@ -52,6 +53,9 @@ pub struct CleanOptions {
     /// Fill every boundary loop whose perimeter is at most this many times the square root of its
     /// component's area (0 fills none; a disk's rim is 3.5 √A, a hemisphere's 2.5 √A).
     pub fill_holes_below: f64,
+    /// Decimate a cleaned mesh of more vertices than this to about this many (the boundary kept in
+    /// place; `simplify.rs`); 0 never does.
+    pub simplify_to: usize,
 }
 
 impl Default for CleanOptions {
@@ -62,6 +66,7 @@ impl Default for CleanOptions {
             split_nonmanifold_vertices: true,
             min_component_fraction: 0.0,
             fill_holes_below: 0.0,
+            simplify_to: 0,
         }
     }
 }
@@ -89,6 +94,8 @@ pub struct CleanReport {
     pub filled_holes: usize,
     /// Faces added to fill them.
     pub hole_faces: usize,
+    /// Vertices removed by decimation ([`CleanOptions::simplify_to`]).
+    pub simplified_vertices: usize,
 }
 
 impl CleanReport {
@@ -154,6 +161,51 @@ impl Mesh {
         soup: &PolygonSoup,
         options: &CleanOptions,
     ) -> Result<(Self, CleanReport), MeshError> {
+        let (mut mesh, mut report) = Self::clean(soup, options)?;
+        // One pass to the target, cleaned again (nothing to weld or repair; a collapse that left a
+        // degenerate or non-manifold face is caught there: cap_1m decimated to 250k vertices had
+        // one non-manifold edge, to 300k none). If it fails, passes of at most 4×, 3× or 2× fewer
+        // vertices; when all fail, the mesh of the last pass that worked.
+        let again = CleanOptions {
+            weld: false,
+            simplify_to: 0,
+            min_component_fraction: 0.0,
+            fill_holes_below: 0.0,
+            ..*options
+        };
+        let pass = |mesh: &Self, divisor: usize| {
+            let target = match divisor {
+                0 => options.simplify_to,
+                d => options.simplify_to.max(mesh.vertex_count() / d),
+            };
+            let kept = simplify::decimate(&mesh.positions, &mesh.triangles, target)?;
+            let mut decimated = PolygonSoup::new();
+            decimated.positions.clone_from(&mesh.positions);
+            for t in &kept {
+                decimated.push_polygon(t);
+            }
+            let (coarse, extra) = Self::clean(&decimated, &again).ok()?;
+            // A pass that removes (almost) nothing would repeat forever.
+            (coarse.vertex_count() + mesh.vertex_count() / 100 < mesh.vertex_count())
+                .then_some((coarse, extra))
+        };
+        while options.simplify_to > 0 && mesh.vertex_count() > options.simplify_to {
+            // Divisor 0 asks for the target itself.
+            let Some((coarse, extra)) = [0, 4, 3, 2].into_iter().find_map(|d| pass(&mesh, d))
+            else {
+                break;
+            };
+            report.simplified_vertices += mesh.vertex_count() - coarse.vertex_count();
+            report.degenerate_faces += extra.degenerate_faces;
+            report.duplicate_faces += extra.duplicate_faces;
+            report.split_vertices += extra.split_vertices;
+            mesh = coarse;
+        }
+        Ok((mesh, report))
+    }
+
+    /// [`Mesh::from_soup`] up to decimation.
+    fn clean(soup: &PolygonSoup, options: &CleanOptions) -> Result<(Self, CleanReport), MeshError> {
         let n = soup.positions.len();
         let polygon_count = soup.polygon_count();
         if polygon_count == 0 {
