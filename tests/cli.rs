@@ -646,3 +646,36 @@ fn simplify_keeps_the_rim_and_the_low_spectrum() {
     assert_eq!(same["vertices"], full["vertices"]);
     assert_eq!(eigenvalues(&same), b);
 }
+
+/// `--simplify N` thins a point cloud of more than N points to about N, one per voxel, and keeps
+/// the low spectrum close to the full cloud's.
+#[test]
+fn simplify_thins_point_clouds() {
+    let dir = scratch("thin");
+    let points = spectrum::shapes::fibonacci_hemisphere(20_000, 400);
+    let path = dir.join("cap.xyz");
+    let text: String = points
+        .iter()
+        .map(|p| format!("{:e} {:e} {:e}\n", p[0], p[1], p[2]))
+        .collect();
+    std::fs::write(&path, text).unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["spectrum", "--format", "json", "-k", "10"];
+        args.extend_from_slice(extra);
+        args.push(path.to_str().unwrap());
+        let output = specunion(&args);
+        assert!(output.status.success(), "{}", stderr(&output));
+        json(&output)
+    };
+    let full = run(&[]);
+    let thin = run(&["--simplify", "5000"]);
+    let n = thin["vertices"].as_u64().unwrap();
+    assert!((4750..=5250).contains(&n), "{n} points kept");
+    assert_eq!(
+        thin["points"]["thinned_points"].as_u64().unwrap(),
+        points.len() as u64 - n
+    );
+    let (a, b) = (eigenvalues(&thin), eigenvalues(&full));
+    let worst = max_relative_difference(&a, &b);
+    assert!(worst < 0.03, "{worst}: {a:?} vs {b:?}");
+}

@@ -291,7 +291,12 @@ pub(crate) fn compute(
             path: path.to_owned(),
             source,
         };
-        let (cloud, report) = PointCloud::new(&soup.positions).map_err(cloud_error)?;
+        let (mut cloud, mut report) = PointCloud::new(&soup.positions).map_err(cloud_error)?;
+        if clean.simplify_to > 0 && cloud.len() > clean.simplify_to {
+            let thinned = cloud.thinned(clean.simplify_to);
+            report.thinned_points = cloud.len() - thinned.len();
+            cloud = thinned;
+        }
         let (laplacian, stats) =
             Laplacian::point_cloud(&cloud, &robust.cloud, recipe.bc).map_err(cloud_error)?;
         let recipe = Recipe {
@@ -465,6 +470,7 @@ fn warnings(record: &Record) -> Vec<String> {
                 "points with a non-finite coordinate dropped",
             ),
             (p.duplicate_points, "repeated points merged"),
+            (p.thinned_points, "points dropped by --simplify"),
         ] {
             if n > 0 {
                 out.push(format!("{n} {what}"));

@@ -39,6 +39,7 @@ pub mod shapes;
 mod simplify;
 pub mod sparse;
 pub mod spectrum;
+mod subsample;
 pub mod svd3;
 pub mod symbolic;
 pub mod tufted;

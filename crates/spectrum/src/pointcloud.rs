@@ -144,6 +144,8 @@ pub struct CloudReport {
     pub non_finite_points: usize,
     /// Points with bitwise the same coordinates as an earlier point, merged into it.
     pub duplicate_points: usize,
+    /// Points dropped by thinning ([`PointCloud::thinned`]).
+    pub thinned_points: usize,
 }
 
 /// Why a point cloud has no Laplacian.
@@ -207,6 +209,17 @@ impl PointCloud {
             },
             report,
         ))
+    }
+
+    /// The cloud thinned to about `target` points, one per cell of a voxel grid sized for that
+    /// (`subsample.rs`); itself when it has at most `target`. Source indices follow the input.
+    pub fn thinned(&self, target: usize) -> Self {
+        let kept = crate::subsample::voxel_subsample(&self.positions, target.max(3));
+        Self {
+            positions: kept.iter().map(|&i| self.positions[i]).collect(),
+            source: kept.iter().map(|&i| self.source[i]).collect(),
+            input_count: self.input_count,
+        }
     }
 
     /// Positions of the distinct finite points.
