@@ -27,6 +27,7 @@ pub(crate) const MAX_LANES: usize = 8;
 /// The numeric Cholesky factor of a symmetric positive definite `K`, with its solve scratch.
 pub(crate) struct Factor {
     symbolic: Arc<SymbolicCholesky<usize>>,
+    layout: Layout,
     values: Vec<f64>,
     /// The right-hand sides interleaved.
     rows: Vec<f64>,
@@ -56,6 +57,7 @@ impl Factor {
             )
             .map_err(|e| format!("{e:?}"))?;
         Ok(Self {
+            layout: Layout::new(&symbolic),
             symbolic,
             values,
             rows: Vec::with_capacity(k.nrows() * block.min(MAX_LANES)),
@@ -64,7 +66,13 @@ impl Factor {
 
     /// `rhs ← K⁻¹ rhs`.
     pub(crate) fn solve_in_place(&mut self, rhs: MatMut<'_, f64>) {
-        solve_in_place(&self.symbolic, &self.values, rhs, &mut self.rows);
+        solve_in_place(
+            &self.symbolic,
+            &self.layout,
+            &self.values,
+            rhs,
+            &mut self.rows,
+        );
     }
 }
 
@@ -74,38 +82,82 @@ impl Factor {
 struct Supernode<'a> {
     start: usize,
     width: usize,
-    pattern: &'a [usize],
+    pattern: &'a [u32],
     values: &'a [f64],
 }
 
-/// The supernodes of a numeric factor, in elimination order.
-fn supernodes<'a>(
-    symbolic: &'a SymbolicCholesky<usize>,
-    values: &'a [f64],
-) -> Box<dyn DoubleEndedIterator<Item = Supernode<'a>> + 'a> {
-    match symbolic.raw() {
-        SymbolicCholeskyRaw::Simplicial(s) => {
-            let (col_ptr, row_idx) = (s.col_ptr(), s.row_idx());
-            Box::new((0..s.nrows()).map(move |j| {
-                let (lo, hi) = (col_ptr[j], col_ptr[j + 1]);
-                debug_assert_eq!(row_idx[lo], j, "the diagonal entry comes first");
-                Supernode {
-                    start: j,
-                    width: 1,
-                    pattern: &row_idx[lo + 1..hi],
-                    values: &values[lo..hi],
+/// The supernodes of a factor, flattened once for the ~20 block solves of an eigensolve: the
+/// sweeps walk a slice instead of a boxed iterator over faer's structure, and the rows below each
+/// diagonal block are 32-bit (half the index bytes of faer's).
+pub(crate) struct Layout {
+    nodes: Vec<Node>,
+    rows: Vec<u32>,
+}
+
+/// One supernode's place in [`Layout`] and in the factor's values.
+#[derive(Clone, Copy)]
+struct Node {
+    start: u32,
+    width: u32,
+    rows: (u32, u32),
+    values: (usize, usize),
+}
+
+impl Layout {
+    /// The layout of `symbolic`'s supernodes (a simplicial factor's columns as supernodes of one
+    /// column: faer stores each as the diagonal entry, then the entries below it).
+    pub(crate) fn new(symbolic: &SymbolicCholesky<usize>) -> Self {
+        assert!(
+            symbolic.nrows() < u32::MAX as usize,
+            "32-bit row indices in the block solve"
+        );
+        let mut nodes = Vec::new();
+        let mut rows = Vec::new();
+        let mut push = |start: usize, width: usize, below: &[usize], values: (usize, usize)| {
+            let first = rows.len() as u32;
+            rows.extend(below.iter().map(|&r| r as u32));
+            nodes.push(Node {
+                start: start as u32,
+                width: width as u32,
+                rows: (first, rows.len() as u32),
+                values,
+            });
+        };
+        match symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                let (col_ptr, row_idx) = (s.col_ptr(), s.row_idx());
+                for j in 0..s.nrows() {
+                    let (lo, hi) = (col_ptr[j], col_ptr[j + 1]);
+                    debug_assert_eq!(row_idx[lo], j, "the diagonal entry comes first");
+                    push(j, 1, &row_idx[lo + 1..hi], (lo, hi));
                 }
-            }))
+            }
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let (begin, end) = (s.supernode_begin(), s.supernode_end());
+                let value_ptr = s.col_ptr_for_val();
+                for k in 0..s.n_supernodes() {
+                    let below = s.supernode(k).pattern();
+                    push(
+                        begin[k],
+                        end[k] - begin[k],
+                        below,
+                        (value_ptr[k], value_ptr[k + 1]),
+                    );
+                }
+            }
         }
-        SymbolicCholeskyRaw::Supernodal(s) => {
-            let (begin, end) = (s.supernode_begin(), s.supernode_end());
-            let value_ptr = s.col_ptr_for_val();
-            Box::new((0..s.n_supernodes()).map(move |k| Supernode {
-                start: begin[k],
-                width: end[k] - begin[k],
-                pattern: s.supernode(k).pattern(),
-                values: &values[value_ptr[k]..value_ptr[k + 1]],
-            }))
+        Self { nodes, rows }
+    }
+
+    /// Supernode `k` with its values in `values`.
+    #[inline(always)]
+    fn node<'a>(&'a self, k: usize, values: &'a [f64]) -> Supernode<'a> {
+        let node = self.nodes[k];
+        Supernode {
+            start: node.start as usize,
+            width: node.width as usize,
+            pattern: &self.rows[node.rows.0 as usize..node.rows.1 as usize],
+            values: &values[node.values.0..node.values.1],
         }
     }
 }
@@ -114,6 +166,7 @@ fn supernodes<'a>(
 /// that grows to `n · MAX_LANES` values.
 pub(crate) fn solve_in_place(
     symbolic: &SymbolicCholesky<usize>,
+    layout: &Layout,
     values: &[f64],
     mut rhs: MatMut<'_, f64>,
     rows: &mut Vec<f64>,
@@ -123,14 +176,14 @@ pub(crate) fn solve_in_place(
         let lanes = MAX_LANES.min(rhs.ncols() - first);
         let block = rhs.rb_mut().subcols_mut(first, lanes);
         match lanes {
-            1 => solve_lanes::<1>(symbolic, values, block, rows),
-            2 => solve_lanes::<2>(symbolic, values, block, rows),
-            3 => solve_lanes::<3>(symbolic, values, block, rows),
-            4 => solve_lanes::<4>(symbolic, values, block, rows),
-            5 => solve_lanes::<5>(symbolic, values, block, rows),
-            6 => solve_lanes::<6>(symbolic, values, block, rows),
-            7 => solve_lanes::<7>(symbolic, values, block, rows),
-            _ => solve_lanes::<8>(symbolic, values, block, rows),
+            1 => solve_lanes::<1>(symbolic, layout, values, block, rows),
+            2 => solve_lanes::<2>(symbolic, layout, values, block, rows),
+            3 => solve_lanes::<3>(symbolic, layout, values, block, rows),
+            4 => solve_lanes::<4>(symbolic, layout, values, block, rows),
+            5 => solve_lanes::<5>(symbolic, layout, values, block, rows),
+            6 => solve_lanes::<6>(symbolic, layout, values, block, rows),
+            7 => solve_lanes::<7>(symbolic, layout, values, block, rows),
+            _ => solve_lanes::<8>(symbolic, layout, values, block, rows),
         }
         first += lanes;
     }
@@ -141,6 +194,7 @@ pub(crate) fn solve_in_place(
 /// of two, one instruction per multiply–add instead of two).
 fn solve_lanes<const B: usize>(
     symbolic: &SymbolicCholesky<usize>,
+    layout: &Layout,
     values: &[f64],
     rhs: MatMut<'_, f64>,
     rows: &mut Vec<f64>,
@@ -148,9 +202,9 @@ fn solve_lanes<const B: usize>(
     #[cfg(target_arch = "x86_64")]
     if crate::has_avx2_fma() {
         // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-        return unsafe { solve_lanes_avx2_fma::<B>(symbolic, values, rhs, rows) };
+        return unsafe { solve_lanes_avx2_fma::<B>(symbolic, layout, values, rhs, rows) };
     }
-    solve_lanes_with::<B, false>(symbolic, values, rhs, rows);
+    solve_lanes_with::<B, false>(symbolic, layout, values, rhs, rows);
 }
 
 /// [`solve_lanes_with`] compiled for AVX2 and FMA.
@@ -158,11 +212,12 @@ fn solve_lanes<const B: usize>(
 #[target_feature(enable = "avx2,fma")]
 unsafe fn solve_lanes_avx2_fma<const B: usize>(
     symbolic: &SymbolicCholesky<usize>,
+    layout: &Layout,
     values: &[f64],
     rhs: MatMut<'_, f64>,
     rows: &mut Vec<f64>,
 ) {
-    solve_lanes_with::<B, true>(symbolic, values, rhs, rows);
+    solve_lanes_with::<B, true>(symbolic, layout, values, rhs, rows);
 }
 
 /// Permutes the block into interleaved rows, runs the forward then the backward sweep, and
@@ -170,6 +225,7 @@ unsafe fn solve_lanes_avx2_fma<const B: usize>(
 #[inline(always)]
 fn solve_lanes_with<const B: usize, const FMA: bool>(
     symbolic: &SymbolicCholesky<usize>,
+    layout: &Layout,
     values: &[f64],
     mut rhs: MatMut<'_, f64>,
     rows: &mut Vec<f64>,
@@ -185,11 +241,11 @@ fn solve_lanes_with<const B: usize, const FMA: bool>(
             *value = rhs[(from, l)];
         }
     }
-    for node in supernodes(symbolic, values) {
-        forward_sweep::<B, FMA>(&node, x);
+    for k in 0..layout.nodes.len() {
+        forward_sweep::<B, FMA>(&layout.node(k, values), x);
     }
-    for node in supernodes(symbolic, values).rev() {
-        backward_sweep::<B, FMA>(&node, x);
+    for k in (0..layout.nodes.len()).rev() {
+        backward_sweep::<B, FMA>(&layout.node(k, values), x);
     }
     for (i, row) in x.iter().enumerate() {
         let target = source(i);
@@ -271,7 +327,7 @@ fn subtract_products<const B: usize, const FMA: bool, const G: usize>(
         for g in 0..G {
             axpy::<B, FMA>(&mut sum, columns[g][t], &tops[g]);
         }
-        for (value, s) in x[r].iter_mut().zip(sum) {
+        for (value, s) in x[r as usize].iter_mut().zip(sum) {
             *value -= s;
         }
     }
@@ -308,7 +364,7 @@ fn subtract_dots<const B: usize, const FMA: bool, const G: usize>(
     let columns = node.columns_below::<G>(first);
     let mut sums = [[0.0; B]; G];
     for (t, &r) in node.pattern.iter().enumerate() {
-        let xr = x[r];
+        let xr = x[r as usize];
         for g in 0..G {
             axpy::<B, FMA>(&mut sums[g], columns[g][t], &xr);
         }
@@ -398,7 +454,8 @@ mod tests {
                     MemStack::new(&mut scratch),
                 );
                 let mut got = b.clone();
-                solve_in_place(&symbolic, values, got.as_mut(), &mut Vec::new());
+                let layout = &factor.layout;
+                solve_in_place(&symbolic, layout, values, got.as_mut(), &mut Vec::new());
                 let scale = expected.norm_max();
                 assert!((&got - &expected).norm_max() <= 1e-13 * scale);
                 if width == 6 {
@@ -406,6 +463,7 @@ mod tests {
                     let mut portable = b.clone();
                     solve_lanes_with::<6, false>(
                         &symbolic,
+                        layout,
                         values,
                         portable.as_mut(),
                         &mut Vec::new(),
