@@ -471,6 +471,16 @@ fn write_obj(path: &Path, positions: &[[f64; 3]], triangles: &[[usize; 3]]) {
     std::fs::write(path, obj).unwrap();
 }
 
+/// `specunion spectrum --format json ARGS PATH`, which must succeed: its record.
+fn spectrum_json(args: &[&str], path: &Path) -> Value {
+    let mut all = vec!["spectrum", "--format", "json"];
+    all.extend_from_slice(args);
+    all.push(path.to_str().unwrap());
+    let output = specunion(&all);
+    assert!(output.status.success(), "{}", stderr(&output));
+    json(&output)
+}
+
 /// Scan repairs: a hole filled gives back the closed sphere's spectrum (to discretization), and
 /// closed specks of debris dropped give exactly the sphere's.
 #[test]
@@ -504,14 +514,7 @@ fn scan_repairs_fill_holes_and_drop_debris() {
     }
     let debris = dir.join("debris.obj");
     write_obj(&debris, &with_debris, &debris_triangles);
-    let run = |extra: &[&str], path: &Path| {
-        let mut args = vec!["spectrum", "--format", "json", "-k", "10"];
-        args.extend_from_slice(extra);
-        args.push(path.to_str().unwrap());
-        let output = specunion(&args);
-        assert!(output.status.success(), "{}", stderr(&output));
-        json(&output)
-    };
+    let run = |extra: &[&str], path: &Path| spectrum_json(&[&["-k", "10"], extra].concat(), path);
     let reference = eigenvalues(&run(&[], &closed));
 
     let open = run(&[], &hole);
@@ -584,14 +587,8 @@ fn welding_within_a_tolerance_closes_cracks() {
         .collect();
     let cracked = dir.join("cracked.obj");
     write_obj(&cracked, &soup, &soup_triangles);
-    let run = |extra: &[&str], path: &Path| {
-        let mut args = vec!["spectrum", "--format", "json", "--bc", "neumann"];
-        args.extend_from_slice(extra);
-        args.push(path.to_str().unwrap());
-        let output = specunion(&args);
-        assert!(output.status.success(), "{}", stderr(&output));
-        json(&output)
-    };
+    let run =
+        |extra: &[&str], path: &Path| spectrum_json(&[&["--bc", "neumann"], extra].concat(), path);
     let reference = run(&[], &cube);
     assert_eq!(run(&[], &cracked)["components"], triangles.len());
     let welded = run(&["--weld-tolerance", "1e-6"], &cracked);
@@ -622,14 +619,7 @@ fn simplify_keeps_the_rim_and_the_low_spectrum() {
     let mesh = spectrum::shapes::hemisphere(48);
     let path = dir.join("hemisphere.obj");
     write_obj(&path, mesh.positions(), mesh.triangles());
-    let run = |extra: &[&str]| {
-        let mut args = vec!["spectrum", "--format", "json", "-k", "20"];
-        args.extend_from_slice(extra);
-        args.push(path.to_str().unwrap());
-        let output = specunion(&args);
-        assert!(output.status.success(), "{}", stderr(&output));
-        json(&output)
-    };
+    let run = |extra: &[&str]| spectrum_json(extra, &path);
     let full = run(&[]);
     let coarse = run(&["--simplify", "2000"]);
     let vertices = coarse["vertices"].as_u64().unwrap();
@@ -659,14 +649,7 @@ fn simplify_thins_point_clouds() {
         .map(|p| format!("{:e} {:e} {:e}\n", p[0], p[1], p[2]))
         .collect();
     std::fs::write(&path, text).unwrap();
-    let run = |extra: &[&str]| {
-        let mut args = vec!["spectrum", "--format", "json", "-k", "10"];
-        args.extend_from_slice(extra);
-        args.push(path.to_str().unwrap());
-        let output = specunion(&args);
-        assert!(output.status.success(), "{}", stderr(&output));
-        json(&output)
-    };
+    let run = |extra: &[&str]| spectrum_json(&[&["-k", "10"], extra].concat(), &path);
     let full = run(&[]);
     let thin = run(&["--simplify", "5000"]);
     let n = thin["vertices"].as_u64().unwrap();
