@@ -101,9 +101,9 @@ enum Prepared {
     Repeated { path: String },
 }
 
-/// What the stored content hash adds for the scan repairs asked (nothing when none), so that one
-/// file indexed with and without them gives two rows, and re-adding it with the same ones is a
-/// no-op: `+weld-tolerance=T`, `+min-component=F`, `+fill-holes=R`, `+simplify=N`.
+/// What the stored content hash adds for the scan repairs asked (nothing when none), so that a
+/// file added again with other repairs replaces its row (as an edited file does) and with the same
+/// ones is a no-op: `+weld-tolerance=T`, `+min-component=F`, `+fill-holes=R`, `+simplify=N`.
 fn repairs_suffix(clean: &spectrum::CleanOptions) -> String {
     let mut suffix = String::new();
     if clean.weld_tolerance > 0.0 {

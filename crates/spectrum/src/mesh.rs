@@ -4,8 +4,10 @@
 //! coincident vertices welded (exact equality of coordinates), polygons triangulated, faces with a
 //! repeated vertex or zero area dropped, duplicate faces dropped, non-manifold vertices split into one
 //! copy per fan of faces, unreferenced vertices dropped. What cannot be repaired (non-manifold edges,
-//! non-finite coordinates, indices out of range) is refused with a [`MeshError`]. Everything done is
-//! counted in a [`CleanReport`].
+//! non-finite coordinates, indices out of range) is refused with a [`MeshError`]. On request
+//! ([`CleanOptions`]) it also welds vertices within a tolerance (`weld.rs`), drops small components
+//! and fills small holes (`repair.rs`), and decimates a large mesh (`simplify.rs`). Everything done
+//! is counted in a [`CleanReport`].
 
 use std::sync::OnceLock;
 
@@ -189,7 +191,10 @@ impl Mesh {
             (coarse.vertex_count() + mesh.vertex_count() / 100 < mesh.vertex_count())
                 .then_some((coarse, extra))
         };
-        while options.simplify_to > 0 && mesh.vertex_count() > options.simplify_to {
+        // Within 1 % of the target is there (a pass removing less is refused anyway).
+        while options.simplify_to > 0
+            && mesh.vertex_count() > options.simplify_to + options.simplify_to / 100
+        {
             // Divisor 0 asks for the target itself.
             let Some((coarse, extra)) = [0, 4, 3, 2].into_iter().find_map(|d| pass(&mesh, d))
             else {
