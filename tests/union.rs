@@ -471,3 +471,34 @@ fn chain_takes_the_template_method_too() {
     );
     assert_ne!(eigenvalues(&chain), eigenvalues(&model));
 }
+
+/// The cleaning flags reach the union's parts, and what they did is noted on stderr (silenced by
+/// `-q`): decimated parts give a union close to the full parts' one.
+#[test]
+fn cleaning_flags_reach_the_parts_with_a_note() {
+    let (a, b) = (example_part("part_a.ply"), example_part("part_b.ply"));
+    let full = ok(&specunion(&["union", "--format", "json", &a, &b])).clone();
+    let coarse = specunion(&["union", "--format", "json", "--simplify", "3000", &a, &b]);
+    let noted = String::from_utf8_lossy(&coarse.stderr).to_string();
+    for part in ["part_a.ply", "part_b.ply"] {
+        assert!(
+            noted
+                .lines()
+                .any(|l| l.contains(part) && l.contains("decimated by --simplify")),
+            "{noted}"
+        );
+    }
+    let (u, v) = (eigenvalues(&json(&full)), eigenvalues(&json(ok(&coarse))));
+    let worst = u
+        .iter()
+        .zip(&v)
+        .map(|(x, y)| (x - y).abs() / x)
+        .fold(0.0, f64::max);
+    assert!(worst < 0.05, "{worst}: {u:?} vs {v:?}");
+    let quiet = specunion(&["union", "-q", "--simplify", "3000", &a, &b]);
+    assert!(
+        ok(&quiet).stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&quiet.stderr)
+    );
+}

@@ -132,6 +132,11 @@ pub fn load(
         cloud: PointCloudOptions::default(),
     };
     let computed = compute(path, recipe, &robust, &options.clean, &options.eigen, false)?;
+    if !options.quiet {
+        for note in computed.notes() {
+            eprintln!("warning: {label}: {note}");
+        }
+    }
     let s = computed.spectrum;
     if s.is_truncated() {
         bail!(

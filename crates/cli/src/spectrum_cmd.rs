@@ -439,10 +439,37 @@ fn root_message(error: &anyhow::Error) -> String {
 }
 
 fn warnings(record: &Record) -> Vec<String> {
+    let mut out = cleaning_notes(
+        &record.cleaning,
+        record.points.as_ref(),
+        record.isolated_points,
+    );
+    if record.truncated {
+        out.push(format!(
+            "only {} unknowns, so {} of the {} requested eigenvalues exist",
+            record.eigenvalues.len(),
+            record.eigenvalues.len(),
+            record.k
+        ));
+    }
+    out
+}
+
+impl Computed {
+    /// What cleaning repaired, decimated or left out, one note each ([`cleaning_notes`]).
+    pub(crate) fn notes(&self) -> Vec<String> {
+        cleaning_notes(&self.cleaning, self.points.as_ref(), self.isolated_points)
+    }
+}
+
+/// The notes on a mesh's cleaning or a cloud's, for stderr. Triangulating polygons, welding split
+/// corners (STL, glTF) and dropping unused vertices are routine and not noted.
+fn cleaning_notes(
+    c: &CleanReport,
+    points: Option<&CloudReport>,
+    isolated_points: Option<usize>,
+) -> Vec<String> {
     let mut out = Vec::new();
-    let c = &record.cleaning;
-    // Triangulating polygons, welding split corners (STL, glTF) and dropping unused vertices are
-    // routine, not repairs.
     let repairs: Vec<String> = [
         (c.degenerate_faces, "degenerate faces dropped"),
         (c.duplicate_faces, "duplicate faces dropped"),
@@ -463,7 +490,7 @@ fn warnings(record: &Record) -> Vec<String> {
             c.simplified_vertices
         ));
     }
-    if let Some(p) = &record.points {
+    if let Some(p) = points {
         for (n, what) in [
             (
                 p.non_finite_points,
@@ -477,17 +504,9 @@ fn warnings(record: &Record) -> Vec<String> {
             }
         }
     }
-    if let Some(n) = record.isolated_points.filter(|&n| n > 0) {
+    if let Some(n) = isolated_points.filter(|&n| n > 0) {
         out.push(format!(
             "{n} points are in no local triangle and were left out"
-        ));
-    }
-    if record.truncated {
-        out.push(format!(
-            "only {} unknowns, so {} of the {} requested eigenvalues exist",
-            record.eigenvalues.len(),
-            record.eigenvalues.len(),
-            record.k
         ));
     }
     out
