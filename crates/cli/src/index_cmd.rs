@@ -94,6 +94,8 @@ enum Prepared {
         path: String,
         hash: String,
         spectrum: spectrum::Spectrum,
+        /// What cleaning did, for stderr.
+        notes: Vec<String>,
     },
     /// The index holds this content with this recipe.
     Known { path: String, hash: String },
@@ -155,6 +157,7 @@ fn prepare(
     Ok(Prepared::Computed {
         path,
         hash,
+        notes: computed.notes(),
         spectrum: computed.spectrum,
     })
 }
@@ -209,7 +212,16 @@ fn add(args: AddArgs) -> Result<ExitCode> {
                         bar.suspend(|| eprintln!("error: {}", crate::describe(&error)));
                         None
                     }
-                    Ok(p) => commit(&mut index, p, &recipe, weld, label, file, &mut tally)?,
+                    Ok(p) => {
+                        if let (Prepared::Computed { path, notes, .. }, false) =
+                            (&p, args.common.quiet)
+                        {
+                            for note in notes {
+                                bar.suspend(|| eprintln!("warning: {path}: {note}"));
+                            }
+                        }
+                        commit(&mut index, p, &recipe, weld, label, file, &mut tally)?
+                    }
                 };
                 if let Some(line) = line {
                     bar.suspend(|| sink.write(&line))?;
@@ -277,6 +289,7 @@ fn commit(
             path,
             hash,
             spectrum,
+            ..
         } => (path, hash, spectrum),
     };
     if s.is_truncated() {
