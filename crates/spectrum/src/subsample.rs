@@ -6,6 +6,9 @@
 
 use std::collections::HashMap;
 
+/// The points of each occupied cell, by cell.
+type Cells = HashMap<[i64; 3], Vec<usize>>;
+
 /// Steps of the cell-size search; each is one pass over the points.
 const SEARCH_STEPS: usize = 8;
 
@@ -30,7 +33,7 @@ pub(crate) fn voxel_subsample(positions: &[[f64; 3]], target: usize) -> Vec<usiz
     // A surface's occupied cells grow as 1 / h²: start from the extent's square split into
     // `target` cells and correct by √(count / target), keeping the best size seen.
     let mut h = extent / (target as f64).sqrt();
-    let mut best: Option<(usize, HashMap<[i64; 3], Vec<usize>>)> = None;
+    let mut best: Option<(usize, Cells)> = None;
     for _ in 0..SEARCH_STEPS {
         let cells = bin(positions, lo, h);
         let count = cells.len();
@@ -55,8 +58,8 @@ pub(crate) fn voxel_subsample(positions: &[[f64; 3]], target: usize) -> Vec<usiz
 }
 
 /// The points of each occupied cell of size `h` (grid origin `lo`), in index order.
-fn bin(positions: &[[f64; 3]], lo: [f64; 3], h: f64) -> HashMap<[i64; 3], Vec<usize>> {
-    let mut cells: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+fn bin(positions: &[[f64; 3]], lo: [f64; 3], h: f64) -> Cells {
+    let mut cells = Cells::new();
     for (i, p) in positions.iter().enumerate() {
         let key = [0, 1, 2].map(|d| ((p[d] - lo[d]) / h).floor() as i64);
         cells.entry(key).or_default().push(i);
