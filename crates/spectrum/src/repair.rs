@@ -75,7 +75,8 @@ pub(crate) fn fill_holes(
                 ))
             })
             .sum();
-        if perimeter > max_perimeter * area[root[hole[0]]].sqrt() {
+        if perimeter > max_perimeter * area[root[hole[0]]].sqrt() || is_lone_face_rim(&edges, &hole)
+        {
             continue;
         }
         // The faces around the hole run v_i → v_{i+1}; the fill must run v_{i+1} → v_i.
@@ -129,6 +130,21 @@ fn boundary_loops(
     loops
 }
 
+/// The edge `a`–`b` in `edges`, whose edges are sorted, `[a, b]` with a < b.
+fn edge_of(edges: &EdgeTable, a: usize, b: usize) -> Option<usize> {
+    edges.vertices.binary_search(&[a.min(b), a.max(b)]).ok()
+}
+
+/// Whether the loop `hole` is the rim of a lone triangle (its three edges all of one face), which
+/// filling would close into a flat two-sided pillow instead of closing a hole.
+fn is_lone_face_rim(edges: &EdgeTable, hole: &[usize]) -> bool {
+    let face = |i: usize| {
+        edge_of(edges, hole[i], hole[(i + 1) % hole.len()])
+            .map(|e| edges.corners[edges.corner_start[e]] / 3)
+    };
+    hole.len() == 3 && face(0).is_some() && (1..3).all(|i| face(i) == face(0))
+}
+
 /// A fill: triangles, and the centroid vertex they use (index `positions.len()`) if any.
 type Fill = (Vec<[usize; 3]>, Option<[f64; 3]>);
 
@@ -143,8 +159,7 @@ fn minimum_area_fill(positions: &[[f64; 3]], edges: &EdgeTable, p: &[usize]) -> 
         let t = [p[0], p[1], p[2]];
         return (!is_sliver(positions, &t)).then(|| (vec![t], None));
     }
-    // The table's edges are sorted, `[a, b]` with a < b.
-    let is_edge = |a: usize, b: usize| edges.vertices.binary_search(&[a.min(b), a.max(b)]).is_ok();
+    let is_edge = |a: usize, b: usize| edge_of(edges, a, b).is_some();
     // cost[i][k]: least area of a triangulation of p_i..p_k (k > i + 1), INFINITY if none.
     let mut cost = vec![vec![0.0_f64; m]; m];
     let mut split = vec![vec![usize::MAX; m]; m];
@@ -278,6 +293,14 @@ mod tests {
         // The pentagon's perimeter is ~0.16 √A on a unit icosphere of level 2.
         assert_eq!(fill_holes(&mut positions, &mut triangles, 0.05), (0, 0));
         assert_eq!(triangles.len(), faces);
+    }
+
+    #[test]
+    fn an_isolated_triangle_is_not_closed_into_a_pillow() {
+        let mut positions = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        let mut triangles = vec![[0, 1, 2]];
+        assert_eq!(fill_holes(&mut positions, &mut triangles, 100.0), (0, 0));
+        assert_eq!(triangles, vec![[0, 1, 2]]);
     }
 
     #[test]
