@@ -55,7 +55,9 @@ const MAX_DYNAMIC_LOOP: usize = 200;
 /// vertices, Barequet–Sharir; no new vertices, no edge the mesh already has), or, when that is
 /// impossible or the loop is long, by a fan from a new vertex at its centroid. The fill keeps the
 /// orientation of the faces around the hole. Needs a manifold mesh whose vertices each lie on at
-/// most one boundary loop (what cleaning leaves). Returns (holes filled, faces added).
+/// most one boundary loop (what cleaning leaves); a loop whose faces disagree in orientation may
+/// not chain (the Laplacian never needs orientation) and is then left open. Returns (holes
+/// filled, faces added).
 pub(crate) fn fill_holes(
     positions: &mut Vec<[f64; 3]>,
     triangles: &mut Vec<[usize; 3]>,
@@ -293,6 +295,31 @@ mod tests {
         // The pentagon's perimeter is ~0.16 √A on a unit icosphere of level 2.
         assert_eq!(fill_holes(&mut positions, &mut triangles, 0.05), (0, 0));
         assert_eq!(triangles.len(), faces);
+    }
+
+    #[test]
+    fn a_long_loop_gets_a_centroid_fan() {
+        // An icosphere's lower half: its rim, over MAX_DYNAMIC_LOOP vertices, is closed by a fan
+        // from a new centre vertex. (The ring-built disk would not do: its faces are not
+        // consistently oriented, which the Laplacian does not need; loops there may not chain and
+        // are then left open.)
+        let sphere = shapes::icosphere(6);
+        let mut positions = sphere.positions().to_vec();
+        let mut triangles: Vec<[usize; 3]> = sphere
+            .triangles()
+            .iter()
+            .copied()
+            .filter(|t| t.iter().map(|&v| positions[v][2]).sum::<f64>() < 0.0)
+            .collect();
+        let rim = crate::boundary::boundary_vertices(positions.len(), &triangles)
+            .iter()
+            .filter(|&&b| b)
+            .count();
+        assert!(rim > MAX_DYNAMIC_LOOP, "{rim}");
+        let n = positions.len();
+        assert_eq!(fill_holes(&mut positions, &mut triangles, 10.0), (1, rim));
+        assert_eq!(positions.len(), n + 1);
+        assert_closed_and_oriented(&triangles);
     }
 
     #[test]
