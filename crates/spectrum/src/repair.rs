@@ -54,10 +54,9 @@ const MAX_DYNAMIC_LOOP: usize = 200;
 /// component). A loop is triangulated with the least total area (dynamic programming over its
 /// vertices, Barequet–Sharir; no new vertices, no edge the mesh already has), or, when that is
 /// impossible or the loop is long, by a fan from a new vertex at its centroid. The fill keeps the
-/// orientation of the faces around the hole. Needs a manifold mesh whose vertices each lie on at
-/// most one boundary loop (what cleaning leaves); a loop whose faces disagree in orientation may
-/// not chain (the Laplacian never needs orientation) and is then left open. Returns (holes
-/// filled, faces added).
+/// orientation of the faces around the hole (of the face on its first edge where they disagree:
+/// the Laplacian never needs orientation). Needs a manifold mesh whose vertices each lie on at
+/// most one boundary loop (what cleaning leaves). Returns (holes filled, faces added).
 pub(crate) fn fill_holes(
     positions: &mut Vec<[f64; 3]>,
     triangles: &mut Vec<[usize; 3]>,
@@ -96,38 +95,59 @@ pub(crate) fn fill_holes(
     (filled, triangles.len() - before)
 }
 
-/// The boundary loops, each as its vertices in the direction the faces around it traverse them.
+/// The boundary loops, each as its vertices in the direction the face on its first edge
+/// traverses them (for a consistently oriented mesh, every face around it). Loops are walked over
+/// the undirected boundary edges, so faces that disagree in orientation still give their loop;
+/// a vertex on other than two boundary edges (cleaning leaves none) ends no loop and starts none.
 fn boundary_loops(
     vertex_count: usize,
     triangles: &[[usize; 3]],
     edges: &EdgeTable,
 ) -> Vec<Vec<usize>> {
-    let mut next = vec![usize::MAX; vertex_count];
-    for e in 0..edges.len() {
-        if edges.use_count(e) == 1 {
-            let c = edges.corners[edges.corner_start[e]];
-            let t = &triangles[c / 3];
-            next[t[c % 3]] = t[(c % 3 + 1) % 3];
+    const NONE: usize = usize::MAX;
+    // Each boundary vertex's two boundary neighbours; a third marks it unusable.
+    let mut neighbours = vec![[NONE; 2]; vertex_count];
+    let mut extra = vec![false; vertex_count];
+    for (e, &[a, b]) in edges.vertices.iter().enumerate() {
+        if edges.use_count(e) != 1 {
+            continue;
+        }
+        for (v, w) in [(a, b), (b, a)] {
+            match neighbours[v] {
+                [NONE, _] => neighbours[v][0] = w,
+                [_, NONE] => neighbours[v][1] = w,
+                _ => extra[v] = true,
+            }
         }
     }
+    let usable = |v: usize| !extra[v] && neighbours[v][1] != NONE;
     let mut seen = vec![false; vertex_count];
     let mut loops = Vec::new();
     for start in 0..vertex_count {
-        if next[start] == usize::MAX || seen[start] {
+        if seen[start] || !usable(start) {
             continue;
         }
-        let mut hole = Vec::new();
-        let mut v = start;
-        while !seen[v] && next[v] != usize::MAX {
+        let (mut hole, mut previous, mut v) = (vec![start], start, neighbours[start][0]);
+        seen[start] = true;
+        while usable(v) && !seen[v] {
             seen[v] = true;
             hole.push(v);
-            v = next[v];
+            let [x, y] = neighbours[v];
+            let next = if x == previous { y } else { x };
+            (previous, v) = (v, next);
         }
-        // A walk that does not come back to its start is not a loop (cannot happen on a clean
-        // mesh; skipped rather than filled wrongly).
-        if v == start && hole.len() >= 3 {
-            loops.push(hole);
+        if v != start || hole.len() < 3 {
+            continue;
         }
+        // The face on edge hole[0]–hole[1] runs one way or the other.
+        let e = edge_of(edges, hole[0], hole[1]).expect("a boundary edge");
+        let c = edges.corners[edges.corner_start[e]];
+        let t = &triangles[c / 3];
+        if t[c % 3] != hole[0] {
+            hole.reverse();
+            hole.rotate_right(1);
+        }
+        loops.push(hole);
     }
     loops
 }
@@ -300,9 +320,7 @@ mod tests {
     #[test]
     fn a_long_loop_gets_a_centroid_fan() {
         // An icosphere's lower half: its rim, over MAX_DYNAMIC_LOOP vertices, is closed by a fan
-        // from a new centre vertex. (The ring-built disk would not do: its faces are not
-        // consistently oriented, which the Laplacian does not need; loops there may not chain and
-        // are then left open.)
+        // from a new centre vertex.
         let sphere = shapes::icosphere(6);
         let mut positions = sphere.positions().to_vec();
         let mut triangles: Vec<[usize; 3]> = sphere
@@ -320,6 +338,19 @@ mod tests {
         assert_eq!(fill_holes(&mut positions, &mut triangles, 10.0), (1, rim));
         assert_eq!(positions.len(), n + 1);
         assert_closed_and_oriented(&triangles);
+    }
+
+    #[test]
+    fn faces_that_disagree_in_orientation_still_give_their_loop() {
+        // The ring-built disk's faces are not consistently oriented (the Laplacian never needs
+        // it); its rim is still one loop, and the fill leaves every edge in exactly two faces.
+        let disk = shapes::disk(20);
+        let (mut positions, mut triangles) = (disk.positions().to_vec(), disk.triangles().to_vec());
+        let (filled, added) = fill_holes(&mut positions, &mut triangles, 10.0);
+        assert_eq!(filled, 1);
+        assert!(added > 0);
+        let edges = EdgeTable::new(positions.len(), &triangles);
+        assert!((0..edges.len()).all(|e| edges.use_count(e) == 2));
     }
 
     #[test]
