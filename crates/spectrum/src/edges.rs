@@ -97,6 +97,11 @@ impl EdgeTable {
         &self.corners[self.corner_start[e]..self.corner_start[e + 1]]
     }
 
+    /// The edge between vertices `a` and `b`, if the triangles have one.
+    pub fn find(&self, a: usize, b: usize) -> Option<usize> {
+        self.vertices.binary_search(&[a.min(b), a.max(b)]).ok()
+    }
+
     /// How many triangle sides lie on edge e (1: boundary, 2: manifold).
     pub fn use_count(&self, e: usize) -> usize {
         self.corner_start[e + 1] - self.corner_start[e]

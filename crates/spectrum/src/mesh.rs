@@ -300,14 +300,11 @@ impl Mesh {
             });
         }
         report.split_vertices = split.added;
-        if options.min_component_fraction > 0.0 {
-            (report.dropped_components, report.dropped_component_faces) =
-                repair::drop_small_components(
-                    &positions,
-                    &mut triangles,
-                    options.min_component_fraction,
-                );
-        }
+        (report.dropped_components, report.dropped_component_faces) = repair::drop_small_components(
+            &positions,
+            &mut triangles,
+            options.min_component_fraction,
+        );
         if options.fill_holes_below > 0.0 {
             (report.filled_holes, report.hole_faces) =
                 repair::fill_holes(&mut positions, &mut triangles, options.fill_holes_below);
@@ -453,14 +450,32 @@ pub(crate) fn norm(a: [f64; 3]) -> f64 {
 
 /// A triangle is degenerate when a vertex repeats or its area is zero to rounding:
 /// `|e1 × e2| ≤ 1e-12 · (longest edge)²`.
-fn is_degenerate(positions: &[[f64; 3]], t: &[usize; 3]) -> bool {
-    if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
-        return true;
-    }
-    let (p0, p1, p2) = (positions[t[0]], positions[t[1]], positions[t[2]]);
+pub(crate) fn is_degenerate(positions: &[[f64; 3]], t: &[usize; 3]) -> bool {
+    t[0] == t[1]
+        || t[1] == t[2]
+        || t[0] == t[2]
+        || is_flat(positions[t[0]], positions[t[1]], positions[t[2]])
+}
+
+/// The triangle p0 p1 p2 has zero area to rounding: `|e1 × e2| ≤ 1e-12 · (longest edge)²`.
+pub(crate) fn is_flat(p0: [f64; 3], p1: [f64; 3], p2: [f64; 3]) -> bool {
     let (e0, e1, e2) = (sub(p1, p0), sub(p2, p1), sub(p0, p2));
     let longest = dot(e0, e0).max(dot(e1, e1)).max(dot(e2, e2));
     norm(cross(e0, sub(p2, p0))) <= 1e-12 * longest
+}
+
+/// The smallest and largest coordinates of `points` per axis (infinite, lo > hi, for none).
+pub(crate) fn bounding_box<'a>(
+    points: impl IntoIterator<Item = &'a [f64; 3]>,
+) -> ([f64; 3], [f64; 3]) {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in points {
+        for i in 0..3 {
+            lo[i] = lo[i].min(p[i]);
+            hi[i] = hi[i].max(p[i]);
+        }
+    }
+    (lo, hi)
 }
 
 /// Appends the triangles of one polygon: a fan from its first corner, `(c0, c_i, c_{i+1})`, the

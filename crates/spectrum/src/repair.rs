@@ -9,16 +9,20 @@
 //! hemisphere's 2.5 √A, a 5 cm hole in a 0.5 m² scan 0.2 √A).
 
 use crate::edges::EdgeTable;
-use crate::mesh::{cross, norm, sub, triangle_area, DisjointSets};
+use crate::mesh::{is_degenerate, is_flat, norm, sub, triangle_area, DisjointSets};
 
 /// Drops the triangles of every connected component whose area is below `min_fraction` of the
-/// largest component's (`min_fraction` ≥ 1 keeps the largest alone; ties keep all that tie).
+/// largest component's (`min_fraction` ≥ 1 keeps the largest alone; ties keep all that tie; 0
+/// keeps all and does no work).
 /// Returns (components dropped, faces dropped); vertices are left for the caller to renumber.
 pub(crate) fn drop_small_components(
     positions: &[[f64; 3]],
     triangles: &mut Vec<[usize; 3]>,
     min_fraction: f64,
 ) -> (usize, usize) {
+    if min_fraction <= 0.0 {
+        return (0, 0);
+    }
     let (root, area) = component_areas(positions, triangles);
     let largest = area.iter().copied().fold(0.0, f64::max);
     let keep = |r: usize| area[r] >= min_fraction.min(1.0) * largest;
@@ -140,7 +144,7 @@ fn boundary_loops(
             continue;
         }
         // The face on edge hole[0]–hole[1] runs one way or the other.
-        let e = edge_of(edges, hole[0], hole[1]).expect("a boundary edge");
+        let e = edges.find(hole[0], hole[1]).expect("a boundary edge");
         let c = edges.corners[edges.corner_start[e]];
         let t = &triangles[c / 3];
         if t[c % 3] != hole[0] {
@@ -152,16 +156,12 @@ fn boundary_loops(
     loops
 }
 
-/// The edge `a`–`b` in `edges`, whose edges are sorted, `[a, b]` with a < b.
-fn edge_of(edges: &EdgeTable, a: usize, b: usize) -> Option<usize> {
-    edges.vertices.binary_search(&[a.min(b), a.max(b)]).ok()
-}
-
 /// Whether the loop `hole` is the rim of a lone triangle (its three edges all of one face), which
 /// filling would close into a flat two-sided pillow instead of closing a hole.
 fn is_lone_face_rim(edges: &EdgeTable, hole: &[usize]) -> bool {
     let face = |i: usize| {
-        edge_of(edges, hole[i], hole[(i + 1) % hole.len()])
+        edges
+            .find(hole[i], hole[(i + 1) % hole.len()])
             .map(|e| edges.corners[edges.corner_start[e]] / 3)
     };
     hole.len() == 3 && face(0).is_some() && (1..3).all(|i| face(i) == face(0))
@@ -179,9 +179,8 @@ fn minimum_area_fill(positions: &[[f64; 3]], edges: &EdgeTable, p: &[usize]) -> 
     }
     if m == 3 {
         let t = [p[0], p[1], p[2]];
-        return (!is_sliver(positions, &t)).then(|| (vec![t], None));
+        return (!is_degenerate(positions, &t)).then(|| (vec![t], None));
     }
-    let is_edge = |a: usize, b: usize| edge_of(edges, a, b).is_some();
     // cost[i][k]: least area of a triangulation of p_i..p_k (k > i + 1), INFINITY if none.
     let mut cost = vec![vec![0.0_f64; m]; m];
     let mut split = vec![vec![usize::MAX; m]; m];
@@ -190,12 +189,12 @@ fn minimum_area_fill(positions: &[[f64; 3]], edges: &EdgeTable, p: &[usize]) -> 
             let k = i + span;
             cost[i][k] = f64::INFINITY;
             // p_i p_k is a diagonal unless it closes the loop (i = 0, k = m − 1).
-            if !(i == 0 && k == m - 1) && is_edge(p[i], p[k]) {
+            if !(i == 0 && k == m - 1) && edges.find(p[i], p[k]).is_some() {
                 continue;
             }
             for j in i + 1..k {
                 let t = [p[i], p[j], p[k]];
-                if is_sliver(positions, &t) {
+                if is_degenerate(positions, &t) {
                     continue;
                 }
                 let c = cost[i][j] + cost[j][k] + triangle_area(positions, &t);
@@ -235,25 +234,8 @@ fn centroid_fan(positions: &[[f64; 3]], p: &[usize]) -> Option<Fill> {
     }
     let at = positions.len();
     let fill: Vec<[usize; 3]> = (0..m).map(|i| [p[i], p[(i + 1) % m], at]).collect();
-    let with_centroid = |v: usize| if v == at { c } else { positions[v] };
-    let sliver = fill.iter().any(|t| {
-        let q = t.map(with_centroid);
-        sliver_by_points(q[0], q[1], q[2])
-    });
-    (!sliver).then_some((fill, Some(c)))
-}
-
-/// Degenerate to rounding, as cleaning judges it: `|e1 × e2| ≤ 1e-12 · (longest edge)²`.
-fn is_sliver(positions: &[[f64; 3]], t: &[usize; 3]) -> bool {
-    sliver_by_points(positions[t[0]], positions[t[1]], positions[t[2]])
-}
-
-fn sliver_by_points(p0: [f64; 3], p1: [f64; 3], p2: [f64; 3]) -> bool {
-    let (e0, e1, e2) = (sub(p1, p0), sub(p2, p1), sub(p0, p2));
-    let longest = crate::mesh::dot(e0, e0)
-        .max(crate::mesh::dot(e1, e1))
-        .max(crate::mesh::dot(e2, e2));
-    norm(cross(e0, sub(p2, p0))) <= 1e-12 * longest
+    let flat = (0..m).any(|i| is_flat(positions[p[i]], positions[p[(i + 1) % m]], c));
+    (!flat).then_some((fill, Some(c)))
 }
 
 #[cfg(test)]

@@ -13,6 +13,8 @@
 
 use meshopt::{simplify_decoder, SimplifyOptions};
 
+use crate::mesh::bounding_box;
+
 /// The triangles of `triangles` decimated to about `target_vertices` vertices (the triangle count
 /// scaled by target / vertices), indices into the same `positions`; `None` when there is nothing
 /// to decimate or the mesh is too large for 32-bit indices.
@@ -24,15 +26,8 @@ pub(crate) fn decimate(
     if target_vertices >= positions.len() || positions.len() > u32::MAX as usize {
         return None;
     }
-    let mut centre = [0.0; 3];
-    for i in 0..3 {
-        let (lo, hi) = positions
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                (lo.min(p[i]), hi.max(p[i]))
-            });
-        centre[i] = 0.5 * (lo + hi);
-    }
+    let (lo, hi) = bounding_box(positions);
+    let centre = [0, 1, 2].map(|i| 0.5 * (lo[i] + hi[i]));
     let near: Vec<[f32; 3]> = positions
         .iter()
         .map(|p| [0, 1, 2].map(|i| (p[i] - centre[i]) as f32))

@@ -4,10 +4,9 @@
 //! below the cell size is then sampled at about the cell size, evenly, whatever the scanner's
 //! density was (a scan's overlapping views leave some regions several times denser than others).
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
-/// The points of each occupied cell, by cell.
-type Cells = HashMap<[i64; 3], Vec<usize>>;
+use crate::mesh::bounding_box;
 
 /// Steps of the cell-size search; each is one pass over the points.
 const SEARCH_STEPS: usize = 8;
@@ -19,13 +18,7 @@ pub(crate) fn voxel_subsample(positions: &[[f64; 3]], target: usize) -> Vec<usiz
     if n <= target || target == 0 {
         return (0..n).collect();
     }
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for p in positions {
-        for i in 0..3 {
-            lo[i] = lo[i].min(p[i]);
-            hi[i] = hi[i].max(p[i]);
-        }
-    }
+    let (lo, hi) = bounding_box(positions);
     let extent = (0..3).map(|i| hi[i] - lo[i]).fold(0.0, f64::max);
     if !(extent > 0.0) {
         return (0..n).collect();
@@ -33,23 +26,18 @@ pub(crate) fn voxel_subsample(positions: &[[f64; 3]], target: usize) -> Vec<usiz
     // A surface's occupied cells grow as 1 / h²: start from the extent's square split into
     // `target` cells and correct by √(count / target), keeping the best size seen.
     let mut h = extent / (target as f64).sqrt();
-    let mut best: Option<(usize, Cells)> = None;
+    let (mut best_h, mut best_count) = (h, usize::MAX);
     for _ in 0..SEARCH_STEPS {
-        let cells = bin(positions, lo, h);
-        let count = cells.len();
-        let better = best
-            .as_ref()
-            .is_none_or(|(c, _)| count.abs_diff(target) < c.abs_diff(target));
-        if better {
-            best = Some((count, cells));
+        let count = occupied(positions, lo, h);
+        if count.abs_diff(target) < best_count.abs_diff(target) {
+            (best_h, best_count) = (h, count);
         }
         if count.abs_diff(target) * 50 <= target {
             break;
         }
         h *= (count as f64 / target as f64).sqrt();
     }
-    let (_, cells) = best.expect("at least one step");
-    let mut kept: Vec<usize> = cells
+    let mut kept: Vec<usize> = bin(positions, lo, best_h)
         .into_values()
         .map(|members| nearest_to_mean(positions, &members))
         .collect();
@@ -57,12 +45,22 @@ pub(crate) fn voxel_subsample(positions: &[[f64; 3]], target: usize) -> Vec<usiz
     kept
 }
 
+/// The cell of size `h` (grid origin `lo`) that holds `p`.
+fn cell(p: &[f64; 3], lo: [f64; 3], h: f64) -> [i64; 3] {
+    [0, 1, 2].map(|d| ((p[d] - lo[d]) / h).floor() as i64)
+}
+
+/// How many cells of size `h` hold a point.
+fn occupied(positions: &[[f64; 3]], lo: [f64; 3], h: f64) -> usize {
+    let cells: HashSet<[i64; 3]> = positions.iter().map(|p| cell(p, lo, h)).collect();
+    cells.len()
+}
+
 /// The points of each occupied cell of size `h` (grid origin `lo`), in index order.
-fn bin(positions: &[[f64; 3]], lo: [f64; 3], h: f64) -> Cells {
-    let mut cells = Cells::new();
+fn bin(positions: &[[f64; 3]], lo: [f64; 3], h: f64) -> HashMap<[i64; 3], Vec<usize>> {
+    let mut cells: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
     for (i, p) in positions.iter().enumerate() {
-        let key = [0, 1, 2].map(|d| ((p[d] - lo[d]) / h).floor() as i64);
-        cells.entry(key).or_default().push(i);
+        cells.entry(cell(p, lo, h)).or_default().push(i);
     }
     cells
 }

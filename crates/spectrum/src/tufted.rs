@@ -144,14 +144,11 @@ impl RawMesh {
         let edges = EdgeTable::new(n, &triangles);
         report.duplicate_faces = drop_duplicate_faces(&mut triangles, &edges);
         // Hole filling needs a manifold boundary and is not done here; small components are.
-        if options.min_component_fraction > 0.0 {
-            (report.dropped_components, report.dropped_component_faces) =
-                repair::drop_small_components(
-                    &soup.positions,
-                    &mut triangles,
-                    options.min_component_fraction,
-                );
-        }
+        (report.dropped_components, report.dropped_component_faces) = repair::drop_small_components(
+            &soup.positions,
+            &mut triangles,
+            options.min_component_fraction,
+        );
         let mut new_index = vec![usize::MAX; n];
         for t in &triangles {
             for &v in t {

@@ -5,7 +5,7 @@
 
 use std::collections::HashMap;
 
-use crate::mesh::{dot, sub, CleanOptions, DisjointSets};
+use crate::mesh::{bounding_box, dot, sub, CleanOptions, DisjointSets};
 
 /// For each vertex of the soup, the vertex it is welded into (itself when none), as `options`
 /// asks: nothing without `weld`, exact equality, and closeness within `weld_tolerance` times the
@@ -47,15 +47,10 @@ fn exact(positions: &[[f64; 3]], referenced: &[bool]) -> Vec<usize> {
     representative
 }
 
-/// The bounding box's diagonal of the referenced vertices.
+/// The bounding box's diagonal of the referenced vertices (0 for none).
 fn diagonal(positions: &[[f64; 3]], referenced: &[bool]) -> f64 {
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for (p, _) in positions.iter().zip(referenced).filter(|(_, &r)| r) {
-        for i in 0..3 {
-            lo[i] = lo[i].min(p[i]);
-            hi[i] = hi[i].max(p[i]);
-        }
-    }
+    let used = positions.iter().zip(referenced).filter(|(_, &r)| r);
+    let (lo, hi) = bounding_box(used.map(|(p, _)| p));
     if lo[0] > hi[0] {
         return 0.0;
     }
