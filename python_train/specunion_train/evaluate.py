@@ -26,6 +26,8 @@ from .export import OnnxUnion
 from .points import load_points
 from .train import load_model
 
+CLOSED = 0.1  # λ1 / λ2 below this: a (predicted) union is closed, the whole body
+
 ROWS = [f"{t}/{w}{r}" for t in ("test_a", "test_b") for w in ("known", "unknown") for r in ("", "_remeshed")]
 
 
@@ -73,15 +75,41 @@ class Ensemble:
         return torch.stack([m(a, b).double() for m in self.members]).mean(0)
 
 
+def closed(lam: np.ndarray) -> np.ndarray:
+    """Per row, whether the spectrum is that of a closed surface (λ1 < CLOSED · λ2)."""
+    return lam[:, 0] < CLOSED * lam[:, 1]
+
+
+class Gated:
+    """Two models told apart by the kind of union: the general model's union, and where that is closed
+    (the whole body, [`closed`]) the specialist's. The gate reads only the two spectra, as the models do."""
+
+    def __init__(self, specialist, general) -> None:
+        self.specialist, self.general = specialist, general
+
+    def __call__(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        u = self.general(a, b).double()
+        whole = torch.as_tensor(closed(u.numpy()))
+        return torch.where(whole[:, None], self.specialist(a, b).double(), u)
+
+
 def available(spec: str) -> bool:
     """Whether every member of `spec` (as `load_union` takes it) is at hand."""
     return all((Path(q) / "model.pt").exists() or (q.endswith(".onnx") and Path(q).exists())
-               for q in spec.split("+"))
+               for q in spec.replace("@", "+").split("+"))
 
 
 def load_union(spec: str) -> tuple:
-    """(model, info) of a run directory (its model.pt), an exported `.onnx` file, or several of these
-    joined by `+` (their [`Ensemble`]; its info lists the members')."""
+    """(model, info) of a run directory (its model.pt), an exported `.onnx` file, several of these
+    joined by `+` (their [`Ensemble`]; its info lists the members'), or `SPECIALIST@GENERAL` ([`Gated`]:
+    the general model, and the specialist where the general one's union is closed)."""
+    if "@" in spec:
+        names = spec.split("@", 1)
+        (s, si), (g, gi) = load_union(names[0]), load_union(names[1])
+        info = {"gated": {"closed": names[0], "general": names[1]},
+                "parameters": si["parameters"] + gi["parameters"], "train_hash": gi["train_hash"],
+                "epochs": [si.get("epochs"), gi.get("epochs")]}
+        return Gated(s, g), info
     if "+" in spec:
         parts = spec.split("+")
         members = [load_union(q) for q in parts]
@@ -136,7 +164,7 @@ def evaluate(data: str, runs: dict[str, str]) -> dict:
         assoc[name] = {"left_vs_truth": metrics(left, truth), "right_vs_truth": metrics(right, truth),
                        "left_vs_right": metrics(left, right), "n": int(len(tri))}
     assoc["merge"] = {"left_vs_truth": metrics(merge(merge(tri[:, 0], tri[:, 1]), tri[:, 2]), tri[:, 5])}
-    info = {name: ck if "onnx" in ck or "ensemble" in ck else
+    info = {name: ck if any(key in ck for key in ("onnx", "ensemble", "gated")) else
             {k: ck[k] for k in ("parameters", "epochs", "wall_s", "final_train_mse", "final_val_mse",
                                 "train_hash", "train_config")}
             for name, (_, ck) in models.items()}
@@ -268,6 +296,10 @@ def markdown(res: dict, cmd: str) -> str:
                          + ", ".join(f"`{q}`" for q in m["ensemble"])
                          + f" ({m['parameters']:,} parameters in all, epochs {m['epochs']})")
             continue
+        if "gated" in m:
+            lines.append(f"- {name}: `{m['gated']['general']}`, and where its union is closed (λ1 < {CLOSED} λ2) "
+                         f"`{m['gated']['closed']}` ({m['parameters']:,} parameters in all, epochs {m['epochs']})")
+            continue
         if "onnx" in m:
             lines.append(f"- {name}: `{m['onnx']}` run by onnxruntime ({m['variant']} variant, "
                          f"{m['parameters']:,} parameters, {m['epochs']} epochs, trained on the set with hash "
@@ -299,7 +331,8 @@ def main() -> None:
     ap.add_argument("--faithful", default="runs/faithful")
     ap.add_argument("--also", action="append", default=[], metavar="NAME=RUN",
                     help="another run (a run directory, or an exported .onnx file; several joined by + are "
-                         "evaluated as their ensemble, the mean of their unions) to report as a column")
+                         "evaluated as their ensemble, the mean of their unions; SPECIALIST@GENERAL the general "
+                         "model with the specialist where its union is closed) to report as a column")
     ap.add_argument("--carry", action="append", default=[], metavar="OLD[=NEW]",
                     help="a column of the previous report (--out's results.json) whose run is not at hand")
     ap.add_argument("--same-rows-by", default=None, metavar="NEW=OLD",

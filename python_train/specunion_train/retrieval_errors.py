@@ -39,6 +39,22 @@ def load(work: Path) -> tuple[list[str], np.ndarray, list[str], np.ndarray]:
     return bodies, np.array([full[b] for b in bodies]), [q[0] for q in queries], np.array([q[2] for q in queries])
 
 
+def unions_by(spec: str, work: Path, own: list[str]) -> np.ndarray:
+    """The queries' unions (in `load`'s order) predicted again from their parts' spectra by another
+    union model (`evaluate.load_union`'s SPEC: a run, an .onnx file, an ensemble or a gate)."""
+    from .evaluate import load_union, predict
+
+    model, _ = load_union(spec)
+    counts: dict[str, int] = {}
+    names = []
+    for body in own:  # load() sorts by (body, q) and each body's q run 0, 1, ...
+        names.append(f"{body}_q{counts.get(body, 0)}")
+        counts[body] = counts.get(body, 0) + 1
+    side = lambda s: np.array([json.loads((work / "parts" / f"{n}{s}.json").read_text())["eigenvalues"]  # noqa: E731
+                               for n in names])
+    return predict(model, side("a"), side("b"))
+
+
 def top_k(database: np.ndarray, bodies: list[str], query: np.ndarray, own: list[str]) -> dict[str, float]:
     """Identity accuracy (retrieval.py's), Euclidean, each query's own body left out (identity: the
     `idNN` prefix)."""
@@ -76,8 +92,13 @@ def by_pair_type(info: dict, bodies: list[str], database: np.ndarray, own: list[
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("work", help="the folder given to `retrieval --keep`")
+    ap.add_argument("--union", default=None, metavar="SPEC",
+                    help="predict the unions again with this model (a run, an .onnx file, A+B, SPECIALIST@GENERAL) "
+                         "instead of reading the binary's")
     args = ap.parse_args()
     bodies, database, own, pred = load(Path(args.work))
+    if args.union:
+        pred = unions_by(args.union, Path(args.work), own)
     row = {b: i for i, b in enumerate(bodies)}
     truth = database[[row[b] for b in own]]
     ratio = np.log(pred[:, 1:] / truth[:, 1:])

@@ -43,12 +43,11 @@ import numpy as np
 
 from . import localize as L
 from .data import load_masks, remesh
-from .evaluate import metrics
+from .evaluate import closed, metrics
 from .spectra import REPO_ROOT, SpectrumCache, submesh
 
 SPLITS = ["test_a/known", "test_a/unknown", "test_b/known", "test_b/unknown"]
 METHODS = ["model", "template", "hybrid", "oracle"]
-CLOSED = 0.1  # λ1 / λ2 below this: the predicted union is closed
 VIEWED_EVERY = 4  # rows 0, 4, 8, ... of each test split were looked at when the hybrid rule was chosen
 
 
@@ -74,11 +73,6 @@ def log_scale(lam: np.ndarray, ref: np.ndarray) -> np.ndarray:
     ok = (lam > 1e-6) & (ref > 1e-6)
     ratio = np.log(np.where(ok, lam, 1.0) / np.where(ok, ref, 1.0))
     return (ratio * ok).sum(1) / np.maximum(ok.sum(1), 1)
-
-
-def closed(lam: np.ndarray) -> np.ndarray:
-    """Per row, whether the spectrum is that of a closed surface (λ1 < CLOSED · λ2)."""
-    return lam[:, 0] < CLOSED * lam[:, 1]
 
 
 def hybrid(model: np.ndarray, template: np.ndarray, whole: np.ndarray) -> np.ndarray:

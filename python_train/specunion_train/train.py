@@ -58,6 +58,7 @@ class TrainConfig:
     points: bool = False  # also train on the pairs' point-cloud spectra (points_train.npz; see with_points)
     closed: bool = False  # also train on more whole-body pairs (closed_train.npz; see with_closed)
     closed_every: int = 1  # of those, every n-th pair
+    closed_only: bool = False  # only rows whose union is the whole body (scenario 1): a specialist for a gate
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -141,6 +142,8 @@ def train(cfg: TrainConfig) -> dict:
     d = load_split(cfg.data, "train")
     summary = json.loads((Path(cfg.data) / "summary.json").read_text())
     tr, va = split_train_val(d, cfg.val_frac, rng)
+    if cfg.closed_only:  # after the split, which draws from rng: the validation bodies stay the same
+        tr, va = whole_body_rows(d["meta"], tr, va)
     a, b, u = (torch.tensor(d[k], dtype=torch.float32) for k in ("lam_a", "lam_b", "lam_u"))
     if cfg.absorb:
         a, b, u, tr = absorption(a, b, u, tr)
@@ -219,6 +222,13 @@ def with_points(data: str, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr
     pairs = pairs[pts["ok"][pairs]]
     cloud = lambda key: torch.tensor(pts[key][pairs], dtype=torch.float32)  # noqa: E731
     return appended(a, b, u, tr, cloud("lam_a"), cloud("lam_b"), u[torch.as_tensor(pairs)])
+
+
+def whole_body_rows(meta: np.ndarray, *index: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Of each array of row indices, the rows whose union is the whole body (scenario 1: `meta`
+    column 3, as dataset.npz has it)."""
+    whole = meta[:, 3] == 1
+    return tuple(i[whole[i]] for i in index)
 
 
 def with_closed(data: str, train_hash: str, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr: np.ndarray,

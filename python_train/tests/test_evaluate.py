@@ -125,3 +125,23 @@ def test_an_ensemble_is_the_mean_of_its_members_and_keeps_their_contract():
     assert torch.equal(out, ens(b, a))
     assert torch.allclose(ens(10 * a, 10 * b), 10 * out)
     assert bool((out[:, 1:] >= out[:, :-1]).all())
+
+
+
+def test_a_gate_takes_the_specialist_only_where_the_general_models_union_is_closed():
+    import torch
+
+    from specunion_train.evaluate import Gated
+
+    general = lambda a, b: torch.minimum(a, b)  # noqa: E731
+    specialist = lambda a, b: 10.0 * torch.maximum(a, b)  # noqa: E731
+    gate = Gated(specialist, general)
+    # the general model's unions: λ1 = 0 (closed), λ1 / λ2 = 0.5 (open), 0.05 (closed), 0.1 (open: the
+    # rule is λ1 < 0.1 λ2)
+    a = torch.tensor([[0.0, 1.0, 2.0], [1.0, 2.0, 3.0], [0.05, 1.0, 2.0], [0.1, 1.0, 2.0]])
+    b = torch.tensor([[0.5, 1.0, 3.0], [2.0, 3.0, 4.0], [0.2, 1.0, 2.0], [0.3, 1.0, 2.0]])
+    out = gate(a, b)
+    closed = [True, False, True, False]
+    for row, whole in enumerate(closed):
+        want = (10.0 * torch.maximum(a[row], b[row])) if whole else torch.minimum(a[row], b[row])
+        assert torch.equal(out[row], want.double()), row

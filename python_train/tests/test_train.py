@@ -118,3 +118,11 @@ def test_closed_rows_are_appended_as_training_rows_for_their_dataset_only(tmp_pa
         with_closed(str(tmp_path), "def", a, b, u, tr)
     with pytest.raises(SystemExit, match="closed_train.npz"):
         with_closed(str(tmp_path / "none"), "abc", a, b, u, tr)
+
+
+def test_a_closed_only_run_keeps_the_whole_body_rows_of_both_splits():
+    from specunion_train.train import whole_body_rows
+
+    meta = np.array([[0, 0, 5, 1, 0], [0, 1, 6, 2, 0], [1, 0, 7, 1, 1], [1, 1, 8, 2, 1], [2, 0, 9, 1, 0]])
+    tr, va = whole_body_rows(meta, np.array([0, 1, 3, 4]), np.array([2, 3]))
+    assert list(tr) == [0, 4] and list(va) == [2]
