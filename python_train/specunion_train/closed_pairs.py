@@ -42,6 +42,13 @@ def fresh_types(g: M.Geometry, n: int, seed: int, held_out: list, max_iou: float
     return [t for t, c in zip(types, close) if not c]
 
 
+def near_duplicates(g: M.Geometry, queries: list, reference: list, iou: float = 0.9) -> int:
+    """How many of `queries` have a type in `reference` whose parts both overlap theirs by IoU ≥ `iou`."""
+    best = np.minimum(*(M.iou_matrix(np.stack([getattr(t, side) for t in queries]), g.areas,
+                                     np.stack([getattr(t, side) for t in reference])) for side in "ab"))
+    return int((best.max(axis=1) >= iou).sum())
+
+
 def load_closed(data: str | Path) -> dict[str, np.ndarray] | None:
     path = Path(data) / FILE
     if not path.exists():
@@ -57,6 +64,8 @@ def main() -> None:
     ap.add_argument("--per-body", type=int, default=10)
     ap.add_argument("--max-iou", type=float, default=0.9)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--retrieval-seed", type=int, default=1,
+                    help="the seed of retrieval.py's query types, to count how many of them these resemble")
     args = ap.parse_args()
     t0 = time.time()
     data = Path(args.data)
@@ -70,6 +79,14 @@ def main() -> None:
     fresh = fresh_types(g, args.types, cfg.seed, held_out, args.max_iou)
     print(f"{len(fresh)} fresh scenario-1 types ({args.types - len(fresh)} left out as too close to one of "
           f"{len(held_out)} TEST A types), {time.time() - t0:.0f} s", flush=True)
+    # retrieval.py's query pool (its --seed): how many of its types have a near-copy here, and in the
+    # training split's own whole-body types (which every model trained on).
+    pool = make_pair_types(DataConfig(n_pair_types=200, p_scenario1=1.0), g,
+                           np.random.default_rng(args.retrieval_seed))
+    seen = [types[i] for i in split["train"] if types[i].scenario == 1]
+    print(f"retrieval query types (seed {args.retrieval_seed}) with a type whose parts both have IoU ≥ 0.9: "
+          f"{near_duplicates(g, pool, fresh)} of {len(pool)} among these, "
+          f"{near_duplicates(g, pool, seen)} among the training split's {len(seen)}", flush=True)
     known, _ = identity_sets(cfg)
     poses = range(cfg.n_poses - cfg.n_test_poses)
     samples = draw_samples(cfg, g, fresh, "train", known, poses, list(range(len(fresh))), args.per_body, False,

@@ -126,3 +126,16 @@ def test_a_closed_only_run_keeps_the_whole_body_rows_of_both_splits():
     meta = np.array([[0, 0, 5, 1, 0], [0, 1, 6, 2, 0], [1, 0, 7, 1, 1], [1, 1, 8, 2, 1], [2, 0, 9, 1, 0]])
     tr, va = whole_body_rows(meta, np.array([0, 1, 3, 4]), np.array([2, 3]))
     assert list(tr) == [0, 4] and list(va) == [2]
+
+
+def test_near_duplicates_counts_queries_whose_two_parts_both_have_a_close_copy():
+    from types import SimpleNamespace
+
+    from specunion_train.closed_pairs import near_duplicates
+
+    geometry = SimpleNamespace(areas=np.ones(4))
+    pair = lambda a, b: SimpleNamespace(a=np.array(a, bool), b=np.array(b, bool))  # noqa: E731
+    queries = [pair([1, 1, 0, 0], [0, 0, 1, 1]), pair([1, 1, 0, 0], [0, 1, 1, 1])]
+    reference = [pair([1, 1, 0, 0], [0, 0, 1, 1])]
+    assert near_duplicates(geometry, queries, reference) == 1  # the second's B has IoU 2/3 only
+    assert near_duplicates(geometry, queries, reference, iou=0.6) == 2
