@@ -31,10 +31,14 @@ CLOSED = 0.1  # λ1 / λ2 below this: a (predicted) union is closed, the whole b
 ROWS = [f"{t}/{w}{r}" for t in ("test_a", "test_b") for w in ("known", "unknown") for r in ("", "_remeshed")]
 
 
-def metrics(pred: np.ndarray, true: np.ndarray) -> dict[str, float]:
+def relative_errors(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
+    """Per pair, the mean over true eigenvalues above 1e-6 of |pred − true| / true."""
     ok = true > 1e-6
-    rel = np.where(ok, np.abs(pred - true) / np.where(ok, true, 1.0), 0.0).sum(1) / ok.sum(1)
-    return {"rel": float(rel.mean()), "mae": float(np.abs(pred - true).mean()),
+    return np.where(ok, np.abs(pred - true) / np.where(ok, true, 1.0), 0.0).sum(1) / ok.sum(1)
+
+
+def metrics(pred: np.ndarray, true: np.ndarray) -> dict[str, float]:
+    return {"rel": float(relative_errors(pred, true).mean()), "mae": float(np.abs(pred - true).mean()),
             "mse": float(((pred - true) ** 2).mean())}
 
 

@@ -18,16 +18,10 @@ import numpy as np
 
 from .closed_pairs import load_closed
 from .data import load_split
-from .evaluate import CLOSED, ROWS, closed, load_union, predict
+from .evaluate import CLOSED, ROWS, closed, load_union, predict, relative_errors
 from .train import split_train_val
 
 THRESHOLDS = (0.01, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5)
-
-
-def rel(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
-    """Per row, the mean over true eigenvalues above 1e-6 of |pred − true| / true (the report's rel)."""
-    ok = true > 1e-6
-    return np.where(ok, np.abs(pred - true) / np.where(ok, true, 1.0), 0.0).sum(1) / ok.sum(1)
 
 
 def main() -> None:
@@ -60,7 +54,7 @@ def main() -> None:
         whole = t["meta"][:, 3] == 1
         g, s = predict(general, t["lam_a"], t["lam_b"]), predict(specialist, t["lam_a"], t["lam_b"])
         to_s = closed(g)
-        eg, es = rel(g, t["lam_u"]), rel(s, t["lam_u"])
+        eg, es = relative_errors(g, t["lam_u"]), relative_errors(s, t["lam_u"])
         gate = np.where(to_s, es, eg)
         missed = whole & ~to_s
         part = lambda e, m: f"{e[m].mean():.2%}" if m.any() else "–"  # noqa: E731
