@@ -79,9 +79,9 @@ class Ensemble:
         return torch.stack([m(a, b).double() for m in self.members]).mean(0)
 
 
-def closed(lam: np.ndarray) -> np.ndarray:
-    """Per row, whether the spectrum is that of a closed surface (λ1 < CLOSED · λ2)."""
-    return lam[:, 0] < CLOSED * lam[:, 1]
+def closed(lam: np.ndarray, threshold: float = CLOSED) -> np.ndarray:
+    """Per row, whether the spectrum is that of a closed surface (λ1 < threshold · λ2)."""
+    return lam[:, 0] < threshold * lam[:, 1]
 
 
 class Gated:
@@ -94,7 +94,9 @@ class Gated:
     def __call__(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         u = self.general(a, b).double()
         whole = torch.as_tensor(closed(u.numpy()))
-        return torch.where(whole[:, None], self.specialist(a, b).double(), u)
+        if whole.any():  # the specialist on the closed rows only
+            u[whole] = self.specialist(a[whole], b[whole]).double()
+        return u
 
 
 def available(spec: str) -> bool:

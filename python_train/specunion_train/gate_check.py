@@ -35,19 +35,17 @@ def main() -> None:
     d = load_split(args.data, "train")
     _, va = split_train_val(d, 0.05, np.random.default_rng(0))
     u = predict(general, d["lam_a"][va], d["lam_b"][va])
-    ratio, whole = u[:, 0] / u[:, 1], d["meta"][va, 3] == 1
+    whole = d["meta"][va, 3] == 1
     fresh = load_closed(args.data)
-    fresh_ratio = None
-    if fresh is not None:
-        f = predict(general, fresh["lam_a"], fresh["lam_b"])
-        fresh_ratio = f[:, 0] / f[:, 1]
+    f = None if fresh is None else predict(general, fresh["lam_a"], fresh["lam_b"])
     print(f"validation rows: {whole.sum()} whole-body, {(~whole).sum()} partial"
-          + (f"; closed_train.npz: {len(fresh_ratio)} whole-body" if fresh_ratio is not None else ""))
+          + (f"; closed_train.npz: {len(f)} whole-body" if f is not None else ""))
     for t in THRESHOLDS:
-        line = (f"  λ1 < {t} λ2: whole-body rows to the general model {np.mean(ratio[whole] >= t):.2%}, "
-                f"partial rows to the specialist {np.mean(ratio[~whole] < t):.2%}")
-        if fresh_ratio is not None:
-            line += f"; closed_train rows to the general model {np.mean(fresh_ratio >= t):.2%}"
+        to_s = closed(u, t)
+        line = (f"  λ1 < {t} λ2: whole-body rows to the general model {np.mean(~to_s[whole]):.2%}, "
+                f"partial rows to the specialist {np.mean(to_s[~whole]):.2%}")
+        if f is not None:
+            line += f"; closed_train rows to the general model {np.mean(~closed(f, t)):.2%}"
         print(line + ("  (the gate's rule)" if t == CLOSED else ""))
     for row in ROWS:
         t = load_split(args.data, row)

@@ -26,8 +26,9 @@ import numpy as np
 from .retrieval import TOPS, accuracy
 
 
-def load(work: Path) -> tuple[list[str], np.ndarray, list[str], np.ndarray]:
-    """(database bodies, their spectra, each query's body, the predicted unions)."""
+def load(work: Path) -> tuple[list[str], np.ndarray, list[str], np.ndarray, list[str]]:
+    """(database bodies, their spectra, each query's body, the predicted unions, each query's name
+    `BODY_qN`), the queries sorted by (body, N)."""
     parts = work / "parts"
     full = {f.stem[: -len("_full")]: json.loads(f.read_text())["eigenvalues"] for f in parts.glob("*_full.json")}
     bodies = sorted(full)
@@ -36,20 +37,16 @@ def load(work: Path) -> tuple[list[str], np.ndarray, list[str], np.ndarray]:
         m = re.fullmatch(r"(id\d+_pose\d+)_q(\d+)_union", f.stem)
         queries.append((m.group(1), int(m.group(2)), json.loads(f.read_text())["eigenvalues"]))
     queries.sort()
-    return bodies, np.array([full[b] for b in bodies]), [q[0] for q in queries], np.array([q[2] for q in queries])
+    return (bodies, np.array([full[b] for b in bodies]), [q[0] for q in queries], np.array([q[2] for q in queries]),
+            [f"{q[0]}_q{q[1]}" for q in queries])
 
 
-def unions_by(spec: str, work: Path, own: list[str]) -> np.ndarray:
-    """The queries' unions (in `load`'s order) predicted again from their parts' spectra by another
+def unions_by(spec: str, work: Path, names: list[str]) -> np.ndarray:
+    """The unions of the queries `names` (`BODY_qN`) predicted again from their parts' spectra by another
     union model (`evaluate.load_union`'s SPEC: a run, an .onnx file, an ensemble or a gate)."""
     from .evaluate import load_union, predict
 
     model, _ = load_union(spec)
-    counts: dict[str, int] = {}
-    names = []
-    for body in own:  # load() sorts by (body, q) and each body's q run 0, 1, ...
-        names.append(f"{body}_q{counts.get(body, 0)}")
-        counts[body] = counts.get(body, 0) + 1
     side = lambda s: np.array([json.loads((work / "parts" / f"{n}{s}.json").read_text())["eigenvalues"]  # noqa: E731
                                for n in names])
     return predict(model, side("a"), side("b"))
@@ -96,9 +93,9 @@ def main() -> None:
                     help="predict the unions again with this model (a run, an .onnx file, A+B, SPECIALIST@GENERAL) "
                          "instead of reading the binary's")
     args = ap.parse_args()
-    bodies, database, own, pred = load(Path(args.work))
+    bodies, database, own, pred, names = load(Path(args.work))
     if args.union:
-        pred = unions_by(args.union, Path(args.work), own)
+        pred = unions_by(args.union, Path(args.work), names)
     row = {b: i for i, b in enumerate(bodies)}
     truth = database[[row[b] for b in own]]
     ratio = np.log(pred[:, 1:] / truth[:, 1:])

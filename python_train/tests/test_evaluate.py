@@ -127,7 +127,6 @@ def test_an_ensemble_is_the_mean_of_its_members_and_keeps_their_contract():
     assert bool((out[:, 1:] >= out[:, :-1]).all())
 
 
-
 def test_a_gate_takes_the_specialist_only_where_the_general_models_union_is_closed():
     import torch
 
