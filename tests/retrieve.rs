@@ -211,7 +211,8 @@ fn add_list_retrieve_remove() {
         "{text}"
     );
 
-    // Two parts: folded by the embedded model; auto is relative for a union too.
+    // Two parts: folded by the embedded whole-body model (the index holds whole shapes); auto is
+    // relative for a union too.
     let (a, b) = (
         s(&repo().join("tests/data/peer/bumpy_cap.off")),
         s(&repo().join("tests/data/peer/hemisphere.off")),
@@ -220,7 +221,10 @@ fn add_list_retrieve_remove() {
     assert_eq!(union["query"]["source"], "union");
     assert_eq!(union["signature"], "relative");
     assert_eq!(union["query"]["parts"].as_array().unwrap().len(), 2);
-    assert_eq!(union["query"]["model"]["source"], "embedded");
+    assert_eq!(union["query"]["model"]["source"], "embedded whole-body");
+    let general = retrieve_json(&db, &["--route", "general", "-q", &a, &b]);
+    assert_eq!(general["query"]["model"]["source"], "embedded");
+    assert_ne!(general["query"]["eigenvalues"], union["query"]["eigenvalues"]);
     assert_eq!(union["matches"].as_array().unwrap().len(), 6);
     let area = specunion(&["retrieve", "--db", &db, "--signature", "area", "-q", &a, &b]);
     assert_eq!(area.status.code(), Some(1));

@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 use std::process::Output;
 
-use common::{eigenvalues, json, numbers, ok, repo, scratch, specunion};
+use common::{eigenvalues, json, numbers, ok, repo, scratch, specunion, stderr};
 use serde_json::Value;
 
 fn mesh(name: &str) -> String {
@@ -349,17 +349,16 @@ fn the_template_and_hybrid_methods_report_what_gave_the_union() {
     assert!(lines[1]["error"].as_str().unwrap().contains("missing.ply"));
 }
 
-/// Two parts of a whole body (the first closed row of the template route's test vectors, as
-/// spectrum JSON): the model's union is closed, so `hybrid` blends it with the whole template.
-#[test]
-fn hybrid_blends_a_closed_union_with_the_whole_template() {
+/// The parts of the first closed row of the template route's test vectors (two parts of a whole
+/// body), as spectrum JSON files in a scratch folder named `name`.
+fn whole_body_parts(name: &str) -> (String, String, Value) {
     let vectors: Value = serde_json::from_str(
         &std::fs::read_to_string(repo().join("crates/localize/models/template_union_vectors.json"))
             .unwrap(),
     )
     .unwrap();
-    let row = &vectors["closed"][0];
-    let dir = scratch("hybrid_closed");
+    let row = vectors["closed"][0].clone();
+    let dir = scratch(name);
     let part = |name: &str| {
         let path = dir.join(format!("{name}.json"));
         let record = serde_json::json!({
@@ -368,9 +367,94 @@ fn hybrid_blends_a_closed_union_with_the_whole_template() {
         std::fs::write(&path, record.to_string()).unwrap();
         path.to_str().unwrap().to_string()
     };
-    let (a, b) = (part("a"), part("b"));
+    (part("a"), part("b"), row)
+}
+
+/// The gate by default: two parts of a whole body get the whole-body model's union, which
+/// `--route whole-body` gives too and `--route general` does not; parts of an open union get
+/// the general model's. The JSON names the model that gave the union and the gate's two models.
+#[test]
+fn the_gate_sends_whole_body_pairs_to_the_whole_body_model() {
+    let (a, b, _) = whole_body_parts("gate_closed");
+    let by = |route: Option<&str>, a: &str, b: &str| {
+        let mut args = vec!["union", "--format", "json"];
+        if let Some(r) = route {
+            args.extend(["--route", r]);
+        }
+        json(&specunion(&[args, vec![a, b]].concat()))
+    };
+    let (gated, whole, general) = (
+        by(None, &a, &b),
+        by(Some("whole-body"), &a, &b),
+        by(Some("general"), &a, &b),
+    );
+    let g = eigenvalues(&general);
+    assert!(g[0] < 0.1 * g[1], "the general model's union is closed: {g:?}");
+    assert_eq!(eigenvalues(&gated), eigenvalues(&whole));
+    assert_ne!(eigenvalues(&gated), g);
+    assert_eq!(gated["model"]["source"], "embedded whole-body");
+    assert_eq!(gated["model"]["unions"], "whole-body");
+    assert_eq!(gated["gate"]["general"]["source"], "embedded");
+    assert_eq!(gated["gate"]["whole_body"]["unions"], "whole-body");
+    assert!(general["gate"].is_null() && whole["gate"].is_null());
+    assert_eq!(general["model"]["unions"], "any");
+    let text = String::from_utf8_lossy(&ok(&specunion(&["union", &a, &b])).stdout).into_owned();
+    assert!(
+        text.contains("whole-body unions") && text.contains("gate: embedded whole-body"),
+        "{text}"
+    );
+
+    // An open union: the gate keeps the general model's.
+    let (c, d) = (example_part("part_a.ply"), example_part("part_b.ply"));
+    let (open, open_general) = (by(None, &c, &d), by(Some("general"), &c, &d));
+    let o = eigenvalues(&open_general);
+    assert!(o[0] >= 0.1 * o[1], "these parts' union is open: {o:?}");
+    assert_eq!(eigenvalues(&open), o);
+    assert_eq!(open["model"]["source"], "embedded");
+}
+
+/// `--model` alone means no gate; `--whole-body-model` must be a whole-body model.
+#[test]
+fn another_model_has_no_gate_unless_asked_and_the_gate_needs_a_whole_body_model() {
+    let (a, b, _) = whole_body_parts("gate_flags");
+    let general_file = repo().join("crates/union/models/union.onnx");
+    let general_file = general_file.to_str().unwrap();
+    let with_file = json(&specunion(&[
+        "union", "--format", "json", "--model", general_file, &a, &b,
+    ]));
+    assert!(with_file["gate"].is_null());
+    assert_eq!(with_file["model"]["source"], general_file);
+    let gated = json(&specunion(&[
+        "union", "--format", "json", "--model", general_file, "--route", "gate", &a, &b,
+    ]));
+    assert_eq!(gated["gate"]["general"]["source"], general_file);
+    assert_eq!(gated["model"]["source"], "embedded whole-body");
+    let refused = specunion(&[
+        "union",
+        "--whole-body-model",
+        general_file,
+        &a,
+        &b,
+    ]);
+    assert!(!refused.status.success());
+    assert!(
+        stderr(&refused).contains("not a whole-body model"),
+        "{}",
+        stderr(&refused)
+    );
+}
+
+/// Two parts of a whole body (the first closed row of the template route's test vectors, as
+/// spectrum JSON): the model's union is closed, so `hybrid` blends it with the whole template.
+#[test]
+fn hybrid_blends_a_closed_union_with_the_whole_template() {
+    let (a, b, row) = whole_body_parts("hybrid_closed");
     let run = |method: &str| union_by(method, &a, &b);
-    let (model, hybrid) = (run("model"), run("hybrid"));
+    // The hybrid takes the general model's union (no gate), as its report measured it.
+    let model = json(&specunion(&[
+        "union", "--route", "general", "--format", "json", &a, &b,
+    ]));
+    let hybrid = run("hybrid");
     let m = eigenvalues(&model);
     assert!(m[0] < 0.1 * m[1], "the model's union is closed: {m:?}");
     assert_eq!(hybrid["method"], "hybrid");
@@ -389,7 +473,7 @@ fn hybrid_blends_a_closed_union_with_the_whole_template() {
         assert!((got / want - 1.0).abs() < 1e-3, "{got} vs {want}");
     }
     // A pairs list gives the same line.
-    let csv = dir.join("pairs.csv");
+    let csv = Path::new(&a).parent().unwrap().join("pairs.csv");
     std::fs::write(&csv, format!("{a},{b}\n")).unwrap();
     let out = specunion(&[
         "union",

@@ -185,6 +185,9 @@ def export_onnx(model: torch.nn.Module, info: dict, path: Path, placeholder: str
         "input_gain": repr(float(info["model_config"].get("input_gain", 1.0))),
         "units": "eigenvalues in (mesh units)^-2, ascending; inputs must be ascending",
         "model_config": json.dumps(asdict(model.cfg)), "weights": WEIGHTS,
+        # Which unions it was trained for: every kind, or only whole-body ones (train.py --closed-only,
+        # the specialist behind the binary's gate).
+        "unions": "whole-body" if info.get("train_config", {}).get("closed_only") else "any",
     }
     if placeholder:
         meta["placeholder"] = placeholder
@@ -223,21 +226,31 @@ def main() -> None:
     ap.add_argument("--run", default="runs/default")
     ap.add_argument("--data", default="data/full")
     ap.add_argument("--out", default=str(REPO_ROOT / "crates" / "union" / "models"))
+    ap.add_argument("--name", default="union",
+                    help="write NAME.onnx and NAME_test_vectors.json (whole_body for the gate's specialist)")
     ap.add_argument("--n-vectors", type=int, default=50)
+    ap.add_argument("--closed-rows", action="store_true",
+                    help="test vectors from rows whose true union is closed only (where a whole-body model runs)")
     ap.add_argument("--placeholder", metavar="TEXT", default=None,
                     help="mark the model as an untrained placeholder (metadata `placeholder` = TEXT)")
     args = ap.parse_args()
+    from .evaluate import closed  # evaluate imports this module
+
     torch.set_num_threads(1)
     model, info = load_model(Path(args.run) / "model.pt")
     out = Path(args.out)
-    onnx_path = out / "union.onnx"
+    onnx_path = out / f"{args.name}.onnx"
     export_onnx(model, info, onnx_path, args.placeholder)
 
     rng = np.random.default_rng(0)
     rows = []
-    for split in ("test_a/unknown", "test_b/unknown", "test_a/known_remeshed", "test_b/known"):
+    splits = ("test_a/unknown", "test_b/unknown", "test_a/known_remeshed", "test_b/known")
+    # TEST B has no whole-body unions: with --closed-rows the draws come from TEST A's two splits.
+    splits = tuple(s for s in splits if s.startswith("test_a")) if args.closed_rows else splits
+    for split in splits:
         d = load_split(args.data, split)
-        idx = rng.choice(len(d["lam_a"]), size=min(len(d["lam_a"]), args.n_vectors // 4 + 1), replace=False)
+        pool = np.flatnonzero(closed(d["lam_u"])) if args.closed_rows else np.arange(len(d["lam_a"]))
+        idx = rng.choice(pool, size=min(len(pool), args.n_vectors // len(splits) + 1), replace=False)
         rows += [(split, d["lam_a"][i], d["lam_b"][i], d["lam_u"][i]) for i in idx]
     rows = rows[: args.n_vectors]
     a = np.stack([r[1] for r in rows]).astype(np.float32)
@@ -249,13 +262,13 @@ def main() -> None:
     # of λ_k) differs between the two runtimes by float32 rounding of the terms that cancel to it.
     err = float(np.max(np.abs(ox - pt) / np.maximum(np.abs(pt), 1e-3 * np.abs(pt[:, -1:]))))
     vectors = {
-        "model": "union.onnx", "train_hash": info["train_hash"], "max_rel_diff_onnxruntime": err,
+        "model": onnx_path.name, "train_hash": info["train_hash"], "max_rel_diff_onnxruntime": err,
         "tolerance": 1e-4,
         "pairs": [{"split": r[0], "lambda_a": a[i].tolist(), "lambda_b": b[i].tolist(),
                    "lambda_union_pytorch": pt[i].tolist(), "lambda_union_true": r[3].tolist()}
                   for i, r in enumerate(rows)],
     }
-    (out / "union_test_vectors.json").write_text(json.dumps(vectors, indent=1))
+    (out / f"{args.name}_test_vectors.json").write_text(json.dumps(vectors, indent=1))
     print(f"wrote {onnx_path} ({onnx_path.stat().st_size} bytes) and {len(rows)} test vectors; "
           f"onnxruntime vs PyTorch max relative difference {err:.2e}")
     if err > 1e-5:

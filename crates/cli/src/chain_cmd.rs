@@ -10,7 +10,7 @@ use serde::Serialize;
 use crate::common::{thread_pool, Common};
 use crate::output::{numbers, Sink};
 use crate::parts::{self, InputRecord};
-use crate::union_cmd::{describe_model, predict, template_model, Format, Method};
+use crate::union_cmd::{describe_model, for_method, predict, template_model, Format, Gate, Method};
 
 #[derive(Args)]
 pub struct ChainArgs {
@@ -42,6 +42,8 @@ struct Step<'a> {
     /// The parts folded so far, in order.
     parts: Vec<&'a str>,
     eigenvalues: &'a [f64],
+    /// The source of the model that gave this fold (behind the gate, the one it chose).
+    model: Option<&'a str>,
 }
 
 #[derive(Serialize)]
@@ -58,12 +60,18 @@ struct Record<'a> {
     weyl_areas: Vec<Option<f64>>,
     inputs: Vec<&'a InputRecord>,
     steps: Vec<Step<'a>>,
+    /// The model that gave the last fold (behind the gate, the one it chose).
     model: &'a union::ModelInfo,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    gate: Option<Gate<'a>>,
 }
 
 pub fn run(args: ChainArgs) -> Result<ExitCode> {
     let pool = thread_pool(args.common.jobs)?;
-    let model = parts::model(&args.model, args.common.quiet)?;
+    let model = for_method(
+        parts::model(&args.model, parts::RouteArg::Gate, args.common.quiet)?,
+        args.method,
+    );
     let options = args.common.mesh_options();
     let recipe = model.contract().recipe;
     let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
@@ -98,17 +106,20 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
                     .map(|(i, s)| Step {
                         parts: folded[..i + 2].to_vec(),
                         eigenvalues: &s.eigenvalues,
+                        model: s.model().map(|m| m.source.as_str()),
                     })
                     .collect(),
-                model: model.info(),
+                model: chain.union.model().unwrap_or(model.info()),
+                gate: Gate::of(&model),
             };
             serde_json::to_string_pretty(&record)? + "\n"
         }
         Format::Text => {
             let mut out = format!(
-                "{}\n  model: {}\n  method: {}\n",
+                "{}\n  model: {}\n{}  method: {}\n",
                 chain.union.label(),
-                describe_model(model.info()),
+                describe_model(chain.union.model().unwrap_or(model.info())),
+                Gate::line(&model),
                 method.name()
             );
             if args.verbose {

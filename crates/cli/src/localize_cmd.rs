@@ -26,7 +26,9 @@ pub struct LocalizeArgs {
     /// instead of the embedded one.
     #[arg(long, value_name = "FILE")]
     model: Option<PathBuf>,
-    /// An ONNX union model instead of the embedded one (for two or more parts).
+    /// An ONNX union model instead of the embedded one (for two or more parts). Localization
+    /// takes the general model's union, with no gate: the localization model was trained on its
+    /// outputs.
     #[arg(long, value_name = "FILE")]
     union_model: Option<PathBuf>,
     /// What runs the union network.
@@ -139,7 +141,8 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     };
     let recipe = model.info().recipe;
     let union_model = if args.parts.len() > 1 {
-        let u = parts::union_model(args.union_model.as_deref(), args.engine, args.common.quiet)?;
+        let u = parts::union_model(args.union_model.as_deref(), args.engine)?;
+        parts::warn_on_placeholders(&u, args.common.quiet);
         if u.contract().recipe != recipe {
             bail!(
                 "the union model's recipe ({:?}) is not the localization model's ({recipe:?})",

@@ -201,17 +201,37 @@ impl From<OrderArg> for union::Order {
     }
 }
 
-/// Which union model, and what runs it (`union` and `chain`).
+/// Which union model, and what runs it (`union`, `chain`, `retrieve`).
 #[derive(Args)]
 pub struct ModelArgs {
-    /// An ONNX union model instead of the embedded one.
+    /// An ONNX union model instead of the embedded one (then no gate, unless --route gate or
+    /// --whole-body-model asks for one).
     #[arg(long, value_name = "FILE")]
     model: Option<PathBuf>,
+    /// Which model predicts each union: `gate` (the general model, and where its union is closed,
+    /// λ1 < 0.1 λ2, i.e. the parts cover a whole body, the whole-body model: TEST A 2.3–3.2 % off
+    /// where the general model alone is 3.4–4.3 %), `general` (the general model for every union),
+    /// `whole-body` (the whole-body model for every union: for parts known to cover a whole shape).
+    /// Default: `gate` for union and chain, `whole-body` for retrieve (its database holds whole
+    /// shapes), `general` with --model.
+    #[arg(long, value_enum, value_name = "ROUTE")]
+    route: Option<RouteArg>,
+    /// An ONNX whole-body model (exported from a `train.py --closed-only true` run) for the gate
+    /// instead of the embedded one.
+    #[arg(long, value_name = "FILE")]
+    whole_body_model: Option<PathBuf>,
     /// What runs the network: the native forward pass on the file's weights, or tract on its
     /// ONNX graph (for files the native engine cannot read, and for checking; for the shipped
     /// MLP tract is about 1.2x faster in large batches, the native pass 1.5x one pair at a time).
     #[arg(long, value_enum, default_value_t = EngineArg::Native)]
     engine: EngineArg,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug, ValueEnum)]
+pub enum RouteArg {
+    Gate,
+    General,
+    WholeBody,
 }
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
@@ -220,32 +240,76 @@ pub enum EngineArg {
     Tract,
 }
 
-/// Loads the model named by `--model`, or the embedded one, on `--engine`; warns on stderr
-/// (unless `quiet`) when it is a placeholder.
-pub fn model(args: &ModelArgs, quiet: bool) -> Result<union::UnionModel> {
-    union_model(args.model.as_deref(), args.engine, quiet)
+impl From<EngineArg> for union::Engine {
+    fn from(e: EngineArg) -> Self {
+        match e {
+            EngineArg::Native => union::Engine::Native,
+            EngineArg::Tract => union::Engine::Tract,
+        }
+    }
 }
 
-/// The union model in `path` (or the embedded one) on `engine`; warns on stderr (unless `quiet`)
-/// when it is a placeholder.
-pub fn union_model(
-    path: Option<&Path>,
-    engine: EngineArg,
+/// The union model the flags ask for: `--model` or the embedded one, behind the gate with
+/// `--whole-body-model` or the embedded whole-body model, or the whole-body model alone, by
+/// `--route` (default `default_route`; `general` when --model names a file and no whole-body
+/// model is given); warns on stderr (unless `quiet`) when a model is a placeholder.
+pub fn model(
+    args: &ModelArgs,
+    default_route: RouteArg,
     quiet: bool,
 ) -> Result<union::UnionModel> {
-    let engine = match engine {
-        EngineArg::Native => union::Engine::Native,
-        EngineArg::Tract => union::Engine::Tract,
+    let route = args.route.unwrap_or(
+        if args.model.is_some() && args.whole_body_model.is_none() {
+            RouteArg::General
+        } else {
+            default_route
+        },
+    );
+    let engine = union::Engine::from(args.engine);
+    let whole_body = || -> Result<union::UnionModel> {
+        Ok(match &args.whole_body_model {
+            Some(p) => union::UnionModel::from_file_with(p, engine)?,
+            None => union::UnionModel::embedded_whole_body_with(engine)?,
+        })
     };
-    let model = match path {
+    let model = match route {
+        RouteArg::General => union_model(args.model.as_deref(), args.engine)?,
+        RouteArg::Gate => union_model(args.model.as_deref(), args.engine)?.with_whole_body(whole_body()?)?,
+        RouteArg::WholeBody => {
+            let w = whole_body()?;
+            anyhow::ensure!(
+                w.contract().unions == union::Unions::WholeBody,
+                "--route whole-body: {} is not a whole-body model (metadata_props `unions`)",
+                w.info().source
+            );
+            w
+        }
+    };
+    warn_on_placeholders(&model, quiet);
+    Ok(model)
+}
+
+/// Warns on stderr (unless `quiet`) for each of `model`'s networks that is a placeholder.
+pub fn warn_on_placeholders(model: &union::UnionModel, quiet: bool) {
+    if quiet {
+        return;
+    }
+    for m in std::iter::once(model).chain(model.whole_body()) {
+        if let Some(reason) = &m.info().placeholder {
+            eprintln!(
+                "warning: the union model ({}) is a placeholder, its outputs are meaningless: \
+                 {reason}",
+                m.info().source
+            );
+        }
+    }
+}
+
+/// The union model in `path`, or the embedded one, alone (no gate), on `engine`.
+pub fn union_model(path: Option<&Path>, engine: EngineArg) -> Result<union::UnionModel> {
+    let engine = union::Engine::from(engine);
+    Ok(match path {
         Some(p) => union::UnionModel::from_file_with(p, engine)?,
         None => union::UnionModel::embedded_with(engine)?,
-    };
-    if let (Some(reason), false) = (&model.info().placeholder, quiet) {
-        eprintln!(
-            "warning: the union model ({}) is a placeholder, its outputs are meaningless: {reason}",
-            model.info().source
-        );
-    }
-    Ok(model)
+    })
 }

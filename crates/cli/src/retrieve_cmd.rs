@@ -49,7 +49,10 @@ pub struct RetrieveArgs {
     #[arg(long, value_name = "N",
           value_parser = clap::value_parser!(u32).range(1..=retrieve::MAX_EIGENVALUES as i64))]
     eigenvalues: Option<u32>,
-    /// The union model (two or more parts).
+    /// The union model (two or more parts). By default the whole-body model folds them
+    /// (`--route whole-body`): the index holds whole shapes, so the query is the whole shape the
+    /// parts are views of; on the Table 4 evaluation it finds the right identity first for
+    /// 89 % of query pairs where the gate does for 83 % (python_train/RESULTS_retrieval.md).
     #[command(flatten)]
     model: parts::ModelArgs,
     #[arg(long, value_enum, default_value_t = Format::Text)]
@@ -122,7 +125,7 @@ impl Answer {
                 recipe: self.query.recipe,
                 area: self.area,
                 parts: records,
-                model: model.map(|m| m.info()),
+                model: model.map(|m| self.query.model().unwrap_or(m.info())),
             },
             signature: self.found.signature,
             compared: self.compared,
@@ -277,7 +280,7 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
 
     let model = match args.parts.len() {
         1 => None,
-        _ => Some(parts::model(&args.model, args.common.quiet)?),
+        _ => Some(parts::model(&args.model, parts::RouteArg::WholeBody, args.common.quiet)?),
     };
     let recipe = match &model {
         None => single_recipe(wanted),
@@ -315,7 +318,10 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
                 query.label(),
                 model
                     .as_ref()
-                    .map(|m| format!("\n  model: {}", describe_model(m.info())))
+                    .map(|m| {
+                        let used = query.model().unwrap_or(m.info());
+                        format!("\n  model: {}", describe_model(used))
+                    })
                     .unwrap_or_default(),
                 n,
                 found.signature.name(),
@@ -364,7 +370,7 @@ fn run_queries(
     let queries = lists::read_groups(list, "query list", Arity::AtLeast(1))?;
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let model = match queries.iter().any(|q| q.len() > 1) {
-        true => Some(parts::model(&args.model, args.common.quiet)?),
+        true => Some(parts::model(&args.model, parts::RouteArg::WholeBody, args.common.quiet)?),
         false => None,
     };
     // A part's spectrum by the recipe of the queries it is in: one part alone, or the model's.

@@ -141,12 +141,59 @@ struct Record<'a> {
     /// whole template, for a union the model predicts closed).
     method: Method,
     inputs: [&'a InputRecord; 2],
+    /// The model that gave the union (behind the gate, the one it chose).
     model: &'a union::ModelInfo,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    gate: Option<Gate<'a>>,
+}
+
+/// The two models of a gate, as written in JSON.
+#[derive(Serialize)]
+pub struct Gate<'a> {
+    /// The rule, in words.
+    rule: &'static str,
+    general: &'a union::ModelInfo,
+    whole_body: &'a union::ModelInfo,
+}
+
+impl<'a> Gate<'a> {
+    /// `model`'s gate, if it has one.
+    pub fn of(model: &'a union::UnionModel) -> Option<Self> {
+        model.whole_body().map(|w| Gate {
+            rule: "the whole-body model where the general model's union is closed (λ1 < 0.1 λ2)",
+            general: model.info(),
+            whole_body: w.info(),
+        })
+    }
+
+    /// The text output's line for `model`'s gate (empty without one).
+    pub fn line(model: &union::UnionModel) -> String {
+        match model.whole_body() {
+            Some(w) => format!(
+                "  gate: {} where {} predicts a closed union (λ1 < 0.1 λ2)\n",
+                w.info().source,
+                model.info().source
+            ),
+            None => String::new(),
+        }
+    }
+}
+
+/// The union model `method` takes: `model` for the model route; its general model alone for the
+/// template and hybrid routes (their report, RESULTS_template.md, measured them on it).
+pub fn for_method(model: union::UnionModel, method: Method) -> union::UnionModel {
+    match method {
+        Method::Model => model,
+        Method::Template | Method::Hybrid => model.general(),
+    }
 }
 
 pub fn run(args: UnionArgs) -> Result<ExitCode> {
     let pool = thread_pool(args.common.jobs)?;
-    let model = parts::model(&args.model, args.common.quiet)?;
+    let model = for_method(
+        parts::model(&args.model, parts::RouteArg::Gate, args.common.quiet)?,
+        args.method,
+    );
     let options = args.common.mesh_options();
     if let Some(list) = &args.pairs {
         return pool.install(|| run_pairs(list, &model, &options, &args));
@@ -175,14 +222,16 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
                 k: u.recipe.k,
                 method,
                 inputs: [&ra, &rb],
-                model: model.info(),
+                model: u.model().unwrap_or(model.info()),
+                gate: Gate::of(&model),
             };
             serde_json::to_string_pretty(&record)? + "\n"
         }
         Format::Text => format!(
-            "{}\n  model: {}\n  method: {}\n  λ (k = {}, {}, {}, {}):{}\n",
+            "{}\n  model: {}\n{}  method: {}\n  λ (k = {}, {}, {}, {}):{}\n",
             u.label(),
-            describe_model(model.info()),
+            describe_model(u.model().unwrap_or(model.info())),
+            Gate::line(&model),
             method.name(),
             u.recipe.k,
             u.recipe.bc.name(),
@@ -201,10 +250,14 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
 pub fn describe_model(info: &union::ModelInfo) -> String {
     let hash: String = info.train_hash.chars().take(12).collect();
     format!(
-        "{} (version {}, variant {}, training data {hash}, {} engine){}",
+        "{} (version {}, variant {}{}, training data {hash}, {} engine){}",
         info.source,
         info.version,
         info.variant,
+        match info.unions {
+            union::Unions::Any => "",
+            union::Unions::WholeBody => ", whole-body unions",
+        },
         match info.engine {
             union::Engine::Native => "native",
             union::Engine::Tract => "tract",
@@ -277,19 +330,14 @@ fn run_pairs(
         .collect();
     let spectrum_of = |p: &PathBuf| &loaded[p].as_ref().expect("checked above").0;
     let bar = progress_bar(good.len(), "unions", args.common.quiet);
-    let mut unions: Vec<Vec<f64>> = Vec::with_capacity(good.len());
+    let mut unions: Vec<union::Spectrum> = Vec::with_capacity(good.len());
     // Groups of 16 chunks: rayon runs a group's chunks in parallel, the bar moves between groups.
     for group in good.chunks(16 * union::CHUNK) {
         let batch: Vec<(&union::Spectrum, &union::Spectrum)> = group
             .iter()
             .map(|&i| (spectrum_of(&pairs[i].0), spectrum_of(&pairs[i].1)))
             .collect();
-        unions.extend(
-            model
-                .union_batch(&batch)?
-                .into_iter()
-                .map(|s| s.eigenvalues),
-        );
+        unions.extend(model.union_batch(&batch)?);
         bar.inc(group.len() as u64);
     }
     bar.finish_and_clear();
@@ -317,25 +365,26 @@ fn run_pairs(
     };
     let predicted: Vec<Result<(Vec<f64>, Method), String>> = good
         .par_iter()
-        .zip(unions)
+        .zip(&unions)
         .map(|(&i, u)| {
             let Some(template) = &template else {
-                return Ok((u, Method::Model));
+                return Ok((u.eigenvalues.clone(), Method::Model));
             };
             let a = placed[&pairs[i].0].as_ref().map_err(Clone::clone)?;
             let b = placed[&pairs[i].1].as_ref().map_err(Clone::clone)?;
-            through_template(args.method, template, &[a, b], u).map_err(|e| e.to_string())
+            through_template(args.method, template, &[a, b], u.eigenvalues.clone())
+                .map_err(|e| e.to_string())
         })
         .collect();
 
     let mut out = String::new();
-    let mut result = good.iter().zip(&predicted);
+    let mut result = good.iter().zip(predicted.iter().zip(&unions));
     let mut next = result.next();
     let mut failed = 0;
     for (i, (a, b)) in pairs.iter().enumerate() {
         let (sa, sb) = (a.display().to_string(), b.display().to_string());
         let line = match next {
-            Some((&j, Ok((eigenvalues, method)))) if j == i => {
+            Some((&j, (Ok((eigenvalues, method)), u))) if j == i => {
                 next = result.next();
                 let record = |p: &PathBuf| &loaded[p].as_ref().expect("a good pair").1;
                 PairLine::Ok {
@@ -344,10 +393,10 @@ fn run_pairs(
                     eigenvalues,
                     method: *method,
                     inputs: [record(a), record(b)],
-                    model: model.info(),
+                    model: u.model().unwrap_or(model.info()),
                 }
             }
-            Some((&j, Err(e))) if j == i => {
+            Some((&j, (Err(e), _))) if j == i => {
                 next = result.next();
                 failed += 1;
                 PairLine::Failed {

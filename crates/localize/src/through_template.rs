@@ -21,9 +21,6 @@ use spectrum::{compute_spectrum, EigenOptions, Mesh};
 use crate::error::LocalizeError;
 use crate::model::LocalizationModel;
 
-/// λ1 / λ2 below this: a closed surface (λ1 = 0 up to the model's error).
-pub const CLOSED_RATIO: f64 = 0.1;
-
 /// A union spectrum through the template.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct TemplateUnion {
@@ -35,10 +32,10 @@ pub struct TemplateUnion {
 }
 
 /// The hybrid rule: keep the union model's spectrum where it is that of a closed surface by
-/// [`CLOSED_RATIO`] (the whole body, which the template route cannot match; blended with the whole
+/// [`spectrum::looks_closed`] (the whole body, which the template route cannot match; blended with the whole
 /// template by [`blend_closed`]), else take the template's.
 pub fn prefer_model(model_union: &[f64]) -> bool {
-    model_union.len() >= 2 && model_union[0] < CLOSED_RATIO * model_union[1]
+    spectrum::looks_closed(model_union)
 }
 
 /// One part placed on the template: its mask and ln of its size factor (the mean over eigenvalues

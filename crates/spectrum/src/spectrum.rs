@@ -31,6 +31,16 @@ impl Default for Recipe {
     }
 }
 
+/// λ1 / λ2 below this: the spectrum of a closed surface ([`looks_closed`]).
+pub const CLOSED_RATIO: f64 = 0.1;
+
+/// Whether ascending eigenvalues look like a closed surface's, λ1 < [`CLOSED_RATIO`] · λ2: its λ1
+/// is 0 up to an estimate's error, where a Dirichlet spectrum's λ1 is a sizeable fraction of λ2
+/// (λ1 / λ2 ≥ 0.13 for every open union of python_train's 11,520 training pairs).
+pub fn looks_closed(eigenvalues: &[f64]) -> bool {
+    eigenvalues.len() >= 2 && eigenvalues[0] < CLOSED_RATIO * eigenvalues[1]
+}
+
 /// The k smallest eigenvalues of a mesh, ascending, in (file units)⁻², with what made them.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Spectrum {

@@ -2,7 +2,8 @@
 //!
 //! Keys (written by `python_train/specunion_train/export.py`): `k`, `bc` (`dirichlet`|`neumann`),
 //! `mass` (`lumped`|`consistent`), `normalization` (`shared-scale: ...` or `none ...`), `variant`,
-//! `version`, `train_hash`, and informational ones (`parameters`, `epochs`, `units`, `placeholder`).
+//! `version`, `train_hash`, `unions` (`any`, or `whole-body` for the gate's specialist; `any` when
+//! absent), and informational ones (`parameters`, `epochs`, `units`, `placeholder`).
 //! `laplacian` (`cotan`|`tufted`|`point-cloud`) is optional and means `cotan` when absent: the
 //! training data are linear-FEM spectra of meshes. An input must match the model's k, boundary
 //! condition and mass exactly; its Laplacian may be another discretization of the same
@@ -26,6 +27,18 @@ pub enum Normalization {
     None,
 }
 
+/// Which unions a model was trained to predict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Unions {
+    /// Every kind: partial unions and whole-body ones (the general model).
+    #[default]
+    Any,
+    /// Only unions that cover the whole (closed) shape: the specialist behind the gate
+    /// ([`crate::UnionModel::with_whole_body`]); trained with `train.py --closed-only true`.
+    WholeBody,
+}
+
 /// What the model was trained on and who made it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Contract {
@@ -35,6 +48,7 @@ pub struct Contract {
     pub variant: String,
     pub version: String,
     pub train_hash: String,
+    pub unions: Unions,
     /// `Some(reason)` when the file says it is a placeholder (untrained; outputs meaningless).
     pub placeholder: Option<String>,
     /// Every metadata_props entry, as written.
@@ -103,6 +117,11 @@ impl Contract {
                 "\"shared-scale: ...\", \"none ...\"",
             ));
         };
+        let unions = match metadata.get("unions").map(|v| v.trim()) {
+            None | Some("any") => Unions::Any,
+            Some("whole-body") => Unions::WholeBody,
+            Some(other) => return Err(invalid("unions", other, "any, whole-body")),
+        };
         Ok(Contract {
             recipe: Recipe {
                 k,
@@ -114,6 +133,7 @@ impl Contract {
             variant: get("variant")?.to_owned(),
             version: get("version")?.to_owned(),
             train_hash: get("train_hash")?.to_owned(),
+            unions,
             placeholder: metadata.get("placeholder").cloned(),
             metadata,
         })
@@ -233,6 +253,13 @@ mod tests {
         assert_eq!(c.recipe, Recipe::default());
         assert_eq!(c.normalization, Normalization::SharedScale);
         assert!(c.placeholder.is_none());
+        assert_eq!(c.unions, Unions::Any, "absent means any");
+        let mut m = shipped();
+        m.insert("unions".into(), "whole-body".into());
+        assert_eq!(
+            Contract::from_metadata(m).unwrap().unions,
+            Unions::WholeBody
+        );
         assert_eq!(
             c.flags(),
             "-k 20 --bc dirichlet --mass lumped --laplacian cotan"
@@ -254,6 +281,10 @@ mod tests {
             e.contains("robin") && e.contains("dirichlet, neumann"),
             "{e}"
         );
+        let mut m = shipped();
+        m.insert("unions".into(), "most".into());
+        let e = Contract::from_metadata(m).unwrap_err().to_string();
+        assert!(e.contains("most") && e.contains("any, whole-body"), "{e}");
     }
 
     #[test]

@@ -63,6 +63,13 @@ pub enum UnionError {
     ZeroScale { a: String, b: String, scale: f64 },
     #[error("inference failed: {0}")]
     Inference(String),
+    /// The two models of a gate ([`crate::UnionModel::with_whole_body`]) do not fit together.
+    #[error("{whole_body} cannot serve behind {general}'s gate: {reason}")]
+    Gate {
+        general: String,
+        whole_body: String,
+        reason: String,
+    },
     #[error("a chain needs at least two parts, got {0}")]
     TooFewParts(usize),
 }

@@ -93,7 +93,8 @@ pub mod spectra;
 pub use chain::{chain, fold_order, Chain, Order};
 pub use contract::{
     check_recipe, discretization_note, Contract, ContractError, Normalization, RecipeMismatch,
+    Unions,
 };
 pub use error::{UnionError, WeightsError};
-pub use model::{Engine, ModelInfo, UnionModel, CHUNK, EMBEDDED_ONNX};
+pub use model::{Engine, ModelInfo, UnionModel, CHUNK, EMBEDDED_ONNX, EMBEDDED_WHOLE_BODY_ONNX};
 pub use spectra::{Provenance, Spectrum};

@@ -12,13 +12,17 @@ use std::sync::{Arc, OnceLock};
 use rayon::prelude::*;
 use tract_onnx::prelude::*;
 
-use crate::contract::{Contract, Normalization};
+use crate::contract::{Contract, Normalization, Unions};
 use crate::error::UnionError;
 use crate::native::NativeNet;
 use crate::spectra::{Provenance, Spectrum};
 
 /// The model compiled into the binary (`crates/union/models/union.onnx`; see the README there).
 pub static EMBEDDED_ONNX: &[u8] = include_bytes!("../models/union.onnx");
+
+/// The whole-body model compiled into the binary, the embedded gate's specialist
+/// (`crates/union/models/whole_body.onnx`).
+pub static EMBEDDED_WHOLE_BODY_ONNX: &[u8] = include_bytes!("../models/whole_body.onnx");
 
 /// Pairs per network call in [`UnionModel::union_batch`]; chunks run in parallel on rayon's pool.
 pub const CHUNK: usize = 256;
@@ -44,12 +48,14 @@ enum Backend {
     Tract(Arc<TypedRunnableModel>),
 }
 
-/// A loaded union model: its network and its contract. Cheap to clone and share across threads.
+/// A loaded union model: its network and its contract, and optionally a whole-body model behind
+/// a gate ([`UnionModel::with_whole_body`]). Cheap to clone and share across threads.
 #[derive(Clone)]
 pub struct UnionModel {
     backend: Arc<Backend>,
     contract: Arc<Contract>,
     info: Arc<ModelInfo>,
+    whole_body: Option<Box<UnionModel>>,
 }
 
 /// What identifies a model in provenance and output.
@@ -60,6 +66,8 @@ pub struct ModelInfo {
     pub version: String,
     pub variant: String,
     pub train_hash: String,
+    /// Which unions it was trained for.
+    pub unions: Unions,
     /// The recipe its inputs must have.
     pub recipe: spectrum::Recipe,
     pub normalization: Normalization,
@@ -73,6 +81,7 @@ impl std::fmt::Debug for UnionModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("UnionModel")
             .field("info", &self.info)
+            .field("whole_body", &self.whole_body.as_ref().map(|w| w.info()))
             .finish()
     }
 }
@@ -83,22 +92,87 @@ impl UnionModel {
         Self::embedded_with(Engine::Native)
     }
 
-    /// The model compiled into the binary on `engine`; loaded once per process and engine.
+    /// The model compiled into the binary on `engine`, alone (no gate); loaded once per process
+    /// and engine.
     pub fn embedded_with(engine: Engine) -> Result<Self, UnionError> {
-        static NATIVE: OnceLock<Result<UnionModel, String>> = OnceLock::new();
-        static TRACT: OnceLock<Result<UnionModel, String>> = OnceLock::new();
-        let cell = match engine {
-            Engine::Native => &NATIVE,
-            Engine::Tract => &TRACT,
+        static CELLS: [OnceLock<Result<UnionModel, String>>; 2] = [OnceLock::new(), OnceLock::new()];
+        Self::embedded_once(&CELLS, EMBEDDED_ONNX, "embedded", engine)
+    }
+
+    /// The whole-body model compiled into the binary on `engine` (every union it predicts is
+    /// that of a whole, closed shape); loaded once per process and engine.
+    pub fn embedded_whole_body_with(engine: Engine) -> Result<Self, UnionError> {
+        static CELLS: [OnceLock<Result<UnionModel, String>>; 2] = [OnceLock::new(), OnceLock::new()];
+        Self::embedded_once(&CELLS, EMBEDDED_WHOLE_BODY_ONNX, "embedded whole-body", engine)
+    }
+
+    /// The embedded gate on `engine`: the embedded model, and the embedded whole-body model where
+    /// its union is closed ([`UnionModel::with_whole_body`]).
+    pub fn embedded_gated_with(engine: Engine) -> Result<Self, UnionError> {
+        Self::embedded_with(engine)?.with_whole_body(Self::embedded_whole_body_with(engine)?)
+    }
+
+    /// `bytes` loaded on `engine` once per process, in `cells[engine]`.
+    fn embedded_once(
+        cells: &'static [OnceLock<Result<UnionModel, String>>; 2],
+        bytes: &[u8],
+        source: &str,
+        engine: Engine,
+    ) -> Result<Self, UnionError> {
+        let cell = &cells[match engine {
+            Engine::Native => 0,
+            Engine::Tract => 1,
+        }];
+        cell.get_or_init(|| Self::from_bytes_with(bytes, source, engine).map_err(|e| e.to_string()))
+            .clone()
+            .map_err(|message| UnionError::Load {
+                model: source.into(),
+                message,
+            })
+    }
+
+    /// This model behind a gate with `whole_body`: a union this model predicts closed
+    /// ([`spectrum::looks_closed`], λ1 < 0.1 λ2: the parts cover a whole shape) is predicted
+    /// again by `whole_body`, a model trained on whole-body unions only; every other union is
+    /// this model's. The gate reads only the two spectra, as the models do. Refused unless
+    /// `whole_body` says it is a whole-body model (metadata `unions`) and takes the same inputs.
+    pub fn with_whole_body(self, whole_body: UnionModel) -> Result<Self, UnionError> {
+        let refuse = |reason: String| UnionError::Gate {
+            general: self.info.source.clone(),
+            whole_body: whole_body.info.source.clone(),
+            reason,
         };
-        cell.get_or_init(|| {
-            Self::from_bytes_with(EMBEDDED_ONNX, "embedded", engine).map_err(|e| e.to_string())
+        let (want, have) = (&self.contract, &whole_body.contract);
+        if have.unions != Unions::WholeBody {
+            return Err(refuse(
+                "it is not a whole-body model (its metadata_props `unions` is not `whole-body`; \
+                 export one trained with train.py --closed-only true)"
+                    .into(),
+            ));
+        }
+        if (have.recipe, have.normalization) != (want.recipe, want.normalization) {
+            return Err(refuse(format!(
+                "it takes {:?} spectra under {:?} normalization, the general model {:?} under {:?}",
+                have.recipe, have.normalization, want.recipe, want.normalization
+            )));
+        }
+        Ok(UnionModel {
+            whole_body: Some(Box::new(whole_body.general())),
+            ..self
         })
-        .clone()
-        .map_err(|message| UnionError::Load {
-            model: "embedded".into(),
-            message,
-        })
+    }
+
+    /// The whole-body model behind this model's gate, if it has one.
+    pub fn whole_body(&self) -> Option<&UnionModel> {
+        self.whole_body.as_deref()
+    }
+
+    /// This model without its gate: every union its own.
+    pub fn general(&self) -> UnionModel {
+        UnionModel {
+            whole_body: None,
+            ..self.clone()
+        }
     }
 
     /// A model from an ONNX file written by `python_train`'s export, on the native engine.
@@ -166,6 +240,7 @@ impl UnionModel {
             version: contract.version.clone(),
             variant: contract.variant.clone(),
             train_hash: contract.train_hash.clone(),
+            unions: contract.unions,
             recipe: contract.recipe,
             normalization: contract.normalization,
             engine,
@@ -175,6 +250,7 @@ impl UnionModel {
             backend: Arc::new(backend),
             contract: Arc::new(contract),
             info: Arc::new(info),
+            whole_body: None,
         })
     }
 
@@ -272,9 +348,10 @@ impl UnionModel {
         Ok(out.remove(0))
     }
 
-    /// Many unions at once: chunks of [`CHUNK`] pairs, run in parallel on the current rayon pool.
-    /// Every pair is checked first; the first bad one is the error. A pair's result does not
-    /// depend on the batch it is in (checked in the tests).
+    /// Many unions at once: chunks of [`CHUNK`] pairs, run in parallel on the current rayon pool;
+    /// behind a gate, the closed ones again by the whole-body model (each result's provenance
+    /// names the model that gave it). Every pair is checked first; the first bad one is the error.
+    /// A pair's result does not depend on the batch it is in (checked in the tests).
     pub fn union_batch(
         &self,
         pairs: &[(&Spectrum, &Spectrum)],
@@ -283,13 +360,43 @@ impl UnionModel {
             self.check(a)?;
             self.check(b)?;
         }
+        let mut rows = self.predict(pairs)?;
+        let mut by = vec![&self.info; pairs.len()];
+        if let Some(whole_body) = &self.whole_body {
+            let closed: Vec<usize> = (0..rows.len())
+                .filter(|&i| spectrum::looks_closed(&rows[i]))
+                .collect();
+            let again: Vec<_> = closed.iter().map(|&i| pairs[i]).collect();
+            for (&i, row) in closed.iter().zip(whole_body.predict(&again)?) {
+                rows[i] = row;
+                by[i] = &whole_body.info;
+            }
+        }
+        Ok(rows
+            .into_iter()
+            .zip(pairs)
+            .zip(by)
+            .map(|((eigenvalues, (a, b)), info)| Spectrum {
+                eigenvalues,
+                recipe: self.contract.recipe,
+                provenance: Provenance::Union {
+                    model: Box::new((**info).clone()),
+                    inputs: Box::new([a.provenance.clone(), b.provenance.clone()]),
+                },
+            })
+            .collect())
+    }
+
+    /// This network's unions of checked pairs, in f64: the inputs divided by their shared scale,
+    /// run in f32 chunks of [`CHUNK`] in parallel, the outputs scaled back.
+    fn predict(&self, pairs: &[(&Spectrum, &Spectrum)]) -> Result<Vec<Vec<f64>>, UnionError> {
         let k = self.contract.recipe.k;
         let scales = pairs
             .iter()
             .map(|(a, b)| self.scale(a, b))
             .collect::<Result<Vec<f64>, UnionError>>()?;
         let indices: Vec<usize> = (0..pairs.len()).collect();
-        let chunks: Vec<Vec<f64>> = indices
+        let chunks: Vec<Vec<Vec<f64>>> = indices
             .par_chunks(CHUNK)
             .map(|chunk| {
                 let n = chunk.len();
@@ -304,27 +411,11 @@ impl UnionModel {
                 Ok(out
                     .chunks(k)
                     .zip(chunk)
-                    .flat_map(|(row, &i)| {
-                        let s = scales[i];
-                        row.iter().map(move |&v| v as f64 * s)
-                    })
+                    .map(|(row, &i)| row.iter().map(|&v| v as f64 * scales[i]).collect())
                     .collect())
             })
             .collect::<Result<_, UnionError>>()?;
-        let model = Box::new((*self.info).clone());
-        Ok(chunks
-            .iter()
-            .flat_map(|c| c.chunks(k))
-            .zip(pairs)
-            .map(|(row, (a, b))| Spectrum {
-                eigenvalues: row.to_vec(),
-                recipe: self.contract.recipe,
-                provenance: Provenance::Union {
-                    model: model.clone(),
-                    inputs: Box::new([a.provenance.clone(), b.provenance.clone()]),
-                },
-            })
-            .collect())
+        Ok(chunks.into_iter().flatten().collect())
     }
 
     /// The f64 factor taken out before the f32 network and put back after: the larger λ_k under

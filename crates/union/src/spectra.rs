@@ -78,6 +78,15 @@ impl Spectrum {
         }
     }
 
+    /// The model that predicted this spectrum (behind a gate, the one the gate chose); `None`
+    /// for a shape's own spectrum.
+    pub fn model(&self) -> Option<&ModelInfo> {
+        match &self.provenance {
+            Provenance::Union { model, .. } => Some(model),
+            Provenance::Shape { .. } => None,
+        }
+    }
+
     /// The provenance's short name.
     pub fn label(&self) -> String {
         self.provenance.label()

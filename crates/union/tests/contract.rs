@@ -16,6 +16,11 @@ const EMBEDDED_VECTORS: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/models/union_test_vectors.json"
 );
+/// The embedded whole-body model's vectors: pairs whose true union is the whole body.
+const WHOLE_BODY_VECTORS: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/models/whole_body_test_vectors.json"
+);
 
 /// The embedded model's test vectors.
 fn vectors() -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
@@ -23,9 +28,13 @@ fn vectors() -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
 }
 
 /// Each model file this crate is checked on, by engine, with its vectors.
-fn models(engine: Engine) -> [(UnionModel, &'static str); 2] {
+fn models(engine: Engine) -> [(UnionModel, &'static str); 3] {
     [
         (UnionModel::embedded_with(engine).unwrap(), EMBEDDED_VECTORS),
+        (
+            UnionModel::embedded_whole_body_with(engine).unwrap(),
+            WHOLE_BODY_VECTORS,
+        ),
         (
             UnionModel::from_file_with(TRANSFORMER.as_ref(), engine).unwrap(),
             TRANSFORMER_VECTORS,
@@ -353,4 +362,97 @@ fn chain_folds_left_in_the_asked_order() {
         union::chain(&model, &parts[..1], union::Order::Given),
         Err(UnionError::TooFewParts(1))
     ));
+}
+
+/// The vectors' true unions (`lambda_union_true`).
+fn true_unions(path: &str) -> Vec<Vec<f64>> {
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    v["pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let x = p["lambda_union_true"].as_array().unwrap();
+            x.iter().map(|n| n.as_f64().unwrap()).collect()
+        })
+        .collect()
+}
+
+/// Mean over pairs of mean_i |pred_i − true_i| / true_i (true eigenvalues above 1e-6), the
+/// report's `rel`.
+fn mean_relative_error(pred: &[Spectrum], truth: &[Vec<f64>]) -> f64 {
+    let per_pair = pred.iter().zip(truth).map(|(p, t)| {
+        let kept: Vec<f64> = p
+            .eigenvalues
+            .iter()
+            .zip(t)
+            .filter(|(_, t)| **t > 1e-6)
+            .map(|(p, t)| (p - t).abs() / t)
+            .collect();
+        kept.iter().sum::<f64>() / kept.len() as f64
+    });
+    per_pair.sum::<f64>() / pred.len() as f64
+}
+
+/// The embedded gate: a union the general model predicts closed is the whole-body model's,
+/// every other one the general model's, and its provenance names the model that gave it; it is
+/// commutative and batch-independent like its two models, and on pairs whose true union is the
+/// whole body it is closer to the truth than the general model alone.
+#[test]
+fn the_gate_sends_closed_unions_to_the_whole_body_model() {
+    let general = UnionModel::embedded().unwrap();
+    let whole_body = UnionModel::embedded_whole_body_with(Engine::Native).unwrap();
+    let gated = UnionModel::embedded_gated_with(Engine::Native).unwrap();
+    assert_eq!(gated.whole_body().unwrap().info(), whole_body.info());
+    assert!(gated.general().whole_body().is_none());
+    assert_eq!(whole_body.contract().unions, union::Unions::WholeBody);
+    assert_eq!(general.contract().unions, union::Unions::Any);
+
+    let v: Vec<_> = vectors()
+        .into_iter()
+        .chain(vectors_of(WHOLE_BODY_VECTORS))
+        .collect();
+    let spectra: Vec<(Spectrum, Spectrum)> = v
+        .iter()
+        .map(|p| (spectrum(&p.0, "a"), spectrum(&p.1, "b")))
+        .collect();
+    let pairs: Vec<(&Spectrum, &Spectrum)> = spectra.iter().map(|(a, b)| (a, b)).collect();
+    let (g, w, u) = (
+        general.union_batch(&pairs).unwrap(),
+        whole_body.union_batch(&pairs).unwrap(),
+        gated.union_batch(&pairs).unwrap(),
+    );
+    let mut closed = 0;
+    for i in 0..v.len() {
+        let (want, by) = if spectrum::looks_closed(&g[i].eigenvalues) {
+            closed += 1;
+            (&w[i], union::Unions::WholeBody)
+        } else {
+            (&g[i], union::Unions::Any)
+        };
+        assert_eq!(u[i].eigenvalues, want.eigenvalues, "pair {i}");
+        assert_eq!(u[i].model().unwrap().unions, by, "pair {i}");
+    }
+    assert!(closed > 0 && closed < v.len(), "{closed} of {}", v.len());
+    commutative_bitwise_ascending_and_batch_independent_on(&gated, &v);
+
+    let whole = &spectra[vectors().len()..];
+    let whole: Vec<(&Spectrum, &Spectrum)> = whole.iter().map(|(a, b)| (a, b)).collect();
+    let truth = true_unions(WHOLE_BODY_VECTORS);
+    let alone = mean_relative_error(&general.union_batch(&whole).unwrap(), &truth);
+    let through_gate = mean_relative_error(&gated.union_batch(&whole).unwrap(), &truth);
+    eprintln!("whole-body vectors: general model {alone:.4}, gate {through_gate:.4}");
+    assert!(through_gate < alone, "{through_gate} >= {alone}");
+}
+
+/// A gate is refused with a model that is not a whole-body one, or that takes other inputs.
+#[test]
+fn a_gate_with_the_wrong_model_is_refused() {
+    let general = UnionModel::embedded().unwrap();
+    let e = general.clone().with_whole_body(general.clone()).unwrap_err();
+    assert!(matches!(e, UnionError::Gate { .. }), "{e:?}");
+    assert!(e.to_string().contains("not a whole-body model"), "{e}");
+    let transformer = UnionModel::from_file(TRANSFORMER.as_ref()).unwrap();
+    let e = general.with_whole_body(transformer).unwrap_err();
+    assert!(e.to_string().contains("not a whole-body model"), "{e}");
 }
