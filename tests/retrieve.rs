@@ -224,7 +224,10 @@ fn add_list_retrieve_remove() {
     assert_eq!(union["query"]["model"]["source"], "embedded whole-body");
     let general = retrieve_json(&db, &["--route", "general", "-q", &a, &b]);
     assert_eq!(general["query"]["model"]["source"], "embedded");
-    assert_ne!(general["query"]["eigenvalues"], union["query"]["eigenvalues"]);
+    assert_ne!(
+        general["query"]["eigenvalues"],
+        union["query"]["eigenvalues"]
+    );
     assert_eq!(union["matches"].as_array().unwrap().len(), 6);
     let area = specunion(&["retrieve", "--db", &db, "--signature", "area", "-q", &a, &b]);
     assert_eq!(area.status.code(), Some(1));

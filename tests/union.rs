@@ -389,7 +389,10 @@ fn the_gate_sends_whole_body_pairs_to_the_whole_body_model() {
         by(Some("general"), &a, &b),
     );
     let g = eigenvalues(&general);
-    assert!(g[0] < 0.1 * g[1], "the general model's union is closed: {g:?}");
+    assert!(
+        g[0] < 0.1 * g[1],
+        "the general model's union is closed: {g:?}"
+    );
     assert_eq!(eigenvalues(&gated), eigenvalues(&whole));
     assert_ne!(eigenvalues(&gated), g);
     assert_eq!(gated["model"]["source"], "embedded whole-body");
@@ -420,22 +423,30 @@ fn another_model_has_no_gate_unless_asked_and_the_gate_needs_a_whole_body_model(
     let general_file = repo().join("crates/union/models/union.onnx");
     let general_file = general_file.to_str().unwrap();
     let with_file = json(&specunion(&[
-        "union", "--format", "json", "--model", general_file, &a, &b,
+        "union",
+        "--format",
+        "json",
+        "--model",
+        general_file,
+        &a,
+        &b,
     ]));
     assert!(with_file["gate"].is_null());
     assert_eq!(with_file["model"]["source"], general_file);
     let gated = json(&specunion(&[
-        "union", "--format", "json", "--model", general_file, "--route", "gate", &a, &b,
+        "union",
+        "--format",
+        "json",
+        "--model",
+        general_file,
+        "--route",
+        "gate",
+        &a,
+        &b,
     ]));
     assert_eq!(gated["gate"]["general"]["source"], general_file);
     assert_eq!(gated["model"]["source"], "embedded whole-body");
-    let refused = specunion(&[
-        "union",
-        "--whole-body-model",
-        general_file,
-        &a,
-        &b,
-    ]);
+    let refused = specunion(&["union", "--whole-body-model", general_file, &a, &b]);
     assert!(!refused.status.success());
     assert!(
         stderr(&refused).contains("not a whole-body model"),

@@ -253,18 +253,14 @@ impl From<EngineArg> for union::Engine {
 /// `--whole-body-model` or the embedded whole-body model, or the whole-body model alone, by
 /// `--route` (default `default_route`; `general` when --model names a file and no whole-body
 /// model is given); warns on stderr (unless `quiet`) when a model is a placeholder.
-pub fn model(
-    args: &ModelArgs,
-    default_route: RouteArg,
-    quiet: bool,
-) -> Result<union::UnionModel> {
-    let route = args.route.unwrap_or(
-        if args.model.is_some() && args.whole_body_model.is_none() {
+pub fn model(args: &ModelArgs, default_route: RouteArg, quiet: bool) -> Result<union::UnionModel> {
+    let route = args
+        .route
+        .unwrap_or(if args.model.is_some() && args.whole_body_model.is_none() {
             RouteArg::General
         } else {
             default_route
-        },
-    );
+        });
     let engine = union::Engine::from(args.engine);
     let whole_body = || -> Result<union::UnionModel> {
         Ok(match &args.whole_body_model {
@@ -274,7 +270,9 @@ pub fn model(
     };
     let model = match route {
         RouteArg::General => union_model(args.model.as_deref(), args.engine)?,
-        RouteArg::Gate => union_model(args.model.as_deref(), args.engine)?.with_whole_body(whole_body()?)?,
+        RouteArg::Gate => {
+            union_model(args.model.as_deref(), args.engine)?.with_whole_body(whole_body()?)?
+        }
         RouteArg::WholeBody => {
             let w = whole_body()?;
             anyhow::ensure!(

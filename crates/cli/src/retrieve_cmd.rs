@@ -280,7 +280,11 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
 
     let model = match args.parts.len() {
         1 => None,
-        _ => Some(parts::model(&args.model, parts::RouteArg::WholeBody, args.common.quiet)?),
+        _ => Some(parts::model(
+            &args.model,
+            parts::RouteArg::WholeBody,
+            args.common.quiet,
+        )?),
     };
     let recipe = match &model {
         None => single_recipe(wanted),
@@ -370,7 +374,11 @@ fn run_queries(
     let queries = lists::read_groups(list, "query list", Arity::AtLeast(1))?;
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let model = match queries.iter().any(|q| q.len() > 1) {
-        true => Some(parts::model(&args.model, parts::RouteArg::WholeBody, args.common.quiet)?),
+        true => Some(parts::model(
+            &args.model,
+            parts::RouteArg::WholeBody,
+            args.common.quiet,
+        )?),
         false => None,
     };
     // A part's spectrum by the recipe of the queries it is in: one part alone, or the model's.

@@ -61,7 +61,8 @@ pub use mass::{Mass, MassKind};
 pub use mesh::{CleanOptions, CleanReport, Mesh, MeshError};
 pub use pointcloud::{CloudReport, PointCloud, PointCloudError, PointCloudOptions};
 pub use spectrum::{
-    compute_spectrum, looks_closed, spectrum_of_laplacian, Recipe, ShapeCounts, Spectrum, SpectrumError,
+    compute_spectrum, looks_closed, spectrum_of_laplacian, Recipe, ShapeCounts, Spectrum,
+    SpectrumError,
 };
 pub use tufted::{RawMesh, TuftedError};
 

@@ -95,15 +95,22 @@ impl UnionModel {
     /// The model compiled into the binary on `engine`, alone (no gate); loaded once per process
     /// and engine.
     pub fn embedded_with(engine: Engine) -> Result<Self, UnionError> {
-        static CELLS: [OnceLock<Result<UnionModel, String>>; 2] = [OnceLock::new(), OnceLock::new()];
+        static CELLS: [OnceLock<Result<UnionModel, String>>; 2] =
+            [OnceLock::new(), OnceLock::new()];
         Self::embedded_once(&CELLS, EMBEDDED_ONNX, "embedded", engine)
     }
 
     /// The whole-body model compiled into the binary on `engine` (every union it predicts is
     /// that of a whole, closed shape); loaded once per process and engine.
     pub fn embedded_whole_body_with(engine: Engine) -> Result<Self, UnionError> {
-        static CELLS: [OnceLock<Result<UnionModel, String>>; 2] = [OnceLock::new(), OnceLock::new()];
-        Self::embedded_once(&CELLS, EMBEDDED_WHOLE_BODY_ONNX, "embedded whole-body", engine)
+        static CELLS: [OnceLock<Result<UnionModel, String>>; 2] =
+            [OnceLock::new(), OnceLock::new()];
+        Self::embedded_once(
+            &CELLS,
+            EMBEDDED_WHOLE_BODY_ONNX,
+            "embedded whole-body",
+            engine,
+        )
     }
 
     /// The embedded gate on `engine`: the embedded model, and the embedded whole-body model where

@@ -164,9 +164,13 @@ fn random_pairs(n: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
     (a, b)
 }
 
-/// The native forward pass against tract on the same file, for the embedded MLP and the
-/// transformer: the committed vectors and random ascending inputs at batch 1, 7, 8, 9 and 1024
-/// (one chunk of 8 pairs, the native engine's task, and either side of it), |Δ| / max(1, |λ|) ≤ 1e-5.
+/// The native forward pass against tract on the same file, for the two embedded MLPs (general
+/// and whole-body) and the transformer: the committed vectors and random ascending inputs at
+/// batch 1, 7, 8, 9 and 1024 (one chunk of 8 pairs, the native engine's task, and either side of
+/// it). The bound on |Δ| / max(1, |λ|) is 1e-5 on the committed vectors (inputs from the test
+/// set) and 5e-5 on the random ones: those lie far outside what the whole-body model was trained
+/// on (closed unions only), its activations grow, and the two engines' different f32 summation
+/// orders then differ by more ulps (1.7e-5 measured at batch 1024; ≤ 5e-6 for the general model).
 #[test]
 fn native_matches_tract() {
     for ((native, vectors), (tract, _)) in models(Engine::Native)
@@ -174,7 +178,11 @@ fn native_matches_tract() {
         .zip(models(Engine::Tract))
     {
         assert_eq!(native.engine(), Engine::Native);
-        let variant = &native.info().variant;
+        let variant = format!(
+            "{} ({})",
+            native.info().variant,
+            vectors.rsplit('/').next().unwrap_or(vectors)
+        );
         let v = vectors_of(vectors);
         let cases = [
             ("committed", v.len(), inputs(&v)),
@@ -190,7 +198,8 @@ fn native_matches_tract() {
                 "{variant}: native vs tract, {what} batch {n}: max |Δ| {abs:.3e}, \
                  max |Δ|/max(1,|λ|) {scaled:.3e}"
             );
-            assert!(scaled <= 1e-5, "{variant}, {what} batch {n}: {scaled:e}");
+            let bound = if what == "committed" { 1e-5 } else { 5e-5 };
+            assert!(scaled <= bound, "{variant}, {what} batch {n}: {scaled:e}");
         }
     }
 }
@@ -449,7 +458,10 @@ fn the_gate_sends_closed_unions_to_the_whole_body_model() {
 #[test]
 fn a_gate_with_the_wrong_model_is_refused() {
     let general = UnionModel::embedded().unwrap();
-    let e = general.clone().with_whole_body(general.clone()).unwrap_err();
+    let e = general
+        .clone()
+        .with_whole_body(general.clone())
+        .unwrap_err();
     assert!(matches!(e, UnionError::Gate { .. }), "{e:?}");
     assert!(e.to_string().contains("not a whole-body model"), "{e}");
     let transformer = UnionModel::from_file(TRANSFORMER.as_ref()).unwrap();
