@@ -29,6 +29,30 @@
 //! # Ok::<(), union::UnionError>(())
 //! ```
 //!
+//! # The whole-body gate
+//!
+//! Two parts that together cover a whole shape have a closed union: its λ1 is (near) zero under
+//! Dirichlet, while every open union's λ1 is a sizeable fraction of its λ2 (λ1/λ2 ≥ 0.13 on all
+//! 11,520 training pairs). One network serves both badly, so a second model,
+//! [`EMBEDDED_WHOLE_BODY_ONNX`] (`models/whole_body.onnx`, the same MLP trained on whole-body
+//! unions only; metadata `unions` = `whole-body`), sits behind a gate:
+//! [`UnionModel::with_whole_body`] ([`UnionModel::embedded_gated_with`] for the two embedded
+//! files) predicts every pair with the general model and predicts again, with the whole-body
+//! model, the rows whose predicted union [`spectrum::looks_closed`] (λ1 < 0.1 λ2). The gate reads
+//! only the two spectra; each result's provenance names the model that made it. The CLI's
+//! `union` and `chain` use the gate by default (`--route gate|general|whole-body`), `retrieve`
+//! the whole-body model (its database holds complete shapes).
+//!
+//! Measured in `python_train/experiments/gated/RESULTS.md` (`gate3k_e150`, the shipped pair, run
+//! by `python -m specunion_train.evaluate` with `--also NAME=SPEC@GENERAL`): TEST A mean relative
+//! error 3.44 → 2.37 % (seen poses) and 4.14 → 3.11 % (unseen), TEST B unchanged at 15.6–16.2 %
+//! (none of its unions is predicted closed). On the 50 committed whole-body vectors the general
+//! model is 5.5 % off, the gate 4.5 % (`tests/contract.rs`). Retrieval from two partial views
+//! (`experiments/gated/RESULTS_retrieval.md`, the whole-body model in PyTorch): top-1 62.4 %
+//! with the general model, 83.0 % through the gate, 89.1 % with the whole-body model alone. The
+//! cost is in chains: the two fold orders of a triple agree far worse through the gate (their
+//! λ1, near zero once closed, differ by factors), though each stays 28–29 % from the truth.
+//!
 //! # Chain and associativity
 //!
 //! The operator is commutative by construction (both architectures run one network on both
@@ -78,8 +102,10 @@
 //! native engine is within 3.1e-6 (2.7e-4) of PyTorch and tract within 5.7e-6 (6.1e-4);
 //! onnxruntime itself is 3.0e-6 (3.7e-4) from PyTorch. Native against tract: 4.8e-6 on those
 //! vectors, 2.3e-6 to 4.5e-6 on random ascending inputs at batch 1, 7, 8, 9 and 1024. The
-//! transformer fixture (tests/data): native 1.5e-6, tract 2.8e-6 from PyTorch. The tests bound
-//! all of them by 1e-5. A pair's result is bitwise the same alone or in any batch, and
+//! transformer fixture (tests/data): native 1.5e-6, tract 2.8e-6 from PyTorch. The whole-body
+//! model: native against tract 3.6e-6 on its vectors, up to 1.7e-5 on the random inputs, which lie
+//! far outside its training range. The tests bound the committed vectors by 1e-5 and the random
+//! inputs by 5e-5. A pair's result is bitwise the same alone or in any batch, and
 //! U(A, B) = U(B, A) bitwise, on either engine; the AVX2 + FMA and portable kernels differ in the
 //! last bits (fused multiply-add rounds once).
 
