@@ -9,10 +9,12 @@ Top-1/5/10 identity accuracy, always leaving the query's own body out of the ran
 
 - (a) ShapeDNA on the complete bodies themselves (leave-one-out): the reference;
 - (b) ShapeDNA on one partial shape (part A of each pair);
-- (c) ours: the union spectrum of A and B predicted by the embedded model (`specunion union --pairs`,
-  one batch), then searched with `specunion retrieve` (what `specunion retrieve A B` does per query,
-  without paying the model's load 4,400 times); with `--union-methods model,hybrid` also the union by
-  `union --method hybrid` (row `c_hybrid`; `c_ours` is always the model's);
+- (c) ours: the union spectrum of A and B predicted by the embedded whole-body model (`specunion union
+  --pairs --route whole-body`, one batch), then searched with `specunion retrieve` (what `specunion
+  retrieve A B` does per query, without paying the model's load 4,400 times); rows `c_route_gate` and
+  `c_route_general` fold the same pairs through the gate (`union`'s default) and the general model
+  alone (`--routes`); with `--union-methods model,hybrid` also the union by `union --method hybrid`
+  (row `c_hybrid`; `c_ours` is always the model's);
 
 each under every signature that applies (area: λ·A/i; raw: λ/i; log: scale-robust; relative: the RMS of
 ln(λ_query / λ_shape)), so the default can be chosen by these numbers. Writes `results_retrieval.json` and
@@ -83,6 +85,10 @@ def main() -> None:
                     help="comma list of `union --method` values for (c): model (row c_ours), template, hybrid")
     ap.add_argument("--union-model", default=None, metavar="FILE",
                     help="an exported union model (.onnx) for (c) instead of the embedded one, run by tract")
+    ap.add_argument("--routes", default=None,
+                    help="comma list of `union --route` values for --union-methods model: the first gives "
+                         "row c_ours, each other a row c_route_NAME (default: whole-body,gate,general, "
+                         "whole-body first as `specunion retrieve` folds parts; general with --union-model)")
     ap.add_argument("--spectra-only", action="store_true", help="fill the spectrum cache and stop")
     ap.add_argument("--keep", default=None, help="move the work folder (the parts' and unions' spectra "
                     "as JSON, the database, the query lists) here instead of removing it")
@@ -148,11 +154,17 @@ def main() -> None:
     methods = [m for m in args.union_methods.split(",") if m]
     if "model" not in methods:
         methods.insert(0, "model")
+    routes = [r for r in (args.routes or ("general" if args.union_model else "whole-body,gate,general")).split(",")
+              if r]
+    # (name, union flags): the model method once per route (the first is c_ours), then the other methods,
+    # which use the general model whatever the route.
+    runs = [("model" if j == 0 else f"route_{r}", ["--method", "model", "--route", r]) for j, r in enumerate(routes)]
+    runs += [(m, ["--method", m]) for m in methods if m != "model"]
     union_s = {}
-    for method in methods:
+    for method, flags in runs:
         t = time.time()
         subprocess.run([str(binary), "union", "--pairs", str(work / "pairs.csv"), "-o", str(work / "unions.jsonl"),
-                        "--method", method, "--force", "--quiet", "-j", str(args.jobs)]
+                        *flags, "--force", "--quiet", "-j", str(args.jobs)]
                        + (["--model", args.union_model, "--engine", "tract"] if args.union_model else []), check=True)
         by_inputs = {}
         for line in (work / "unions.jsonl").read_text().splitlines():
@@ -174,7 +186,7 @@ def main() -> None:
         "c_ours": [([part(f"{body_name(i, p)}_q{q}_union")], (i, p)) for i, p in chosen
                    for q in range(args.pairs_per_body)],
         **{f"c_{m}": [([part(f"{body_name(i, p)}_q{q}_union_{m}")], (i, p)) for i, p in chosen
-                      for q in range(args.pairs_per_body)] for m in methods if m != "model"},
+                      for q in range(args.pairs_per_body)] for m, _ in runs if m != "model"},
     }
     every = ["area", "raw", "log", "relative"]  # area needs the query's area: not a union's
     signatures = {"a_complete": every, "b_one_part": every,
@@ -202,6 +214,7 @@ def main() -> None:
              f"--identities {args.identities} --poses {args.poses} --pairs-per-body {args.pairs_per_body}"
              + (f" --union-methods {args.union_methods}" if args.union_methods != "model" else "")
              + (f" --union-model {args.union_model}" if args.union_model else "")
+             + (f" --routes {args.routes}" if args.routes else "")
              + (f" --out {args.out}" if args.out != "." else "") + "`. "
              f"{len(chosen)} complete bodies ({args.identities} identities × {args.poses} poses) indexed by "
              f"`specunion index add`; the queries of each row by one `specunion retrieve --queries`, each query's own body left out. "
