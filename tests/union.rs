@@ -285,6 +285,9 @@ fn a_point_cloud_part_is_taken_with_a_note() {
     let record = json(ok(&with_note));
     let l = eigenvalues(&record);
     assert!(l.len() == 20 && l.windows(2).all(|w| w[0] <= w[1]), "{l:?}");
+    // Behind the gate, a pair with a cloud part stays the general model's.
+    assert!(record["gate"].is_object(), "{record}");
+    assert_eq!(record["model"]["unions"], "any", "{record}");
     let warning = String::from_utf8_lossy(&with_note.stderr).into_owned();
     assert!(
         warning.contains("hemisphere.xyz") && warning.contains("point-cloud Laplacian"),

@@ -86,7 +86,10 @@ def closed(lam: np.ndarray, threshold: float = CLOSED) -> np.ndarray:
 
 class Gated:
     """Two models told apart by the kind of union: the general model's union, and where that is closed
-    (the whole body, [`closed`]) the specialist's. The gate reads only the two spectra, as the models do."""
+    (the whole body, [`closed`]) the specialist's. The gate reads only the two spectra, as the models do.
+    Parts given as point clouds stay the general model's (`evaluate`'s `_points` rows), as in the binary:
+    through the gate they came out worse (measured on 2026-12-23 before this rule: TEST A clouds 54.7 / 56.4 %
+    against 45.5 / 44.6 %, TEST B 28.1 / 27.2 % against 25.9 / 25.9 %)."""
 
     def __init__(self, specialist, general) -> None:
         self.specialist, self.general = specialist, general
@@ -155,7 +158,9 @@ def evaluate(data: str, runs: dict[str, str]) -> dict:
             continue
         ok = pts["ok"]
         a, b, u = pts["lam_a"][ok], pts["lam_b"][ok], load_split(data, row)["lam_u"][ok]
-        r = {name: metrics(predict(m, a, b), u) for name, (m, _) in models.items()}
+        # A gate leaves clouds to its general model, as the binary does (UnionModel::with_whole_body).
+        r = {name: metrics(predict(m.general if isinstance(m, Gated) else m, a, b), u)
+             for name, (m, _) in models.items()}
         r["larger"], r["merge"], r["nearest"] = (metrics(larger(a, b), u), metrics(merge(a, b), u),
                                                  metrics(nearest(train, a, b), u))
         r["n"], r["left_out"] = int(ok.sum()), int((~ok).sum())
@@ -231,7 +236,8 @@ def carry(res: dict, previous: dict, names: list[str], same_rows_by: str | None 
                 continue
             if row not in previous["rows"] or previous["rows"][row]["n"] != r["n"]:
                 raise SystemExit(f"--carry: row {row} differs in the previous report")
-            r[new] = previous["rows"][row][old]
+            if old in previous["rows"][row]:  # a cell the previous report left empty stays empty
+                r[new] = previous["rows"][row][old]
         res["associativity"][new] = previous["associativity"][old]
         res["models"][new] = {**previous["models"][old], "carried_from": old}
     # Keep the baselines' associativity row last.

@@ -218,6 +218,9 @@ def main() -> None:
              + (f" --out {args.out}" if args.out != "." else "") + "`. "
              f"{len(chosen)} complete bodies ({args.identities} identities × {args.poses} poses) indexed by "
              f"`specunion index add`; the queries of each row by one `specunion retrieve --queries`, each query's own body left out. "
+             f"(c) `c_ours`: the two parts' union by `specunion union --route {routes[0]}`"
+             + (" (what `specunion retrieve A B` folds them with)" if routes[0] == "whole-body" else "")
+             + "".join(f"; `c_route_{r}`: by `--route {r}`" for r in routes[1:]) + ". "
              "Paper (SMPL bodies): ours 86.14 / 97.75 / 99.20 %, ShapeDNA on complete shapes "
              "86.59 / 96.81 / 97.72 %.", "",
              "| method / signature | n | top-1 | top-5 | top-10 |", "|---|---:|---:|---:|---:|"]

@@ -160,7 +160,8 @@ impl<'a> Gate<'a> {
     /// `model`'s gate, if it has one.
     pub fn of(model: &'a union::UnionModel) -> Option<Self> {
         model.whole_body().map(|w| Gate {
-            rule: "the whole-body model where the general model's union is closed (λ1 < 0.1 λ2)",
+            rule: "the whole-body model where the general model's union is closed (λ1 < 0.1 λ2) \
+                   and neither part is a point cloud",
             general: model.info(),
             whole_body: w.info(),
         })

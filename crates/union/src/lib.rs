@@ -39,19 +39,22 @@
 //! [`UnionModel::with_whole_body`] ([`UnionModel::embedded_gated_with`] for the two embedded
 //! files) predicts every pair with the general model and predicts again, with the whole-body
 //! model, the rows whose predicted union [`spectrum::looks_closed`] (λ1 < 0.1 λ2). The gate reads
-//! only the two spectra; each result's provenance names the model that made it. The CLI's
-//! `union` and `chain` use the gate by default (`--route gate|general|whole-body`), `retrieve`
-//! the whole-body model (its database holds complete shapes).
+//! only the two spectra; each result's provenance names the model that made it. A pair with a
+//! point-cloud part stays the general model's, and its union is marked a point cloud's so that
+//! a chain's later steps do the same: the whole-body model learned from mesh spectra, and
+//! through the gate the test pairs given as clouds came out worse than by the general model. The
+//! CLI's `union` and `chain` use the gate by default (`--route gate|general|whole-body`),
+//! `retrieve` the whole-body model (its database holds complete shapes).
 //!
-//! Measured in `python_train/experiments/gated/RESULTS.md` (`gate3k_e150`, the shipped pair, run
-//! by `python -m specunion_train.evaluate` with `--also NAME=SPEC@GENERAL`): TEST A mean relative
-//! error 3.44 → 2.37 % (seen poses) and 4.14 → 3.11 % (unseen), TEST B unchanged at 15.6–16.2 %
-//! (none of its unions is predicted closed). On the 50 committed whole-body vectors the general
-//! model is 5.5 % off, the gate 4.5 % (`tests/contract.rs`). Retrieval from two partial views
-//! (`experiments/gated/RESULTS_retrieval.md`, the whole-body model in PyTorch): top-1 62.4 %
-//! with the general model, 83.0 % through the gate, 89.1 % with the whole-body model alone. The
-//! cost is in chains: the two fold orders of a triple agree far worse through the gate (their
-//! λ1, near zero once closed, differ by factors), though each stays 28–29 % from the truth.
+//! Measured in `python_train/RESULTS.md` (`ours` is the gate, `general` the general model
+//! alone): TEST A mean relative error 3.44 → 2.37 % (seen poses) and 4.14 → 3.11 % (unseen),
+//! TEST B unchanged at 15.6–16.2 % (none of its unions is predicted closed). On the 50 committed
+//! whole-body vectors the general model is 5.5 % off, the gate 4.5 % (`tests/contract.rs`).
+//! Retrieval from two partial views (`python_train/RESULTS_retrieval.md`, through the binary):
+//! top-1 62.4 % with the general model, 83.0 % through the gate, 89.1 % with the whole-body model
+//! alone. The cost is in chains: the two fold orders of a triple agree far worse through the
+//! gate (their λ1, near zero once closed, differ by factors), though each stays 28–29 % from
+//! the truth.
 //!
 //! # Chain and associativity
 //!

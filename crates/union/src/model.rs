@@ -141,7 +141,10 @@ impl UnionModel {
     /// This model behind a gate with `whole_body`: a union this model predicts closed
     /// ([`spectrum::looks_closed`], λ1 < 0.1 λ2: the parts cover a whole shape) is predicted
     /// again by `whole_body`, a model trained on whole-body unions only; every other union is
-    /// this model's. The gate reads only the two spectra, as the models do. Refused unless
+    /// this model's, and so is every union of a point-cloud part (the whole-body model was
+    /// trained on mesh spectra, and through the gate the test pairs given as clouds came out
+    /// worse than by this model alone). The gate reads only the two spectra, as the models do.
+    /// Refused unless
     /// `whole_body` says it is a whole-body model (metadata `unions`) and takes the same inputs.
     pub fn with_whole_body(self, whole_body: UnionModel) -> Result<Self, UnionError> {
         let refuse = |reason: String| UnionError::Gate {
@@ -371,7 +374,7 @@ impl UnionModel {
         let mut by = vec![&self.info; pairs.len()];
         if let Some(whole_body) = &self.whole_body {
             let closed: Vec<usize> = (0..rows.len())
-                .filter(|&i| spectrum::looks_closed(&rows[i]))
+                .filter(|&i| spectrum::looks_closed(&rows[i]) && meshes_only(pairs[i]))
                 .collect();
             let again: Vec<_> = closed.iter().map(|&i| pairs[i]).collect();
             for (&i, row) in closed.iter().zip(whole_body.predict(&again)?) {
@@ -385,7 +388,7 @@ impl UnionModel {
             .zip(by)
             .map(|((eigenvalues, (a, b)), info)| Spectrum {
                 eigenvalues,
-                recipe: self.contract.recipe,
+                recipe: union_recipe(self.contract.recipe, (a, b)),
                 provenance: Provenance::Union {
                     model: Box::new((**info).clone()),
                     inputs: Box::new([a.provenance.clone(), b.provenance.clone()]),
@@ -443,5 +446,26 @@ impl UnionModel {
                 scale: s,
             })
         }
+    }
+}
+
+/// Whether neither spectrum of a pair is a point cloud's: the pairs the whole-body model of a
+/// gate may take.
+fn meshes_only((a, b): (&Spectrum, &Spectrum)) -> bool {
+    [a, b]
+        .iter()
+        .all(|s| s.recipe.laplacian != spectrum::LaplacianKind::PointCloud)
+}
+
+/// The recipe a union is reported with: the model's, marked a point cloud's when a part was one
+/// (so that a chain's later steps keep such unions away from the whole-body model too).
+fn union_recipe(model: spectrum::Recipe, pair: (&Spectrum, &Spectrum)) -> spectrum::Recipe {
+    spectrum::Recipe {
+        laplacian: if meshes_only(pair) {
+            model.laplacian
+        } else {
+            spectrum::LaplacianKind::PointCloud
+        },
+        ..model
     }
 }

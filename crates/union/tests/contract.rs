@@ -452,6 +452,29 @@ fn the_gate_sends_closed_unions_to_the_whole_body_model() {
     let through_gate = mean_relative_error(&gated.union_batch(&whole).unwrap(), &truth);
     eprintln!("whole-body vectors: general model {alone:.4}, gate {through_gate:.4}");
     assert!(through_gate < alone, "{through_gate} >= {alone}");
+
+    // A pair with a point-cloud part stays the general model's (the closed ones above included),
+    // and its union says so, so that a chain's later steps keep it from the whole-body model too.
+    let cloud = Recipe {
+        laplacian: spectrum::LaplacianKind::PointCloud,
+        ..Recipe::default()
+    };
+    let clouds: Vec<(Spectrum, Spectrum)> = v
+        .iter()
+        .map(|p| (Spectrum::new(p.0.clone(), cloud, "a"), spectrum(&p.1, "b")))
+        .collect();
+    let pairs: Vec<(&Spectrum, &Spectrum)> = clouds.iter().map(|(a, b)| (a, b)).collect();
+    let by_gate = gated.union_batch(&pairs).unwrap();
+    for (i, (x, y)) in by_gate.iter().zip(&g).enumerate() {
+        assert_eq!(x.eigenvalues, y.eigenvalues, "cloud pair {i}");
+        assert_eq!(
+            x.model().unwrap().unions,
+            union::Unions::Any,
+            "cloud pair {i}"
+        );
+        assert_eq!(x.recipe.laplacian, spectrum::LaplacianKind::PointCloud);
+    }
+    assert_eq!(g[0].recipe.laplacian, spectrum::LaplacianKind::Cotan);
 }
 
 /// A gate is refused with a model that is not a whole-body one, or that takes other inputs.
