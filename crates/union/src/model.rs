@@ -144,8 +144,8 @@ impl UnionModel {
     /// this model's, and so is every union of a point-cloud part (the whole-body model was
     /// trained on mesh spectra, and through the gate the test pairs given as clouds came out
     /// worse than by this model alone). The gate reads only the two spectra, as the models do.
-    /// Refused unless
-    /// `whole_body` says it is a whole-body model (metadata `unions`) and takes the same inputs.
+    /// Refused unless `whole_body` says it is a whole-body model (metadata `unions`) and takes
+    /// the same inputs.
     pub fn with_whole_body(self, whole_body: UnionModel) -> Result<Self, UnionError> {
         let refuse = |reason: String| UnionError::Gate {
             general: self.info.source.clone(),
