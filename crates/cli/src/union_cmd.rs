@@ -171,7 +171,7 @@ impl<'a> Gate<'a> {
     pub fn line(model: &union::UnionModel) -> String {
         match model.whole_body() {
             Some(w) => format!(
-                "  gate: {} where {} predicts a closed union (λ1 < 0.1 λ2)\n",
+                "  gate: {} where {} predicts a closed union (λ1 < 0.1 λ2) of two meshes\n",
                 w.info().source,
                 model.info().source
             ),
