@@ -209,8 +209,8 @@ pub struct ModelArgs {
     #[arg(long, value_name = "FILE")]
     model: Option<PathBuf>,
     /// Which model predicts each union: `gate` (the general model, and where its union is closed,
-    /// λ1 < 0.1 λ2, i.e. the parts cover a whole body, the whole-body model: TEST A 2.3–3.2 % off
-    /// where the general model alone is 3.4–4.3 %), `general` (the general model for every union),
+    /// λ1 < 0.1 λ2, i.e. the parts cover a whole body, the whole-body model: TEST A 2.4–3.0 % off
+    /// where the general model alone is 3.2–4.1 %), `general` (the general model for every union),
     /// `whole-body` (the whole-body model for every union: for parts known to cover a whole shape).
     /// Default: `gate` for union and chain, `whole-body` for retrieve (its database holds whole
     /// shapes), `general` with --model.

@@ -47,25 +47,25 @@
 //! `retrieve` the whole-body model (its database holds complete shapes).
 //!
 //! Measured in `python_train/RESULTS.md` (`ours` is the gate, `general` the general model
-//! alone): TEST A mean relative error 3.44 → 2.37 % (seen poses) and 4.14 → 3.11 % (unseen),
-//! TEST B unchanged at 15.6–16.2 % (none of its unions is predicted closed). On the 50 committed
-//! whole-body vectors the general model is 5.5 % off, the gate 4.5 % (`tests/contract.rs`).
-//! Retrieval from two partial views (`python_train/RESULTS_retrieval.md`, through the binary):
-//! top-1 62.4 % with the general model, 83.0 % through the gate, 89.1 % with the whole-body model
-//! alone. The cost is in chains: the two fold orders of a triple agree far worse through the
-//! gate (their λ1, near zero once closed, differ by factors), though each stays 28–29 % from
-//! the truth.
+//! alone): TEST A mean relative error 3.18 → 2.43 % and 3.33 → 2.50 % (seen poses), 3.95 →
+//! 2.94 % and 4.06 → 2.95 % (unseen), every row under the 3 %; TEST B unchanged at
+//! 15.1–15.8 % (none of its unions is predicted closed). On the 50 committed whole-body vectors
+//! the general model is 5.3 % off, the gate 4.6 % (`tests/contract.rs`). Retrieval from two
+//! partial views (`python_train/RESULTS_retrieval.md`, through the binary): top-1 66.1 % with the
+//! general model, 83.0 % through the gate, 89.1 % with the whole-body model alone. The cost is
+//! in chains: the two fold orders of a triple agree far worse through the gate (their λ1, near
+//! zero once closed, differ by factors), though each stays 29–31 % from the truth.
 //!
 //! # Chain and associativity
 //!
 //! The operator is commutative by construction (both architectures run one network on both
 //! orders and add, z = g(x1, x2) + g(x2, x1); float addition commutes, so U(A, B) and U(B, A) are
 //! bitwise equal, tested) but nothing makes it associative: U(U(A, B), C) and U(A, U(B, C))
-//! differ. Measured on the shipped MLP (`python_train/RESULTS.md`, 100 triples of overlapping
-//! regions on test poses): U(U(a,b),c) is 28.2 % from the true λ(A ∪ B ∪ C) (mean relative
-//! error), U(a,U(b,c)) 27.7 %, and the two fold orders are 41.7 % apart, most of it in the λ_1 of
-//! nearly closed folds (the transformer before it: 27.9 %, 27.1 %, 24.2 %); merging the three
-//! spectra is 45.7 % off. So the fold order matters about as much as the model's own error.
+//! differ. Measured on the shipped general MLP (`python_train/RESULTS.md`, 100 triples of
+//! overlapping regions on test poses): U(U(a,b),c) is 28.7 % from the true λ(A ∪ B ∪ C) (mean
+//! relative error), U(a,U(b,c)) 29.3 %, and the two fold orders are 270 % apart, almost all of it
+//! in the λ_1 of nearly closed folds (the 100-epoch MLP before it: 28.2 %, 27.7 %, 41.7 %; the
+//! transformer: 27.9 %, 27.1 %, 24.2 %); merging the three spectra is 45.7 % off. So the fold order matters about as much as the model's own error.
 //! [`Order::Area`] (largest part first) is offered because each step then adds a smaller part to a
 //! larger whole.
 //!
@@ -101,10 +101,10 @@
 //! multiply-adds and 3,072 erf, both orders of a chunk's pairs as the rows of one matrix product.
 //!
 //! Parity (tests/contract.rs), in |Δ| / max(1, |λ|) with the absolute |Δ| after it: on the
-//! committed PyTorch vectors of the shipped MLP (outputs up to 609, where one f32 ulp is 6e-5) the
-//! native engine is within 3.1e-6 (2.7e-4) of PyTorch and tract within 5.7e-6 (6.1e-4);
-//! onnxruntime itself is 3.0e-6 (3.7e-4) from PyTorch. Native against tract: 4.8e-6 on those
-//! vectors, 2.3e-6 to 4.5e-6 on random ascending inputs at batch 1, 7, 8, 9 and 1024. The
+//! committed PyTorch vectors of the shipped general MLP (outputs up to 637, where one f32 ulp is
+//! 6e-5) the native engine is within 3.2e-6 (1.8e-4) of PyTorch and tract within 7.6e-6
+//! (6.7e-4); onnxruntime itself is 3.5e-6 from PyTorch (at export). Native against tract: 5.3e-6
+//! on those vectors, 0.7e-6 to 4.3e-6 on random ascending inputs at batch 1, 7, 8, 9 and 1024. The
 //! transformer fixture (tests/data): native 1.5e-6, tract 2.8e-6 from PyTorch. The whole-body
 //! model: native against tract 3.6e-6 on its vectors, up to 1.7e-5 on the random inputs, which lie
 //! far outside its training range. The tests bound the committed vectors by 1e-5 and the random
