@@ -10,7 +10,9 @@ use serde::Serialize;
 use crate::common::{thread_pool, Common};
 use crate::output::{numbers, Sink};
 use crate::parts::{self, InputRecord};
-use crate::union_cmd::{describe_model, for_method, predict, template_model, Format, Gate, Method};
+use crate::union_cmd::{
+    describe_model, for_method, model_of, predict, template_model, Format, Gate, Method,
+};
 
 #[derive(Args)]
 pub struct ChainArgs {
@@ -109,7 +111,7 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
                         model: s.model().map(|m| m.source.as_str()),
                     })
                     .collect(),
-                model: chain.union.model().unwrap_or(model.info()),
+                model: model_of(&chain.union, &model),
                 gate: Gate::of(&model),
             };
             serde_json::to_string_pretty(&record)? + "\n"
@@ -118,7 +120,7 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
             let mut out = format!(
                 "{}\n  model: {}\n{}  method: {}\n",
                 chain.union.label(),
-                describe_model(chain.union.model().unwrap_or(model.info())),
+                describe_model(model_of(&chain.union, &model)),
                 Gate::line(&model),
                 method.name()
             );

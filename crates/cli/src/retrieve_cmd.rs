@@ -16,7 +16,7 @@ use crate::common::{progress_bar, thread_pool, Common};
 use crate::lists::{self, Arity};
 use crate::output::Sink;
 use crate::parts::{self, InputRecord, MeshOptions};
-use crate::union_cmd::{describe_model, Format};
+use crate::union_cmd::{describe_model, model_of, Format};
 
 #[derive(Args)]
 pub struct RetrieveArgs {
@@ -125,7 +125,7 @@ impl Answer {
                 recipe: self.query.recipe,
                 area: self.area,
                 parts: records,
-                model: model.map(|m| self.query.model().unwrap_or(m.info())),
+                model: model.map(|m| model_of(&self.query, m)),
             },
             signature: self.found.signature,
             compared: self.compared,
@@ -322,10 +322,7 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
                 query.label(),
                 model
                     .as_ref()
-                    .map(|m| {
-                        let used = query.model().unwrap_or(m.info());
-                        format!("\n  model: {}", describe_model(used))
-                    })
+                    .map(|m| format!("\n  model: {}", describe_model(model_of(&query, m))))
                     .unwrap_or_default(),
                 n,
                 found.signature.name(),

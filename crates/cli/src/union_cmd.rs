@@ -151,33 +151,41 @@ struct Record<'a> {
 #[derive(Serialize)]
 pub struct Gate<'a> {
     /// The rule, in words.
-    rule: &'static str,
+    rule: String,
     general: &'a union::ModelInfo,
     whole_body: &'a union::ModelInfo,
+}
+
+/// When the gate takes the whole-body model's union (`UnionModel::with_whole_body`).
+fn gate_rule() -> String {
+    format!(
+        "the general model's union is closed (λ1 < {} λ2) and neither part is a point cloud",
+        spectrum::CLOSED_RATIO
+    )
 }
 
 impl<'a> Gate<'a> {
     /// `model`'s gate, if it has one.
     pub fn of(model: &'a union::UnionModel) -> Option<Self> {
         model.whole_body().map(|w| Gate {
-            rule: "the whole-body model where the general model's union is closed (λ1 < 0.1 λ2) \
-                   and neither part is a point cloud",
+            rule: format!("the whole-body model where {}", gate_rule()),
             general: model.info(),
             whole_body: w.info(),
         })
     }
 
     /// The text output's line for `model`'s gate (empty without one).
-    pub fn line(model: &union::UnionModel) -> String {
-        match model.whole_body() {
-            Some(w) => format!(
-                "  gate: {} where {} predicts a closed union (λ1 < 0.1 λ2) of two meshes\n",
-                w.info().source,
-                model.info().source
-            ),
-            None => String::new(),
-        }
+    pub fn line(model: &'a union::UnionModel) -> String {
+        Self::of(model)
+            .map(|g| format!("  gate: {} where {}\n", g.whole_body.source, gate_rule()))
+            .unwrap_or_default()
     }
+}
+
+/// The model that gave `u` (behind a gate, the one it chose), or `model` itself for a spectrum
+/// no model made.
+pub fn model_of<'a>(u: &'a union::Spectrum, model: &'a union::UnionModel) -> &'a union::ModelInfo {
+    u.model().unwrap_or(model.info())
 }
 
 /// The union model `method` takes: `model` for the model route; its general model alone for the
@@ -223,7 +231,7 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
                 k: u.recipe.k,
                 method,
                 inputs: [&ra, &rb],
-                model: u.model().unwrap_or(model.info()),
+                model: model_of(&u, &model),
                 gate: Gate::of(&model),
             };
             serde_json::to_string_pretty(&record)? + "\n"
@@ -231,7 +239,7 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
         Format::Text => format!(
             "{}\n  model: {}\n{}  method: {}\n  λ (k = {}, {}, {}, {}):{}\n",
             u.label(),
-            describe_model(u.model().unwrap_or(model.info())),
+            describe_model(model_of(&u, &model)),
             Gate::line(&model),
             method.name(),
             u.recipe.k,
@@ -394,7 +402,7 @@ fn run_pairs(
                     eigenvalues,
                     method: *method,
                     inputs: [record(a), record(b)],
-                    model: u.model().unwrap_or(model.info()),
+                    model: model_of(u, model),
                 }
             }
             Some((&j, (Err(e), _))) if j == i => {

@@ -62,7 +62,7 @@ pub use mesh::{CleanOptions, CleanReport, Mesh, MeshError};
 pub use pointcloud::{CloudReport, PointCloud, PointCloudError, PointCloudOptions};
 pub use spectrum::{
     compute_spectrum, looks_closed, spectrum_of_laplacian, Recipe, ShapeCounts, Spectrum,
-    SpectrumError,
+    SpectrumError, CLOSED_RATIO,
 };
 pub use tufted::{RawMesh, TuftedError};
 
