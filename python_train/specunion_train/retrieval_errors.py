@@ -11,7 +11,8 @@ differences, with the scale kept; `retrieve --signature relative`, the default, 
 whether the distance or the predictions limit retrieval. With the folder's `pair_types.json` (written by
 `retrieval.py` since 2026-12-22), also the error by the kind of the pair (how part A was cut; B is its
 complement), the worst pair types with their parts' area fractions, and the accuracy on the queries
-whose type the model gets within a bound.
+whose type the model gets within a bound. `error_scaled_by`: the accuracy were the model's errors s times
+what they are (each query the truth times (pred / truth)^s), to see how small they must be for a target.
 """
 
 from __future__ import annotations
@@ -86,6 +87,20 @@ def by_pair_type(info: dict, bodies: list[str], database: np.ndarray, own: list[
     return out
 
 
+def error_curve(bodies: list[str], database: np.ndarray, own: list[str], pred: np.ndarray, truth: np.ndarray,
+                scales: tuple[float, ...] = (0.0, 0.25, 0.5, 0.55, 0.6, 0.65, 0.75, 1.0)) -> dict[str, dict]:
+    """How retrieval's accuracy follows the union model's error: each query's own body's spectrum
+    times (pred / truth)^s, the model's error vectors shrunk by s (s = 1: the predictions themselves,
+    s = 0: the complete body, which is (a) less its pose change), ranked log-Euclidean as
+    `retrieve --signature relative`; with each s the mean relative error over λ_2..λ_k it stands for."""
+    x_db, ratio = np.log(database[:, 1:]), np.log(pred[:, 1:] / truth[:, 1:])
+    out = {}
+    for s in scales:
+        query = np.log(truth[:, 1:]) + s * ratio
+        out[f"{s:g}"] = {"mean_rel_error": float(np.abs(np.expm1(s * ratio)).mean()), **top_k(x_db, bodies, query, own)}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("work", help="the folder given to `retrieval --keep`")
@@ -110,6 +125,7 @@ def main() -> None:
         "residual_std_after_scale": float((ratio - scale[:, None]).std()),
         "raw": top_k(database / index, bodies, pred / index, own),
         "log_euclidean": top_k(np.log(database[:, 1:]), bodies, np.log(pred[:, 1:]), own),
+        "error_scaled_by": error_curve(bodies, database, own, pred, truth),
     }
     kinds = Path(args.work) / "pair_types.json"
     if kinds.exists():

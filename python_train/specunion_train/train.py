@@ -59,6 +59,7 @@ class TrainConfig:
     closed: bool = False  # also train on more whole-body pairs (closed_train.npz; see with_closed)
     closed_every: int = 1  # of those, every n-th pair
     closed_only: bool = False  # only rows whose union is the whole body (scenario 1): a specialist for a gate
+    type_fraction: float = 1.0  # train on the pairs of this random share of the pair types (see of_types)
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -144,6 +145,8 @@ def train(cfg: TrainConfig) -> dict:
     tr, va = split_train_val(d, cfg.val_frac, rng)
     if cfg.closed_only:  # after the split, which draws from rng: the validation bodies stay the same
         tr, va = whole_body_rows(d["meta"], tr, va)
+    if cfg.type_fraction < 1.0:  # its own generator: the other runs' streams stay as they were
+        tr = of_types(d["meta"], tr, cfg.type_fraction, np.random.default_rng([cfg.seed, 1]))
     a, b, u = (torch.tensor(d[k], dtype=torch.float32) for k in ("lam_a", "lam_b", "lam_u"))
     if cfg.absorb:
         a, b, u, tr = absorption(a, b, u, tr)
@@ -229,6 +232,15 @@ def whole_body_rows(meta: np.ndarray, *index: np.ndarray) -> tuple[np.ndarray, .
     column 3, as dataset.npz has it)."""
     whole = meta[:, 3] == 1
     return tuple(i[whole[i]] for i in index)
+
+
+def of_types(meta: np.ndarray, rows: np.ndarray, fraction: float, rng: np.random.Generator) -> np.ndarray:
+    """The rows whose pair type (`meta` column 2) is among a random `fraction` of the types the rows
+    hold (at least one): a training set with fewer distinct regions, for the curve of TEST B's error
+    against the number of region types seen."""
+    types = np.unique(meta[rows, 2])
+    kept = rng.choice(types, size=max(1, int(round(fraction * len(types)))), replace=False)
+    return rows[np.isin(meta[rows, 2], kept)]
 
 
 def with_closed(data: str, train_hash: str, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor, tr: np.ndarray,

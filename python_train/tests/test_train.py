@@ -128,6 +128,22 @@ def test_a_closed_only_run_keeps_the_whole_body_rows_of_both_splits():
     assert list(tr) == [0, 4] and list(va) == [2]
 
 
+def test_a_type_fraction_keeps_every_row_of_the_chosen_types_and_none_of_the_others():
+    from specunion_train.train import of_types
+
+    types = np.repeat(np.arange(10), 3)  # ten pair types, three rows each
+    meta = np.zeros((30, 5), dtype=np.int64)
+    meta[:, 2] = types
+    rows = np.arange(1, 30)  # row 0 (type 0) is not a training row
+    kept = of_types(meta, rows, 0.4, np.random.default_rng(0))
+    chosen = set(types[kept])
+    assert len(chosen) == 4
+    assert list(kept) == [r for r in rows if types[r] in chosen]
+    again = of_types(meta, rows, 0.4, np.random.default_rng(0))
+    assert list(again) == list(kept)
+    assert list(of_types(meta, rows, 1.0, np.random.default_rng(1))) == list(rows)
+
+
 def test_near_duplicates_counts_queries_whose_two_parts_both_have_a_close_copy():
     from types import SimpleNamespace
 
