@@ -4,7 +4,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{eigenvalues, json, repo, scratch, specunion, stderr};
+use common::{eigenvalues, fails_with, json, repo, scratch, specunion, stderr};
 use serde_json::Value;
 
 fn fixture(path: &str) -> String {
@@ -412,11 +412,7 @@ fn point_clouds_and_non_manifold_meshes() {
     let nm = fixture("peer/robust_nonmanifold.off");
     let refused = specunion(&["spectrum", &nm]);
     assert_eq!(refused.status.code(), Some(1));
-    assert!(
-        stderr(&refused).contains("--laplacian tufted"),
-        "{}",
-        stderr(&refused)
-    );
+    fails_with(&refused, "--laplacian tufted");
     let tufted = json(&specunion(&[
         "spectrum",
         &nm,
@@ -559,12 +555,7 @@ fn scan_repairs_fill_holes_and_drop_debris() {
         "tufted",
         hole.to_str().unwrap(),
     ]);
-    assert!(!tufted.status.success());
-    assert!(
-        stderr(&tufted).contains("--fill-holes"),
-        "{}",
-        stderr(&tufted)
-    );
+    fails_with(&tufted, "--fill-holes");
 }
 
 /// A cube stored as a soup whose corners were rounded apart (each copy moved by up to 1e-9): exact

@@ -169,11 +169,7 @@ fn bad_requests_are_clear_errors_and_nothing_is_overwritten() {
     let dir = scratch("errors");
     let no_out = specunion(&["localize", &example(PART_A)]);
     assert_eq!(no_out.status.code(), Some(1));
-    assert!(
-        stderr(&no_out).contains("-o FILE.ply"),
-        "{}",
-        stderr(&no_out)
-    );
+    fails_with(&no_out, "-o FILE.ply");
     let obj = dir.join("mask.obj");
     let bad_ext = specunion(&["localize", &example(PART_A), "-o", obj.to_str().unwrap()]);
     assert!(
@@ -190,8 +186,7 @@ fn bad_requests_are_clear_errors_and_nothing_is_overwritten() {
         "-o",
         existing.to_str().unwrap(),
     ]);
-    assert!(!refused.status.success());
-    assert!(stderr(&refused).contains("--force"));
+    fails_with(&refused, "--force");
     assert_eq!(std::fs::read(&existing).unwrap(), b"mine");
     let garbage = dir.join("model.safetensors");
     std::fs::write(&garbage, b"\x08\0\0\0\0\0\0\0{}      ").unwrap();
@@ -203,12 +198,7 @@ fn bad_requests_are_clear_errors_and_nothing_is_overwritten() {
         garbage.to_str().unwrap(),
         &example(PART_A),
     ]);
-    assert!(!bad_model.status.success());
-    assert!(
-        stderr(&bad_model).contains("not a specunion localization model"),
-        "{}",
-        stderr(&bad_model)
-    );
+    fails_with(&bad_model, "not a specunion localization model");
     // A spectrum JSON of another recipe is refused, not localized.
     let neumann = dir.join("neumann.json");
     let spectrum = specunion(&[
@@ -221,15 +211,9 @@ fn bad_requests_are_clear_errors_and_nothing_is_overwritten() {
     ]);
     std::fs::write(&neumann, &ok(&spectrum).stdout).unwrap();
     let wrong = specunion(&["localize", "--format", "json", neumann.to_str().unwrap()]);
-    assert!(!wrong.status.success());
-    assert!(
-        stderr(&wrong).contains("neumann.json"),
-        "{}",
-        stderr(&wrong)
-    );
+    fails_with(&wrong, "neumann.json");
     let missing = specunion(&["localize", "--format", "json", "no/such/part.ply"]);
-    assert!(!missing.status.success());
-    assert!(stderr(&missing).contains("no/such/part.ply"));
+    fails_with(&missing, "no/such/part.ply");
 }
 
 #[test]

@@ -10,7 +10,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{eigenvalues, json, ok, repo, scratch, specunion, stderr};
+use common::{eigenvalues, fails_with, json, ok, repo, scratch, specunion, stderr};
 use serde_json::Value;
 
 fn write_off(mesh: &spectrum::Mesh, path: &Path) {
@@ -231,19 +231,11 @@ fn add_list_retrieve_remove() {
     assert_eq!(union["matches"].as_array().unwrap().len(), 6);
     let area = specunion(&["retrieve", "--db", &db, "--signature", "area", "-q", &a, &b]);
     assert_eq!(area.status.code(), Some(1));
-    assert!(
-        stderr(&area).contains("--signature relative"),
-        "{}",
-        stderr(&area)
-    );
+    fails_with(&area, "--signature relative");
     // More eigenvalues than the index holds.
     let long = specunion(&["retrieve", "--db", &db, "--eigenvalues", "40", &query]);
     assert_eq!(long.status.code(), Some(1));
-    assert!(
-        stderr(&long).contains("at least 40 eigenvalues"),
-        "{}",
-        stderr(&long)
-    );
+    fails_with(&long, "at least 40 eigenvalues");
 
     // Info, then remove by id and by directory.
     let info = ok(&specunion(&["index", "info", "--db", &db]))
@@ -559,11 +551,7 @@ fn a_query_list_answers_every_query_in_order_and_reports_the_bad_one() {
     std::fs::write(&list, "# nothing\n").unwrap();
     let empty = specunion(&["retrieve", "--db", &db, "--queries", &s(&list)]);
     assert_eq!(empty.status.code(), Some(1));
-    assert!(
-        stderr(&empty).contains("nothing in the query list"),
-        "{}",
-        stderr(&empty)
-    );
+    fails_with(&empty, "nothing in the query list");
 }
 
 #[test]

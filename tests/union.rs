@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 use std::process::Output;
 
-use common::{eigenvalues, json, numbers, ok, repo, scratch, specunion, stderr};
+use common::{eigenvalues, fails_with, json, numbers, ok, repo, scratch, specunion, stderr};
 use serde_json::Value;
 
 fn mesh(name: &str) -> String {
@@ -153,7 +153,7 @@ fn spectrum_json_inputs_match_meshes_and_other_recipes_are_refused() {
     ]));
     let refused = specunion(&["union", k30.to_str().unwrap(), &b]);
     assert!(!refused.status.success());
-    let message = String::from_utf8_lossy(&refused.stderr).into_owned();
+    let message = stderr(&refused);
     assert!(
         message.contains("k = 30") && message.contains("-k 20"),
         "{message}"
@@ -172,7 +172,7 @@ fn spectrum_json_inputs_match_meshes_and_other_recipes_are_refused() {
     ]));
     let refused = specunion(&["union", &b, consistent.to_str().unwrap()]);
     assert!(!refused.status.success());
-    let message = String::from_utf8_lossy(&refused.stderr).into_owned();
+    let message = stderr(&refused);
     assert!(
         message.contains("consistent mass") && message.contains("--mass lumped"),
         "{message}"
@@ -450,12 +450,7 @@ fn another_model_has_no_gate_unless_asked_and_the_gate_needs_a_whole_body_model(
     assert_eq!(gated["gate"]["general"]["source"], general_file);
     assert_eq!(gated["model"]["source"], "embedded whole-body");
     let refused = specunion(&["union", "--whole-body-model", general_file, &a, &b]);
-    assert!(!refused.status.success());
-    assert!(
-        stderr(&refused).contains("not a whole-body model"),
-        "{}",
-        stderr(&refused)
-    );
+    fails_with(&refused, "not a whole-body model");
 }
 
 /// Two parts of a whole body (the first closed row of the template route's test vectors, as

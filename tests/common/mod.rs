@@ -43,6 +43,13 @@ pub fn ok(output: &Output) -> &Output {
     output
 }
 
+/// Asserts that the command failed and that its stderr names `needle` (printed when it does not).
+pub fn fails_with(output: &Output, needle: &str) {
+    assert!(!output.status.success(), "succeeded: {}", stderr(output));
+    let message = stderr(output);
+    assert!(message.contains(needle), "{needle:?} not in: {message}");
+}
+
 /// Stdout as JSON (panics with stdout and stderr when it is not).
 pub fn json(output: &Output) -> Value {
     serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
