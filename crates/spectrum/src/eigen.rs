@@ -69,6 +69,9 @@ pub struct SolverStats {
     pub restarts: usize,
     /// Krylov block width.
     pub block_size: usize,
+    /// Blocks that skipped the Gram–Schmidt pass over the whole basis (eigenvalue-only solves,
+    /// where a block carries only one step's rounding; see `lanczos.rs`).
+    pub skipped_passes: usize,
     /// An inertia count confirmed that no eigenvalue below the top cluster was missed
     /// ([`EigenOptions::verify`]; the dense solver needs no check and leaves this false).
     pub verified: bool,
@@ -200,6 +203,27 @@ mod tests {
                     "k = {k}: {got} vs {want}"
                 );
             }
+        }
+    }
+
+    /// An eigenvalue-only solve skips some full Gram–Schmidt passes (`lanczos.rs`'s `FullPasses`)
+    /// and still gives the eigenvalues of the solve for eigenvectors, which skips none, to
+    /// rounding (measured: 4 passes skipped, eigenvalues 1.2e-14 apart); the hemisphere has more
+    /// unknowns than `ordering::PART_LIMIT`, so both solves factor with the nested-dissection
+    /// ordering.
+    #[test]
+    fn skipping_full_passes_leaves_the_eigenvalues_at_rounding() {
+        let mesh = shapes::hemisphere(90);
+        let laplacian = Laplacian::assemble(&mesh, MassKind::Lumped, BoundaryCondition::Dirichlet);
+        let (s, m) = (&laplacian.stiffness, &laplacian.mass);
+        assert!(s.nrows() > crate::ordering::PART_LIMIT);
+        let solve =
+            |vectors| smallest_eigenpairs(s, m, 20, vectors, mesh.area(), &Default::default());
+        let (fast, strict) = (solve(false).unwrap(), solve(true).unwrap());
+        assert!(fast.stats.skipped_passes > 0, "{:?}", fast.stats);
+        assert_eq!(strict.stats.skipped_passes, 0);
+        for (a, b) in fast.values.iter().zip(&strict.values) {
+            assert!((a - b).abs() <= 1e-13 * b, "{a} vs {b}");
         }
     }
 

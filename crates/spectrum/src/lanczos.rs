@@ -1,11 +1,13 @@
 //! Block Krylov–Schur (thick-restart block Lanczos) for the smallest eigenvalues of `S φ = λ M φ`.
 //!
-//! Shift-invert: with `K = S − σM = LLᵀ` (faer's sparse Cholesky, AMD ordering; the analysis
-//! memoized by [`crate::symbolic`]; the block solves by `block_solve.rs`) the operator
+//! Shift-invert: with `K = S − σM = LLᵀ` (faer's sparse Cholesky, ordered by AMD or, for large
+//! meshes, `ordering.rs`'s nested dissection; the analysis memoized by [`crate::symbolic`]; the
+//! block solves by `block_solve.rs`) the operator
 //! `OP = K⁻¹M` is self-adjoint in the M-inner product and has eigenvalues `θ = 1/(λ − σ)`, so the
 //! smallest λ above σ are the largest θ. A block of `b` random vectors is expanded into an
 //! M-orthonormal basis `V` (full re-orthogonalization: a pass over the newest blocks, then classical
-//! Gram–Schmidt over all of V, repeated only when it cancels more than half the norm) with one
+//! Gram–Schmidt over all of V, repeated only when it cancels more than half the norm, skipped in
+//! an eigenvalue-only solve for a block that carries only one step's rounding) with one
 //! multi-right-hand-side solve per block; `H = VᵀM·OP·V` is kept block by block. Between restarts
 //! (once the basis could hold k pairs; every block, or every second or third while the residual is
 //! far from the tolerance: `TestSchedule`) the Ritz pairs of `H` are tested (`‖OP y − θ y‖_M`,
@@ -172,20 +174,43 @@ fn gram_schmidt_pass(
 /// benchmark caps the eigenvalues moved by at most 1.6e-14 relative even at 1e-10.
 const ORTHOGONAL_ENOUGH: f64 = 1e-11;
 
-/// `y ← y − V Vᵀ M y` over the basis `v` (M-orthonormal columns); returns the coefficients.
+/// [`ORTHOGONAL_ENOUGH`] when only eigenvalues are wanted, with [`FullPasses`] skipping the
+/// passes of blocks that carry only one step's rounding: the basis stays orthogonal to ~5e-10,
+/// still 30× inside semi-orthogonality, and the eigenvalues of cap_7k/30k/120k agree with the
+/// 1e-11 solve to 1e-14 relative; eigenvectors would keep that loss (|ΦᵀMΦ − I| 3.4e-10 on the
+/// 60-ring hemisphere, 3.4e-12 at 1e-11), so a solve for them keeps the strict level.
+const SEMI_ORTHOGONAL_ENOUGH: f64 = 5e-10;
+
+/// What [`orthogonalize_against`] did beyond the local pass.
+struct Orthogonalized {
+    /// `c` with `y_in = V c + y_out`.
+    coefficients: Mat<f64>,
+    /// The largest coefficient of the first full pass relative to its column's M-norm, after a
+    /// local pass (`None`: no full pass, or no local pass before it).
+    loss: Option<f64>,
+    /// The full pass was skipped.
+    skipped: bool,
+    /// A full pass subtracted: `y_out` is orthogonal to the whole basis to rounding.
+    cleaned: bool,
+}
+
+/// `y ← y − V Vᵀ M y` over the basis `v` (M-orthonormal columns).
 ///
 /// First a pass over the newest `local` columns, which carry almost all of `y` in a Lanczos
-/// recurrence, then classical Gram–Schmidt passes over the whole basis until one keeps at least
-/// 1/√2 of each column's M-norm ("twice is enough", Daniel–Gragg–Kaufman–Stewart), at most three,
-/// or finds nothing to subtract ([`ORTHOGONAL_ENOUGH`]). Usually that is one measuring pass: one
-/// read of the basis.
+/// recurrence, then, when `full`, classical Gram–Schmidt passes over the whole basis until one
+/// keeps at least 1/√2 of each column's M-norm ("twice is enough", Daniel–Gragg–Kaufman–Stewart),
+/// at most three, or finds nothing to subtract (coefficients within `enough` of their column's
+/// norm, [`ORTHOGONAL_ENOUGH`] or [`SEMI_ORTHOGONAL_ENOUGH`]). Usually that is one
+/// measuring pass: one read of the basis.
 fn orthogonalize_against(
     inner: InnerProduct<'_>,
     v: MatRef<'_, f64>,
     local: usize,
+    full: bool,
+    enough: f64,
     mut y: MatMut<'_, f64>,
     my: &mut Mat<f64>,
-) -> Mat<f64> {
+) -> Orthogonalized {
     let (cols, width) = (v.ncols(), y.ncols());
     let mut my = my.as_mut().subcols_mut(0, width);
     let mut total = Mat::<f64>::zeros(cols, width);
@@ -194,15 +219,25 @@ fn orthogonalize_against(
         let c = gram_schmidt_pass(inner, v.subcols(lo, cols - lo), y.rb_mut(), my.rb_mut());
         total.as_mut().subrows_mut(lo, cols - lo).copy_from(&c);
     }
-    for _ in 0..3 {
+    let (mut loss, mut cleaned) = (None, false);
+    // Without a local pass the full pass is the whole orthogonalization.
+    let full = full || lo == 0;
+    for _ in 0..if full { 3 } else { 0 } {
         let my = inner.weigh(y.rb(), my.rb_mut());
         let before = column_dots(y.rb(), my);
         let c = transpose_product(v, my);
-        if (0..width).all(|j| c.col(j).norm_max() <= ORTHOGONAL_ENOUGH * before[j].sqrt()) {
+        let relative = (0..width)
+            .map(|j| c.col(j).norm_max() / before[j].sqrt())
+            .fold(0.0, f64::max);
+        if lo > 0 {
+            loss.get_or_insert(relative);
+        }
+        if relative <= enough {
             break;
         }
         matmul(y.rb_mut(), Accum::Add, v, c.as_ref(), -1.0, Par::Seq);
         total += &c;
+        cleaned = true;
         // ‖y − V c‖²_M = ‖y‖²_M − ‖c‖² for M-orthonormal V.
         let kept = (0..width).all(|j| {
             let removed = c.col(j).squared_norm_l2();
@@ -212,7 +247,86 @@ fn orthogonalize_against(
             break;
         }
     }
-    total
+    Orthogonalized {
+        coefficients: total,
+        loss,
+        skipped: !full,
+        cleaned,
+    }
+}
+
+/// A block whose predecessor a full pass cleaned carries only the rounding of one step (its
+/// "fresh" loss); its full pass is skipped when the largest fresh loss measured so far, times
+/// [`FRESH_MARGIN`], is within `enough`, and measured again every [`REMEASURE_EVERY`]th time.
+/// The block after a skipped one is always measured. On cap_30k and cap_120k this skips 4 of 22
+/// full passes and the orthogonalization takes 15 % less time (30k: 57.9 → 49.5 ms, 120k: 325 →
+/// 274 ms, medians of 8 and 4 alternating runs); at cap_7k it skips none (there a block after a
+/// cleaned one carries ~4e-10, inherited from an uncleaned block before it).
+struct FullPasses {
+    /// The loss a full pass leaves in place.
+    enough: f64,
+    /// Whether passes may be skipped (eigenvalues only).
+    skipping: bool,
+    /// A full pass cleaned the newest block.
+    after_clean: bool,
+    /// The largest loss measured on a block that followed a cleaned one.
+    fresh: Option<f64>,
+    /// Full passes skipped since `fresh` was last measured.
+    skipped: usize,
+    /// Full passes skipped in all.
+    total_skipped: usize,
+}
+
+/// How far below `enough` the measured fresh loss must be for a block to skip.
+const FRESH_MARGIN: f64 = 2.0;
+
+/// A measured loss above this is structural (the block meets kept Ritz vectors), not rounding.
+const GRADUAL_LOSS: f64 = 1e-6;
+
+/// Of the blocks that may skip their full pass, every this-many-th is measured.
+const REMEASURE_EVERY: usize = 3;
+
+impl FullPasses {
+    /// The strict level for a solve that returns eigenvectors, else the semi-orthogonal one.
+    fn new(want_vectors: bool) -> Self {
+        Self {
+            enough: if want_vectors {
+                ORTHOGONAL_ENOUGH
+            } else {
+                SEMI_ORTHOGONAL_ENOUGH
+            },
+            skipping: !want_vectors,
+            after_clean: false,
+            fresh: None,
+            skipped: 0,
+            total_skipped: 0,
+        }
+    }
+
+    fn may_skip(&self) -> bool {
+        self.skipping
+            && self.after_clean
+            && self.skipped + 1 < REMEASURE_EVERY
+            && self.fresh.is_some_and(|f| f * FRESH_MARGIN <= self.enough)
+    }
+
+    fn record(&mut self, done: &Orthogonalized) {
+        if done.skipped {
+            self.skipped += 1;
+            self.total_skipped += 1;
+        } else if let (Some(loss), true) = (done.loss, self.after_clean) {
+            self.fresh = Some(self.fresh.map_or(loss, |f| f.max(loss)));
+            self.skipped = 0;
+        }
+        // A block that met the kept Ritz vectors (the start, after a restart: most of its norm
+        // removed) leaves its successor more than rounding: that one is measured.
+        self.after_clean = done.cleaned && done.loss.is_some_and(|l| l <= GRADUAL_LOSS);
+    }
+
+    /// After a thick restart the next block meets the kept Ritz vectors: it is measured.
+    fn restarted(&mut self) {
+        self.after_clean = false;
+    }
 }
 
 /// The M-orthonormal basis and its projected operator.
@@ -229,6 +343,8 @@ struct Krylov<'a> {
     my: Mat<f64>,
     /// Scratch, [`ROW_CHUNK`] × capacity, for in-place products.
     chunk: Mat<f64>,
+    /// Which blocks skip their full Gram–Schmidt pass.
+    skips: FullPasses,
 }
 
 impl Krylov<'_> {
@@ -237,11 +353,15 @@ impl Krylov<'_> {
     fn append_block(&mut self, width: usize, local: usize) -> (Mat<f64>, Mat<f64>) {
         let cols = self.cols;
         let (basis, rest) = self.v.as_mut().split_at_col_mut(cols);
-        let mut y = rest.subcols_mut(0, width);
-        let c = orthogonalize_against(self.inner, basis.rb(), local, y.rb_mut(), &mut self.my);
+        let y = rest.subcols_mut(0, width);
+        let full = !self.skips.may_skip();
+        let enough = self.skips.enough;
+        let done =
+            orthogonalize_against(self.inner, basis.rb(), local, full, enough, y, &mut self.my);
+        self.skips.record(&done);
         let r = self.orthonormalize_block(width);
         self.cols = cols + width;
-        (c, r)
+        (done.coefficients, r)
     }
 
     /// M-orthonormalizes `y = v[:, cols..cols + width]` (already orthogonal to the basis); returns
@@ -302,7 +422,8 @@ impl Krylov<'_> {
             }
             let (basis, rest) = self.v.as_mut().split_at_col_mut(cols);
             let y = rest.subcols_mut(j - cols, 1);
-            orthogonalize_against(self.inner, basis.rb(), 0, y, &mut self.my);
+            let enough = ORTHOGONAL_ENOUGH;
+            orthogonalize_against(self.inner, basis.rb(), 0, true, enough, y, &mut self.my);
             for _ in 0..2 {
                 for i in cols..j {
                     let c = self.m_dot(i, j);
@@ -377,6 +498,7 @@ pub(crate) fn smallest_eigenpairs(
         // M times a block: only the consistent mass needs the room.
         my: Mat::zeros(if root_mass.is_empty() { n } else { 0 }, block),
         chunk: Mat::zeros(ROW_CHUNK, capacity),
+        skips: FullPasses::new(want_vectors),
     };
     let mut stats = SolverStats {
         method: "block-krylov-schur",
@@ -475,9 +597,11 @@ pub(crate) fn smallest_eigenpairs(
             .copy_from(ritz.tail.as_ref().subcols(0, keep));
         krylov.with_image = keep;
         krylov.cols = keep + width;
+        krylov.skips.restarted();
         times.stop(Phase::Restart, started);
     }
 
+    stats.skipped_passes = krylov.skips.total_skipped;
     times.report(n, stats.solves);
     let theta = &ritz.values;
     if theta[..k].iter().any(|&t| !(t > 0.0)) {

@@ -32,6 +32,7 @@ pub mod lanczos;
 pub mod laplacian;
 pub mod mass;
 pub mod mesh;
+pub mod ordering;
 mod phase_times;
 pub mod pointcloud;
 mod repair;

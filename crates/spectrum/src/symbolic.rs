@@ -1,4 +1,5 @@
-//! The symbolic Cholesky analysis of `K = S − σM` (AMD ordering, elimination tree, supernodes),
+//! The symbolic Cholesky analysis of `K = S − σM` (AMD ordering, or nested dissection into parts
+//! AMD orders above `ordering::PART_LIMIT` unknowns; elimination tree, supernodes),
 //! memoized per thread for the last few sparsity patterns analysed.
 //!
 //! Datasets of deformable shapes are often registered: every pose of a body model, every part that
@@ -15,6 +16,7 @@ use std::cell::{Cell, RefCell};
 use std::collections::VecDeque;
 use std::sync::Arc;
 
+use faer::perm::PermRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering,
 };
@@ -22,6 +24,7 @@ use faer::sparse::linalg::{SupernodalThreshold, SymbolicSupernodalParams};
 use faer::Side;
 
 use crate::eigen::EigenError;
+use crate::ordering::{dissection_amd, PART_LIMIT};
 use crate::sparse::Csc;
 
 /// Patterns a thread keeps.
@@ -86,13 +89,23 @@ pub(crate) fn cholesky_symbolic(
         supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
         ..Default::default()
     };
+    // Large patterns: nested dissection down to parts AMD orders quickly (`ordering`).
+    let dissection = (pattern.nrows() > PART_LIMIT)
+        .then(|| dissection_amd(pattern))
+        .flatten();
+    let ordering = match &dissection {
+        Some((forward, inverse)) => {
+            SymmetricOrdering::Custom(PermRef::new_checked(forward, inverse, forward.len()))
+        }
+        None => SymmetricOrdering::Amd,
+    };
     let symbolic = Arc::new(
-        factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params).map_err(
-            |e| EigenError::Factorization {
+        factorize_symbolic_cholesky(pattern, Side::Lower, ordering, params).map_err(|e| {
+            EigenError::Factorization {
                 shift,
                 reason: format!("{e:?}"),
-            },
-        )?,
+            }
+        })?,
     );
     if row_idx.len() <= MEMO_LIMIT {
         MEMO.with_borrow_mut(|memo| {

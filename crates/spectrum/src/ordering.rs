@@ -1,0 +1,278 @@
+//! A fill-reducing ordering of `K = S − σM` for large meshes: the top levels of a nested
+//! dissection (breadth-first level separators), AMD within the parts.
+//!
+//! Approximate minimum degree costs more than linear time on a surface mesh (faer's AMD: 3.5 ms at
+//! 7k unknowns, 16 ms at 30k, 130–160 ms at 120k), while a breadth-first search is linear. So a
+//! graph larger than [`PART_LIMIT`] is cut in two by the level set of a breadth-first search from a
+//! pseudo-peripheral vertex that splits it most evenly (a level set separates the levels before
+//! it from those after it); both sides are ordered the same way, then the separator, which the
+//! factorization makes one dense block at the root of the elimination tree. Parts within the
+//! limit are ordered by AMD. On cap_120k (120k unknowns) the ordering takes 95 ms against AMD's
+//! 162 ms (medians of 7, in process) and the factor holds 6.88M entries against 7.47M, so each
+//! block solve reads 8 % less; at cap_30k 1.42M against 1.47M for ~2 ms more ordering. Two
+//! searches find the root (three gave more fill, 7.04M); parts of 20k beat 40k (6.96M) and 3k
+//! (7.04M). METIS's nested dissection (`METIS_NodeND` through metis-sys, tried) made the block
+//! solves ~5 % faster at 120k but the numeric factorization slower (198 against 162 ms), and its
+//! global random state would need a lock across a batch's threads: not kept.
+
+use std::collections::VecDeque;
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::amd;
+use faer::sparse::SymbolicSparseColMatRef;
+
+/// Graphs with more vertices than this are dissected before AMD.
+pub const PART_LIMIT: usize = 20_000;
+
+/// The ordering of a symmetric pattern (both triangles stored) as `(forward, inverse)`: row `i`
+/// of the permuted matrix is row `forward[i]` of the original. `None` when AMD fails.
+pub fn dissection_amd(
+    pattern: SymbolicSparseColMatRef<'_, usize>,
+) -> Option<(Vec<usize>, Vec<usize>)> {
+    let n = pattern.nrows();
+    let mut graph = Graph {
+        pattern,
+        part_of: vec![0; n],
+        seen: vec![0; n],
+        level: vec![0; n],
+        local: vec![0; n],
+        stamps: 0,
+        order: Vec::with_capacity(n),
+    };
+    graph.order_part((0..n).collect())?;
+    let forward = graph.order;
+    let mut inverse = vec![0; n];
+    for (new, &old) in forward.iter().enumerate() {
+        inverse[old] = new;
+    }
+    Some((forward, inverse))
+}
+
+struct Graph<'a> {
+    pattern: SymbolicSparseColMatRef<'a, usize>,
+    /// The stamp of the part a vertex is in.
+    part_of: Vec<usize>,
+    /// The stamp of the last search that reached a vertex.
+    seen: Vec<usize>,
+    /// Breadth-first level in the last search.
+    level: Vec<usize>,
+    /// Index within the part being ordered by AMD.
+    local: Vec<usize>,
+    /// Stamps handed out so far (parts and searches).
+    stamps: usize,
+    /// The ordering so far (new → old).
+    order: Vec<usize>,
+}
+
+impl Graph<'_> {
+    fn stamp(&mut self) -> usize {
+        self.stamps += 1;
+        self.stamps
+    }
+
+    /// Appends the ordering of `part` (sorted vertices).
+    fn order_part(&mut self, part: Vec<usize>) -> Option<()> {
+        if part.len() <= PART_LIMIT {
+            return self.order_by_amd(&part);
+        }
+        let stamp = self.stamp();
+        for &v in &part {
+            self.part_of[v] = stamp;
+        }
+        let (mut root, mut search) = (part[0], 0);
+        for _ in 0..2 {
+            // The last vertex reached is the next root: a pseudo-peripheral vertex.
+            (root, search) = self.breadth_first(root, stamp);
+        }
+        let (mut before, mut after, mut separator) = (Vec::new(), Vec::new(), Vec::new());
+        let cut = self.balanced_level(&part, search);
+        for &v in &part {
+            if self.seen[v] != search {
+                // Another component: ordered with the far side.
+                after.push(v);
+                continue;
+            }
+            match self.level[v].cmp(&cut) {
+                std::cmp::Ordering::Less => before.push(v),
+                std::cmp::Ordering::Equal => separator.push(v),
+                std::cmp::Ordering::Greater => after.push(v),
+            }
+        }
+        if before.is_empty() || after.is_empty() && separator.len() == part.len() {
+            return self.order_by_amd(&part);
+        }
+        drop(part);
+        self.order_part(before)?;
+        self.order_part(after)?;
+        separator.sort_unstable();
+        self.order_by_amd(&separator)
+    }
+
+    /// Breadth-first levels from `root` over the part `stamp`; returns the last vertex reached
+    /// and the search's stamp (the vertices it reached carry it in `seen`).
+    fn breadth_first(&mut self, root: usize, stamp: usize) -> (usize, usize) {
+        let search = self.stamp();
+        let mut queue = VecDeque::from([root]);
+        self.seen[root] = search;
+        self.level[root] = 0;
+        let mut last = root;
+        while let Some(v) = queue.pop_front() {
+            last = v;
+            let next = self.level[v] + 1;
+            for u in self.pattern.row_idx_of_col(v) {
+                if self.part_of[u] == stamp && self.seen[u] != search {
+                    self.seen[u] = search;
+                    self.level[u] = next;
+                    queue.push_back(u);
+                }
+            }
+        }
+        (last, search)
+    }
+
+    /// The level set that splits the part most evenly: the smallest whose sides each hold at
+    /// least 40 % of the rest, else the one holding the median vertex.
+    fn balanced_level(&self, part: &[usize], search: usize) -> usize {
+        let mut count = Vec::new();
+        for &v in part.iter().filter(|&&v| self.seen[v] == search) {
+            let l = self.level[v];
+            if l >= count.len() {
+                count.resize(l + 1, 0usize);
+            }
+            count[l] += 1;
+        }
+        let n: usize = count.iter().sum();
+        let (mut below, mut best) = (0, None::<(usize, usize)>);
+        let mut median = None;
+        for (l, &c) in count.iter().enumerate() {
+            let above = n - below - c;
+            if 5 * below.min(above) >= 2 * (n - c) && best.is_none_or(|(_, size)| c < size) {
+                best = Some((l, c));
+            }
+            if median.is_none() && 2 * (below + c) >= n {
+                median = Some(l);
+            }
+            below += c;
+        }
+        best.map(|(l, _)| l).or(median).unwrap_or(0)
+    }
+
+    /// Appends `part` (sorted) in AMD order of its induced subgraph.
+    fn order_by_amd(&mut self, part: &[usize]) -> Option<()> {
+        let m = part.len();
+        if m == 0 {
+            return Some(());
+        }
+        let stamp = self.stamp();
+        for (i, &v) in part.iter().enumerate() {
+            self.part_of[v] = stamp;
+            self.local[v] = i;
+        }
+        let mut col_ptr = Vec::with_capacity(m + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for &v in part {
+            // Rows of the parent pattern are sorted, and local indices follow global ones.
+            row_idx.extend(
+                self.pattern
+                    .row_idx_of_col(v)
+                    .filter(|&u| self.part_of[u] == stamp)
+                    .map(|u| self.local[u]),
+            );
+            col_ptr.push(row_idx.len());
+        }
+        let sub = SymbolicSparseColMatRef::new_checked(m, m, &col_ptr, None, &row_idx);
+        let (mut forward, mut inverse) = (vec![0usize; m], vec![0usize; m]);
+        let mut buffer = MemBuffer::new(amd::order_scratch::<usize>(m, row_idx.len()));
+        amd::order(
+            &mut forward,
+            &mut inverse,
+            sub,
+            amd::Control::default(),
+            MemStack::new(&mut buffer),
+        )
+        .ok()?;
+        self.order.extend(forward.iter().map(|&i| part[i]));
+        Some(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sparse::{Csc, TripletBuilder};
+    use faer::perm::PermRef;
+    use faer::sparse::linalg::cholesky::{
+        factorize_symbolic_cholesky, CholeskySymbolicParams, SymmetricOrdering,
+    };
+    use faer::Side;
+
+    /// `copies` disjoint m × m grid Laplacians plus a small identity: symmetric positive definite.
+    fn grids(m: usize, copies: usize) -> Csc {
+        let n = m * m;
+        let mut t = TripletBuilder::new(n * copies, 5 * n * copies);
+        for c in 0..copies {
+            for y in 0..m {
+                for x in 0..m {
+                    let i = c * n + y * m + x;
+                    t.push(i, i, 4.01);
+                    if x + 1 < m {
+                        t.push_symmetric(i, i + 1, -1.0);
+                    }
+                    if y + 1 < m {
+                        t.push_symmetric(i, i + m, -1.0);
+                    }
+                }
+            }
+        }
+        t.build()
+    }
+
+    /// Stored entries of the Cholesky factor under an ordering.
+    fn factor_entries(k: &Csc, ordering: SymmetricOrdering<'_, usize>) -> usize {
+        factorize_symbolic_cholesky(
+            k.symbolic(),
+            Side::Lower,
+            ordering,
+            CholeskySymbolicParams::default(),
+        )
+        .unwrap()
+        .len_val()
+    }
+
+    fn is_permutation(forward: &[usize], inverse: &[usize]) -> bool {
+        let n = forward.len();
+        inverse.len() == n && (0..n).all(|i| forward[i] < n && inverse[forward[i]] == i)
+    }
+
+    /// A connected grid above the limit is dissected into a permutation whose factor is no larger
+    /// than AMD's (measured: 1.377M entries against AMD's 1.429M).
+    #[test]
+    fn a_large_grid_is_dissected_with_no_more_fill_than_amd() {
+        let k = grids(200, 1);
+        assert!(k.nrows() > PART_LIMIT);
+        let (forward, inverse) = dissection_amd(k.symbolic()).unwrap();
+        assert!(is_permutation(&forward, &inverse));
+        let perm = PermRef::new_checked(&forward, &inverse, forward.len());
+        let dissected = factor_entries(&k, SymmetricOrdering::Custom(perm));
+        let amd = factor_entries(&k, SymmetricOrdering::Amd);
+        assert!(dissected <= amd, "{dissected} entries against AMD's {amd}");
+    }
+
+    /// Disconnected parts: every vertex ordered once, and the fill stays within 2 % of AMD's
+    /// (measured: 777k entries against 770k).
+    #[test]
+    fn disconnected_graphs_are_ordered_whole() {
+        let k = grids(110, 3);
+        assert!(k.nrows() > PART_LIMIT && 110 * 110 < PART_LIMIT);
+        let (forward, inverse) = dissection_amd(k.symbolic()).unwrap();
+        assert!(is_permutation(&forward, &inverse));
+        let perm = PermRef::new_checked(&forward, &inverse, forward.len());
+        let dissected = factor_entries(&k, SymmetricOrdering::Custom(perm));
+        let amd = factor_entries(&k, SymmetricOrdering::Amd);
+        assert!(
+            dissected <= amd + amd / 50,
+            "{dissected} entries against AMD's {amd}"
+        );
+    }
+}
