@@ -3,7 +3,7 @@
 
 Every tool computes the k = 20 smallest eigenvalues of S phi = lambda M phi on the same
 meshes: Dirichlet (boundary vertices removed), lumped mass, one thread. Timed per mesh
-(median of N repeats):
+(median of N repeats, interleaved: each round runs every tool once, in turn):
   scipy+CHOLMOD    own vectorised cotangent assembly + boundary removal + scikit-sparse
                    CHOLMOD factor of S - sigma M as OPinv + eigsh (shift-invert, sigma=-0.01);
                    --cholmod-mode simplicial (default; 10-40 % faster here than supernodal,
@@ -17,8 +17,9 @@ meshes: Dirichlet (boundary vertices removed), lumped mass, one thread. Timed pe
                    as a subprocess, wall time including process start and file reading;
                    also reported minus the median `specunion --version` time
   specunion library  the same work in process, as the peers are timed: `examples/time_spectrum`
-                   reads the mesh once, then each repeat assembles and solves (symbolic analysis
-                   included: every repeat starts with an empty memo); skipped when not built
+                   reads the mesh once, then assembles and solves twice (symbolic analysis
+                   included: each starts with an empty memo) and the second is timed, warm as
+                   the peers' interpreter is; one such process per round; skipped when not built
 Python peers are timed from in-memory vertex/face arrays (file reading excluded). All
 eigenvalues are checked against scipy+CHOLMOD (max relative difference must be < 1e-6).
 Batch: `specunion spectrum -j 1` vs `-j 2` on the 200 batch meshes, one process, all files
@@ -246,11 +247,12 @@ def specunion_one(binary: Path, path: Path) -> tuple[float, Array, int]:
                          f"'eigenvalues' ({err}); stdout began {out[:200]!r}") from None
 
 
-def specunion_library(timer: Path, path: Path, repeats: int) -> tuple[float, Array]:
-    """Median in-process assembly + solve time of `examples/time_spectrum`, and its eigenvalues."""
-    _, out = run_timed([str(timer), str(path), str(repeats)])
+def specunion_library(timer: Path, path: Path) -> tuple[float, Array]:
+    """In-process assembly + solve time of `examples/time_spectrum` (the second of two repeats in
+    one process: warm, as the Python peers run in a warm interpreter), and its eigenvalues."""
+    _, out = run_timed([str(timer), str(path), "2"])
     doc = json.loads(out)
-    return statistics.median(doc["times"]), np.asarray(doc["eigenvalues"], dtype=float)
+    return doc["times"][-1], np.asarray(doc["eigenvalues"], dtype=float)
 
 
 def startup_time(binary: Path, repeats: int = 10) -> float:
@@ -285,39 +287,44 @@ def rel_diff(a: Array, ref: Array) -> float:
     return float(np.max(np.abs(a - ref) / np.abs(ref)))
 
 
-def median_time(fn: Callable[[], Array], repeats: int) -> tuple[float, Array]:
-    times, result = [], np.empty(0)
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), result
+def timed(fn: Callable[[], Array]) -> tuple[float, Array]:
+    t0 = time.perf_counter()
+    result = fn()
+    return time.perf_counter() - t0, result
 
 
 def measure_mesh(path: Path, tools: dict[str, Callable[[Array, Array], Array]], binary: Path | None,
                  timer: Path | None, repeats: int, startup: float | None) -> Row:
+    """Times every tool `repeats` times, interleaved: each round runs each tool once, in turn, so a
+    drift of the host's speed during the run reaches every tool alike (timed in blocks, one tool's
+    repeats after another's, the ratios moved with the host from run to run)."""
     v, f = read_mesh(path)
     row = Row(path.stem, len(v), len(interior_vertices(f, len(v))), startup=startup)
-    ref: Array | None = None
-    for name, fn in tools.items():
-        t, w = median_time(lambda fn=fn: fn(v, f), repeats)  # type: ignore[misc]
-        ref = w if ref is None else ref
-        row.times[name], row.diffs[name] = t, rel_diff(w, ref)
-        if name == "scipy+CHOLMOD":
-            row.solves[name] = CHOLMOD_SOLVES[0]
-        print(f"  {path.stem:10s} {name:16s} {t:9.3f} s   max rel diff {row.diffs[name]:.1e}", flush=True)
-    assert ref is not None
+    times: dict[str, list[float]] = {}
+    results: dict[str, list[Array]] = {}
+    solves = -1
+
+    def record(name: str, dt: float, w: Array) -> None:
+        times.setdefault(name, []).append(dt)
+        results.setdefault(name, []).append(w)
+
+    for _ in range(repeats):
+        for name, fn in tools.items():
+            record(name, *timed(lambda fn=fn: fn(v, f)))  # type: ignore[misc]
+        if binary is not None:
+            dt, w, solves = specunion_one(binary, path)
+            record("specunion", dt, w)
+        if timer is not None:
+            record(LIBRARY, *specunion_library(timer, path))
+    ref = results[next(iter(tools))][-1]
+    for name, ts in times.items():
+        row.times[name] = statistics.median(ts)
+        row.diffs[name] = max(rel_diff(w, ref) for w in results[name])
+        print(f"  {path.stem:10s} {name:16s} {row.times[name]:9.3f} s   max rel diff {row.diffs[name]:.1e}",
+              flush=True)
+    row.solves["scipy+CHOLMOD"] = CHOLMOD_SOLVES[0]
     if binary is not None:
-        runs = [specunion_one(binary, path) for _ in range(repeats)]
-        row.times["specunion"] = statistics.median(r[0] for r in runs)
-        row.diffs["specunion"] = max(rel_diff(r[1], ref) for r in runs)
-        row.solves["specunion"] = runs[-1][2]
-        print(f"  {path.stem:10s} {'specunion':16s} {row.times['specunion']:9.3f} s   "
-              f"max rel diff {row.diffs['specunion']:.1e}", flush=True)
-    if timer is not None:
-        t, w = specunion_library(timer, path, repeats)
-        row.times[LIBRARY], row.diffs[LIBRARY] = t, rel_diff(w, ref)
-        print(f"  {path.stem:10s} {LIBRARY:16s} {t:9.3f} s   max rel diff {row.diffs[LIBRARY]:.1e}", flush=True)
+        row.solves["specunion"] = solves
     return row
 
 
@@ -414,12 +421,13 @@ def markdown(rows: list[Row], batch: Batch | None, tools: list[str], binary: Pat
         "",
         f"Task: k = {K} smallest eigenvalues, Dirichlet (boundary removed), lumped mass, shift σ = {SIGMA}; "
         f"CHOLMOD mode {CHOLMOD_MODE}. "
-        "Median wall time of " + ", ".join(f"{n} repeats ({m})" for m, n in repeats.items()) + ". "
+        "Median wall time of " + ", ".join(f"{n} repeats ({m})" for m, n in repeats.items()) + ", "
+        "interleaved (each round runs every tool once, in turn). "
         "Python peers start from in-memory arrays (assembly + boundary removal + factor + eigsh); "
         "specunion is a subprocess (process start + file read + everything); the `− start` column "
         "subtracts the median `specunion --version` time; `specunion library` is the same work in process, "
         "from a mesh read beforehand, as the peers are timed (`examples/time_spectrum`: assembly + boundary "
-        "removal + symbolic analysis + factor + eigensolve, a fresh analysis every repeat).",
+        "removal + symbolic analysis + factor + eigensolve, a fresh analysis; the second of two in one process).",
         "",
     ]
     library = binary is not None and all(LIBRARY in r.times for r in rows)
