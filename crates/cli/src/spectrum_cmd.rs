@@ -53,9 +53,10 @@ pub struct SpectrumArgs {
     /// Also write the eigenfunctions (vertices × k, M-orthonormal) as a NumPy .npy file; one input only.
     #[arg(long, value_name = "FILE")]
     vectors: Option<PathBuf>,
-    /// Eigensolver residual tolerance (eigenvalue error ≈ tolerance²).
-    #[arg(long, default_value_t = 1e-8)]
-    tolerance: f64,
+    /// Eigensolver residual tolerance (eigenvalue error ≈ tolerance², eigenvector error ≈
+    /// tolerance) [default: 1e-7, 1e-8 with --vectors]
+    #[arg(long)]
+    tolerance: Option<f64>,
     /// Certify every result with an inertia count (Sylvester's law; one more factorization per mesh).
     #[arg(long)]
     verify: bool,
@@ -150,8 +151,8 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     if let Some(v) = &args.vectors {
         refuse_existing(v, args.common.force)?;
     }
-    if !(args.tolerance > 0.0 && args.tolerance < 1e-2) {
-        bail!("--tolerance must be in (0, 0.01), got {}", args.tolerance);
+    if let Some(t) = args.tolerance.filter(|t| !(*t > 0.0 && *t < 1e-2)) {
+        bail!("--tolerance must be in (0, 0.01), got {t}");
     }
     if !(args.mollify >= 0.0 && args.mollify < 1.0) {
         bail!("--mollify must be in [0, 1), got {}", args.mollify);

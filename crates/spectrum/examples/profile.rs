@@ -30,9 +30,7 @@ fn main() {
     let options = EigenOptions {
         block_size: arg(2).filter(|&b| b > 0.0).map(|b| b as usize),
         basis_size: arg(3).filter(|&m| m > 0.0).map(|m| m as usize),
-        tolerance: arg(4)
-            .filter(|&t| t > 0.0)
-            .unwrap_or(EigenOptions::default().tolerance),
+        tolerance: arg(4).filter(|&t| t > 0.0),
         verify: arg(6).is_some_and(|v| v > 0.0),
         ..Default::default()
     };

@@ -15,9 +15,9 @@ pub const DENSE_LIMIT: usize = 400;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EigenOptions {
     /// Converged when the shift-inverted residual `‖OP y − θ y‖_M ≤ tolerance · θ`; the eigenvalue
-    /// error is then about `tolerance²` relative (1e-8 gives eigenvalues that agree with a 1e-10 run
-    /// to 1e-14 on the benchmark caps, with a quarter fewer solves).
-    pub tolerance: f64,
+    /// error is then about `tolerance²` relative, an eigenvector's about `tolerance`. `None` picks
+    /// [`EIGENVALUE_TOLERANCE`] for eigenvalues alone and [`EIGENVECTOR_TOLERANCE`] with vectors.
+    pub tolerance: Option<f64>,
     /// Thick restarts before giving up with [`EigenError::NotConverged`].
     pub max_restarts: usize,
     /// Vectors per Krylov block; `None` picks `clamp(k / 4, 5, 8)`. A block at least as wide as the
@@ -35,10 +35,30 @@ pub struct EigenOptions {
     pub verify: bool,
 }
 
+/// The default tolerance of an eigenvalue-only solve: its eigenvalues agree with a 1e-10 run to
+/// 2.4e-14 (nonzero ones) on cap_7k/30k, two batch meshes, the icosphere, the hemisphere and the
+/// disk at k = 20 and 50, as 1e-8's do, with 3–8 % fewer solves (1e-6: up to 8e-13 apart).
+pub const EIGENVALUE_TOLERANCE: f64 = 1e-7;
+
+/// The default tolerance of a solve for eigenvectors (relative residuals `‖Sφ − λMφ‖ / λ‖Mφ‖` up
+/// to ~1e-6 on the 60-ring hemisphere; 1e-5 at 1e-7).
+pub const EIGENVECTOR_TOLERANCE: f64 = 1e-8;
+
+impl EigenOptions {
+    /// The residual tolerance of a solve, with or without eigenvectors.
+    pub fn tolerance_for(&self, want_vectors: bool) -> f64 {
+        self.tolerance.unwrap_or(if want_vectors {
+            EIGENVECTOR_TOLERANCE
+        } else {
+            EIGENVALUE_TOLERANCE
+        })
+    }
+}
+
 impl Default for EigenOptions {
     fn default() -> Self {
         Self {
-            tolerance: 1e-8,
+            tolerance: None,
             max_restarts: 500,
             block_size: None,
             basis_size: None,
@@ -206,9 +226,9 @@ mod tests {
         }
     }
 
-    /// An eigenvalue-only solve skips some full Gram–Schmidt passes (`lanczos.rs`'s `FullPasses`)
-    /// and still gives the eigenvalues of the solve for eigenvectors, which skips none, to
-    /// rounding (measured: 4 passes skipped, eigenvalues 1.2e-14 apart); the hemisphere has more
+    /// An eigenvalue-only solve (tolerance 1e-7, some full Gram–Schmidt passes skipped:
+    /// `lanczos.rs`'s `FullPasses`) gives the eigenvalues of the solve for eigenvectors (1e-8,
+    /// none skipped) to rounding (measured: 4 passes skipped, 1.2e-14 apart); the hemisphere has more
     /// unknowns than `ordering::PART_LIMIT`, so both solves factor with the nested-dissection
     /// ordering.
     #[test]

@@ -518,7 +518,8 @@ pub(crate) fn smallest_eigenpairs(
     // (blocks of 6) a test only at restarts solved 144 vectors where 126 do. How often:
     // [`TestSchedule`].
     let first_test = (k + block).min(max_image);
-    let mut schedule = TestSchedule::new(options.tolerance);
+    let tolerance = options.tolerance_for(want_vectors);
+    let mut schedule = TestSchedule::new(tolerance);
     let mut ritz;
     loop {
         // Expand: OP applied to the newest block, orthogonalized into the next block.
@@ -552,7 +553,7 @@ pub(crate) fn smallest_eigenpairs(
             continue;
         }
         let started = times.start();
-        ritz = RitzPairs::of(&krylov, k, options.tolerance)?;
+        ritz = RitzPairs::of(&krylov, k, tolerance)?;
         times.stop(Phase::RayleighRitz, started);
         schedule.tested(ritz.worst_residual);
         if ritz.converged >= k {

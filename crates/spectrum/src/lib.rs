@@ -55,7 +55,10 @@ pub(crate) fn has_avx2_fma() -> bool {
     std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
-pub use eigen::{smallest_eigenpairs, EigenError, EigenOptions, Eigenpairs, SolverStats};
+pub use eigen::{
+    smallest_eigenpairs, EigenError, EigenOptions, Eigenpairs, SolverStats, EIGENVALUE_TOLERANCE,
+    EIGENVECTOR_TOLERANCE,
+};
 pub use io::{LoadError, PolygonSoup};
 pub use laplacian::{BoundaryCondition, Laplacian, LaplacianKind};
 pub use mass::{Mass, MassKind};
