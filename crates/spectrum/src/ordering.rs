@@ -1,19 +1,26 @@
 //! A fill-reducing ordering of `K = S − σM` for large meshes: the top levels of a nested
 //! dissection (breadth-first level separators), AMD within the parts.
 //!
-//! Approximate minimum degree costs more than linear time on a surface mesh (faer's AMD: 3.5 ms at
-//! 7k unknowns, 16 ms at 30k, 130–160 ms at 120k), while a breadth-first search is linear. So a
-//! graph larger than [`PART_LIMIT`] is cut in two by the level set of a breadth-first search from a
-//! pseudo-peripheral vertex that splits it most evenly (a level set separates the levels before
-//! it from those after it); both sides are ordered the same way, then the separator, which the
-//! factorization makes one dense block at the root of the elimination tree. Parts within the
-//! limit are ordered by AMD. On cap_120k (120k unknowns) the ordering takes 95 ms against AMD's
-//! 162 ms (medians of 7, in process) and the factor holds 6.88M entries against 7.47M, so each
-//! block solve reads 8 % less; at cap_30k 1.42M against 1.47M for ~2 ms more ordering. Two
-//! searches find the root (three gave more fill, 7.04M); parts of 20k beat 40k (6.96M) and 3k
-//! (7.04M). METIS's nested dissection (`METIS_NodeND` through metis-sys, tried) made the block
-//! solves ~5 % faster at 120k but the numeric factorization slower (198 against 162 ms), and its
-//! global random state would need a lock across a batch's threads: not kept.
+//! Approximate minimum degree can cost more than linear time on a surface mesh (faer's AMD on the
+//! benchmark caps: 3.5 ms at 7k unknowns, 16 ms at 30k, 130–160 ms at 120k), while a breadth-first
+//! search is linear. So a graph larger than [`PART_LIMIT`] is cut in two by the level set of a
+//! breadth-first search from a pseudo-peripheral vertex that splits it most evenly (a level set
+//! separates the levels before it from those after it); both sides are ordered the same way, then
+//! the separator, which the factorization makes one dense block at the root of the elimination
+//! tree. Parts within the limit are ordered by AMD.
+//!
+//! On cap_120k (120k unknowns) the ordering takes 95 ms against AMD's 162 ms (medians of 7, in
+//! process) and the factor holds 6.88M entries against 7.47M, so each block solve reads 8 % less;
+//! at cap_30k 1.42M against 1.47M for ~2 ms more ordering. Two searches find the root (three gave
+//! more fill, 7.04M); parts of 20k beat 40k (6.96M) and 3k (7.04M). It is not better everywhere:
+//! on the ring-structured `shapes::hemisphere(200)` (119k unknowns) AMD finds 6.65M entries
+//! (faer's default supernodes) and the dissection 7.65M (+15 %, so slower solves), ordering in
+//! 60 ms against AMD's 40 (criterion: `cargo bench -p specunion-spectrum -- ordering`); the
+//! irregular caps (Delaunay triangulations of jittered rings; scans are irregular too) and the
+//! 200 × 200 grid of the tests (−3.6 %) favour it. METIS's nested dissection (`METIS_NodeND`
+//! through metis-sys, tried) made the block solves ~5 % faster at 120k but the numeric
+//! factorization slower (198 against 162 ms), and its global random state would need a lock
+//! across a batch's threads: not kept.
 
 use std::collections::VecDeque;
 
