@@ -39,7 +39,8 @@ fn assembly_only(c: &mut Criterion) {
 /// The fill-reducing ordering of the 120k-vertex hemisphere's K: faer's AMD against
 /// `spectrum::ordering`'s nested dissection into parts AMD orders (what the solver uses above
 /// `PART_LIMIT` unknowns). This ring-structured mesh is where AMD does best (40 ms against 60,
-/// and 13 % less fill); on the irregular benchmark caps the dissection is the faster one.
+/// and 12 % fewer factor entries); on the irregular benchmark caps the dissection is the faster
+/// one (see `ordering.rs`).
 fn ordering(c: &mut Criterion) {
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::sparse::linalg::amd;

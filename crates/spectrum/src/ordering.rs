@@ -12,11 +12,13 @@
 //! On cap_120k (120k unknowns) the ordering takes 95 ms against AMD's 162 ms (medians of 7, in
 //! process) and the factor holds 6.88M entries against 7.47M, so each block solve reads 8 % less;
 //! at cap_30k 1.42M against 1.47M for ~2 ms more ordering. Two searches find the root (three gave
-//! more fill, 7.04M); parts of 20k beat 40k (6.96M) and 3k (7.04M). It is not better everywhere:
-//! on the ring-structured `shapes::hemisphere(200)` (119k unknowns) AMD finds 6.65M entries
-//! (faer's default supernodes) and the dissection 7.65M (+15 %, so slower solves), ordering in
-//! 60 ms against AMD's 40 (criterion: `cargo bench -p specunion-spectrum -- ordering`); the
-//! irregular caps (Delaunay triangulations of jittered rings; scans are irregular too) and the
+//! more fill, 7.04M); parts of 20k beat 40k (6.96M) and 3k (7.04M). Fill is not all of it: on the
+//! ring-structured `shapes::hemisphere(200)` (119k unknowns) AMD's factor holds 6.29M entries and
+//! the dissection's 7.18M (+14 %), and AMD orders in 40 ms against 60 (criterion: `cargo bench -p
+//! specunion-spectrum -- ordering`), yet the block solves there took 504 ms against 571 with AMD
+//! (105 solves against 110: 7.5 % less time per solved entry, the separators' wide supernodes;
+//! the numeric factorization 146 against 138 ms; medians of 4 alternating runs). The irregular
+//! caps (Delaunay triangulations of jittered rings; scans are irregular too) and the
 //! 200 × 200 grid of the tests (−3.6 %) favour it. METIS's nested dissection (`METIS_NodeND`
 //! through metis-sys, tried) made the block solves ~5 % faster at 120k but the numeric
 //! factorization slower (198 against 162 ms), and its global random state would need a lock
