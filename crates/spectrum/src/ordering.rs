@@ -16,7 +16,8 @@
 //! ring-structured `shapes::hemisphere(200)` (119k unknowns) AMD's factor holds 6.29M entries and
 //! the dissection's 7.18M (+14 %), and AMD orders in 40 ms against 60 (criterion: `cargo bench -p
 //! specunion-spectrum -- ordering`), yet the block solves there took 504 ms against 571 with AMD
-//! (105 solves against 110: 7.5 % less time per solved entry, the separators' wide supernodes;
+//! (105 solves against 110; 4.80 against 5.19 ms per solve despite the extra entries: the
+//! separators make wide supernodes, which the block solve runs faster;
 //! the numeric factorization 146 against 138 ms; medians of 4 alternating runs). The irregular
 //! caps (Delaunay triangulations of jittered rings; scans are irregular too) and the
 //! 200 × 200 grid of the tests (−3.6 %) favour it. METIS's nested dissection (`METIS_NodeND`
