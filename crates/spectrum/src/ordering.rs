@@ -25,8 +25,6 @@
 //! factorization slower (198 against 162 ms), and its global random state would need a lock
 //! across a batch's threads: not kept.
 
-use std::collections::VecDeque;
-
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::amd;
 use faer::sparse::SymbolicSparseColMatRef;
@@ -47,6 +45,7 @@ pub fn dissection_amd(
         level: vec![0; n],
         local: vec![0; n],
         stamps: 0,
+        reached: Vec::new(),
         order: Vec::with_capacity(n),
     };
     graph.order_part((0..n).collect())?;
@@ -70,6 +69,8 @@ struct Graph<'a> {
     local: Vec<usize>,
     /// Stamps handed out so far (parts and searches).
     stamps: usize,
+    /// Scratch: the vertices a search reached, in order (its queue).
+    reached: Vec<usize>,
     /// The ordering so far (new → old).
     order: Vec<usize>,
 }
@@ -89,26 +90,22 @@ impl Graph<'_> {
         for &v in &part {
             self.part_of[v] = stamp;
         }
-        let (mut root, mut search) = (part[0], 0);
-        for _ in 0..2 {
-            // The last vertex reached is the next root: a pseudo-peripheral vertex.
-            (root, search) = self.breadth_first(root, stamp);
+        // The last vertex reached is a pseudo-peripheral vertex: the root of the levels.
+        let (root, first) = self.breadth_first(part[0], stamp);
+        if part.iter().any(|&v| self.seen[v] != first) {
+            return self.order_components(&part, stamp);
         }
+        let (_, search) = self.breadth_first(root, stamp);
         let (mut before, mut after, mut separator) = (Vec::new(), Vec::new(), Vec::new());
         let cut = self.balanced_level(&part, search);
         for &v in &part {
-            if self.seen[v] != search {
-                // Another component: ordered with the far side.
-                after.push(v);
-                continue;
-            }
             match self.level[v].cmp(&cut) {
                 std::cmp::Ordering::Less => before.push(v),
                 std::cmp::Ordering::Equal => separator.push(v),
                 std::cmp::Ordering::Greater => after.push(v),
             }
         }
-        if before.is_empty() || after.is_empty() && separator.len() == part.len() {
+        if before.is_empty() || after.is_empty() {
             return self.order_by_amd(&part);
         }
         drop(part);
@@ -118,26 +115,71 @@ impl Graph<'_> {
         self.order_by_amd(&separator)
     }
 
+    /// Orders a disconnected part (marked `stamp`) component by component, without recursing
+    /// once per component (a scan's thousands of specks): components of at most [`PART_LIMIT`]
+    /// vertices are gathered into AMD calls of about that size, larger ones dissected.
+    fn order_components(&mut self, part: &[usize], stamp: usize) -> Option<()> {
+        let base = self.stamps;
+        let mut components = Vec::new();
+        for &v in part {
+            // Stamps only grow: a vertex reached by a search of this loop is seen above `base`.
+            if self.seen[v] <= base {
+                let mut component = Vec::new();
+                self.breadth_first_into(v, stamp, &mut component);
+                component.sort_unstable();
+                components.push(component);
+            }
+        }
+        let mut batch = Vec::new();
+        for component in components {
+            if component.len() > PART_LIMIT {
+                self.order_part(component)?;
+                continue;
+            }
+            batch.extend(component);
+            if batch.len() >= PART_LIMIT {
+                batch.sort_unstable();
+                self.order_by_amd(&batch)?;
+                batch.clear();
+            }
+        }
+        batch.sort_unstable();
+        self.order_by_amd(&batch)
+    }
+
     /// Breadth-first levels from `root` over the part `stamp`; returns the last vertex reached
     /// and the search's stamp (the vertices it reached carry it in `seen`).
     fn breadth_first(&mut self, root: usize, stamp: usize) -> (usize, usize) {
+        let mut reached = std::mem::take(&mut self.reached);
+        reached.clear();
+        let search = self.breadth_first_into(root, stamp, &mut reached);
+        let last = *reached.last().expect("the root is reached");
+        self.reached = reached;
+        (last, search)
+    }
+
+    /// [`Graph::breadth_first`], appending the vertices reached, in order, to `reached`; returns
+    /// the search's stamp.
+    fn breadth_first_into(&mut self, root: usize, stamp: usize, reached: &mut Vec<usize>) -> usize {
         let search = self.stamp();
-        let mut queue = VecDeque::from([root]);
+        let start = reached.len();
+        reached.push(root);
         self.seen[root] = search;
         self.level[root] = 0;
-        let mut last = root;
-        while let Some(v) = queue.pop_front() {
-            last = v;
-            let next = self.level[v] + 1;
+        let mut next = start;
+        while next < reached.len() {
+            let v = reached[next];
+            next += 1;
+            let level = self.level[v] + 1;
             for u in self.pattern.row_idx_of_col(v) {
                 if self.part_of[u] == stamp && self.seen[u] != search {
                     self.seen[u] = search;
-                    self.level[u] = next;
-                    queue.push_back(u);
+                    self.level[u] = level;
+                    reached.push(u);
                 }
             }
         }
-        (last, search)
+        search
     }
 
     /// The level set that splits the part most evenly: the smallest whose sides each hold at
@@ -267,6 +309,19 @@ mod tests {
         let dissected = factor_entries(&k, SymmetricOrdering::Custom(perm));
         let amd = factor_entries(&k, SymmetricOrdering::Amd);
         assert!(dissected <= amd, "{dissected} entries against AMD's {amd}");
+    }
+
+    /// Thousands of specks (a scan's debris): ordered component by component without a recursion
+    /// per component, with AMD's fill (each speck is a dense 2 × 2 grid).
+    #[test]
+    fn many_small_components_are_gathered() {
+        let k = grids(2, 12_000);
+        assert!(k.nrows() > PART_LIMIT);
+        let (forward, inverse) = dissection_amd(k.symbolic()).unwrap();
+        assert!(is_permutation(&forward, &inverse));
+        let perm = PermRef::new_checked(&forward, &inverse, forward.len());
+        let dissected = factor_entries(&k, SymmetricOrdering::Custom(perm));
+        assert_eq!(dissected, factor_entries(&k, SymmetricOrdering::Amd));
     }
 
     /// Disconnected parts: every vertex ordered once, and the fill stays within 2 % of AMD's
