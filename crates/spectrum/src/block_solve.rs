@@ -391,7 +391,6 @@ fn axpy<const B: usize, const FMA: bool>(y: &mut [f64; B], a: f64, x: &[f64; B])
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sparse::TripletBuilder;
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::sparse::linalg::cholesky::{
         factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymmetricOrdering,
@@ -399,30 +398,11 @@ mod tests {
     use faer::sparse::linalg::SupernodalThreshold;
     use faer::{Conj, Mat, Par, Side};
 
-    /// A 2D grid Laplacian plus identity: symmetric positive definite, with wide separators.
-    fn grid(m: usize) -> crate::sparse::Csc {
-        let n = m * m;
-        let mut t = TripletBuilder::new(n, 5 * n);
-        for y in 0..m {
-            for x in 0..m {
-                let i = y * m + x;
-                t.push(i, i, 4.1);
-                if x + 1 < m {
-                    t.push_symmetric(i, i + 1, -1.0);
-                }
-                if y + 1 < m {
-                    t.push_symmetric(i, i + m, -1.0);
-                }
-            }
-        }
-        t.build()
-    }
-
     /// The interleaved solve agrees with faer's for both factor layouts, block widths below, at and
     /// above [`MAX_LANES`], with and without fused multiply–adds.
     #[test]
     fn matches_faer_simplicial_and_supernodal() {
-        let k = grid(30);
+        let k = crate::sparse::grid_laplacians(30, 1, 0.1);
         let n = k.nrows();
         for threshold in [
             SupernodalThreshold::FORCE_SIMPLICIAL,

@@ -252,33 +252,12 @@ impl Graph<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sparse::{Csc, TripletBuilder};
+    use crate::sparse::{grid_laplacians, Csc};
     use faer::perm::PermRef;
     use faer::sparse::linalg::cholesky::{
         factorize_symbolic_cholesky, CholeskySymbolicParams, SymmetricOrdering,
     };
     use faer::Side;
-
-    /// `copies` disjoint m × m grid Laplacians plus a small identity: symmetric positive definite.
-    fn grids(m: usize, copies: usize) -> Csc {
-        let n = m * m;
-        let mut t = TripletBuilder::new(n * copies, 5 * n * copies);
-        for c in 0..copies {
-            for y in 0..m {
-                for x in 0..m {
-                    let i = c * n + y * m + x;
-                    t.push(i, i, 4.01);
-                    if x + 1 < m {
-                        t.push_symmetric(i, i + 1, -1.0);
-                    }
-                    if y + 1 < m {
-                        t.push_symmetric(i, i + m, -1.0);
-                    }
-                }
-            }
-        }
-        t.build()
-    }
 
     /// Stored entries of the Cholesky factor under an ordering.
     fn factor_entries(k: &Csc, ordering: SymmetricOrdering<'_, usize>) -> usize {
@@ -292,22 +271,24 @@ mod tests {
         .len_val()
     }
 
-    fn is_permutation(forward: &[usize], inverse: &[usize]) -> bool {
+    /// The factor's stored entries under the dissection (checked to be a permutation) and
+    /// under AMD, for a matrix above the limit.
+    fn dissected_and_amd_entries(k: &Csc) -> (usize, usize) {
+        assert!(k.nrows() > PART_LIMIT);
+        let (forward, inverse) = dissection_amd(k.symbolic()).unwrap();
         let n = forward.len();
-        inverse.len() == n && (0..n).all(|i| forward[i] < n && inverse[forward[i]] == i)
+        assert!(inverse.len() == n && (0..n).all(|i| forward[i] < n && inverse[forward[i]] == i));
+        let perm = PermRef::new_checked(&forward, &inverse, n);
+        let dissected = factor_entries(k, SymmetricOrdering::Custom(perm));
+        (dissected, factor_entries(k, SymmetricOrdering::Amd))
     }
 
     /// A connected grid above the limit is dissected into a permutation whose factor is no larger
     /// than AMD's (measured: 1.377M entries against AMD's 1.429M).
     #[test]
     fn a_large_grid_is_dissected_with_no_more_fill_than_amd() {
-        let k = grids(200, 1);
-        assert!(k.nrows() > PART_LIMIT);
-        let (forward, inverse) = dissection_amd(k.symbolic()).unwrap();
-        assert!(is_permutation(&forward, &inverse));
-        let perm = PermRef::new_checked(&forward, &inverse, forward.len());
-        let dissected = factor_entries(&k, SymmetricOrdering::Custom(perm));
-        let amd = factor_entries(&k, SymmetricOrdering::Amd);
+        let k = grid_laplacians(200, 1, 0.01);
+        let (dissected, amd) = dissected_and_amd_entries(&k);
         assert!(dissected <= amd, "{dissected} entries against AMD's {amd}");
     }
 
@@ -315,26 +296,18 @@ mod tests {
     /// per component, with AMD's fill (each speck is a dense 2 × 2 grid).
     #[test]
     fn many_small_components_are_gathered() {
-        let k = grids(2, 12_000);
-        assert!(k.nrows() > PART_LIMIT);
-        let (forward, inverse) = dissection_amd(k.symbolic()).unwrap();
-        assert!(is_permutation(&forward, &inverse));
-        let perm = PermRef::new_checked(&forward, &inverse, forward.len());
-        let dissected = factor_entries(&k, SymmetricOrdering::Custom(perm));
-        assert_eq!(dissected, factor_entries(&k, SymmetricOrdering::Amd));
+        let k = grid_laplacians(2, 12_000, 0.01);
+        let (dissected, amd) = dissected_and_amd_entries(&k);
+        assert_eq!(dissected, amd);
     }
 
     /// Disconnected parts: every vertex ordered once, and the fill stays within 2 % of AMD's
     /// (measured: 777k entries against 770k).
     #[test]
     fn disconnected_graphs_are_ordered_whole() {
-        let k = grids(110, 3);
-        assert!(k.nrows() > PART_LIMIT && 110 * 110 < PART_LIMIT);
-        let (forward, inverse) = dissection_amd(k.symbolic()).unwrap();
-        assert!(is_permutation(&forward, &inverse));
-        let perm = PermRef::new_checked(&forward, &inverse, forward.len());
-        let dissected = factor_entries(&k, SymmetricOrdering::Custom(perm));
-        let amd = factor_entries(&k, SymmetricOrdering::Amd);
+        let k = grid_laplacians(110, 3, 0.01);
+        assert!(110 * 110 < PART_LIMIT);
+        let (dissected, amd) = dissected_and_amd_entries(&k);
         assert!(
             dissected <= amd + amd / 50,
             "{dissected} entries against AMD's {amd}"

@@ -175,6 +175,29 @@ pub fn add_diagonal(a: &Csc, d: &[f64]) -> Csc {
     from_compressed(a.nrows(), col_ptr, row_idx, values)
 }
 
+/// `copies` disjoint m × m grid Laplacians (5-point stencil) plus `shift` on the diagonal:
+/// symmetric positive definite test matrices with wide separators.
+#[cfg(test)]
+pub(crate) fn grid_laplacians(m: usize, copies: usize, shift: f64) -> Csc {
+    let n = m * m;
+    let mut t = TripletBuilder::new(n * copies, 5 * n * copies);
+    for c in 0..copies {
+        for y in 0..m {
+            for x in 0..m {
+                let i = c * n + y * m + x;
+                t.push(i, i, 4.0 + shift);
+                if x + 1 < m {
+                    t.push_symmetric(i, i + 1, -1.0);
+                }
+                if y + 1 < m {
+                    t.push_symmetric(i, i + m, -1.0);
+                }
+            }
+        }
+    }
+    t.build()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
