@@ -20,7 +20,12 @@
 //! separators make wide supernodes, which the block solve runs faster;
 //! the numeric factorization 146 against 138 ms; medians of 4 alternating runs). The irregular
 //! caps (Delaunay triangulations of jittered rings; scans are irregular too) and the
-//! 200 × 200 grid of the tests (−3.6 %) favour it. METIS's nested dissection (`METIS_NodeND`
+//! 200 × 200 grid of the tests (−3.6 %) favour it. At a million unknowns (`examples/profile`, one
+//! run each, with this night's other solver changes against the solver before them): cap_1m
+//! 20.0 → 16.8 s (factor phase with analysis 7.17 → 5.99 s, solves 7.12 → 5.97 s), but the ring
+//! hemisphere of 577 rings 13.8 → 14.8 s (factor 2.55 → 3.96 s: AMD's 12 % fewer entries there
+//! make the dense fronts of the factorization cheaper). The separators are alike on both kinds of
+//! mesh (about √n vertices at the top level); AMD is what does unusually well on the rings. METIS's nested dissection (`METIS_NodeND`
 //! through metis-sys, tried) made the block solves ~5 % faster at 120k but the numeric
 //! factorization slower (198 against 162 ms), and its global random state would need a lock
 //! across a batch's threads: not kept.
