@@ -114,9 +114,9 @@ impl Graph<'_> {
             return self.order_by_amd(&part);
         }
         drop(part);
+        // All three are sorted, as `part` is.
         self.order_part(before)?;
         self.order_part(after)?;
-        separator.sort_unstable();
         self.order_by_amd(&separator)
     }
 
