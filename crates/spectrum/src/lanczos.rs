@@ -222,7 +222,8 @@ fn orthogonalize_against(
     let (mut loss, mut cleaned) = (None, false);
     // Without a local pass the full pass is the whole orthogonalization.
     let full = full || lo == 0;
-    for _ in 0..if full { 3 } else { 0 } {
+    let passes = if full { 3 } else { 0 };
+    for _ in 0..passes {
         let my = inner.weigh(y.rb(), my.rb_mut());
         let before = column_dots(y.rb(), my);
         let c = transpose_product(v, my);
@@ -314,9 +315,11 @@ impl FullPasses {
         if done.skipped {
             self.skipped += 1;
             self.total_skipped += 1;
-        } else if let (Some(loss), true) = (done.loss, self.after_clean) {
-            self.fresh = Some(self.fresh.map_or(loss, |f| f.max(loss)));
-            self.skipped = 0;
+        } else if self.after_clean {
+            if let Some(loss) = done.loss {
+                self.fresh = Some(self.fresh.map_or(loss, |f| f.max(loss)));
+                self.skipped = 0;
+            }
         }
         // A block that met the kept Ritz vectors (the start, after a restart: most of its norm
         // removed) leaves its successor more than rounding: that one is measured.

@@ -100,9 +100,9 @@ impl Graph<'_> {
         if part.iter().any(|&v| self.seen[v] != first) {
             return self.order_components(&part, stamp);
         }
-        let (_, search) = self.breadth_first(root, stamp);
+        self.breadth_first(root, stamp);
         let (mut before, mut after, mut separator) = (Vec::new(), Vec::new(), Vec::new());
-        let cut = self.balanced_level(&part, search);
+        let cut = self.balanced_level(&part);
         for &v in &part {
             match self.level[v].cmp(&cut) {
                 std::cmp::Ordering::Less => before.push(v),
@@ -188,10 +188,11 @@ impl Graph<'_> {
     }
 
     /// The level set that splits the part most evenly: the smallest whose sides each hold at
-    /// least 40 % of the rest, else the one holding the median vertex.
-    fn balanced_level(&self, part: &[usize], search: usize) -> usize {
+    /// least 40 % of the rest, else the one holding the median vertex. The last search reached
+    /// every vertex of `part` (a connected part).
+    fn balanced_level(&self, part: &[usize]) -> usize {
         let mut count = Vec::new();
-        for &v in part.iter().filter(|&&v| self.seen[v] == search) {
+        for &v in part {
             let l = self.level[v];
             if l >= count.len() {
                 count.resize(l + 1, 0usize);

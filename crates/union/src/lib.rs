@@ -65,7 +65,8 @@
 //! overlapping regions on test poses): U(U(a,b),c) is 28.7 % from the true λ(A ∪ B ∪ C) (mean
 //! relative error), U(a,U(b,c)) 29.3 %, and the two fold orders are 270 % apart, almost all of it
 //! in the λ_1 of nearly closed folds (the 100-epoch MLP before it: 28.2 %, 27.7 %, 41.7 %; the
-//! transformer: 27.9 %, 27.1 %, 24.2 %); merging the three spectra is 45.7 % off. So the fold order matters about as much as the model's own error.
+//! transformer: 27.9 %, 27.1 %, 24.2 %); merging the three spectra is 45.7 % off. So the fold
+//! order matters about as much as the model's own error.
 //! [`Order::Area`] (largest part first) is offered because each step then adds a smaller part to a
 //! larger whole.
 //!
