@@ -653,3 +653,50 @@ fn simplify_thins_point_clouds() {
     let worst = max_relative_difference(&a, &b);
     assert!(worst < 0.03, "{worst}: {a:?} vs {b:?}");
 }
+
+/// Issue 34, items 4, 7 and 9: bad usage exits 2; a failed input is said once; eigenvalues come in
+/// rows, with a closed surface's rounding-level λ1 printed as 0 (JSON keeps the value).
+#[test]
+fn text_output_for_people_and_usage_errors_exit_2() {
+    let (ico, disk) = (fixture("peer/icosphere.off"), fixture("peer/disk.off"));
+    let dir = scratch("for-people");
+    let npy = dir.join("v.npy");
+    let two = specunion(&["spectrum", "--vectors", npy.to_str().unwrap(), &ico, &disk]);
+    assert_eq!(two.status.code(), Some(2), "{}", stderr(&two));
+    fails_with(&two, "exactly one input");
+    for args in [
+        vec!["spectrum", "--tolerance", "0.5", &ico],
+        vec!["spectrum", "--mollify", "2", &ico],
+        vec![
+            "spectrum",
+            "--laplacian",
+            "tufted",
+            "--mass",
+            "consistent",
+            &ico,
+        ],
+    ] {
+        let out = specunion(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+    }
+
+    let text = specunion(&["spectrum", &ico, "no/such/mesh.off"]);
+    assert_eq!(text.status.code(), Some(1));
+    let (out, err) = (String::from_utf8_lossy(&text.stdout), stderr(&text));
+    assert!(!out.contains("no/such/mesh.off"), "stdout: {out}");
+    assert_eq!(err.matches("no/such/mesh.off").count(), 1, "{err}");
+    // Four rows of five for k = 20, none of them long; λ1 = 0 within the solver's accuracy.
+    let rows: Vec<&str> = out
+        .lines()
+        .filter(|l| l.trim_start().starts_with('λ') && !l.contains("k = "))
+        .collect();
+    assert_eq!(rows.len(), 4, "{out}");
+    assert!(rows.iter().all(|l| l.chars().count() < 80), "{out}");
+    assert_eq!(rows[0].split_whitespace().nth(1), Some("0"), "{out}");
+    let exact = json(&specunion(&["spectrum", "--format", "json", &ico]));
+    let first = eigenvalues(&exact)[0];
+    assert!(
+        first != 0.0 && first.abs() < 1e-9,
+        "JSON keeps λ1 = {first}"
+    );
+}

@@ -167,11 +167,14 @@ fn unseen_body_part_gives_a_finite_mask_and_json_describes_it() {
 #[test]
 fn bad_requests_are_clear_errors_and_nothing_is_overwritten() {
     let dir = scratch("errors");
-    let no_out = specunion(&["localize", &example(PART_A)]);
-    assert_eq!(no_out.status.code(), Some(1));
+    // Issue 34: without -o the default is a text summary; a mesh asked for without a file is bad
+    // usage (exit 2).
+    let no_out = specunion(&["localize", "--format", "mesh", &example(PART_A)]);
+    assert_eq!(no_out.status.code(), Some(2));
     fails_with(&no_out, "-o FILE.ply");
     let obj = dir.join("mask.obj");
     let bad_ext = specunion(&["localize", &example(PART_A), "-o", obj.to_str().unwrap()]);
+    assert_eq!(bad_ext.status.code(), Some(2));
     assert!(
         stderr(&bad_ext).contains(".ply or .glb"),
         "{}",
@@ -252,4 +255,60 @@ fn millimetres_give_the_same_mask_as_metres() {
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     assert!(worst < 1e-5, "largest difference {worst}");
+}
+
+/// Issue 34, item 4: `localize A B` prints a summary, as every other command does by default.
+#[test]
+fn a_text_summary_by_default() {
+    let out = ok(&specunion(&[
+        "localize",
+        &example(PART_A),
+        &example(PART_B),
+    ]))
+    .clone();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("covers") && text.contains("% of the template"),
+        "{text}"
+    );
+    assert!(
+        text.contains("--format json") && text.contains("-o "),
+        "{text}"
+    );
+    // A spectrum of more eigenvalues (the index's k = 50) is taken by its first 20.
+    let dir = scratch("summary");
+    let long = dir.join("a50.json");
+    let spectrum = ok(&specunion(&[
+        "spectrum",
+        "--format",
+        "json",
+        "-k",
+        "50",
+        &example(PART_A),
+    ]))
+    .stdout
+    .clone();
+    std::fs::write(&long, spectrum).unwrap();
+    let (from_mesh, from_long) = (
+        json(ok(&specunion(&[
+            "localize",
+            "--format",
+            "json",
+            &example(PART_A),
+        ]))),
+        json(ok(&specunion(&[
+            "localize",
+            "--format",
+            "json",
+            long.to_str().unwrap(),
+        ]))),
+    );
+    let (m, l) = (eigenvalues(&from_mesh), eigenvalues(&from_long));
+    assert_eq!(l.len(), 20);
+    assert!(
+        m.iter()
+            .zip(&l)
+            .all(|(x, y)| (x - y).abs() <= 1e-9 * x.abs()),
+        "{m:?} {l:?}"
+    );
 }

@@ -633,3 +633,84 @@ fn repairs_are_part_of_a_rows_identity() {
         "{hashes:?}"
     );
 }
+
+/// Issue 34, items 2, 7 and 9: `index add` takes the recipe flags `spectrum` takes (the way out it
+/// names for a non-manifold mesh works); a query list's first row of unresolved paths is a query,
+/// not a header, and each failure is said once; an empty index says so.
+#[test]
+fn index_add_takes_the_recipe_flags_and_query_lists_keep_every_row() {
+    let dir = scratch("first-hour");
+    let db = s(&dir.join("index.db"));
+    let nm = s(&repo().join("tests/data/peer/robust_nonmanifold.off"));
+    let refused = specunion(&["index", "add", "--db", &db, &nm]);
+    assert_eq!(refused.status.code(), Some(1));
+    fails_with(&refused, "--laplacian tufted");
+    let empty = ok(&specunion(&["index", "list", "--db", &db])).clone();
+    assert!(
+        String::from_utf8_lossy(&empty.stdout).contains("empty index"),
+        "{}",
+        String::from_utf8_lossy(&empty.stdout)
+    );
+    let added = specunion(&[
+        "index",
+        "add",
+        "--db",
+        &db,
+        "--laplacian",
+        "tufted",
+        "--bc",
+        "neumann",
+        "-k",
+        "4",
+        &nm,
+    ]);
+    assert!(added.status.success(), "{}", stderr(&added));
+    let listed = rows(&db);
+    assert_eq!(listed.len(), 1);
+    assert_eq!(listed[0]["laplacian"], "tufted");
+    assert_eq!(listed[0]["bc"], "neumann");
+    // The same eigenvalues as `spectrum` with the same flags.
+    let spectrum = json(ok(&specunion(&[
+        "spectrum",
+        "--format",
+        "json",
+        "--laplacian",
+        "tufted",
+        "--bc",
+        "neumann",
+        "-k",
+        "4",
+        &nm,
+    ])));
+    assert_eq!(listed[0]["eigenvalues"], spectrum["eigenvalues"]);
+    let usage = specunion(&[
+        "index",
+        "add",
+        "--db",
+        &db,
+        "--laplacian",
+        "tufted",
+        "--mass",
+        "consistent",
+        &nm,
+    ]);
+    assert_eq!(usage.status.code(), Some(2), "{}", stderr(&usage));
+
+    // Forty rows, the first with paths that do not resolve: forty queries, forty answers.
+    let small = small_index(&dir.join("small"), 3);
+    let one = s(&dir.join("small/shapes/e001.off"));
+    let mut list = String::from("missing/first.off\n");
+    for _ in 0..38 {
+        list.push_str(&format!("{one}\n"));
+    }
+    list.push_str("missing/last.off\n");
+    let path = dir.join("queries.csv");
+    std::fs::write(&path, &list).unwrap();
+    let out = specunion(&["retrieve", "--db", &small, "--queries", &s(&path)]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = stderr(&out);
+    assert!(err.contains("2 of 40 queries failed"), "{err}");
+    assert_eq!(err.matches("missing/first.off").count(), 1, "{err}");
+    assert_eq!(err.matches("missing/last.off").count(), 1, "{err}");
+    assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 40);
+}

@@ -140,6 +140,8 @@ fn spectrum_json_inputs_match_meshes_and_other_recipes_are_refused() {
     assert_eq!(eigenvalues(&mixed), from_mesh);
     assert_eq!(mixed["inputs"][0]["source"], "spectrum-json");
 
+    // Issue 34: a spectrum of more eigenvalues is taken by its first 20 (what a k = 20 solve
+    // gives); one of fewer is refused, naming the flag.
     let k30 = dir.join("k30.json");
     ok(&specunion(&[
         "spectrum",
@@ -151,11 +153,36 @@ fn spectrum_json_inputs_match_meshes_and_other_recipes_are_refused() {
         k30.to_str().unwrap(),
         &a,
     ]));
-    let refused = specunion(&["union", k30.to_str().unwrap(), &b]);
+    let longer = json(ok(&specunion(&[
+        "union",
+        "--format",
+        "json",
+        k30.to_str().unwrap(),
+        &b,
+    ])));
+    assert!(
+        eigenvalues(&longer)
+            .iter()
+            .zip(&from_mesh)
+            .all(|(x, y)| (x - y).abs() <= 1e-9 * y.abs()),
+        "{longer}"
+    );
+    let k10 = dir.join("k10.json");
+    ok(&specunion(&[
+        "spectrum",
+        "--format",
+        "json",
+        "-k",
+        "10",
+        "-o",
+        k10.to_str().unwrap(),
+        &a,
+    ]));
+    let refused = specunion(&["union", k10.to_str().unwrap(), &b]);
     assert!(!refused.status.success());
     let message = stderr(&refused);
     assert!(
-        message.contains("k = 30") && message.contains("-k 20"),
+        message.contains("k = 10") && message.contains("-k 20"),
         "{message}"
     );
 
@@ -593,5 +620,97 @@ fn cleaning_flags_reach_the_parts_with_a_note() {
         ok(&quiet).stderr.is_empty(),
         "{}",
         String::from_utf8_lossy(&quiet.stderr)
+    );
+}
+
+/// Issue 34, item 5: `union` takes what `spectrum` and `index` write, and says what to use instead
+/// of what it refuses.
+#[test]
+fn union_takes_longer_spectra_and_arrays_and_points_to_chain() {
+    let dir = scratch("lenient");
+    let (a, b) = (example_part("part_a.ply"), example_part("part_b.ply"));
+    let spectrum_json = |k: &str, parts: &[&str], name: &str| {
+        let out = ok(&specunion(
+            &[&["spectrum", "--format", "json", "-k", k][..], parts].concat(),
+        ))
+        .stdout
+        .clone();
+        let path = dir.join(name);
+        std::fs::write(&path, out).unwrap();
+        path.display().to_string()
+    };
+    let union_of = |inputs: &[&str]| {
+        eigenvalues(&json(ok(&specunion(
+            &[&["union", "--format", "json"][..], inputs].concat(),
+        ))))
+    };
+    let want = union_of(&[&a, &b]);
+    // k = 30 spectra: their first 20 eigenvalues are the k = 20 spectra.
+    let (a30, b30) = (
+        spectrum_json("30", &[&a], "a30.json"),
+        spectrum_json("30", &[&b], "b30.json"),
+    );
+    let close = |got: &[f64]| {
+        assert_eq!(got.len(), 20);
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() <= 1e-9 * w.abs(), "{got:?} against {want:?}");
+        }
+    };
+    close(&union_of(&[&a30, &b30]));
+    // Another operator is still refused, with the flags that match.
+    let neumann = dir.join("neumann.json");
+    let n = ok(&specunion(&[
+        "spectrum", "--format", "json", "--bc", "neumann", "-k", "30", &a,
+    ]))
+    .stdout
+    .clone();
+    std::fs::write(&neumann, n).unwrap();
+    fails_with(
+        &specunion(&["union", neumann.to_str().unwrap(), &b30]),
+        "--bc dirichlet",
+    );
+    // One JSON array of the two spectra, as `spectrum A B --format json` writes it.
+    let both = spectrum_json("20", &[&a, &b], "ab.json");
+    close(&union_of(&[&both]));
+    // Three inputs: bad usage, pointing to chain.
+    let three = specunion(&["union", &a, &b, &a]);
+    assert_eq!(three.status.code(), Some(2), "{}", stderr(&three));
+    fails_with(&three, "specunion chain");
+    let one = specunion(&["union", &a]);
+    assert_eq!(one.status.code(), Some(2), "{}", stderr(&one));
+    fails_with(&one, "two spectra");
+    // --route where the method does not use it: refused, not ignored.
+    for (method, route) in [("template", "general"), ("hybrid", "gate")] {
+        let out = specunion(&["union", "--method", method, "--route", route, &a, &b]);
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{method} {route}: {}",
+            stderr(&out)
+        );
+        fails_with(&out, "--route");
+    }
+    ok(&specunion(&[
+        "union", "--method", "hybrid", "--route", "general", &a, &b,
+    ]));
+}
+
+/// Issue 34, item 9: text output for people: eigenvalues in rows, the answering model named.
+#[test]
+fn union_text_names_the_model_that_answered_and_wraps_the_eigenvalues() {
+    let (a, b) = (example_part("part_a.ply"), example_part("part_b.ply"));
+    let text = String::from_utf8_lossy(&ok(&specunion(&["union", &a, &b])).stdout).into_owned();
+    assert!(
+        text.contains("gate: embedded (the general model) answered"),
+        "{text}"
+    );
+    let rows: Vec<&str> = text
+        .lines()
+        .filter(|l| l.trim_start().starts_with('λ') && !l.contains("k = "))
+        .collect();
+    assert_eq!(rows.len(), 4, "{text}");
+    assert!(
+        rows.iter().all(|r| r.split_whitespace().count() == 6),
+        "{text}"
     );
 }

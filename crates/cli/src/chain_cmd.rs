@@ -11,13 +11,15 @@ use crate::common::{thread_pool, Common};
 use crate::output::{numbers, Sink};
 use crate::parts::{self, InputRecord};
 use crate::union_cmd::{
-    describe_model, for_method, model_of, predict, template_model, Format, Gate, Method,
+    check_route, describe_model, for_method, model_of, predict, template_model, Format, Gate,
+    Method,
 };
 
 #[derive(Args)]
 pub struct ChainArgs {
-    /// Two or more parts, each a mesh or a spectrum JSON file (`specunion spectrum --format json`).
-    #[arg(num_args = 2.., required = true, value_name = "PART")]
+    /// Two or more parts, each a mesh or a spectrum JSON file (`specunion spectrum --format json`;
+    /// a file holding an array of spectra gives each of them).
+    #[arg(num_args = 1.., required = true, value_name = "PART")]
     parts: Vec<PathBuf>,
     /// Folding order: as given, or the largest part first (area from Weyl's law on its spectrum).
     #[arg(long, value_enum, default_value_t = parts::OrderArg::Given)]
@@ -69,6 +71,7 @@ struct Record<'a> {
 }
 
 pub fn run(args: ChainArgs) -> Result<ExitCode> {
+    check_route(args.method, &args.model)?;
     let pool = thread_pool(args.common.jobs)?;
     let model = for_method(
         parts::model(&args.model, parts::RouteArg::Gate, args.common.quiet)?,
@@ -77,6 +80,12 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
     let options = args.common.mesh_options();
     let recipe = model.contract().recipe;
     let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
+    if spectra.len() < 2 {
+        crate::usage!(
+            "chain takes two or more parts, got {} spectrum",
+            spectra.len()
+        );
+    }
     let order = union::Order::from(args.order);
     let chain = pool.install(|| union::chain(&model, &spectra, order))?;
     let template = template_model(args.method, &model)?;
@@ -121,13 +130,13 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
                 "{}\n  model: {}\n{}  method: {}\n",
                 chain.union.label(),
                 describe_model(model_of(&chain.union, &model)),
-                Gate::line(&model),
+                Gate::line(&model, &chain.union),
                 method.name()
             );
             if args.verbose {
                 for (i, s) in chain.steps.iter().enumerate() {
                     out.push_str(&format!(
-                        "  step {}: {}\n    λ:{}\n",
+                        "  step {}: {}{}\n",
                         i + 1,
                         s.label(),
                         numbers(&s.eigenvalues)

@@ -17,7 +17,7 @@ use crate::common::{progress_bar, thread_pool, Common};
 use crate::inputs;
 use crate::output::{significant, Sink};
 use crate::parts::MeshOptions;
-use crate::spectrum_cmd::{compute, Robust};
+use crate::spectrum_cmd::{compute, RecipeArgs, Robust};
 use crate::union_cmd::Format;
 
 #[derive(Args)]
@@ -47,11 +47,15 @@ struct AddArgs {
     /// A label for every shape of this call (an identity or a class), reported with matches.
     #[arg(long, value_name = "L")]
     label: Option<String>,
-    /// Eigenvalues per shape (Dirichlet, lumped mass: the union model's recipe). More than the
-    /// 20 a query compares, so that later signatures can use them.
+    /// Eigenvalues per shape. More than the 20 a query compares, so that later signatures can
+    /// use them.
     #[arg(short, default_value_t = retrieve::DEFAULT_K as u32,
           value_parser = clap::value_parser!(u32).range(1..=retrieve::MAX_EIGENVALUES as i64))]
     k: u32,
+    /// The recipe, as `spectrum` takes it (default: Dirichlet, lumped mass, cotan: the union
+    /// model's); the index keeps each recipe's shapes apart, and a query searches its own.
+    #[command(flatten)]
+    recipe: RecipeArgs,
     /// Mesh files (.obj .gltf .glb .ply .off .stl, point clouds .xyz .pts .asc) or directories.
     #[arg(required = true, value_name = "MESH or DIR")]
     inputs: Vec<PathBuf>,
@@ -126,6 +130,7 @@ fn repairs_suffix(clean: &spectrum::CleanOptions) -> String {
 fn prepare(
     file: &Path,
     recipe: &Recipe,
+    robust: &Robust,
     options: &MeshOptions,
     known: &HashSet<String>,
     claimed: &Mutex<HashSet<String>>,
@@ -146,14 +151,7 @@ fn prepare(
     {
         return Ok(Prepared::Repeated { path });
     }
-    let computed = compute(
-        file,
-        recipe,
-        &Robust::default(),
-        &options.clean,
-        &options.eigen,
-        false,
-    )?;
+    let computed = compute(file, recipe, robust, &options.clean, &options.eigen, false)?;
     Ok(Prepared::Computed {
         path,
         hash,
@@ -172,13 +170,12 @@ struct Tally {
 }
 
 fn add(args: AddArgs) -> Result<ExitCode> {
+    let (recipe, robust) = args
+        .recipe
+        .plan(args.k as usize, args.common.fill_holes.is_some())?;
     let files = inputs::expand(&args.inputs)?;
     let mut index = ShapeIndex::create(&args.db)?;
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
-    let recipe = Recipe {
-        k: args.k as usize,
-        ..Recipe::default()
-    };
     let options = args.common.mesh_options();
     let weld = options.clean.weld;
     let label = args.label.as_deref().filter(|l| !l.is_empty());
@@ -199,7 +196,7 @@ fn add(args: AddArgs) -> Result<ExitCode> {
                     if stop.load(Ordering::Relaxed) {
                         return;
                     }
-                    let prepared = prepare(file, &recipe, &options, &known, &claimed);
+                    let prepared = prepare(file, &recipe, &robust, &options, &known, &claimed);
                     let _ = sender.send((file, prepared));
                 })
             })
@@ -357,6 +354,11 @@ fn list(args: ListArgs) -> Result<ExitCode> {
     let mut sink = Sink::Stdout;
     match args.format {
         Format::Json => sink.write(&(serde_json::to_string_pretty(&shapes)? + "\n"))?,
+        Format::Text if shapes.is_empty() => sink.write(&format!(
+            "{}: an empty index, no shapes (add some with `specunion index add --db {} MESH...`)\n",
+            args.db.display(),
+            args.db.display()
+        ))?,
         Format::Text => {
             let mut out = String::new();
             for s in &shapes {

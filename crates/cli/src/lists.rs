@@ -1,5 +1,5 @@
 //! Lists of path groups for batch commands (`union --pairs`, `retrieve --queries`): CSV, one group
-//! per row (a first row none of whose fields is an existing file is a header), or JSONL, one object
+//! per row (a first row of column names, words such as `a,b` or `parts`, is a header), or JSONL, one object
 //! per line with `"parts": [PATH, ...]` or `"a"` and `"b"`. Blank lines and lines starting with `#`
 //! are skipped; relative paths are relative to the list's folder.
 
@@ -67,8 +67,8 @@ pub fn read_groups(list: &Path, what: &str, arity: Arity) -> Result<Vec<Vec<Path
             bail!("{}: {} fields, {}", at(), fields.len(), arity.describe());
         }
         let group: Vec<PathBuf> = fields.iter().map(|f| resolve(f)).collect();
-        if !jsonl && groups.is_empty() && n == first && group.iter().all(|p| !p.exists()) {
-            continue; // a header
+        if !jsonl && groups.is_empty() && n == first && is_header(&fields) {
+            continue;
         }
         groups.push(group);
     }
@@ -102,6 +102,17 @@ fn json_fields(line: &str) -> Result<Vec<String>> {
                 .with_context(|| format!("needs a string field \"{k}\" (or an array \"parts\")"))
         })
         .collect()
+}
+
+/// Whether a CSV row is a header: every field a column name (letters, digits, `_`, `-` and
+/// spaces, starting with a letter), none a path (a path has a separator or an extension). A first
+/// row of paths that do not resolve is data, and fails as such.
+fn is_header(fields: &[String]) -> bool {
+    fields.iter().all(|f| {
+        f.starts_with(|c: char| c.is_alphabetic())
+            && f.chars()
+                .all(|c| c.is_alphanumeric() || matches!(c, '_' | '-' | ' '))
+    })
 }
 
 fn first_row(text: &str) -> usize {
@@ -171,6 +182,27 @@ mod tests {
         std::fs::write(&jsonl, "{\"parts\": 3}\n").unwrap();
         let err = read_groups(&jsonl, "query list", Arity::AtLeast(1)).unwrap_err();
         assert!(format!("{err:#}").contains("q.jsonl:1"), "{err:#}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_header_is_told_by_its_words_not_by_missing_files() {
+        let dir = std::env::temp_dir().join(format!("specunion-header-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let csv = dir.join("pairs.csv");
+        // None of these files exists: every row is data, the first included.
+        std::fs::write(&csv, "missing/a.ply,missing/b.ply\nc.ply,d.ply\n").unwrap();
+        let groups = read_groups(&csv, "pairs list", Arity::Exactly(2)).unwrap();
+        assert_eq!(groups.len(), 2);
+        assert_eq!(
+            groups[0],
+            [dir.join("missing/a.ply"), dir.join("missing/b.ply")]
+        );
+        for header in ["a,b", "part_a, part b", "A,B"] {
+            std::fs::write(&csv, format!("{header}\nc.ply,d.ply\n")).unwrap();
+            let groups = read_groups(&csv, "pairs list", Arity::Exactly(2)).unwrap();
+            assert_eq!(groups, [[dir.join("c.ply"), dir.join("d.ply")]], "{header}");
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

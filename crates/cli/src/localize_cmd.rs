@@ -18,10 +18,12 @@ pub struct LocalizeArgs {
     /// union (folded left by the union model, as `chain`).
     #[arg(num_args = 1.., required = true, value_name = "PART")]
     parts: Vec<PathBuf>,
-    /// What to write: the template coloured by mask probability (PLY or GLB, by the extension
-    /// of -o, which is then required), or JSON (probabilities, covered area, the spectrum used).
-    #[arg(long, value_enum, default_value_t = Format::Mesh)]
-    format: Format,
+    /// What to write: a text summary, the template coloured by mask probability (PLY or GLB, by
+    /// the extension of -o, which is then required), or JSON (probabilities, covered area, the
+    /// spectrum used). Default: the coloured template when -o names a .ply or .glb file, the
+    /// summary otherwise.
+    #[arg(long, value_enum)]
+    format: Option<Format>,
     /// A localization model (with its template) from `python -m specunion_train.localize --export`
     /// instead of the embedded one.
     #[arg(long, value_name = "FILE")]
@@ -48,6 +50,7 @@ pub struct LocalizeArgs {
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
 enum Format {
+    Text,
     Mesh,
     Json,
 }
@@ -67,11 +70,17 @@ enum MeshFormat {
 }
 
 fn mesh_format(path: &Path) -> Result<MeshFormat> {
-    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("ply") => Ok(MeshFormat::Ply),
         Some("glb") => Ok(MeshFormat::Glb),
-        _ => bail!(
-            "{}: the template is written as .ply or .glb (by the extension); for the numbers use --format json",
+        _ => crate::usage!(
+            "{}: the template is written as .ply or .glb (by the extension); for the numbers use \
+             --format json, for a summary --format text",
             path.display()
         ),
     }
@@ -125,12 +134,17 @@ struct TemplateRecord {
 }
 
 pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
-    let target = match (args.format, args.common.output.as_deref()) {
-        (Format::Mesh, None) => bail!(
-            "give -o FILE.ply or -o FILE.glb for the coloured template, or --format json for the numbers"
+    let format = args.format.unwrap_or(match args.common.output.as_deref() {
+        Some(_) => Format::Mesh,
+        None => Format::Text,
+    });
+    let target = match (format, args.common.output.as_deref()) {
+        (Format::Mesh, None) => crate::usage!(
+            "--format mesh: give -o FILE.ply or -o FILE.glb for the coloured template (or \
+             --format json for the numbers)"
         ),
         (Format::Mesh, Some(p)) => Some(mesh_format(p)?),
-        (Format::Json, _) => None,
+        (Format::Json | Format::Text, _) => None,
     };
     if let Some(p) = args.common.output.as_deref() {
         crate::output::refuse_existing(p, args.common.force)?;
@@ -140,7 +154,15 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         None => localize::LocalizationModel::embedded()?,
     };
     let recipe = model.info().recipe;
-    let union_model = if args.parts.len() > 1 {
+    let pool = thread_pool(args.common.jobs)?;
+    let options = args.common.mesh_options();
+    let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
+    // A spectrum of more eigenvalues (an index's k = 50) is taken by its first k.
+    let spectra: Vec<union::Spectrum> = spectra
+        .into_iter()
+        .map(|s| s.leading(&recipe).unwrap_or(s))
+        .collect();
+    let union_model = if spectra.len() > 1 {
         let u = parts::union_model(args.union_model.as_deref(), args.engine)?;
         parts::warn_on_placeholders(&u, args.common.quiet);
         if u.contract().recipe != recipe {
@@ -153,9 +175,6 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     } else {
         None
     };
-    let pool = thread_pool(args.common.jobs)?;
-    let options = args.common.mesh_options();
-    let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
     for s in &spectra {
         union::check_recipe(&recipe, &s.recipe)
             .map_err(|e| anyhow::anyhow!("{}: {e} (the localization model's recipe)", s.label()))?;
@@ -192,6 +211,22 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         combined = Some(c);
     }
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
+    let summary = |what: &str| {
+        format!(
+            "{what}: {label}{} covers {:.1} % of the template ({} vertices, {:.3} m²)\n  \
+             model: {} ({} parameters){}\n",
+            combined.as_ref().map(describe_combined).unwrap_or_default(),
+            100.0 * loc.covered_area_fraction,
+            t.vertices.len(),
+            t.area(),
+            model.info().source,
+            model.info().parameters,
+            union_model
+                .as_ref()
+                .map(|u| format!("\n  union model: {}", describe_model(u.info())))
+                .unwrap_or_default()
+        )
+    };
     match target {
         Some(kind) => {
             let bytes = match kind {
@@ -202,22 +237,18 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
             sink.finish()?;
             if !args.common.quiet {
                 let out = args.common.output.as_deref().expect("checked above");
-                println!(
-                    "{}: {label}{} covers {:.1} % of the template ({} vertices, {:.3} m²); \
-                     colour = viridis(probability)\n  model: {} ({} parameters){}",
-                    out.display(),
-                    combined.as_ref().map(describe_combined).unwrap_or_default(),
-                    100.0 * loc.covered_area_fraction,
-                    t.vertices.len(),
-                    t.area(),
-                    model.info().source,
-                    model.info().parameters,
-                    union_model
-                        .as_ref()
-                        .map(|u| format!("\n  union model: {}", describe_model(u.info())))
-                        .unwrap_or_default()
+                print!(
+                    "{}  colour = viridis(probability)\n",
+                    summary(&out.display().to_string())
                 );
             }
+        }
+        None if format == Format::Text => {
+            sink.write(&format!(
+                "{}  the coloured template: -o mask.ply (or .glb); the probabilities: --format json\n",
+                summary("mask")
+            ))?;
+            sink.finish()?;
         }
         None => {
             let record = Record {

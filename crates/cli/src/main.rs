@@ -67,9 +67,34 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(error) => {
             eprintln!("error: {}", describe(&error));
-            ExitCode::from(1)
+            ExitCode::from(if error.downcast_ref::<Usage>().is_some() {
+                2
+            } else {
+                1
+            })
         }
     }
+}
+
+/// Bad usage: flags that contradict each other or a value out of range. The command exits 2, as
+/// for clap's own usage errors, where a failed input exits 1.
+#[derive(Debug)]
+pub struct Usage(pub String);
+
+impl std::fmt::Display for Usage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Usage {}
+
+/// Returns early with a [`Usage`] error (exit 2), formatted as `format!`.
+#[macro_export]
+macro_rules! usage {
+    ($($arg:tt)*) => {
+        return Err($crate::Usage(format!($($arg)*)).into())
+    };
 }
 
 /// The message for an error: the library's errors already name the file and the cause in one line;

@@ -114,12 +114,32 @@ pub fn write_npy(
     std::fs::write(path, bytes).with_context(|| format!("{}: cannot write", path.display()))
 }
 
-/// The eigenvalues as ` 3.057320 61.70994 ...` ([`significant`] digits each), for text output.
+/// Eigenvalues per row of [`numbers`].
+const PER_ROW: usize = 5;
+
+/// The eigenvalues as a table for text output: rows of five, each led by the index of its first
+/// (`\n    λ1   0  3.057320 ...`, [`significant`] digits each, columns aligned), where an
+/// eigenvalue within the solver's accuracy of 0 ([`spectrum::zero_level`]) is written `0`; JSON
+/// keeps the exact values.
 pub fn numbers(values: &[f64]) -> String {
-    values
-        .iter()
-        .map(|&v| format!(" {}", significant(v)))
-        .collect()
+    let zero = spectrum::zero_level(values);
+    let width = values.len().to_string().len() + 1;
+    let mut out = String::new();
+    for (row, chunk) in values.chunks(PER_ROW).enumerate() {
+        out.push_str(&format!(
+            "\n    {:<width$}",
+            format!("λ{}", row * PER_ROW + 1)
+        ));
+        for &v in chunk {
+            let text = if v.abs() <= zero {
+                "0".to_string()
+            } else {
+                significant(v)
+            };
+            out.push_str(&format!(" {text:>13}"));
+        }
+    }
+    out
 }
 
 /// `x` to seven significant digits, for text output (JSON keeps every digit): fixed-point from
@@ -149,7 +169,26 @@ pub fn significant(x: f64) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::significant;
+    use super::{numbers, significant};
+
+    #[test]
+    fn eigenvalues_in_rows_of_five_with_a_rounding_zero_as_0() {
+        let mut values: Vec<f64> = (1..=12).map(|i| 2.5 * i as f64).collect();
+        values[0] = -1.276756e-14;
+        let text = numbers(&values);
+        let rows: Vec<&str> = text.lines().skip(1).collect();
+        assert_eq!(rows.len(), 3, "{text}");
+        assert!(rows[0].trim_start().starts_with("λ1 "), "{text}");
+        assert!(rows[1].trim_start().starts_with("λ6 "), "{text}");
+        assert!(rows[2].trim_start().starts_with("λ11 "), "{text}");
+        let first: Vec<&str> = rows[0].split_whitespace().collect();
+        assert_eq!(first[1], "0", "{text}");
+        assert_eq!(first[2], "5.000000", "{text}");
+        assert!(rows.iter().all(|r| r.chars().count() < 80), "{text}");
+        // A small eigenvalue that is not rounding is kept.
+        values[0] = 1e-3;
+        assert!(numbers(&values).contains("0.001000000"));
+    }
 
     #[test]
     fn seven_significant_digits_at_any_scale() {

@@ -61,72 +61,117 @@ pub fn is_spectrum_json(path: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("json"))
 }
 
-/// Reads or computes one input's spectrum; a mesh gets `recipe` (the model's).
+/// Reads or computes one input's spectrum; a mesh gets `recipe` (the model's). A spectrum JSON
+/// file must hold one spectrum here ([`load_all`] takes arrays of several).
 pub fn load(
     path: &Path,
     recipe: &Recipe,
     options: &MeshOptions,
 ) -> Result<(union::Spectrum, InputRecord)> {
+    let mut loaded = load_each(path, recipe, options)?;
+    if loaded.len() != 1 {
+        bail!(
+            "{}: holds {} spectra; give a file with one (specunion spectrum --format json MESH)",
+            path.display(),
+            loaded.len()
+        );
+    }
+    Ok(loaded.remove(0))
+}
+
+/// Every spectrum of one input: a mesh's (computed with `recipe`), or each record of a spectrum
+/// JSON file (one object, or an array of them as `specunion spectrum --format json A B` writes;
+/// an array's records are labelled `FILE[i]`).
+pub fn load_each(
+    path: &Path,
+    recipe: &Recipe,
+    options: &MeshOptions,
+) -> Result<Vec<(union::Spectrum, InputRecord)>> {
     let label = path.display().to_string();
     if is_spectrum_json(path) {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("{label}: cannot read"))?;
         let value: serde_json::Value =
             serde_json::from_str(&text).with_context(|| format!("{label}: not JSON"))?;
-        let value = match value {
-            serde_json::Value::Array(mut items) if items.len() == 1 => items.remove(0),
-            serde_json::Value::Array(items) => bail!(
-                "{label}: holds {} spectra; give a file with one (specunion spectrum --format json MESH)",
-                items.len()
-            ),
-            other => other,
+        return match value {
+            serde_json::Value::Array(items) if items.is_empty() => {
+                bail!("{label}: an empty array, no spectrum")
+            }
+            serde_json::Value::Array(mut items) if items.len() == 1 => {
+                Ok(vec![from_json(label, items.remove(0), recipe, options)?])
+            }
+            serde_json::Value::Array(items) => items
+                .into_iter()
+                .enumerate()
+                .map(|(i, v)| from_json(format!("{label}[{i}]"), v, recipe, options))
+                .collect(),
+            other => Ok(vec![from_json(label, other, recipe, options)?]),
         };
-        if let Some(error) = value.get("error").and_then(|e| e.as_str()) {
-            bail!("{label}: records a failed spectrum: {error}");
-        }
-        let record: SpectrumJson = serde_json::from_value(value).with_context(|| {
-            format!("{label}: not a spectrum written by `specunion spectrum --format json`")
-        })?;
-        if let Some(error) = record.error {
-            bail!("{label}: records a failed spectrum: {error}");
-        }
-        if record.truncated {
-            bail!(
-                "{label}: a truncated spectrum ({} of {} eigenvalues: the mesh has too few \
-                 unknowns); the model needs all of them",
-                record.eigenvalues.len(),
-                record.k
-            );
-        }
-        let found = Recipe {
-            k: record.k,
-            bc: record.bc,
-            mass: record.mass,
-            laplacian: record.laplacian,
-        };
-        note_discretization(&label, recipe, &found, options);
-        let spectrum = union::Spectrum {
-            eigenvalues: record.eigenvalues.clone(),
-            recipe: found,
-            provenance: union::Provenance::Shape {
-                label: label.clone(),
-                vertices: record.vertices,
-                faces: record.faces,
-                area: record.area,
-            },
-        };
-        return Ok((
-            spectrum,
-            InputRecord {
-                path: label,
-                source: "spectrum-json",
-                vertices: record.vertices,
-                faces: record.faces,
-                area: record.area,
-                eigenvalues: record.eigenvalues,
-            },
-        ));
     }
+    Ok(vec![from_mesh(path, recipe, options)?])
+}
+
+/// One record of a spectrum JSON file, called `label`.
+fn from_json(
+    label: String,
+    value: serde_json::Value,
+    recipe: &Recipe,
+    options: &MeshOptions,
+) -> Result<(union::Spectrum, InputRecord)> {
+    if let Some(error) = value.get("error").and_then(|e| e.as_str()) {
+        bail!("{label}: records a failed spectrum: {error}");
+    }
+    let record: SpectrumJson = serde_json::from_value(value).with_context(|| {
+        format!("{label}: not a spectrum written by `specunion spectrum --format json`")
+    })?;
+    if let Some(error) = record.error {
+        bail!("{label}: records a failed spectrum: {error}");
+    }
+    if record.truncated {
+        bail!(
+            "{label}: a truncated spectrum ({} of {} eigenvalues: the mesh has too few \
+             unknowns); the model needs all of them",
+            record.eigenvalues.len(),
+            record.k
+        );
+    }
+    let found = Recipe {
+        k: record.k,
+        bc: record.bc,
+        mass: record.mass,
+        laplacian: record.laplacian,
+    };
+    note_discretization(&label, recipe, &found, options);
+    let spectrum = union::Spectrum {
+        eigenvalues: record.eigenvalues.clone(),
+        recipe: found,
+        provenance: union::Provenance::Shape {
+            label: label.clone(),
+            vertices: record.vertices,
+            faces: record.faces,
+            area: record.area,
+        },
+    };
+    Ok((
+        spectrum,
+        InputRecord {
+            path: label,
+            source: "spectrum-json",
+            vertices: record.vertices,
+            faces: record.faces,
+            area: record.area,
+            eigenvalues: record.eigenvalues,
+        },
+    ))
+}
+
+/// A mesh's or point cloud's spectrum by `recipe`.
+fn from_mesh(
+    path: &Path,
+    recipe: &Recipe,
+    options: &MeshOptions,
+) -> Result<(union::Spectrum, InputRecord)> {
+    let label = path.display().to_string();
     let robust = Robust {
         force_points: recipe.laplacian == LaplacianKind::PointCloud,
         cloud: PointCloudOptions::default(),
@@ -166,7 +211,8 @@ fn note_discretization(label: &str, want: &Recipe, found: &Recipe, options: &Mes
     }
 }
 
-/// Reads or computes every input's spectrum on `pool`, in order; the first failure is the error.
+/// Reads or computes every input's spectra on `pool`, in order (a JSON array gives each of its
+/// records, [`load_each`]); the first failure is the error.
 pub fn load_all(
     pool: &rayon::ThreadPool,
     paths: &[PathBuf],
@@ -177,10 +223,10 @@ pub fn load_all(
     let loaded: Vec<_> = pool.install(|| {
         paths
             .par_iter()
-            .map(|p| load(p, recipe, options))
+            .map(|p| load_each(p, recipe, options))
             .collect::<Result<Vec<_>>>()
     })?;
-    Ok(loaded.into_iter().unzip())
+    Ok(loaded.into_iter().flatten().unzip())
 }
 
 /// Folding order of several parts (`chain`, `retrieve`, `localize`).
@@ -232,6 +278,24 @@ pub enum RouteArg {
     Gate,
     General,
     WholeBody,
+}
+
+impl RouteArg {
+    /// The flag's value.
+    pub fn name(self) -> &'static str {
+        match self {
+            RouteArg::Gate => "gate",
+            RouteArg::General => "general",
+            RouteArg::WholeBody => "whole-body",
+        }
+    }
+}
+
+impl ModelArgs {
+    /// `--route`, if given.
+    pub fn route(&self) -> Option<RouteArg> {
+        self.route
+    }
 }
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]

@@ -415,6 +415,8 @@ fn run_queries(
             .iter()
             .map(|p| by_key[&(p, recipe)].as_ref().map_err(Clone::clone))
             .collect();
+        // A part that failed to load was reported as it failed; the query's line repeats it.
+        let reported = parts.is_err();
         let result = parts.and_then(|parts| {
             let spectra: Vec<union::Spectrum> = parts.iter().map(|(s, _)| s.clone()).collect();
             let records: Vec<InputRecord> = parts.iter().map(|(_, r)| r.clone()).collect();
@@ -440,7 +442,9 @@ fn run_queries(
             Ok(line) => line,
             Err(error) => {
                 failed += 1;
-                bar.suspend(|| eprintln!("error: {error}"));
+                if !reported {
+                    bar.suspend(|| eprintln!("error: {error}"));
+                }
                 serde_json::to_string(&FailedLine {
                     parts: q.iter().map(|p| p.display().to_string()).collect(),
                     error,

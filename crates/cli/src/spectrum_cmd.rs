@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -27,26 +27,8 @@ pub struct SpectrumArgs {
     /// Number of eigenvalues.
     #[arg(short, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=10_000))]
     k: u32,
-    /// Boundary condition on open boundaries.
-    #[arg(long, value_enum, default_value_t = Bc::Dirichlet)]
-    bc: Bc,
-    /// Mass matrix.
-    #[arg(long, value_enum, default_value_t = MassArg::Lumped)]
-    mass: MassArg,
-    /// Laplacian for meshes: cotan (linear FEM; needs a manifold mesh) or tufted (Sharp & Crane's
-    /// robust Laplacian: non-manifold, degenerate or badly shaped meshes). Point clouds always use
-    /// the point-cloud Laplacian.
-    #[arg(long, value_enum, default_value_t = LaplacianArg::Cotan)]
-    laplacian: LaplacianArg,
-    /// Treat every input as a point cloud: use a mesh file's vertices only.
-    #[arg(long)]
-    points: bool,
-    /// Point clouds: neighbours per point for the local triangulations.
-    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(2..=1000))]
-    neighbors: u32,
-    /// Tufted and point-cloud Laplacians: intrinsic mollification, relative to the mean edge length.
-    #[arg(long, default_value_t = 1e-5)]
-    mollify: f64,
+    #[command(flatten)]
+    recipe: RecipeArgs,
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -67,20 +49,93 @@ pub struct SpectrumArgs {
     common: Common,
 }
 
+/// The recipe flags that `spectrum` and `index add` share (k apart: their defaults differ).
+#[derive(Args)]
+pub(crate) struct RecipeArgs {
+    /// Boundary condition on open boundaries.
+    #[arg(long, value_enum, default_value_t = Bc::Dirichlet)]
+    pub bc: Bc,
+    /// Mass matrix.
+    #[arg(long, value_enum, default_value_t = MassArg::Lumped)]
+    pub mass: MassArg,
+    /// Laplacian for meshes: cotan (linear FEM; needs a manifold mesh) or tufted (Sharp & Crane's
+    /// robust Laplacian: non-manifold, degenerate or badly shaped meshes). Point clouds always use
+    /// the point-cloud Laplacian.
+    #[arg(long, value_enum, default_value_t = LaplacianArg::Cotan)]
+    pub laplacian: LaplacianArg,
+    /// Treat every input as a point cloud: use a mesh file's vertices only.
+    #[arg(long)]
+    pub points: bool,
+    /// Point clouds: neighbours per point for the local triangulations.
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(2..=1000))]
+    pub neighbors: u32,
+    /// Tufted and point-cloud Laplacians: intrinsic mollification, relative to the mean edge length.
+    #[arg(long, default_value_t = 1e-5)]
+    pub mollify: f64,
+}
+
+impl RecipeArgs {
+    /// The recipe of `k` eigenvalues these flags ask for, and how point clouds and tufted meshes
+    /// are handled; flags that contradict each other (or `--fill-holes` with `--laplacian tufted`,
+    /// when `fill_holes`) are a usage error.
+    pub(crate) fn plan(&self, k: usize, fill_holes: bool) -> Result<(Recipe, Robust)> {
+        if !(self.mollify >= 0.0 && self.mollify < 1.0) {
+            crate::usage!("--mollify must be in [0, 1), got {}", self.mollify);
+        }
+        let recipe = Recipe {
+            k,
+            bc: match self.bc {
+                Bc::Dirichlet => BoundaryCondition::Dirichlet,
+                Bc::Neumann => BoundaryCondition::Neumann,
+            },
+            mass: match self.mass {
+                MassArg::Lumped => MassKind::Lumped,
+                MassArg::Consistent => MassKind::Consistent,
+            },
+            laplacian: match self.laplacian {
+                LaplacianArg::Cotan => LaplacianKind::Cotan,
+                LaplacianArg::Tufted => LaplacianKind::Tufted,
+            },
+        };
+        if recipe.mass == MassKind::Consistent
+            && (self.points || recipe.laplacian == LaplacianKind::Tufted)
+        {
+            crate::usage!(
+                "the tufted and point-cloud Laplacians have lumped mass only; drop --mass consistent"
+            );
+        }
+        if fill_holes && recipe.laplacian == LaplacianKind::Tufted {
+            crate::usage!(
+                "--fill-holes needs a manifold boundary and fills for the cotangent Laplacian only; \
+                 drop it or --laplacian tufted"
+            );
+        }
+        let robust = Robust {
+            force_points: self.points,
+            cloud: PointCloudOptions {
+                neighbors: self.neighbors as usize,
+                mollify: self.mollify,
+                ..Default::default()
+            },
+        };
+        Ok((recipe, robust))
+    }
+}
+
 #[derive(Clone, Copy, ValueEnum)]
-enum Bc {
+pub enum Bc {
     Dirichlet,
     Neumann,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
-enum MassArg {
+pub enum MassArg {
     Lumped,
     Consistent,
 }
 
 #[derive(Clone, Copy, PartialEq, ValueEnum)]
-enum LaplacianArg {
+pub enum LaplacianArg {
     Cotan,
     Tufted,
 }
@@ -143,7 +198,7 @@ enum Outcome {
 pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     let files = inputs::expand(&args.inputs)?;
     if args.vectors.is_some() && files.len() != 1 {
-        bail!(
+        crate::usage!(
             "--vectors takes exactly one input mesh, got {}",
             files.len()
         );
@@ -152,48 +207,12 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
         refuse_existing(v, args.common.force)?;
     }
     if let Some(t) = args.tolerance.filter(|t| !(*t > 0.0 && *t < 1e-2)) {
-        bail!("--tolerance must be in (0, 0.01), got {t}");
+        crate::usage!("--tolerance must be in (0, 0.01), got {t}");
     }
-    if !(args.mollify >= 0.0 && args.mollify < 1.0) {
-        bail!("--mollify must be in [0, 1), got {}", args.mollify);
-    }
+    let (recipe, robust) = args
+        .recipe
+        .plan(args.k as usize, args.common.fill_holes.is_some())?;
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
-    let recipe = Recipe {
-        k: args.k as usize,
-        bc: match args.bc {
-            Bc::Dirichlet => BoundaryCondition::Dirichlet,
-            Bc::Neumann => BoundaryCondition::Neumann,
-        },
-        mass: match args.mass {
-            MassArg::Lumped => MassKind::Lumped,
-            MassArg::Consistent => MassKind::Consistent,
-        },
-        laplacian: match args.laplacian {
-            LaplacianArg::Cotan => LaplacianKind::Cotan,
-            LaplacianArg::Tufted => LaplacianKind::Tufted,
-        },
-    };
-    if recipe.mass == MassKind::Consistent
-        && (args.points || recipe.laplacian == LaplacianKind::Tufted)
-    {
-        bail!(
-            "the tufted and point-cloud Laplacians have lumped mass only; drop --mass consistent"
-        );
-    }
-    if args.common.fill_holes.is_some() && recipe.laplacian == LaplacianKind::Tufted {
-        bail!(
-            "--fill-holes needs a manifold boundary and fills for the cotangent Laplacian only; \
-             drop it or --laplacian tufted"
-        );
-    }
-    let robust = Robust {
-        force_points: args.points,
-        cloud: PointCloudOptions {
-            neighbors: args.neighbors as usize,
-            mollify: args.mollify,
-            ..Default::default()
-        },
-    };
     let clean = args.common.clean_options();
     let eigen = EigenOptions {
         tolerance: args.tolerance,
@@ -586,9 +605,8 @@ fn render(outcomes: &[Outcome], format: Format, k: usize) -> Result<String> {
                             numbers(&r.eigenvalues)
                         ));
                     }
-                    Outcome::Failed(f) => {
-                        out.push_str(&format!("{}: FAILED: {}\n", f.path, f.error))
-                    }
+                    // Said once, on stderr, as it happened.
+                    Outcome::Failed(_) => {}
                 }
             }
         }

@@ -16,9 +16,10 @@ use crate::parts::{self, InputRecord, MeshOptions};
 
 #[derive(Args)]
 pub struct UnionArgs {
-    /// Two inputs, each a mesh (its spectrum is computed with the model's recipe) or a spectrum
-    /// JSON file written by `specunion spectrum --format json`.
-    #[arg(num_args = 2, value_names = ["A", "B"], required_unless_present = "pairs", conflicts_with = "pairs")]
+    /// Two inputs A B, each a mesh (its spectrum is computed with the model's recipe) or a
+    /// spectrum JSON file written by `specunion spectrum --format json`; or one JSON file holding
+    /// both (`specunion spectrum --format json A B > ab.json`). Three or more parts: `chain`.
+    #[arg(num_args = 1.., value_name = "A B", required_unless_present = "pairs", conflicts_with = "pairs")]
     inputs: Vec<PathBuf>,
     /// Many pairs: a CSV file (two columns of paths; a header row is skipped) or JSONL
     /// ({"a": PATH, "b": PATH} per line). Relative paths are relative to the list's folder.
@@ -174,11 +175,32 @@ impl<'a> Gate<'a> {
         })
     }
 
-    /// The text output's line for `model`'s gate (empty without one).
-    pub fn line(model: &'a union::UnionModel) -> String {
-        Self::of(model)
-            .map(|g| format!("  gate: {} where {}\n", g.whole_body.source, gate_rule()))
-            .unwrap_or_default()
+    /// The text output's line for `model`'s gate (empty without one): which of its two models
+    /// gave `u`, and why.
+    pub fn line(model: &'a union::UnionModel, u: &union::Spectrum) -> String {
+        let Some(gate) = Self::of(model) else {
+            return String::new();
+        };
+        let whole_body = u
+            .model()
+            .is_some_and(|m| m.unions == union::Unions::WholeBody);
+        if whole_body {
+            format!(
+                "  gate: {} (the whole-body model) answered, as {}; the general model ({}) \
+                 answers elsewhere\n",
+                gate.whole_body.source,
+                gate_rule(),
+                gate.general.source
+            )
+        } else {
+            format!(
+                "  gate: {} (the general model) answered; the whole-body model ({}) answers where \
+                 {}\n",
+                gate.general.source,
+                gate.whole_body.source,
+                gate_rule()
+            )
+        }
     }
 }
 
@@ -186,6 +208,24 @@ impl<'a> Gate<'a> {
 /// no model made.
 pub fn model_of<'a>(u: &'a union::Spectrum, model: &'a union::UnionModel) -> &'a union::ModelInfo {
     u.model().unwrap_or(model.info())
+}
+
+/// Refuses `--route` with a method that does not take it: `template` uses no union model for the
+/// union's eigenvalues, `hybrid` the general model alone ([`for_method`]).
+pub fn check_route(method: Method, model: &parts::ModelArgs) -> Result<()> {
+    match (method, model.route()) {
+        (Method::Template, Some(route)) => crate::usage!(
+            "--method template does not use the union model, so --route {} has no effect; drop \
+             --route, or use --method model",
+            route.name()
+        ),
+        (Method::Hybrid, Some(route)) if route != parts::RouteArg::General => crate::usage!(
+            "--method hybrid blends the general model's union (as measured in its report), not \
+             --route {}'s; drop --route, or use --method model",
+            route.name()
+        ),
+        _ => Ok(()),
+    }
 }
 
 /// The union model `method` takes: `model` for the model route; its general model alone for the
@@ -198,6 +238,19 @@ pub fn for_method(model: union::UnionModel, method: Method) -> union::UnionModel
 }
 
 pub fn run(args: UnionArgs) -> Result<ExitCode> {
+    if args.inputs.len() > 2 {
+        crate::usage!(
+            "union takes two inputs, got {}; for the union of three or more parts use \
+             `specunion chain {}`",
+            args.inputs.len(),
+            args.inputs
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+    }
+    check_route(args.method, &args.model)?;
     let pool = thread_pool(args.common.jobs)?;
     let model = for_method(
         parts::model(&args.model, parts::RouteArg::Gate, args.common.quiet)?,
@@ -208,13 +261,25 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
         return pool.install(|| run_pairs(list, &model, &options, &args));
     }
     let recipe = model.contract().recipe;
-    let loaded: Vec<_> = pool.install(|| {
-        args.inputs
-            .par_iter()
-            .map(|p| parts::load(p, &recipe, &options))
-            .collect::<Result<Vec<_>>>()
-    })?;
-    let [(a, ra), (b, rb)] = <[_; 2]>::try_from(loaded).expect("clap requires two inputs");
+    let (spectra, records) = parts::load_all(&pool, &args.inputs, &recipe, &options)?;
+    if spectra.len() != 2 {
+        crate::usage!(
+            "union takes two spectra, {} gave {}{}",
+            args.inputs
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(" and "),
+            spectra.len(),
+            if spectra.len() > 2 {
+                "; for three or more parts use `specunion chain`"
+            } else {
+                ""
+            }
+        );
+    }
+    let [a, b] = <[_; 2]>::try_from(spectra).expect("two spectra");
+    let [ra, rb] = <[_; 2]>::try_from(records).expect("two records");
     let u = model.union(&a, &b)?;
     let template = template_model(args.method, &model)?;
     let (eigenvalues, method) = predict(
@@ -240,7 +305,7 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
             "{}\n  model: {}\n{}  method: {}\n  λ (k = {}, {}, {}, {}):{}\n",
             u.label(),
             describe_model(model_of(&u, &model)),
-            Gate::line(&model),
+            Gate::line(&model, &u),
             method.name(),
             u.recipe.k,
             u.recipe.bc.name(),
@@ -259,13 +324,15 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
 pub fn describe_model(info: &union::ModelInfo) -> String {
     let hash: String = info.train_hash.chars().take(12).collect();
     format!(
-        "{} (version {}, variant {}{}, training data {hash}, {} engine){}",
+        "{} (version {}, variant {}, {}, {} engine){}",
         info.source,
         info.version,
         info.variant,
         match info.unions {
-            union::Unions::Any => "",
-            union::Unions::WholeBody => ", whole-body unions",
+            union::Unions::Any => format!("trained on the unions of training data {hash}"),
+            union::Unions::WholeBody => {
+                format!("trained on the whole-body unions of training data {hash}")
+            }
         },
         match info.engine {
             union::Engine::Native => "native",

@@ -65,8 +65,8 @@ pub use mass::{Mass, MassKind};
 pub use mesh::{CleanOptions, CleanReport, Mesh, MeshError};
 pub use pointcloud::{CloudReport, PointCloud, PointCloudError, PointCloudOptions};
 pub use spectrum::{
-    compute_spectrum, looks_closed, spectrum_of_laplacian, Recipe, ShapeCounts, Spectrum,
-    SpectrumError, CLOSED_RATIO,
+    compute_spectrum, looks_closed, spectrum_of_laplacian, zero_level, Recipe, ShapeCounts,
+    Spectrum, SpectrumError, CLOSED_RATIO,
 };
 pub use tufted::{RawMesh, TuftedError};
 

@@ -41,6 +41,18 @@ pub fn looks_closed(eigenvalues: &[f64]) -> bool {
     eigenvalues.len() >= 2 && eigenvalues[0] < CLOSED_RATIO * eigenvalues[1]
 }
 
+/// Eigenvalues of magnitude at most this fraction of the largest one are 0 within the solver's
+/// accuracy ([`zero_level`]).
+pub const ZERO_FRACTION: f64 = 1e-10;
+
+/// The magnitude below which an eigenvalue among `eigenvalues` is 0 within the solver's accuracy:
+/// [`ZERO_FRACTION`] · max |λ|. A closed surface's λ1 = 0 comes out as ±1e-14 relative to its λ_k
+/// (the shift-invert solves' rounding, and the residual tolerance's error ≈ tolerance² λ); a
+/// Dirichlet λ1, however small the boundary, is many orders above 1e-10 λ_k.
+pub fn zero_level(eigenvalues: &[f64]) -> f64 {
+    ZERO_FRACTION * eigenvalues.iter().fold(0.0, |m: f64, v| m.max(v.abs()))
+}
+
 /// The k smallest eigenvalues of a mesh, ascending, in (file units)⁻², with what made them.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Spectrum {
@@ -211,4 +223,17 @@ pub fn spectrum_of_laplacian(
         solver: pairs.stats,
     };
     Ok((spectrum, vectors))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::zero_level;
+
+    #[test]
+    fn a_closed_surfaces_rounding_zero_is_below_the_level() {
+        let closed = [-1.276756e-14, 2.917, 2.92, 8.8, 61.7];
+        assert!(closed[0].abs() <= zero_level(&closed));
+        assert!(closed[1] > zero_level(&closed));
+        assert_eq!(zero_level(&[]), 0.0);
+    }
 }

@@ -309,8 +309,19 @@ impl UnionModel {
         Ok(view.iter().copied().collect())
     }
 
-    /// Checks that `s` is something the model can take: its recipe, k eigenvalues, finite, ascending.
+    /// `s` as the model takes it: cut to its first k eigenvalues when it holds more of the same
+    /// operator ([`Spectrum::leading`]), otherwise as it is.
+    fn conformed<'a>(&self, s: &'a Spectrum) -> std::borrow::Cow<'a, Spectrum> {
+        match s.leading(&self.contract.recipe) {
+            Some(short) => std::borrow::Cow::Owned(short),
+            None => std::borrow::Cow::Borrowed(s),
+        }
+    }
+
+    /// Checks that `s` is something the model can take: its recipe, k eigenvalues (or more of the
+    /// same operator, of which it takes the first k), finite, ascending.
     pub fn check(&self, s: &Spectrum) -> Result<(), UnionError> {
+        let s = &*self.conformed(s);
         let label = || s.label();
         self.contract
             .check(&s.recipe)
@@ -370,6 +381,13 @@ impl UnionModel {
             self.check(a)?;
             self.check(b)?;
         }
+        let conformed: Vec<_> = pairs
+            .iter()
+            .map(|(a, b)| (self.conformed(a), self.conformed(b)))
+            .collect();
+        let pairs: Vec<(&Spectrum, &Spectrum)> =
+            conformed.iter().map(|(a, b)| (&**a, &**b)).collect();
+        let pairs = &pairs[..];
         let mut rows = self.predict(pairs)?;
         let mut by = vec![&self.info; pairs.len()];
         if let Some(whole_body) = &self.whole_body {

@@ -78,6 +78,24 @@ impl Spectrum {
         }
     }
 
+    /// This spectrum cut to its first `want.k` eigenvalues, when it holds more and was solved with
+    /// `want`'s boundary condition and mass: the k smallest eigenvalues of S φ = λ M φ do not
+    /// depend on how many more were asked for (a k = 50 index row's first 20 are its k = 20
+    /// spectrum), so a model of k = 20 takes them. `None` when it is not longer or the operator
+    /// differs (the recipe check then names the difference).
+    pub fn leading(&self, want: &Recipe) -> Option<Spectrum> {
+        let longer = self.recipe.k > want.k && self.eigenvalues.len() > want.k;
+        let same_operator = self.recipe.bc == want.bc && self.recipe.mass == want.mass;
+        (longer && same_operator).then(|| Spectrum {
+            eigenvalues: self.eigenvalues[..want.k].to_vec(),
+            recipe: Recipe {
+                k: want.k,
+                ..self.recipe
+            },
+            provenance: self.provenance.clone(),
+        })
+    }
+
     /// The model that predicted this spectrum (behind a gate, the one the gate chose); `None`
     /// for a shape's own spectrum.
     pub fn model(&self) -> Option<&ModelInfo> {
@@ -111,6 +129,31 @@ impl Spectrum {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_longer_spectrum_of_the_same_operator_gives_its_first_k() {
+        let long = Spectrum::new(
+            (1..=30).map(f64::from).collect(),
+            Recipe {
+                k: 30,
+                ..Recipe::default()
+            },
+            "a.json",
+        );
+        let short = long.leading(&Recipe::default()).unwrap();
+        assert_eq!(
+            short.eigenvalues,
+            (1..=20).map(f64::from).collect::<Vec<_>>()
+        );
+        assert_eq!(short.recipe, Recipe::default());
+        assert_eq!(short.label(), "a.json");
+        let neumann = Recipe {
+            bc: spectrum::BoundaryCondition::Neumann,
+            ..Recipe::default()
+        };
+        assert!(long.leading(&neumann).is_none(), "another operator");
+        assert!(short.leading(&Recipe::default()).is_none(), "not longer");
+    }
 
     #[test]
     fn weyl_area_inverts_weyls_law() {
