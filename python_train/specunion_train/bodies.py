@@ -90,14 +90,19 @@ def body_template(anny_faces: np.ndarray, anny_rest: np.ndarray, vbi: np.ndarray
 
 
 class AnnyBodies:
-    """anny through its public API: `bodies(phenotypes, poses)` → (B, n, 3) body vertices in metres."""
+    """anny through its public API: `bodies(phenotypes, poses)` → (B, n, 3) body vertices in metres.
 
-    def __init__(self) -> None:
+    `world=True` loads anny with all of its phenotype parameters (`WORLD_RANGES`: the six above plus
+    cup size, firmness and the three ethnic weights) and its body-shape local changes (`local_changes`
+    of a phenotype dict: label → value in [−1, 1]); the mesh, and so the template, is the same."""
+
+    def __init__(self, world: bool = False) -> None:
         import anny  # the first load builds anny's caches (about two minutes)
         import torch
 
         self.torch = torch
-        self.model = anny.Anny()
+        self.world = world
+        self.model = anny.Anny(phenotypes="all", local_changes="default") if world else anny.Anny()
         self.labels: list[str] = list(self.model.bone_labels)
         f = self.model.get_triangular_faces().cpu().numpy()
         rest = self.model()["vertices"][0].cpu().numpy()
@@ -110,7 +115,11 @@ class AnnyBodies:
 
         torch = self.torch
         b = len(phenotypes)
-        pk = {k: torch.tensor([p[k] for p in phenotypes], dtype=torch.float64) for k in PHENOTYPE_RANGES}
+        names = WORLD_RANGES if self.world else PHENOTYPE_RANGES
+        pk = {k: torch.tensor([p[k] for p in phenotypes], dtype=torch.float64) for k in names}
+        local = sorted({name for p in phenotypes for name in p.get("local_changes", {})})
+        lk = {name: torch.tensor([p.get("local_changes", {}).get(name, 0.0) for p in phenotypes],
+                                 dtype=torch.float64) for name in local} if local else None
         bones = sorted({name for pose in poses for name in pose})
         pose_t = {}
         for name in bones:
@@ -119,12 +128,53 @@ class AnnyBodies:
             m[:, :3, :3] = roma.rotvec_to_rotmat(rv)
             pose_t[name] = m
         with torch.no_grad():
-            out = self.model(pose_parameters=pose_t if pose_t else None, phenotype_kwargs=pk)
+            out = self.model(pose_parameters=pose_t if pose_t else None, phenotype_kwargs=pk,
+                             **({"local_changes_kwargs": lk} if lk else {}))
         return out["vertices"].cpu().numpy()[:, self.template.keep]
 
 
 def sample_phenotype(rng: np.random.Generator) -> dict[str, float]:
     return {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in PHENOTYPE_RANGES.items()}
+
+
+# anny's whole phenotype space for adults (age from late teens, anny's 0.5, to old, 1.0); the three
+# ethnic weights are drawn from a flat Dirichlet (anny normalizes them).
+WORLD_RANGES: dict[str, tuple[float, float]] = {
+    "gender": (0.0, 1.0), "age": (0.5, 1.0), "muscle": (0.0, 1.0), "weight": (0.0, 1.0),
+    "height": (0.0, 1.0), "proportions": (0.0, 1.0), "cupsize": (0.0, 1.0), "firmness": (0.0, 1.0),
+    "african": (0.0, 1.0), "asian": (0.0, 1.0), "caucasian": (0.0, 1.0),
+}
+# Local changes that move the face's details (eyes, ears, nose, mouth, ...) barely touch a body's
+# spectrum; the others (limbs, torso, hips, neck, head size, the measure-* ones) are drawn.
+FACE_DETAIL_PREFIXES = ("l-eye", "r-eye", "eye", "l-ear", "r-ear", "mouth", "chin", "l-cheek", "r-cheek",
+                        "eyebrows", "forehead", "nose")
+LOCAL_CHANGE_SHARE = 0.25  # of the body local changes, each is active with this probability
+# TEST C's region of shape space, never drawn for training: the tallest and heaviest (height + weight
+# at least 1.45, the top 15 % of the flat prior on the square).
+TEST_C_SIZE = 1.45
+
+
+def body_local_changes(labels: list[str]) -> list[str]:
+    return [name for name in labels if not name.startswith(FACE_DETAIL_PREFIXES)]
+
+
+def in_test_c_region(phenotype: dict) -> bool:
+    return phenotype["height"] + phenotype["weight"] >= TEST_C_SIZE
+
+
+def sample_world_phenotype(rng: np.random.Generator, local_labels: list[str], test_c: bool) -> dict:
+    """One identity over anny's whole space: every phenotype parameter, a random share of the body local
+    changes (values uniform in [−1, 1]); inside TEST C's region when `test_c`, outside it otherwise
+    (rejection: the region holds 15 % of the prior)."""
+    while True:
+        p: dict = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in WORLD_RANGES.items()}
+        w = rng.dirichlet(np.ones(3))
+        p.update(african=float(w[0]), asian=float(w[1]), caucasian=float(w[2]))
+        if in_test_c_region(p) == test_c:
+            break
+    active = [name for name in local_labels if rng.random() < LOCAL_CHANGE_SHARE]
+    p["local_changes"] = {name: float(rng.uniform(-1.0, 1.0)) for name in active}
+    return p
 
 
 def sample_pose(rng: np.random.Generator, scale: float = 1.0) -> dict[str, np.ndarray]:

@@ -60,6 +60,7 @@ class TrainConfig:
     closed_every: int = 1  # of those, every n-th pair
     closed_only: bool = False  # only rows whose union is the whole body (scenario 1): a specialist for a gate
     type_fraction: float = 1.0  # train on the pairs of this random share of the pair types (see of_types)
+    split: str = "train"  # the rows to train on (world.py's data: `complete_train` trains a completion model)
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -140,7 +141,7 @@ def train(cfg: TrainConfig) -> dict:
     rng = np.random.default_rng(cfg.seed)
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    d = load_split(cfg.data, "train")
+    d = load_split(cfg.data, cfg.split)
     summary = json.loads((Path(cfg.data) / "summary.json").read_text())
     tr, va = split_train_val(d, cfg.val_frac, rng)
     if cfg.closed_only:  # after the split, which draws from rng: the validation bodies stay the same

@@ -1,0 +1,166 @@
+"""Union and completion models on the wide world's held-out rows (`world.py`): `python -m
+specunion_train.world_eval --data data/world --model gate=M/whole_body.onnx@M/union.onnx ...`.
+
+Rows: `val/*` (held-out identities from the training distribution) and `test_c/*` (TEST C: identities
+from a region of shape space no training identity comes from, every part re-meshed): `cuts` (cover,
+cut and chain-fold pairs), `views` (two depth-camera views), `complete` (views and cuts covering ≥ 60 %
+of the body, against the complete body's spectrum). Chains on the triples: U(U(a, b), c) against
+a ∪ b ∪ c, for cut triples (`chain_cuts`) and three views (`chain_views`); `complete_views3`: the
+completion of three views folded, C(U(a, b), c), against the complete body.
+
+Columns: each `--model NAME=SPEC` (as `evaluate.load_union` takes it) and the baselines `larger` and
+`merge`. Metric: the mean over pairs of the mean relative error over true eigenvalues above 1e-6
+(`evaluate.metrics`'s rel). `gate`: how often the shipped gate's rule (the general model's union is
+closed, λ1 < 0.1 λ2) agrees with the truth (the union is the whole body), per row.
+Writes `RESULTS_world.md` and `results_world.json` beside this package (or `--out DIR`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .data import load_split
+from .evaluate import closed, larger, load_union, merge, metrics, predict
+
+GROUPS = ("val", "test_c")
+ROWS = ("cuts", "views", "complete")
+
+
+def fold(model, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    return predict(model, predict(model, a, b), c)
+
+
+def relative_distance(q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """(n_query, n_shape) root mean square of ln(q_i / r_i) over i = 2..k: the binary's `relative`
+    signature (its default), without λ_1 (the complete bodies' zero mode)."""
+    lq, lr = np.log(np.maximum(q[:, 1:], 1e-12)), np.log(np.maximum(r[:, 1:], 1e-12))
+    return np.sqrt(((lq[:, None, :] - lr[None, :, :]) ** 2).mean(axis=2))
+
+
+def top1(queries: np.ndarray, q_body: np.ndarray, db: np.ndarray, db_body: np.ndarray) -> float:
+    """Share of queries whose nearest complete body, their own body left out, is of their identity
+    (bodies as (identity, pose) rows)."""
+    d = relative_distance(queries, db)
+    own = (q_body[:, None, :] == db_body[None, :, :]).all(axis=2)
+    d[own] = np.inf
+    return float((db_body[d.argmin(axis=1), 0] == q_body[:, 0]).mean())
+
+
+def retrieval(data: str, grp: str, loaded: dict) -> dict[str, float]:
+    """Top-1 identity from two views (every `views` pair of the group) against the group's complete
+    bodies, the query's own body left out: through each model, by merging the two spectra, and (the
+    reference) from the complete body itself."""
+    d = load_split(data, f"{grp}/views")
+    c = load_split(data, f"{grp}/complete")
+    if "meta" not in d or len(d["meta"]) == 0:
+        return {}
+    bodies = np.concatenate([d["meta"][:, :2], c["meta"][:, :2]])
+    fulls = np.concatenate([d["lam_full"], c["lam_full"]])
+    db_body, first = np.unique(bodies, axis=0, return_index=True)
+    db = fulls[first]
+    qb = d["meta"][:, :2]
+    out = {"complete_body": top1(db, db_body, db, db_body), "merge": top1(merge(d["lam_a"], d["lam_b"]), qb, db, db_body)}
+    for name, m in loaded.items():
+        out[name] = top1(predict(m, d["lam_a"], d["lam_b"]), qb, db, db_body)
+    out["queries"], out["bodies"] = int(len(qb)), int(len(db))
+    return out
+
+
+def evaluate(data: str, models: dict[str, str]) -> dict:
+    loaded = {name: load_union(spec)[0] for name, spec in models.items()}
+    general = next((m for n, m in loaded.items() if n == "general"), None)
+    res: dict = {"rows": {}, "chains": {}, "gate": {}, "counts": {}, "retrieval": {}}
+    for grp in GROUPS:
+        res["retrieval"][grp] = retrieval(data, grp, loaded)
+        for row in ROWS:
+            name = f"{grp}/{row}"
+            d = load_split(data, name)
+            if "meta" not in d or len(d["meta"]) == 0:
+                continue
+            a, b, u = d["lam_a"], d["lam_b"], d["lam_u"]
+            res["counts"][name] = len(a)
+            cells = {"larger": metrics(larger(a, b), u)["rel"], "merge": metrics(merge(a, b), u)["rel"]}
+            for mname, m in loaded.items():
+                cells[mname] = metrics(predict(m, a, b), u)["rel"]
+            res["rows"][name] = cells
+            if general is not None:
+                whole = d["meta"][:, 3] == 1
+                res["gate"][name] = float((closed(predict(general, a, b)) == whole).mean())
+        t = load_split(data, f"{grp}/triples")
+        if "lam" not in t or len(t["lam"]) == 0:
+            continue
+        lam, kind = t["lam"], t["meta"][:, 2]
+        from .world import KINDS
+
+        for label, k in (("chain_cuts", KINDS.index("chain_abc")), ("chain_views", KINDS.index("views3"))):
+            sel = kind == k
+            if not sel.any():
+                continue
+            a, b, c, abc = lam[sel, 0], lam[sel, 1], lam[sel, 2], lam[sel, 4]
+            cells = {"merge": metrics(merge(merge(a, b), c), abc)["rel"]}
+            for mname, m in loaded.items():
+                cells[mname] = metrics(fold(m, a, b, c), abc)["rel"]
+            res["chains"][f"{grp}/{label}"] = cells
+            res["counts"][f"{grp}/{label}"] = int(sel.sum())
+        sel = kind == KINDS.index("views3")
+        if sel.any():
+            a, b, c, full = lam[sel, 0], lam[sel, 1], lam[sel, 2], lam[sel, 5]
+            cells = {"merge": metrics(merge(merge(a, b), c), full)["rel"]}
+            for mname, m in loaded.items():
+                cells[mname] = metrics(fold(m, a, b, c), full)["rel"]
+            res["chains"][f"{grp}/complete_views3"] = cells
+            res["counts"][f"{grp}/complete_views3"] = int(sel.sum())
+    summary = json.loads((Path(data) / "summary.json").read_text())
+    res["data"] = {"identities": summary["identities"], "train_hash": summary["train_hash"]}
+    res["models"] = models
+    return res
+
+
+def markdown(res: dict, cmd: str) -> str:
+    cols = sorted({c for cells in list(res["rows"].values()) + list(res["chains"].values()) for c in cells},
+                  key=lambda c: (c in ("larger", "merge"), c))
+    lines = ["# The wide world's held-out rows", "", f"Made by `{cmd}`.", "",
+             f"Identities built: {res['data']['identities']} (training-set hash "
+             f"{res['data']['train_hash'][:12]}…). Models: " +
+             ", ".join(f"`{k}` = `{v}`" for k, v in res["models"].items()) + ".", "",
+             "Mean relative error per pair (eigenvalues above 1e-6); `gate`: share of the rows where the "
+             "gate's rule decides rightly whether the union is the whole body.", "",
+             "| row | pairs | " + " | ".join(cols) + " | gate right |", "|---|---:|" + "---:|" * (len(cols) + 1)]
+    for name, cells in list(res["rows"].items()) + list(res["chains"].items()):
+        g = res["gate"].get(name)
+        lines.append(f"| {name} | {res['counts'][name]} | " + " | ".join(
+            f"{cells[c]:.2%}" if c in cells else "" for c in cols) + f" | {'' if g is None else f'{g:.1%}'} |")
+    lines += ["", "Retrieval from two views (every views pair; the group's complete bodies, the query's own body "
+              "left out; the `relative` signature over λ2..λ20): top-1 identity.", ""]
+    for grp, r in res["retrieval"].items():
+        if r:
+            lines.append(f"- {grp} ({r['queries']} queries, {r['bodies']} bodies): " + ", ".join(
+                f"{k} {v:.1%}" for k, v in r.items() if k not in ("queries", "bodies")))
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default="data/world")
+    ap.add_argument("--model", action="append", default=[], metavar="NAME=SPEC",
+                    help="a model to evaluate (a run folder, an .onnx file, A+B, SPECIALIST@GENERAL); "
+                         "the one named `general` also decides the gate column")
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1]))
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    models = dict(m.split("=", 1) for m in args.model)
+    res = evaluate(args.data, models)
+    out = Path(args.out)
+    cmd = "python -m specunion_train.world_eval --data " + args.data + "".join(f" --model {m}" for m in args.model)
+    (out / "results_world.json").write_text(json.dumps(res, indent=2))
+    (out / "RESULTS_world.md").write_text(markdown(res, cmd))
+    print(markdown(res, cmd))
+
+
+if __name__ == "__main__":
+    main()
