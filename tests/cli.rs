@@ -700,3 +700,80 @@ fn text_output_for_people_and_usage_errors_exit_2() {
         "JSON keeps λ1 = {first}"
     );
 }
+
+/// Issue 34, items 3 and 8: a small hole under Dirichlet gets a note naming --fill-holes (with a
+/// ratio that closes it); a repair asked for is a note, not a warning; a rim is not a hole.
+#[test]
+fn a_small_dirichlet_hole_gets_a_note_naming_fill_holes() {
+    let dir = scratch("hole-note");
+    let sphere = spectrum::shapes::icosphere(3);
+    let (positions, triangles) = (sphere.positions().to_vec(), sphere.triangles().to_vec());
+    let holey: Vec<[usize; 3]> = triangles
+        .iter()
+        .copied()
+        .filter(|t| !t.contains(&0))
+        .collect();
+    let hole = dir.join("hole.obj");
+    write_obj(&hole, &positions, &holey);
+    let hole = hole.to_str().unwrap();
+    let out = specunion(&["spectrum", "-k", "5", hole]);
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    let note = err
+        .lines()
+        .find(|l| l.starts_with("note:") && l.contains("--fill-holes"))
+        .unwrap_or_else(|| panic!("no note naming --fill-holes: {err}"));
+    assert!(
+        note.contains("λ1 = ") && note.contains("a closed surface has λ1 = 0"),
+        "{note}"
+    );
+    assert!(!err.contains("warning:"), "{err}");
+    // The ratio it names closes the hole, and the repair is reported as a note.
+    let ratio = note
+        .split("--fill-holes ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .unwrap();
+    let filled = specunion(&["spectrum", "-k", "5", "--fill-holes", ratio, hole]);
+    let err = stderr(&filled);
+    assert!(filled.status.success(), "{err}");
+    assert!(
+        err.contains("note:") && err.contains("filled 1 holes") && !err.contains("warning:"),
+        "{err}"
+    );
+    assert!(
+        String::from_utf8_lossy(&filled.stdout).contains("0 boundary vertices"),
+        "--fill-holes {ratio}"
+    );
+    // Neumann puts no condition on the hole; a hemisphere's rim is a cut, not a hole.
+    let neumann = specunion(&["spectrum", "-k", "5", "--bc", "neumann", hole]);
+    assert!(stderr(&neumann).is_empty(), "{}", stderr(&neumann));
+    let rim = specunion(&["spectrum", "-k", "5", &fixture("peer/hemisphere.off")]);
+    assert!(stderr(&rim).is_empty(), "{}", stderr(&rim));
+    // A bowtie vertex split: a note that says what it means and names the alternative.
+    let bowtie = dir.join("bowtie.obj");
+    write_obj(
+        &bowtie,
+        &[
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, -1.0, 0.0],
+        ],
+        &[[0, 1, 2], [0, 3, 4]],
+    );
+    let split = specunion(&[
+        "spectrum",
+        "--bc",
+        "neumann",
+        "-k",
+        "2",
+        bowtie.to_str().unwrap(),
+    ]);
+    let err = stderr(&split);
+    assert!(
+        err.starts_with("note:") && err.contains("--laplacian tufted") && !err.contains("warning"),
+        "{err}"
+    );
+}

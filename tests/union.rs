@@ -714,3 +714,32 @@ fn union_text_names_the_model_that_answered_and_wraps_the_eigenvalues() {
         "{text}"
     );
 }
+
+/// Issue 34, item 8: the note on a point-cloud part says how large the effect is and what to do,
+/// with no path into the source tree.
+#[test]
+fn the_point_cloud_note_says_the_size_of_the_effect() {
+    let dir = scratch("cloud-note");
+    let text = std::fs::read_to_string(mesh("hemisphere.off")).unwrap();
+    let mut lines = text.lines().skip(1);
+    let nv: usize = lines
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let cloud = dir.join("hemisphere.xyz");
+    std::fs::write(&cloud, lines.take(nv).collect::<Vec<_>>().join("\n")).unwrap();
+    let out = specunion(&["union", cloud.to_str().unwrap(), &mesh("bumpy_cap.off")]);
+    let err = stderr(ok(&out));
+    assert!(
+        err.contains("point-cloud Laplacian") && err.contains('%') && err.contains("as meshes"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("python_train") && !err.contains(".md"),
+        "{err}"
+    );
+}

@@ -99,7 +99,7 @@ enum Prepared {
         hash: String,
         spectrum: spectrum::Spectrum,
         /// What cleaning did, for stderr.
-        notes: Vec<String>,
+        notes: Vec<crate::spectrum_cmd::Message>,
     },
     /// The index holds this content with this recipe.
     Known { path: String, hash: String },
@@ -213,8 +213,8 @@ fn add(args: AddArgs) -> Result<ExitCode> {
                         if let (Prepared::Computed { path, notes, .. }, false) =
                             (&p, args.common.quiet)
                         {
-                            for note in notes {
-                                bar.suspend(|| eprintln!("warning: {path}: {note}"));
+                            for m in notes {
+                                bar.suspend(|| eprintln!("{}", m.line(path)));
                             }
                         }
                         commit(&mut index, p, &recipe, weld, label, file, &mut tally)?

@@ -178,8 +178,8 @@ fn from_mesh(
     };
     let computed = compute(path, recipe, &robust, &options.clean, &options.eigen, false)?;
     if !options.quiet {
-        for note in computed.notes() {
-            eprintln!("warning: {label}: {note}");
+        for m in computed.notes() {
+            eprintln!("{}", m.line(&label));
         }
     }
     let s = computed.spectrum;

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 use spectrum::{
     compute_spectrum, io, spectrum_of_laplacian, BoundaryCondition, CleanOptions, CleanReport,
-    CloudReport, EigenOptions, Error, Laplacian, LaplacianKind, MassKind, Mesh, PointCloud,
+    CloudReport, EigenOptions, Error, Holes, Laplacian, LaplacianKind, MassKind, Mesh, PointCloud,
     PointCloudOptions, RawMesh, Recipe, ShapeCounts, SolverStats,
 };
 
@@ -179,6 +179,9 @@ struct Record {
     cleaning: CleanReport,
     solver: SolverStats,
     seconds: f64,
+    /// Warnings and notes for stderr.
+    #[serde(skip)]
+    messages: Vec<Message>,
 }
 
 /// One input's failure, as written in JSON.
@@ -235,9 +238,8 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
                 let outcome = match process(path, &recipe, &robust, &clean, &eigen, vectors_path) {
                     Ok(record) => {
                         if !args.common.quiet {
-                            for warning in warnings(&record) {
-                                progress
-                                    .suspend(|| eprintln!("warning: {}: {warning}", record.path));
+                            for m in &record.messages {
+                                progress.suspend(|| eprintln!("{}", m.line(&record.path)));
                             }
                         }
                         Outcome::Ok(record)
@@ -287,6 +289,8 @@ pub(crate) struct Computed {
     mollify: Option<f64>,
     points: Option<CloudReport>,
     isolated_points: Option<usize>,
+    /// Meshes under the cotangent Laplacian: their boundary loops, measured.
+    holes: Option<Holes>,
 }
 
 /// One file's spectrum by `recipe` (a point cloud when the file has no faces or `--points`).
@@ -350,6 +354,7 @@ pub(crate) fn compute(
             mollify: Some(robust.cloud.mollify),
             points: Some(report),
             isolated_points: Some(stats.isolated_points),
+            holes: None,
         });
     }
     let mesh_error = |source| Error::Mesh {
@@ -381,12 +386,14 @@ pub(crate) fn compute(
                 mollify: Some(robust.cloud.mollify),
                 points: None,
                 isolated_points: None,
+                holes: None,
             })
         }
         _ => {
             let (mesh, cleaning) = Mesh::from_soup(&soup, clean).map_err(mesh_error)?;
             let (spectrum, vectors) =
                 compute_spectrum(&mesh, recipe, eigen, want_vectors).map_err(spectrum_error)?;
+            let holes = (spectrum.boundary_vertices > 0).then(|| mesh.holes());
             Ok(Computed {
                 spectrum,
                 vectors,
@@ -395,6 +402,7 @@ pub(crate) fn compute(
                 mollify: None,
                 points: None,
                 isolated_points: None,
+                holes,
             })
         }
     }
@@ -410,6 +418,15 @@ fn process(
 ) -> Result<Record> {
     let started = Instant::now();
     let c = compute(path, recipe, robust, clean, eigen, vectors_path.is_some())?;
+    let mut messages = c.notes();
+    if c.spectrum.is_truncated() {
+        messages.push(Message::warning(format!(
+            "only {} unknowns, so {} of the {} requested eigenvalues exist",
+            c.spectrum.eigenvalues.len(),
+            c.spectrum.eigenvalues.len(),
+            c.spectrum.recipe.k
+        )));
+    }
     if let (Some(target), Some(v)) = (vectors_path, c.vectors) {
         let (rows, cols) = (v.nrows(), v.ncols());
         write_npy(
@@ -442,6 +459,7 @@ fn process(
         cleaning: c.cleaning,
         solver: spectrum.solver,
         seconds: started.elapsed().as_secs_f64(),
+        messages,
     })
 }
 
@@ -458,76 +476,167 @@ fn root_message(error: &anyhow::Error) -> String {
     }
 }
 
-fn warnings(record: &Record) -> Vec<String> {
-    let mut out = cleaning_notes(
-        &record.cleaning,
-        record.points.as_ref(),
-        record.isolated_points,
-    );
-    if record.truncated {
-        out.push(format!(
-            "only {} unknowns, so {} of the {} requested eigenvalues exist",
-            record.eigenvalues.len(),
-            record.eigenvalues.len(),
-            record.k
-        ));
+/// A message on stderr about one input: a `warning` for what the user did not ask and may change
+/// the result, a `note` for what was asked (repairs, decimation) or changes nothing.
+pub(crate) struct Message {
+    pub warning: bool,
+    pub text: String,
+}
+
+impl Message {
+    fn warning(text: String) -> Self {
+        Message {
+            warning: true,
+            text,
+        }
     }
-    out
+
+    fn note(text: String) -> Self {
+        Message {
+            warning: false,
+            text,
+        }
+    }
+
+    /// `warning: PATH: text` or `note: PATH: text`.
+    pub(crate) fn line(&self, path: &str) -> String {
+        let level = if self.warning { "warning" } else { "note" };
+        format!("{level}: {path}: {}", self.text)
+    }
 }
 
 impl Computed {
-    /// What cleaning repaired, decimated or left out, one note each ([`cleaning_notes`]).
-    pub(crate) fn notes(&self) -> Vec<String> {
-        cleaning_notes(&self.cleaning, self.points.as_ref(), self.isolated_points)
+    /// What cleaning repaired, decimated or left out, and small holes or few boundary points that
+    /// carry a Dirichlet condition, one message each.
+    pub(crate) fn notes(&self) -> Vec<Message> {
+        let mut out = cleaning_notes(&self.cleaning, self.points.as_ref(), self.isolated_points);
+        let s = &self.spectrum;
+        if s.recipe.bc != BoundaryCondition::Dirichlet || s.eigenvalues.len() < 2 {
+            return out;
+        }
+        let (l1, l2) = (s.eigenvalues[0], s.eigenvalues[1]);
+        let lift = format!("λ1 = {} ({:.0} % of λ2)", significant(l1), 100.0 * l1 / l2);
+        if let Some(h) = self.holes.filter(|h| h.small > 0) {
+            let closed = if h.small == h.loops {
+                "; a closed surface has λ1 = 0"
+            } else {
+                ""
+            };
+            // A ratio a little above the largest small loop's, so that --fill-holes closes them all.
+            let ratio = ((h.largest_small * 1.2 * 100.0).ceil() / 100.0).max(0.01);
+            let which = match (h.small, h.loops) {
+                (1, 1) => "its boundary loop is small against the shape (a hole, not a cut: \
+                           perimeter"
+                    .to_string(),
+                (1, n) => format!(
+                    "1 of its {n} boundary loops is small against the shape (a hole, not a cut: \
+                     perimeter"
+                ),
+                (m, n) => format!(
+                    "{m} of its {n} boundary loops are small against the shape (holes, not \
+                     cuts: perimeters up to"
+                ),
+            };
+            out.push(Message::note(format!(
+                "{which} {} √area) and the Dirichlet condition on it lifts the spectrum: \
+                 {lift}{closed}. If it is a hole in the surface, --fill-holes {ratio} closes it",
+                significant_short(h.largest_small),
+            )));
+        }
+        if self.points.is_some() {
+            let n = s.vertices as f64;
+            let b = s.boundary_vertices;
+            // A cut's rim has several √n points (a disk's: 3.5 √n); far fewer are sampling gaps.
+            if b > 0 && (b as f64) < 0.5 * n.sqrt() {
+                out.push(Message::note(format!(
+                    "{b} of its {} points were detected as boundary and carry the Dirichlet \
+                     condition: {lift}. If the surface is closed they are gaps in the sampling: \
+                     --bc neumann leaves them free, or give the mesh",
+                    s.vertices
+                )));
+            }
+        }
+        out
     }
 }
 
-/// The notes on a mesh's cleaning or a cloud's, for stderr. Triangulating polygons, welding split
-/// corners (STL, glTF) and dropping unused vertices are routine and not noted.
+/// `x` to two significant digits, for ratios in messages.
+fn significant_short(x: f64) -> String {
+    format!("{:.2}", x)
+        .trim_end_matches('0')
+        .trim_end_matches('.')
+        .to_string()
+}
+
+/// The messages on a mesh's cleaning or a cloud's, for stderr. Triangulating polygons, welding
+/// split corners (STL, glTF) and dropping unused vertices are routine and not noted.
 fn cleaning_notes(
     c: &CleanReport,
     points: Option<&CloudReport>,
     isolated_points: Option<usize>,
-) -> Vec<String> {
+) -> Vec<Message> {
     let mut out = Vec::new();
-    let repairs: Vec<String> = [
-        (c.degenerate_faces, "degenerate faces dropped"),
-        (c.duplicate_faces, "duplicate faces dropped"),
-        (c.split_vertices, "non-manifold vertices split"),
-        (c.dropped_components, "small components dropped"),
-        (c.filled_holes, "holes filled"),
-    ]
-    .iter()
-    .filter(|(n, _)| *n > 0)
-    .map(|(n, what)| format!("{n} {what}"))
-    .collect();
-    if !repairs.is_empty() {
-        out.push(format!("repaired: {}", repairs.join(", ")));
+    // Repairs no one asked for that change no area: a note each, with what they mean.
+    if c.degenerate_faces + c.duplicate_faces > 0 {
+        out.push(Message::note(format!(
+            "{} faces with a repeated vertex or no area and {} duplicate faces dropped (no area \
+             is lost: the spectrum is the surface's)",
+            c.degenerate_faces, c.duplicate_faces
+        )));
+    }
+    if c.split_vertices > 0 {
+        out.push(Message::note(format!(
+            "{} non-manifold vertices split (one copy per fan of faces: surfaces that touch at \
+             a point only; the spectrum changes only near them; --laplacian tufted keeps them \
+             joined)",
+            c.split_vertices
+        )));
+    }
+    // Repairs asked for: notes.
+    if c.dropped_components > 0 {
+        out.push(Message::note(format!(
+            "--min-component dropped {} small components ({} faces)",
+            c.dropped_components, c.dropped_component_faces
+        )));
+    }
+    if c.filled_holes > 0 {
+        out.push(Message::note(format!(
+            "--fill-holes filled {} holes ({} faces added)",
+            c.filled_holes, c.hole_faces
+        )));
     }
     if c.simplified_vertices > 0 {
-        out.push(format!(
+        out.push(Message::note(format!(
             "decimated by --simplify: {} vertices removed",
             c.simplified_vertices
-        ));
+        )));
     }
     if let Some(p) = points {
-        for (n, what) in [
-            (
-                p.non_finite_points,
-                "points with a non-finite coordinate dropped",
-            ),
-            (p.duplicate_points, "repeated points merged"),
-            (p.thinned_points, "points dropped by --simplify"),
-        ] {
-            if n > 0 {
-                out.push(format!("{n} {what}"));
-            }
+        if p.non_finite_points > 0 {
+            out.push(Message::warning(format!(
+                "{} points with a non-finite coordinate dropped: the spectrum is that of the \
+                 others",
+                p.non_finite_points
+            )));
+        }
+        if p.duplicate_points > 0 {
+            out.push(Message::note(format!(
+                "{} repeated points merged (no change to the surface)",
+                p.duplicate_points
+            )));
+        }
+        if p.thinned_points > 0 {
+            out.push(Message::note(format!(
+                "{} points dropped by --simplify",
+                p.thinned_points
+            )));
         }
     }
     if let Some(n) = isolated_points.filter(|&n| n > 0) {
-        out.push(format!(
-            "{n} points are in no local triangle and were left out"
-        ));
+        out.push(Message::warning(format!(
+            "{n} points are in no local triangle and were left out (a sparse or flat \
+             neighbourhood: more --neighbors may take them in)"
+        )));
     }
     out
 }

@@ -62,7 +62,7 @@ pub use eigen::{
 pub use io::{LoadError, PolygonSoup};
 pub use laplacian::{BoundaryCondition, Laplacian, LaplacianKind};
 pub use mass::{Mass, MassKind};
-pub use mesh::{CleanOptions, CleanReport, Mesh, MeshError};
+pub use mesh::{CleanOptions, CleanReport, Holes, Mesh, MeshError};
 pub use pointcloud::{CloudReport, PointCloud, PointCloudError, PointCloudOptions};
 pub use spectrum::{
     compute_spectrum, looks_closed, spectrum_of_laplacian, zero_level, Recipe, ShapeCounts,

@@ -383,6 +383,21 @@ impl Mesh {
         surface_area(&self.positions, &self.triangles)
     }
 
+    /// The boundary loops that look like holes rather than cuts ([`Holes`]).
+    pub fn holes(&self) -> Holes {
+        let ratios = repair::loop_ratios(&self.positions, &self.triangles);
+        let small: Vec<f64> = ratios
+            .iter()
+            .copied()
+            .filter(|&r| r <= Holes::SMALL)
+            .collect();
+        Holes {
+            loops: ratios.len(),
+            small: small.len(),
+            largest_small: small.iter().copied().fold(0.0, f64::max),
+        }
+    }
+
     /// Number of connected components (vertices joined by triangle edges).
     pub fn component_count(&self) -> usize {
         component_count(self.vertex_count(), &self.triangles)
@@ -398,6 +413,26 @@ impl Mesh {
             edges: self.edges.clone(),
         }
     }
+}
+
+/// A mesh's boundary loops, measured as [`CleanOptions::fill_holes_below`] measures them: perimeter
+/// over √(area of the loop's component). Loops of at most [`Holes::SMALL`] are small against the
+/// shape, holes where a scanner saw nothing (a 5 cm hole in a 0.5 m² scan is 0.2) rather than the
+/// cut of a partial view (about 1 around a limb, 3.5 a disk's rim); under Dirichlet each lifts the
+/// whole spectrum (13 faces cut from a closed body: λ1 0.72 instead of 0).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Holes {
+    /// Boundary loops.
+    pub loops: usize,
+    /// Loops of ratio at most [`Holes::SMALL`].
+    pub small: usize,
+    /// The largest ratio among them (0 when there are none).
+    pub largest_small: f64,
+}
+
+impl Holes {
+    /// The ratio up to which a loop is a hole rather than a cut.
+    pub const SMALL: f64 = 0.5;
 }
 
 /// Total area of `triangles`, positions' units squared.
@@ -668,6 +703,25 @@ mod tests {
             [1.0, 1.0, 0.0],
             [0.0, 1.0, 0.0],
         ]
+    }
+
+    #[test]
+    fn a_small_hole_is_told_from_a_rim() {
+        let closed = crate::shapes::icosphere(3);
+        assert_eq!(closed.holes(), Holes::default());
+        // One vertex's fan cut out of the sphere: a pentagon of perimeter 0.23 √A.
+        let mut soup = PolygonSoup::new();
+        soup.positions = closed.positions().to_vec();
+        for t in closed.triangles().iter().filter(|t| !t.contains(&0)) {
+            soup.push_polygon(t);
+        }
+        let (holed, _) = Mesh::from_soup(&soup, &CleanOptions::default()).unwrap();
+        let h = holed.holes();
+        assert_eq!((h.loops, h.small), (1, 1), "{h:?}");
+        assert!(h.largest_small > 0.2 && h.largest_small < 0.3, "{h:?}");
+        // A hemisphere's rim is a cut, not a hole.
+        let rim = crate::shapes::hemisphere(10).holes();
+        assert_eq!((rim.loops, rim.small), (1, 0), "{rim:?}");
     }
 
     #[test]

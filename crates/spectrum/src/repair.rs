@@ -50,6 +50,29 @@ fn component_areas(positions: &[[f64; 3]], triangles: &[[usize; 3]]) -> (Vec<usi
     (root, area)
 }
 
+/// Each boundary loop's perimeter over √(area of its component): the unit-free size that
+/// [`fill_holes`] compares with its ratio (a disk's rim 3.5, a 5 cm hole in a 0.5 m² scan 0.2).
+pub(crate) fn loop_ratios(positions: &[[f64; 3]], triangles: &[[usize; 3]]) -> Vec<f64> {
+    let edges = EdgeTable::new(positions.len(), triangles);
+    let (root, area) = component_areas(positions, triangles);
+    boundary_loops(positions.len(), triangles, &edges)
+        .iter()
+        .map(|hole| perimeter(positions, hole) / area[root[hole[0]]].sqrt())
+        .collect()
+}
+
+/// The length of the closed polygon `hole`, positions' units.
+fn perimeter(positions: &[[f64; 3]], hole: &[usize]) -> f64 {
+    (0..hole.len())
+        .map(|i| {
+            norm(sub(
+                positions[hole[(i + 1) % hole.len()]],
+                positions[hole[i]],
+            ))
+        })
+        .sum()
+}
+
 /// Loops longer than this are filled by a fan from their centroid instead of the O(m³)
 /// minimum-area triangulation.
 const MAX_DYNAMIC_LOOP: usize = 200;
@@ -72,14 +95,7 @@ pub(crate) fn fill_holes(
     let before = triangles.len();
     let mut filled = 0;
     for mut hole in loops {
-        let perimeter: f64 = (0..hole.len())
-            .map(|i| {
-                norm(sub(
-                    positions[hole[(i + 1) % hole.len()]],
-                    positions[hole[i]],
-                ))
-            })
-            .sum();
+        let perimeter = perimeter(positions, &hole);
         if perimeter > max_perimeter * area[root[hole[0]]].sqrt() || is_lone_face_rim(&edges, &hole)
         {
             continue;

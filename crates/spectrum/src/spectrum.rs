@@ -231,7 +231,7 @@ mod tests {
 
     #[test]
     fn a_closed_surfaces_rounding_zero_is_below_the_level() {
-        let closed = [-1.276756e-14, 2.917, 2.92, 8.8, 61.7];
+        let closed: [f64; 5] = [-1.276756e-14, 2.917, 2.92, 8.8, 61.7];
         assert!(closed[0].abs() <= zero_level(&closed));
         assert!(closed[1] > zero_level(&closed));
         assert_eq!(zero_level(&[]), 0.0);

@@ -200,10 +200,21 @@ pub fn check_recipe(want: &Recipe, found: &Recipe) -> Result<(), RecipeMismatch>
 /// they agree.
 pub fn discretization_note(want: &Recipe, found: &Recipe) -> Option<String> {
     (want.laplacian != found.laplacian).then(|| {
+        let effect = match found.laplacian {
+            // python_train/RESULTS.md, the `_points` rows against the mesh rows.
+            LaplacianKind::PointCloud => {
+                "unions of point-cloud parts came out 46-48 % off on held-out unions of seen \
+                 region types (mesh parts: 2.4-2.9 %) and about 25 % on unseen ones (15-16 %); \
+                 give the parts as meshes where you have them"
+            }
+            _ => {
+                "on a well-shaped manifold mesh the two Laplacians agree closely (the difference \
+                 was not measured on unions); give the cotan spectrum where the mesh allows it"
+            }
+        };
         format!(
             "computed with the {} Laplacian where {} spectra are expected: taken as another \
-             discretization of the same operator, with a larger error (python_train/RESULTS.md, \
-             the `_points` rows)",
+             discretization of the same operator; {effect}",
             found.laplacian.name(),
             want.laplacian.name()
         )
@@ -312,6 +323,11 @@ mod tests {
         let note = discretization_note(&c.recipe, &cloud).unwrap();
         assert!(
             note.contains("point-cloud") && note.contains("cotan"),
+            "{note}"
+        );
+        // The size of the effect and what to do, no path into the source tree.
+        assert!(
+            note.contains('%') && note.contains("as meshes") && !note.contains(".md"),
             "{note}"
         );
         assert!(discretization_note(&c.recipe, &Recipe::default()).is_none());
