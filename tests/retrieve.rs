@@ -714,3 +714,44 @@ fn index_add_takes_the_recipe_flags_and_query_lists_keep_every_row() {
     assert_eq!(err.matches("missing/last.off").count(), 1, "{err}");
     assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 40);
 }
+
+/// Issue 34, item 6: under `--signature auto` a query in millimetres against an index in metres
+/// (10⁶× apart) is compared without the scale, and the command says so; an explicit
+/// `--signature relative` keeps the scale, with the warning.
+#[test]
+fn auto_compares_a_query_in_other_units_without_the_scale() {
+    let dir = scratch("auto-units");
+    let db = small_index(&dir, 4);
+    let millimetres = ellipsoid(2, axes(1).map(|x| 1000.0 * x), &dir.join("mm.off"));
+    let out = specunion(&["retrieve", "--db", &db, "--format", "json", &millimetres]);
+    let found = json(ok(&out));
+    assert_eq!(found["signature"], "log", "{found}");
+    assert!(
+        found["matches"][0]["path"]
+            .as_str()
+            .unwrap()
+            .ends_with("e001.off"),
+        "{found}"
+    );
+    let err = stderr(&out);
+    assert!(
+        err.contains("note:") && err.contains("--signature auto compares without the scale"),
+        "{err}"
+    );
+    let kept = specunion(&[
+        "retrieve",
+        "--db",
+        &db,
+        "--format",
+        "json",
+        "--signature",
+        "relative",
+        &millimetres,
+    ]);
+    assert_eq!(json(ok(&kept))["signature"], "relative");
+    assert!(stderr(&kept).contains("warning:"), "{}", stderr(&kept));
+    // The same shape in the same units stays relative.
+    let same = ellipsoid(2, axes(1), &dir.join("same.off"));
+    let plain = retrieve_json(&db, &[&same]);
+    assert_eq!(plain["signature"], "relative");
+}

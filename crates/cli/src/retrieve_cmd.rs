@@ -41,8 +41,8 @@ pub struct RetrieveArgs {
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
     top: u32,
     /// The signature. auto is relative (the query in the index's units), the best on the Table 4
-    /// evaluation for complete shapes and for unions (python_train/RESULTS_retrieval.md); area or
-    /// log when the units differ.
+    /// evaluation for complete shapes and for unions (python_train/RESULTS_retrieval.md), and log
+    /// where the query's eigenvalues are more than 4× off its best match's (other units).
     #[arg(long, value_enum, default_value_t = SignatureArg::Auto)]
     signature: SignatureArg,
     /// Eigenvalues compared (default: 20, the model's k, or all of a spectrum JSON's).
@@ -144,27 +144,17 @@ fn single_recipe(wanted: Option<usize>) -> Recipe {
 }
 
 /// Warns when the best match's eigenvalues are far from the query's under a signature that keeps
-/// their scale (raw, relative; area and log remove it): the median of λ_i(query) / λ_i(match) over
-/// the compared eigenvalues beyond 4 or below 1/4 (a length scale off by 2×) suggests shapes in
-/// other units (a scan in millimetres against an index in metres gives 10⁶).
+/// their scale (raw, relative; area and log remove it): beyond [`retrieve::UNITS_FACTOR`] either
+/// way ([`retrieve::scale_ratio`]) suggests shapes in other units (a scan in millimetres against an
+/// index in metres gives 10⁶).
 fn warn_on_units(query: &union::Spectrum, best: &[f64], n: usize, signature: Signature) {
     if !matches!(signature, Signature::Raw | Signature::Relative) {
         return;
     }
-    let mut ratios: Vec<f64> = query
-        .eigenvalues
-        .iter()
-        .zip(best)
-        .take(n)
-        .filter(|(q, m)| **q > 0.0 && **m > 0.0 && q.is_finite() && m.is_finite())
-        .map(|(q, m)| q / m)
-        .collect();
-    if ratios.len() < 3 {
+    let Some(ratio) = retrieve::scale_ratio(&query.eigenvalues, best, n) else {
         return;
-    }
-    ratios.sort_by(f64::total_cmp);
-    let ratio = ratios[ratios.len() / 2];
-    if !(0.25..=4.0).contains(&ratio) {
+    };
+    if !retrieve::same_units(ratio) {
         eprintln!(
             "warning: {}: the query's eigenvalues are {}× the best match's: if the shapes are in \
              other units (millimetres against metres: 10⁶×), rescale them, or compare without \
@@ -181,39 +171,25 @@ fn warn_on_units(query: &union::Spectrum, best: &[f64], n: usize, signature: Sig
 struct Ask {
     wanted: Option<usize>,
     signature: Signature,
+    /// `--signature auto`: the scale-free log signature instead when the query's scale is off
+    /// by more than the units warning's factor.
+    auto: bool,
     top: usize,
     quiet: bool,
 }
 
-/// Searches with one part's spectrum, or with the union of several folded by `model`.
-fn answer(
+/// Searches with `query`'s first `n` eigenvalues under its own discretization first; then, if the
+/// index holds none of it, another discretization of the same operator (a point-cloud query
+/// against meshes, say).
+fn search_any(
     index: &mut ShapeIndex,
-    model: Option<&union::UnionModel>,
-    spectra: &[union::Spectrum],
-    records: &[InputRecord],
-    ask: &Ask,
-) -> Result<Answer> {
-    let Ask {
-        wanted,
-        signature,
-        top,
-        quiet,
-    } = *ask;
-    let (query, area) = match model {
-        _ if spectra.len() == 1 => (spectra[0].clone(), records[0].area),
-        None => bail!("{} parts need the union model", spectra.len()),
-        Some(m) => (union::chain(m, spectra, union::Order::Given)?.union, None),
-    };
-    let n = wanted.unwrap_or(query.eigenvalues.len());
-    if n > query.eigenvalues.len() {
-        bail!(
-            "--eigenvalues {n}: the query has only {} ({})",
-            query.eigenvalues.len(),
-            query.label()
-        );
-    }
-    // The query's own discretization first; then, if the index holds none of it, another
-    // discretization of the same operator (a point-cloud query against meshes, say).
+    query: &union::Spectrum,
+    n: usize,
+    area: Option<f64>,
+    signature: Signature,
+    top: usize,
+    quiet: bool,
+) -> Result<SearchResult> {
     let own = query.recipe.laplacian;
     let mut search = |laplacian: LaplacianKind| {
         index.search(
@@ -229,7 +205,7 @@ fn answer(
             top,
         )
     };
-    let found = match search(own) {
+    Ok(match search(own) {
         Err(first @ IndexError::NothingComparable { .. }) => {
             let other = LaplacianKind::ALL
                 .into_iter()
@@ -253,7 +229,56 @@ fn answer(
             found?
         }
         found => found?,
+    })
+}
+
+/// Searches with one part's spectrum, or with the union of several folded by `model`.
+fn answer(
+    index: &mut ShapeIndex,
+    model: Option<&union::UnionModel>,
+    spectra: &[union::Spectrum],
+    records: &[InputRecord],
+    ask: &Ask,
+) -> Result<Answer> {
+    let Ask {
+        wanted,
+        signature,
+        auto,
+        top,
+        quiet,
+    } = *ask;
+    let (query, area) = match model {
+        _ if spectra.len() == 1 => (spectra[0].clone(), records[0].area),
+        None => bail!("{} parts need the union model", spectra.len()),
+        Some(m) => (union::chain(m, spectra, union::Order::Given)?.union, None),
     };
+    let n = wanted.unwrap_or(query.eigenvalues.len());
+    if n > query.eigenvalues.len() {
+        bail!(
+            "--eigenvalues {n}: the query has only {} ({})",
+            query.eigenvalues.len(),
+            query.label()
+        );
+    }
+    let mut found = search_any(index, &query, n, area, signature, top, quiet)?;
+    // Under auto, a query in other units (its eigenvalues far from its best match's whatever the
+    // shape) is compared without the scale.
+    let ratio = found.matches.first().and_then(|best| {
+        retrieve::scale_ratio(&query.eigenvalues, &best.shape.data.eigenvalues, n)
+    });
+    if let Some(ratio) = ratio.filter(|&r| auto && !retrieve::same_units(r)) {
+        if !quiet {
+            eprintln!(
+                "note: {}: the query's eigenvalues are {}× the nearest shape's (more than {}× off: \
+                 other units, such as millimetres against metres, 10⁶×), so --signature auto \
+                 compares without the scale (log); --signature relative keeps it",
+                query.label(),
+                crate::output::significant(ratio),
+                retrieve::UNITS_FACTOR
+            );
+        }
+        found = search_any(index, &query, n, area, Signature::Log, top, quiet)?;
+    }
     Ok(Answer {
         query,
         area,
@@ -300,6 +325,7 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
             &Ask {
                 wanted,
                 signature,
+                auto: args.signature == SignatureArg::Auto,
                 top: args.top as usize,
                 quiet: args.common.quiet,
             },
@@ -430,6 +456,7 @@ fn run_queries(
                     &Ask {
                         wanted,
                         signature,
+                        auto: args.signature == SignatureArg::Auto,
                         top: args.top as usize,
                         quiet: args.common.quiet,
                     },

@@ -60,4 +60,6 @@ pub use db::{
 };
 pub use error::IndexError;
 pub use search::{Hit, Nearest, Packed, QuerySignature};
-pub use signature::{zero_modes, Signature, SignatureError, ZERO_MODE};
+pub use signature::{
+    same_units, scale_ratio, zero_modes, Signature, SignatureError, UNITS_FACTOR, ZERO_MODE,
+};

@@ -189,6 +189,33 @@ impl Signature {
     }
 }
 
+/// A query whose eigenvalues are more than this factor above (or below 1 / this factor of) its
+/// best match's, by [`scale_ratio`], is taken to be in other units: a length scale off by 2×.
+pub const UNITS_FACTOR: f64 = 4.0;
+
+/// The median of λ_i(query) / λ_i(shape) over the first `n` pairs where both are positive and
+/// finite (`None` with fewer than 3): about 1 for shapes of one size in one unit, 10⁶ for a query
+/// in millimetres against an index in metres (eigenvalues scale as length⁻²).
+pub fn scale_ratio(query: &[f64], shape: &[f64], n: usize) -> Option<f64> {
+    let mut ratios: Vec<f64> = query
+        .iter()
+        .zip(shape)
+        .take(n)
+        .filter(|(q, m)| **q > 0.0 && **m > 0.0 && q.is_finite() && m.is_finite())
+        .map(|(q, m)| q / m)
+        .collect();
+    if ratios.len() < 3 {
+        return None;
+    }
+    ratios.sort_by(f64::total_cmp);
+    Some(ratios[ratios.len() / 2])
+}
+
+/// Whether `ratio` ([`scale_ratio`]) is within [`UNITS_FACTOR`] of 1.
+pub fn same_units(ratio: f64) -> bool {
+    (1.0 / UNITS_FACTOR..=UNITS_FACTOR).contains(&ratio)
+}
+
 /// The number of leading eigenvalues at or below [`ZERO_MODE`]·λ_n (the zero modes of closed
 /// components; negative round-off included).
 pub fn zero_modes(eigenvalues: &[f64]) -> usize {
@@ -202,6 +229,20 @@ pub fn zero_modes(eigenvalues: &[f64]) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn millimetres_against_metres_are_a_million_apart() {
+        let metres = [0.0, 2.9, 3.0, 8.8, 12.0];
+        let millimetres: Vec<f64> = metres.iter().map(|l| l * 1e-6).collect();
+        let r = scale_ratio(&millimetres, &metres, 5).unwrap();
+        assert!((r / 1e-6 - 1.0).abs() < 1e-12, "{r}");
+        assert!(!same_units(r) && same_units(1.5));
+        assert_eq!(
+            scale_ratio(&metres[..2], &metres, 5),
+            None,
+            "one positive pair"
+        );
+    }
 
     fn signature(s: Signature, l: &[f64], area: Option<f64>) -> (Vec<f64>, usize) {
         let mut out = vec![0.0; l.len()];
