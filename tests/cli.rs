@@ -777,3 +777,83 @@ fn a_small_dirichlet_hole_gets_a_note_naming_fill_holes() {
         "{err}"
     );
 }
+
+/// Every triangle cut into four at its edges' midpoints, `levels` times, without smoothing: every
+/// original triangle stays a plane of many (a body "subdivided three times").
+fn flat_subdivision(mesh: &spectrum::Mesh, levels: usize) -> (Vec<[f64; 3]>, Vec<[usize; 3]>) {
+    let (mut positions, mut triangles) = (mesh.positions().to_vec(), mesh.triangles().to_vec());
+    for _ in 0..levels {
+        let mut midpoint = std::collections::HashMap::new();
+        let mut finer = Vec::with_capacity(4 * triangles.len());
+        for t in &triangles {
+            let mut m = |a: usize, b: usize| {
+                *midpoint.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                    let (p, q) = (positions[a], positions[b]);
+                    positions.push([0, 1, 2].map(|i| 0.5 * (p[i] + q[i])));
+                    positions.len() - 1
+                })
+            };
+            let (ab, bc, ca) = (m(t[0], t[1]), m(t[1], t[2]), m(t[2], t[0]));
+            finer.extend([[t[0], ab, ca], [ab, t[1], bc], [ca, bc, t[2]], [ab, bc, ca]]);
+        }
+        triangles = finer;
+    }
+    (positions, triangles)
+}
+
+/// Issue 34, item 1: `--simplify` on a flat-subdivided mesh (whose collapses leave collinear
+/// triangles) never opens a closed mesh or changes its components, reaches the target, and keeps
+/// the low spectrum; an open mesh keeps its rim.
+#[test]
+fn simplify_keeps_the_topology_of_subdivided_meshes_and_reaches_the_target() {
+    let dir = scratch("simplify-topology");
+    let closed = dir.join("closed.obj");
+    let (p, t) = flat_subdivision(&spectrum::shapes::icosphere(2), 3);
+    write_obj(&closed, &p, &t);
+    let open = dir.join("open.obj");
+    let (p, t) = flat_subdivision(&spectrum::shapes::hemisphere(6), 3);
+    write_obj(&open, &p, &t);
+    for (path, targets) in [(&closed, [2500, 5000]), (&open, [2000, 6000])] {
+        let full = spectrum_json(&[], path);
+        let l = eigenvalues(&full);
+        for target in targets {
+            let n = target.to_string();
+            let out = specunion(&[
+                "spectrum",
+                "--format",
+                "json",
+                "--simplify",
+                &n,
+                path.to_str().unwrap(),
+            ]);
+            let err = stderr(&out);
+            let coarse = json(&out);
+            let name = format!("{} to {target}", path.display());
+            assert_eq!(
+                coarse["boundary_vertices"], full["boundary_vertices"],
+                "{name}: {err}"
+            );
+            assert_eq!(coarse["components"], full["components"], "{name}");
+            assert_eq!(coarse["cleaning"]["degenerate_faces"], 0, "{name}");
+            assert_eq!(coarse["cleaning"]["simplify_stopped"], false, "{name}");
+            let v = coarse["vertices"].as_u64().unwrap() as f64;
+            assert!(
+                (v / target as f64 - 1.0).abs() < 0.03,
+                "{name}: {v} vertices"
+            );
+            assert!(!err.contains("warning"), "{name}: {err}");
+            // λ2..λ20 (λ1 too, on the open mesh) within 2 % of the full mesh's (these meshes are
+            // small: at 2,000 vertices λ20 is 1.1-1.3 % off; the broken decimation gave λ1 0.73
+            // for 0 on a closed body).
+            let c = eigenvalues(&coarse);
+            let skip = if l[0].abs() < 1e-9 { 1 } else { 0 };
+            assert!(
+                max_relative_difference(&c[skip..], &l[skip..]) < 0.02,
+                "{name}: {c:?} against {l:?}"
+            );
+            if skip == 1 {
+                assert!(c[0].abs() < 1e-9, "{name}: closed, λ1 = {}", c[0]);
+            }
+        }
+    }
+}

@@ -36,7 +36,7 @@ pub struct Common {
     #[arg(long, value_name = "RATIO", value_parser = non_negative)]
     pub fill_holes: Option<f64>,
     /// Decimate meshes of more than N vertices to about N before the spectrum (quadric edge
-    /// collapse, the boundary kept in place), and thin point clouds of more than N points to
+    /// collapse, the boundary kept in place, the topology never changed), and thin point clouds of more than N points to
     /// about N (one per voxel): the low eigenvalues converge as O(h²), so a million-point scan
     /// keeps them to a fraction of a percent at a small part of the cost.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(100..))]

@@ -611,6 +611,14 @@ fn cleaning_notes(
             c.simplified_vertices
         )));
     }
+    if c.simplify_stopped {
+        out.push(Message::warning(
+            "--simplify stopped short of its target: every further decimation pass would have \
+             changed the topology (opened the surface, split or joined components) or removed \
+             almost nothing, so the mesh is decimated only this far"
+                .to_string(),
+        ));
+    }
     if let Some(p) = points {
         if p.non_finite_points > 0 {
             out.push(Message::warning(format!(

@@ -98,6 +98,10 @@ pub struct CleanReport {
     pub hole_faces: usize,
     /// Vertices removed by decimation ([`CleanOptions::simplify_to`]).
     pub simplified_vertices: usize,
+    /// Decimation stopped short of [`CleanOptions::simplify_to`] (by more than 1 %): every further
+    /// pass would have changed the topology (a new boundary, another number of components, a
+    /// face dropped or a vertex split), or removed almost nothing.
+    pub simplify_stopped: bool,
 }
 
 impl CleanReport {
@@ -166,8 +170,9 @@ impl Mesh {
         let (mut mesh, mut report) = Self::clean(soup, options)?;
         // One pass to the target, cleaned again (nothing to weld or repair; a collapse that left a
         // degenerate or non-manifold face is caught there: cap_1m decimated to 250k vertices had
-        // one non-manifold edge, to 300k none). If it fails, passes of at most 4×, 3× or 2× fewer
-        // vertices; when all fail, the mesh of the last pass that worked.
+        // one non-manifold edge, to 300k none). A pass is refused when it changed the topology. If
+        // it fails, passes of at most 4×, 3× or 2× fewer vertices; when all fail, the mesh of the
+        // last pass that worked, and the report says decimation stopped.
         let again = CleanOptions {
             weld: false,
             simplify_to: 0,
@@ -187,6 +192,16 @@ impl Mesh {
                 decimated.push_polygon(t);
             }
             let (coarse, extra) = Self::clean(&decimated, &again).ok()?;
+            // Never a new topology: no face dropped, no vertex split, the same boundary and
+            // components (a closed mesh stays closed).
+            let repaired = extra.degenerate_faces + extra.duplicate_faces + extra.split_vertices;
+            let topology = |m: &Self| {
+                let boundary = crate::boundary::boundary_vertices_of(m.vertex_count(), m.edges());
+                (boundary.iter().filter(|&&b| b).count(), m.component_count())
+            };
+            if repaired > 0 || topology(&coarse) != topology(mesh) {
+                return None;
+            }
             // A pass that removes (almost) nothing would repeat forever.
             (coarse.vertex_count() + mesh.vertex_count() / 100 < mesh.vertex_count())
                 .then_some((coarse, extra))
@@ -196,14 +211,11 @@ impl Mesh {
             && mesh.vertex_count() > options.simplify_to + options.simplify_to / 100
         {
             // Divisor 0 asks for the target itself.
-            let Some((coarse, extra)) = [0, 4, 3, 2].into_iter().find_map(|d| pass(&mesh, d))
-            else {
+            let Some((coarse, _)) = [0, 4, 3, 2].into_iter().find_map(|d| pass(&mesh, d)) else {
+                report.simplify_stopped = true;
                 break;
             };
             report.simplified_vertices += mesh.vertex_count() - coarse.vertex_count();
-            report.degenerate_faces += extra.degenerate_faces;
-            report.duplicate_faces += extra.duplicate_faces;
-            report.split_vertices += extra.split_vertices;
             mesh = coarse;
         }
         Ok((mesh, report))

@@ -10,14 +10,23 @@
 //! (more even triangles, at some cost in distance to the surface) serves the FEM better: cap_1m
 //! (1.0M vertices) to 30k, λ1..20 within 8.0e-4 of the full mesh's instead of 4.5e-3, and no
 //! non-manifold edge where the plain metric left one (to 250k).
+//!
+//! On a flat region (a mesh subdivided without smoothing: every original triangle a plane of
+//! many) a collapse can leave a cap, a triangle whose three vertices are collinear. Cleaning
+//! drops zero-area faces, which would cut a slit into the surface (a closed body subdivided three
+//! times, to 30k vertices: 6 boundary vertices, λ1 0.73 instead of 0), so [`flip_caps`] flips the
+//! edge opposite each cap's middle vertex instead: no face is dropped, the topology is kept.
+
+use std::collections::{HashMap, HashSet};
 
 use meshopt::{simplify_decoder, SimplifyOptions};
 
-use crate::mesh::bounding_box;
+use crate::mesh::{bounding_box, is_flat};
 
 /// The triangles of `triangles` decimated to about `target_vertices` vertices (the triangle count
-/// scaled by target / vertices), indices into the same `positions`; `None` when there is nothing
-/// to decimate or the mesh is too large for 32-bit indices.
+/// scaled by target / vertices), indices into the same `positions`, caps flipped away
+/// ([`flip_caps`]); `None` when there is nothing to decimate or the mesh is too large for 32-bit
+/// indices.
 pub(crate) fn decimate(
     positions: &[[f64; 3]],
     triangles: &[[usize; 3]],
@@ -44,11 +53,82 @@ pub(crate) fn decimate(
         SimplifyOptions::LockBorder | SimplifyOptions::Regularize,
         None,
     );
-    Some(
-        kept.chunks_exact(3)
-            .map(|t| [t[0] as usize, t[1] as usize, t[2] as usize])
-            .collect(),
-    )
+    let mut kept: Vec<[usize; 3]> = kept
+        .chunks_exact(3)
+        .map(|t| [t[0] as usize, t[1] as usize, t[2] as usize])
+        .collect();
+    // Caps left are dropped by cleaning; the caller refuses a pass that opened the mesh.
+    flip_caps(positions, &mut kept);
+    Some(kept)
+}
+
+/// Flips away the caps of `triangles`: for a zero-area triangle (a, m, b) whose vertex m lies
+/// between a and b, and the triangle (a, b, c) across the edge a–b, the diagonal a–b becomes m–c:
+/// (a, m, c) and (m, b, c), both of positive area, orientation kept. Repeats while flips succeed
+/// (a flip may leave its neighbour a cap in turn); returns the zero-area triangles left (a cap
+/// whose neighbour is flat too, or whose flip would duplicate an edge). O(faces) per round.
+pub(crate) fn flip_caps(positions: &[[f64; 3]], triangles: &mut [[usize; 3]]) -> usize {
+    let flat = |t: &[usize; 3]| is_flat(positions[t[0]], positions[t[1]], positions[t[2]]);
+    loop {
+        let caps: Vec<usize> = (0..triangles.len())
+            .filter(|&i| flat(&triangles[i]))
+            .collect();
+        if caps.is_empty() {
+            return 0;
+        }
+        let mut across: HashMap<(usize, usize), usize> =
+            HashMap::with_capacity(3 * triangles.len());
+        let mut edges: HashSet<(usize, usize)> = HashSet::with_capacity(3 * triangles.len());
+        for (i, t) in triangles.iter().enumerate() {
+            for j in 0..3 {
+                let (u, v) = (t[j], t[(j + 1) % 3]);
+                across.insert((u, v), i);
+                edges.insert((u.min(v), u.max(v)));
+            }
+        }
+        let mut touched = vec![false; triangles.len()];
+        let mut flipped = 0;
+        for &i in &caps {
+            if touched[i] {
+                continue;
+            }
+            let t = triangles[i];
+            // The middle vertex is opposite the longest edge.
+            let length = |j: usize| {
+                let (p, q) = (positions[t[(j + 1) % 3]], positions[t[(j + 2) % 3]]);
+                (0..3).map(|x| (p[x] - q[x]).powi(2)).sum::<f64>()
+            };
+            let middle = (0..3)
+                .max_by(|&x, &y| length(x).total_cmp(&length(y)))
+                .expect("three corners");
+            let (m, b, a) = (t[middle], t[(middle + 1) % 3], t[(middle + 2) % 3]);
+            // t runs a → m → b → a; the triangle across runs a → b.
+            let Some(&k) = across.get(&(a, b)) else {
+                continue;
+            };
+            if touched[k] || k == i {
+                continue;
+            }
+            let u = triangles[k];
+            let c = u[0] + u[1] + u[2] - a - b;
+            if c == m || edges.contains(&(m.min(c), m.max(c))) {
+                continue;
+            }
+            let (first, second) = ([a, m, c], [m, b, c]);
+            if flat(&first) || flat(&second) {
+                continue;
+            }
+            triangles[i] = first;
+            triangles[k] = second;
+            edges.insert((m.min(c), m.max(c)));
+            touched[i] = true;
+            touched[k] = true;
+            flipped += 1;
+        }
+        if flipped == 0 {
+            return caps.len();
+        }
+    }
 }
 
 #[cfg(test)]
@@ -77,5 +157,21 @@ mod tests {
             "a rim vertex was collapsed"
         );
         assert!(decimate(positions, triangles, positions.len()).is_none());
+    }
+
+    #[test]
+    fn a_cap_is_flipped_not_dropped() {
+        // A square (0, 1, 2, 3) as (0, 1, 3) and (1, 2, 3), with a cap (1, 0, 4) on the bottom
+        // edge, 4 its midpoint: the cap and (0, 1, 3) share the edge 0–1, oppositely oriented.
+        let positions = [
+            [0.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [2.0, 2.0, 0.0],
+            [0.0, 2.0, 0.0],
+            [1.0, 0.0, 0.0],
+        ];
+        let mut triangles = vec![[1, 0, 4], [0, 1, 3], [1, 2, 3]];
+        assert_eq!(flip_caps(&positions, &mut triangles), 0);
+        assert_eq!(triangles, [[0, 4, 3], [4, 1, 3], [1, 2, 3]]);
     }
 }
