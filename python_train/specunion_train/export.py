@@ -154,6 +154,13 @@ def compact(m: onnx.ModelProto) -> None:
     del g.value_info[:]
 
 
+def completes(info: dict) -> bool:
+    """Whether the model predicts the whole body: trained on whole-body unions only (train.py
+    --closed-only) or as a completion model (--split complete_train)."""
+    tc = info.get("train_config", {})
+    return bool(tc.get("closed_only")) or tc.get("split") == "complete_train"
+
+
 def export_onnx(model: torch.nn.Module, info: dict, path: Path, placeholder: str | None = None) -> None:
     """Writes `path`: the graph with named initializers (module docs), compacted, with its contract
     in metadata_props; `placeholder` (a reason) marks an untrained model."""
@@ -187,7 +194,13 @@ def export_onnx(model: torch.nn.Module, info: dict, path: Path, placeholder: str
         "model_config": json.dumps(asdict(model.cfg)), "weights": WEIGHTS,
         # Which unions it was trained for: every kind, or only whole-body ones (train.py --closed-only,
         # the specialist behind the binary's gate).
-        "unions": "whole-body" if info.get("train_config", {}).get("closed_only") else "any",
+        # A completion model (world.py's `complete_train` rows) predicts the whole body too, from parts
+        # that cover most of it, so the binary takes it where it takes a whole-body model.
+        "unions": "whole-body" if completes(info) else "any",
+        "predicts": ("the complete body's spectrum from parts covering at least 60 % of it (completion)"
+                     if info.get("train_config", {}).get("split") == "complete_train" else
+                     "the spectrum of the whole body, from parts that cover it" if completes(info) else
+                     "the spectrum of the union of the two parts"),
     }
     if placeholder:
         meta["placeholder"] = placeholder
@@ -231,6 +244,9 @@ def main() -> None:
     ap.add_argument("--n-vectors", type=int, default=50)
     ap.add_argument("--closed-rows", action="store_true",
                     help="test vectors from rows whose true union is closed only (where a whole-body model runs)")
+    ap.add_argument("--splits", default=None,
+                    help="comma-separated splits of --data to draw the test vectors from (default: four TEST A/B "
+                         "splits of data.py's dataset; world.py's data: e.g. test_c/complete,val/complete)")
     ap.add_argument("--placeholder", metavar="TEXT", default=None,
                     help="mark the model as an untrained placeholder (metadata `placeholder` = TEXT)")
     args = ap.parse_args()
@@ -247,6 +263,8 @@ def main() -> None:
     splits = ("test_a/unknown", "test_b/unknown", "test_a/known_remeshed", "test_b/known")
     # TEST B has no whole-body unions: with --closed-rows the draws come from TEST A's two splits.
     splits = tuple(s for s in splits if s.startswith("test_a")) if args.closed_rows else splits
+    if args.splits:
+        splits = tuple(args.splits.split(","))
     for split in splits:
         d = load_split(args.data, split)
         pool = np.flatnonzero(closed(d["lam_u"])) if args.closed_rows else np.arange(len(d["lam_a"]))

@@ -61,6 +61,7 @@ class TrainConfig:
     closed_only: bool = False  # only rows whose union is the whole body (scenario 1): a specialist for a gate
     type_fraction: float = 1.0  # train on the pairs of this random share of the pair types (see of_types)
     split: str = "train"  # the rows to train on (world.py's data: `complete_train` trains a completion model)
+    identities: int = 0  # train only on the rows of identities 0..N-1 (0: all), for the identity curve
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -142,6 +143,8 @@ def train(cfg: TrainConfig) -> dict:
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     d = load_split(cfg.data, cfg.split)
+    if cfg.identities:  # before the validation draw: each prefix validates on its own identities' bodies
+        d = {k: v[d["meta"][:, 0] < cfg.identities] for k, v in d.items()}
     summary = json.loads((Path(cfg.data) / "summary.json").read_text())
     tr, va = split_train_val(d, cfg.val_frac, rng)
     if cfg.closed_only:  # after the split, which draws from rng: the validation bodies stay the same

@@ -132,7 +132,8 @@ def remesh_part(v: np.ndarray, f: np.ndarray, rng: np.random.Generator, cfg: Wor
         rv, rf = gpytoolbox.remesh_botsch(v.astype(np.float64), f.astype(np.int32), i=5, h=float(h))
     except Exception:  # a part gpytoolbox cannot remesh keeps the template's mesh
         return v, f, False
-    if len(rv) < cfg.min_remeshed_vertices or len(rf) == 0 or face_areas(rv, rf).min() <= 0:
+    if (len(rv) < cfg.min_remeshed_vertices or len(rf) == 0 or face_areas(rv, rf).min() <= 0
+            or len(gpytoolbox.non_manifold_edges(rf)) > 0):  # it can leave an edge in three faces
         return v, f, False
     return rv, rf.astype(np.int32), True
 
@@ -248,10 +249,15 @@ def shard_path(out: Path, group: str, index: int) -> Path:
     return out / "shards" / f"{group}-{index:05d}.npz"
 
 
-def _run_shard(args: tuple[WorldConfig, str, int]) -> tuple[str, int, float]:
+def _run_shard(args: tuple[WorldConfig, str, int]) -> tuple[str, int, float | str]:
+    """Builds and writes one shard; a shard that fails is reported (the build goes on without it, and
+    the next build tries it again)."""
     cfg, group, index = args
     t = time.time()
-    arrays = build_shard(cfg, group, index)
+    try:
+        arrays = build_shard(cfg, group, index)
+    except Exception as e:  # noqa: BLE001 — one identity's failure must not cost the others
+        return group, index, f"{type(e).__name__}: {str(e)[:300]}"
     path = shard_path(Path(cfg.out), group, index)
     tmp = path.with_name(path.stem + ".tmp.npz")
     np.savez_compressed(tmp, **arrays)
@@ -273,12 +279,19 @@ def build(cfg: WorldConfig) -> dict:
     todo = [(cfg, grp, i) for grp, i in plan(cfg) if not shard_path(out, grp, i).exists()]
     t0 = time.time()
     print(f"{len(plan(cfg)) - len(todo)} shards present, {len(todo)} to build", flush=True)
+    failed: list[str] = []
     if todo:
         with mp.get_context("fork").Pool(cfg.jobs) as pool:
             for n, (grp, i, dt) in enumerate(pool.imap_unordered(_run_shard, todo), 1):
                 el = time.time() - t0
+                if isinstance(dt, str):
+                    failed.append(f"{grp} {i}")
+                    print(f"  {grp} {i} FAILED (tried again by the next build): {dt}", flush=True)
+                    continue
                 print(f"  {grp} {i}: {dt:.0f} s; {n}/{len(todo)} in {el / 60:.1f} min, "
                       f"~{el / n * (len(todo) - n) / 60:.0f} min left", flush=True)
+    if failed:
+        print(f"{len(failed)} shards failed: {', '.join(failed)}", flush=True)
     return assemble(cfg)
 
 

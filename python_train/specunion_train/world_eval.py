@@ -71,9 +71,10 @@ def retrieval(data: str, grp: str, loaded: dict) -> dict[str, float]:
     return out
 
 
-def evaluate(data: str, models: dict[str, str]) -> dict:
+def evaluate(data: str, models: dict[str, str], gates: list[str]) -> dict:
+    """Every row, chain and retrieval for each model; `gates`: the models whose unions decide the
+    gate (its rule: the union predicted closed) for the gate-accuracy columns."""
     loaded = {name: load_union(spec)[0] for name, spec in models.items()}
-    general = next((m for n, m in loaded.items() if n == "general"), None)
     res: dict = {"rows": {}, "chains": {}, "gate": {}, "counts": {}, "retrieval": {}}
     for grp in GROUPS:
         res["retrieval"][grp] = retrieval(data, grp, loaded)
@@ -88,9 +89,8 @@ def evaluate(data: str, models: dict[str, str]) -> dict:
             for mname, m in loaded.items():
                 cells[mname] = metrics(predict(m, a, b), u)["rel"]
             res["rows"][name] = cells
-            if general is not None:
-                whole = d["meta"][:, 3] == 1
-                res["gate"][name] = float((closed(predict(general, a, b)) == whole).mean())
+            whole = d["meta"][:, 3] == 1
+            res["gate"][name] = {g: float((closed(predict(loaded[g], a, b)) == whole).mean()) for g in gates}
         t = load_split(data, f"{grp}/triples")
         if "lam" not in t or len(t["lam"]) == 0:
             continue
@@ -118,6 +118,7 @@ def evaluate(data: str, models: dict[str, str]) -> dict:
     summary = json.loads((Path(data) / "summary.json").read_text())
     res["data"] = {"identities": summary["identities"], "train_hash": summary["train_hash"]}
     res["models"] = models
+    res["gates"] = gates
     return res
 
 
@@ -128,13 +129,15 @@ def markdown(res: dict, cmd: str) -> str:
              f"Identities built: {res['data']['identities']} (training-set hash "
              f"{res['data']['train_hash'][:12]}…). Models: " +
              ", ".join(f"`{k}` = `{v}`" for k, v in res["models"].items()) + ".", "",
-             "Mean relative error per pair (eigenvalues above 1e-6); `gate`: share of the rows where the "
-             "gate's rule decides rightly whether the union is the whole body.", "",
-             "| row | pairs | " + " | ".join(cols) + " | gate right |", "|---|---:|" + "---:|" * (len(cols) + 1)]
+             "Mean relative error per pair (eigenvalues above 1e-6); `gate by M`: share of the rows where "
+             "the gate's rule on M's union decides rightly whether the union is the whole body.", "",
+             "| row | pairs | " + " | ".join(cols) + "".join(f" | gate by {g}" for g in res["gates"]) + " |",
+             "|---|---:|" + "---:|" * (len(cols) + len(res["gates"]))]
     for name, cells in list(res["rows"].items()) + list(res["chains"].items()):
-        g = res["gate"].get(name)
+        g = res["gate"].get(name, {})
         lines.append(f"| {name} | {res['counts'][name]} | " + " | ".join(
-            f"{cells[c]:.2%}" if c in cells else "" for c in cols) + f" | {'' if g is None else f'{g:.1%}'} |")
+            f"{cells[c]:.2%}" if c in cells else "" for c in cols)
+            + "".join(f" | {g[x]:.1%}" if x in g else " | " for x in res["gates"]) + " |")
     lines += ["", "Retrieval from two views (every views pair; the group's complete bodies, the query's own body "
               "left out; the `relative` signature over λ2..λ20): top-1 identity.", ""]
     for grp, r in res["retrieval"].items():
@@ -148,15 +151,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="data/world")
     ap.add_argument("--model", action="append", default=[], metavar="NAME=SPEC",
-                    help="a model to evaluate (a run folder, an .onnx file, A+B, SPECIALIST@GENERAL); "
-                         "the one named `general` also decides the gate column")
+                    help="a model to evaluate (a run folder, an .onnx file, A+B, SPECIALIST@GENERAL)")
+    ap.add_argument("--gate", action="append", default=[], metavar="NAME",
+                    help="a --model whose unions decide a gate-accuracy column (the gate's rule on its union)")
     ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1]))
     args = ap.parse_args()
     torch.set_num_threads(1)
     models = dict(m.split("=", 1) for m in args.model)
-    res = evaluate(args.data, models)
+    res = evaluate(args.data, models, args.gate)
     out = Path(args.out)
-    cmd = "python -m specunion_train.world_eval --data " + args.data + "".join(f" --model {m}" for m in args.model)
+    cmd = "python -m specunion_train.world_eval --data " + args.data + "".join(f" --model {m}" for m in args.model) + "".join(
+        f" --gate {g}" for g in args.gate)
     (out / "results_world.json").write_text(json.dumps(res, indent=2))
     (out / "RESULTS_world.md").write_text(markdown(res, cmd))
     print(markdown(res, cmd))

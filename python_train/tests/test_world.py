@@ -84,3 +84,15 @@ def test_evaluation_rows_split_by_what_they_test():
     wide = ev["test_c/complete"]
     assert (wide["coverage"] >= W.COMPLETE_COVERAGE).all()
     assert np.allclose(wide["lam_u"], wide["lam_full"])
+
+
+def test_a_failing_identity_is_reported_and_writes_no_shard(tmp_path, monkeypatch):
+    def broken(cfg, group, index):
+        raise RuntimeError("specunion failed on 1 meshes")
+
+    monkeypatch.setattr(W, "build_shard", broken)
+    (tmp_path / "shards").mkdir()
+    group, index, result = W._run_shard((W.WorldConfig(out=str(tmp_path)), "train", 3))
+    assert (group, index) == ("train", 3)
+    assert isinstance(result, str) and "specunion failed" in result
+    assert not W.shard_path(tmp_path, "train", 3).exists()
