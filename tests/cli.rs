@@ -857,3 +857,51 @@ fn simplify_keeps_the_topology_of_subdivided_meshes_and_reaches_the_target() {
         }
     }
 }
+
+/// Issue 34, item 10: `-h` gives one line per flag, `--help` the details, and every command's help
+/// ends with examples; every flag has a description.
+#[test]
+fn help_is_one_line_per_flag_with_examples() {
+    for command in [
+        &["spectrum"][..],
+        &["union"],
+        &["chain"],
+        &["index", "add"],
+        &["index", "list"],
+        &["index", "info"],
+        &["index", "remove"],
+        &["retrieve"],
+        &["localize"],
+    ] {
+        let text = |flag: &str| {
+            let out = specunion(&[command, &[flag]].concat());
+            assert!(out.status.success(), "{command:?} {flag}");
+            String::from_utf8(out.stdout).unwrap()
+        };
+        let (short, long) = (text("-h"), text("--help"));
+        for line in short.lines() {
+            assert!(
+                line.chars().count() <= 160,
+                "{command:?} -h: a line of {} characters: {line}",
+                line.chars().count()
+            );
+            // A flag line without a description ends right after its value name.
+            let t = line.trim_start();
+            if t.starts_with("--") || (t.starts_with('-') && t.len() > 2) {
+                let described = t.split("  ").filter(|s| !s.trim().is_empty()).count() > 1;
+                assert!(described, "{command:?}: no description: {line}");
+            }
+        }
+        let examples = short
+            .lines()
+            .skip_while(|l| !l.starts_with("Examples:"))
+            .filter(|l| l.trim_start().starts_with("specunion "))
+            .count();
+        assert!(examples >= 2, "{command:?}: {examples} examples\n{short}");
+        let detailed = !matches!(command, ["index", "list" | "info" | "remove"]);
+        assert!(
+            !detailed || long.len() > short.len() + 500,
+            "{command:?}: no long help"
+        );
+    }
+}

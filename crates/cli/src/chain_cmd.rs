@@ -17,10 +17,14 @@ use crate::union_cmd::{
 
 #[derive(Args)]
 pub struct ChainArgs {
+    /// Two or more parts: meshes or spectrum JSON files.
+    ///
     /// Two or more parts, each a mesh or a spectrum JSON file (`specunion spectrum --format json`;
     /// a file holding an array of spectra gives each of them).
     #[arg(num_args = 1.., required = true, value_name = "PART")]
     parts: Vec<PathBuf>,
+    /// Folding order: as given, or the largest part first.
+    ///
     /// Folding order: as given, or the largest part first (area from Weyl's law on its spectrum).
     #[arg(long, value_enum, default_value_t = parts::OrderArg::Given)]
     order: parts::OrderArg,
@@ -29,6 +33,8 @@ pub struct ChainArgs {
     verbose: bool,
     #[command(flatten)]
     model: parts::ModelArgs,
+    /// How the union is predicted.
+    ///
     /// How the union is predicted, as `union --method`: `model` folds the parts with the union
     /// model; `template` takes the union of all the parts' regions on the template at once (no
     /// folding); `hybrid` blends the model's fold with the whole template where the fold is closed.

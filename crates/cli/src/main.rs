@@ -40,16 +40,31 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Compute the k smallest Laplace–Beltrami eigenvalues of meshes (linear FEM).
+    #[command(
+        after_help = "Examples:\n  specunion spectrum hemisphere.off                   # the 20 smallest Dirichlet eigenvalues\n  specunion spectrum -k 50 --format csv scans/ > spectra.csv\n  specunion spectrum --bc neumann --vectors phi.npy part.ply"
+    )]
     Spectrum(spectrum_cmd::SpectrumArgs),
     /// The spectrum of the union of two shapes (meshes or spectrum JSON files), by the learned model.
+    #[command(
+        after_help = "Examples:\n  specunion union part_a.ply part_b.ply\n  specunion spectrum --format json a.ply b.ply > ab.json && specunion union ab.json\n  specunion union --pairs pairs.csv -o unions.jsonl"
+    )]
     Union(union_cmd::UnionArgs),
     /// The union of two or more parts, folded left: U(...U(U(λ1, λ2), λ3)..., λm).
+    #[command(
+        after_help = "Examples:\n  specunion chain hand.ply forearm.ply upper_arm.ply\n  specunion chain --order area --verbose parts/*.json"
+    )]
     Chain(chain_cmd::ChainArgs),
     /// Build and inspect a shape index: complete shapes' spectra in one SQLite file.
     Index(index_cmd::IndexArgs),
     /// The indexed shapes nearest to a query: one shape, or the union of partial views.
+    #[command(
+        after_help = "Examples:\n  specunion retrieve --db bodies.db scan.ply\n  specunion retrieve --db bodies.db --top 3 part_a.ply part_b.ply\n  specunion retrieve --db bodies.db --queries queries.csv -o matches.jsonl"
+    )]
     Retrieve(retrieve_cmd::RetrieveArgs),
     /// Where on the template body the parts lie: a mask from their spectra (or their union's).
+    #[command(
+        after_help = "Examples:\n  specunion localize part_a.ply part_b.ply            # a summary\n  specunion localize part_a.ply part_b.ply -o union.ply\n  specunion localize --format json part.ply > mask.json"
+    )]
     Localize(localize_cmd::LocalizeArgs),
 }
 

@@ -20,6 +20,8 @@ use crate::union_cmd::{describe_model, model_of, Format};
 
 #[derive(Args)]
 pub struct RetrieveArgs {
+    /// The query: one shape, or two or more partial views of one.
+    ///
     /// The query. One part (a mesh or a spectrum JSON file): its own spectrum. Two or more
     /// (partial views of one shape): their union, U(...U(U(λ1, λ2), λ3)..., λm), by the model.
     #[arg(
@@ -28,6 +30,8 @@ pub struct RetrieveArgs {
         value_name = "PART"
     )]
     parts: Vec<PathBuf>,
+    /// Many queries from a CSV or JSONL list, one JSON line each.
+    ///
     /// Many queries: a CSV file (one query per row: one or more part paths; a header row is
     /// skipped) or JSONL ({"parts": [PATH, ...]} per line). Relative paths are relative to the
     /// list's folder. Writes one JSON line per query, in the list's order (`--format` json's object,
@@ -40,6 +44,8 @@ pub struct RetrieveArgs {
     /// How many matches.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
     top: u32,
+    /// The signature that compares spectra.
+    ///
     /// The signature. auto is relative (the query in the index's units), the best on the Table 4
     /// evaluation for complete shapes and for unions (python_train/RESULTS_retrieval.md), and log
     /// where the query's eigenvalues are more than 4× off its best match's (other units).
@@ -55,6 +61,7 @@ pub struct RetrieveArgs {
     /// 89 % of query pairs where the gate does for 83 % (python_train/RESULTS_retrieval.md).
     #[command(flatten)]
     model: parts::ModelArgs,
+    /// Output format (--queries always writes JSONL).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
     #[command(flatten)]

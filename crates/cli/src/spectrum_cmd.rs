@@ -20,6 +20,8 @@ use crate::output::{numbers, refuse_existing, significant, write_npy, Sink};
 
 #[derive(Args)]
 pub struct SpectrumArgs {
+    /// Mesh files, point clouds, or directories searched recursively.
+    ///
     /// Mesh files (.obj .gltf .glb .ply .off .stl), point clouds (.xyz .pts .txt .asc, or any mesh
     /// file with vertices and no faces), or directories searched recursively.
     #[arg(required = true)]
@@ -32,16 +34,24 @@ pub struct SpectrumArgs {
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
+    /// Also write the eigenfunctions as a NumPy .npy file (one input only).
+    ///
     /// Also write the eigenfunctions (vertices × k, M-orthonormal) as a NumPy .npy file; one input only.
     #[arg(long, value_name = "FILE")]
     vectors: Option<PathBuf>,
+    /// Eigensolver residual tolerance [default: 1e-7; 1e-8 with --vectors].
+    ///
     /// Eigensolver residual tolerance (eigenvalue error ≈ tolerance², eigenvector error ≈
     /// tolerance) [default: 1e-7, 1e-8 with --vectors]
     #[arg(long)]
     tolerance: Option<f64>,
+    /// Certify every result with an inertia count.
+    ///
     /// Certify every result with an inertia count (Sylvester's law; one more factorization per mesh).
     #[arg(long)]
     verify: bool,
+    /// Seed of the eigensolver's random start.
+    ///
     /// Seed of the eigensolver's random start; results are deterministic given the seed.
     #[arg(long, default_value_t = 0x5eed_5eed)]
     seed: u64,
@@ -58,6 +68,8 @@ pub(crate) struct RecipeArgs {
     /// Mass matrix.
     #[arg(long, value_enum, default_value_t = MassArg::Lumped)]
     pub mass: MassArg,
+    /// Laplacian for meshes (tufted: non-manifold or badly shaped ones).
+    ///
     /// Laplacian for meshes: cotan (linear FEM; needs a manifold mesh) or tufted (Sharp & Crane's
     /// robust Laplacian: non-manifold, degenerate or badly shaped meshes). Point clouds always use
     /// the point-cloud Laplacian.
@@ -69,6 +81,8 @@ pub(crate) struct RecipeArgs {
     /// Point clouds: neighbours per point for the local triangulations.
     #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(2..=1000))]
     pub neighbors: u32,
+    /// Tufted and point-cloud Laplacians: mollification, relative.
+    ///
     /// Tufted and point-cloud Laplacians: intrinsic mollification, relative to the mean edge length.
     #[arg(long, default_value_t = 1e-5)]
     pub mollify: f64,
@@ -580,7 +594,8 @@ fn cleaning_notes(
     if c.degenerate_faces + c.duplicate_faces > 0 {
         out.push(Message::note(format!(
             "{} faces with a repeated vertex or no area and {} duplicate faces dropped (no area \
-             is lost: the spectrum is the surface's)",
+             is lost; where a dropped face joined others, its edges are now boundary, counted \
+             with the boundary vertices)",
             c.degenerate_faces, c.duplicate_faces
         )));
     }

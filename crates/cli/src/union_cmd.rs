@@ -16,11 +16,15 @@ use crate::parts::{self, InputRecord, MeshOptions};
 
 #[derive(Args)]
 pub struct UnionArgs {
+    /// Two inputs A B: meshes or spectrum JSON files (or one file of both).
+    ///
     /// Two inputs A B, each a mesh (its spectrum is computed with the model's recipe) or a
     /// spectrum JSON file written by `specunion spectrum --format json`; or one JSON file holding
     /// both (`specunion spectrum --format json A B > ab.json`). Three or more parts: `chain`.
     #[arg(num_args = 1.., value_name = "A B", required_unless_present = "pairs", conflicts_with = "pairs")]
     inputs: Vec<PathBuf>,
+    /// Many pairs from a CSV or JSONL list, one JSON line each.
+    ///
     /// Many pairs: a CSV file (two columns of paths; a header row is skipped) or JSONL
     /// ({"a": PATH, "b": PATH} per line). Relative paths are relative to the list's folder.
     /// Writes one JSON line per pair, in the list's order.
@@ -28,6 +32,8 @@ pub struct UnionArgs {
     pairs: Option<PathBuf>,
     #[command(flatten)]
     model: parts::ModelArgs,
+    /// How the union is predicted.
+    ///
     /// How the union is predicted: `model` (the union model, the paper's method), `template`
     /// (localize each part on the embedded template body, cut the union of their regions out of it,
     /// scale that region's spectrum to the parts' size: better on unions unlike the training set's,
