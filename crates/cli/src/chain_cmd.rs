@@ -86,6 +86,8 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
     let options = args.common.mesh_options();
     let recipe = model.contract().recipe;
     let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
+    // A spectrum of more eigenvalues of the same operator is taken by its first k.
+    let spectra: Vec<union::Spectrum> = spectra.into_iter().map(|s| model.conform(s)).collect();
     if spectra.len() < 2 {
         crate::usage!(
             "chain takes two or more parts, got {} spectrum",

@@ -257,7 +257,11 @@ fn answer(
     let (query, area) = match model {
         _ if spectra.len() == 1 => (spectra[0].clone(), records[0].area),
         None => bail!("{} parts need the union model", spectra.len()),
-        Some(m) => (union::chain(m, spectra, union::Order::Given)?.union, None),
+        Some(m) => {
+            let spectra: Vec<union::Spectrum> =
+                spectra.iter().map(|s| m.conform(s.clone())).collect();
+            (union::chain(m, &spectra, union::Order::Given)?.union, None)
+        }
     };
     let n = wanted.unwrap_or(query.eigenvalues.len());
     if n > query.eigenvalues.len() {

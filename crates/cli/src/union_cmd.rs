@@ -268,6 +268,8 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     }
     let recipe = model.contract().recipe;
     let (spectra, records) = parts::load_all(&pool, &args.inputs, &recipe, &options)?;
+    // A spectrum of more eigenvalues of the same operator is taken by its first k.
+    let spectra: Vec<union::Spectrum> = spectra.into_iter().map(|s| model.conform(s)).collect();
     if spectra.len() != 2 {
         crate::usage!(
             "union takes two spectra, {} gave {}{}",
@@ -395,6 +397,7 @@ fn run_pairs(
         .par_iter()
         .map(|&p| {
             let r = parts::load(p, &recipe, options).and_then(|(s, rec)| {
+                let s = model.conform(s);
                 model.check(&s)?;
                 Ok((s, rec))
             });

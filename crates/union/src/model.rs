@@ -309,19 +309,15 @@ impl UnionModel {
         Ok(view.iter().copied().collect())
     }
 
-    /// `s` as the model takes it: cut to its first k eigenvalues when it holds more of the same
-    /// operator ([`Spectrum::leading`]), otherwise as it is.
-    fn conformed<'a>(&self, s: &'a Spectrum) -> std::borrow::Cow<'a, Spectrum> {
-        match s.leading(&self.contract.recipe) {
-            Some(short) => std::borrow::Cow::Owned(short),
-            None => std::borrow::Cow::Borrowed(s),
-        }
+    /// `s` as this model takes it: cut to its first k eigenvalues when it holds more of the same
+    /// operator ([`Spectrum::leading`]: an index's k = 50 row, a `spectrum -k 30` file), otherwise
+    /// as it is ([`UnionModel::check`] then refuses what does not fit).
+    pub fn conform(&self, s: Spectrum) -> Spectrum {
+        s.leading(&self.contract.recipe).unwrap_or(s)
     }
 
-    /// Checks that `s` is something the model can take: its recipe, k eigenvalues (or more of the
-    /// same operator, of which it takes the first k), finite, ascending.
+    /// Checks that `s` is something the model can take: its recipe, k eigenvalues, finite, ascending.
     pub fn check(&self, s: &Spectrum) -> Result<(), UnionError> {
-        let s = &*self.conformed(s);
         let label = || s.label();
         self.contract
             .check(&s.recipe)
@@ -381,13 +377,6 @@ impl UnionModel {
             self.check(a)?;
             self.check(b)?;
         }
-        let conformed: Vec<_> = pairs
-            .iter()
-            .map(|(a, b)| (self.conformed(a), self.conformed(b)))
-            .collect();
-        let pairs: Vec<(&Spectrum, &Spectrum)> =
-            conformed.iter().map(|(a, b)| (&**a, &**b)).collect();
-        let pairs = &pairs[..];
         let mut rows = self.predict(pairs)?;
         let mut by = vec![&self.info; pairs.len()];
         if let Some(whole_body) = &self.whole_body {

@@ -491,3 +491,24 @@ fn a_gate_with_the_wrong_model_is_refused() {
     let e = general.with_whole_body(transformer).unwrap_err();
     assert!(e.to_string().contains("not a whole-body model"), "{e}");
 }
+
+#[test]
+fn a_longer_spectrum_of_the_same_operator_is_taken_once_conformed() {
+    let model = UnionModel::embedded().unwrap();
+    let good = spectrum(&(1..=20).map(f64::from).collect::<Vec<_>>(), "good.obj");
+    let k30 = Spectrum::new(
+        (1..=30).map(f64::from).collect(),
+        Recipe {
+            k: 30,
+            ..Recipe::default()
+        },
+        "k30.json",
+    );
+    let conformed = model.conform(k30);
+    assert_eq!(conformed.eigenvalues, good.eigenvalues);
+    assert_eq!(conformed.label(), "k30.json");
+    assert_eq!(
+        model.union(&good, &conformed).unwrap().eigenvalues,
+        model.union(&good, &good).unwrap().eigenvalues
+    );
+}
