@@ -249,8 +249,8 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
             sink.finish()?;
             if !args.common.quiet {
                 let out = args.common.output.as_deref().expect("checked above");
-                print!(
-                    "{}  colour = viridis(probability)\n",
+                println!(
+                    "{}  colour = viridis(probability)",
                     summary(&out.display().to_string())
                 );
             }

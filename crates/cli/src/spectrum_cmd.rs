@@ -754,3 +754,58 @@ fn csv_field(s: &str) -> String {
         s.to_owned()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A computed point cloud's result: `boundary` of `points` points detected as boundary.
+    fn cloud(points: usize, boundary: usize, bc: BoundaryCondition) -> Computed {
+        Computed {
+            spectrum: spectrum::Spectrum {
+                eigenvalues: vec![0.93, 2.9, 2.95],
+                recipe: Recipe {
+                    bc,
+                    laplacian: LaplacianKind::PointCloud,
+                    ..Recipe::default()
+                },
+                vertices: points,
+                faces: 0,
+                area: 1.8,
+                boundary_vertices: boundary,
+                components: 1,
+                solver: SolverStats::default(),
+            },
+            vectors: None,
+            cleaning: CleanReport::default(),
+            neighbors: Some(30),
+            mollify: Some(1e-5),
+            points: Some(CloudReport::default()),
+            isolated_points: Some(0),
+            holes: None,
+        }
+    }
+
+    #[test]
+    fn a_cloud_with_a_few_boundary_points_gets_a_note() {
+        // A closed body's 6,890 vertices as a cloud, 23 of them detected as boundary.
+        let notes = cloud(6890, 23, BoundaryCondition::Dirichlet).notes();
+        assert_eq!(notes.len(), 1);
+        let n = &notes[0];
+        assert!(!n.warning, "a note");
+        assert!(
+            n.text.contains("23 of its 6890 points")
+                && n.text.contains("λ1 = 0.9300000")
+                && n.text.contains("--bc neumann"),
+            "{}",
+            n.text
+        );
+        // A partial view's rim (several √n points), or Neumann: nothing to say.
+        assert!(cloud(6890, 300, BoundaryCondition::Dirichlet)
+            .notes()
+            .is_empty());
+        assert!(cloud(6890, 23, BoundaryCondition::Neumann)
+            .notes()
+            .is_empty());
+    }
+}
