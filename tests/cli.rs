@@ -699,6 +699,19 @@ fn text_output_for_people_and_usage_errors_exit_2() {
         first != 0.0 && first.abs() < 1e-9,
         "JSON keeps λ1 = {first}"
     );
+    // CSV keeps the exact value too, in a short form.
+    let csv = specunion(&["spectrum", "--format", "csv", "-k", "3", &ico]);
+    let csv = String::from_utf8_lossy(&csv.stdout).into_owned();
+    let field = csv.lines().nth(1).unwrap().split(',').nth(6).unwrap();
+    let exact3 = json(&specunion(&[
+        "spectrum", "--format", "json", "-k", "3", &ico,
+    ]));
+    assert_eq!(
+        field.parse::<f64>().unwrap(),
+        eigenvalues(&exact3)[0],
+        "{csv}"
+    );
+    assert!(field.len() < 25, "{csv}");
 }
 
 /// Issue 34, items 3 and 8: a small hole under Dirichlet gets a note naming --fill-holes (with a

@@ -700,8 +700,9 @@ fn render(outcomes: &[Outcome], format: Format, k: usize) -> Result<String> {
                         ));
                         for i in 0..k {
                             out.push(',');
+                            // Exact and short: `-1.2767564783189e-14`, not 30 digits.
                             if let Some(v) = r.eigenvalues.get(i) {
-                                out.push_str(&v.to_string());
+                                out.push_str(&format!("{v:?}"));
                             }
                         }
                     }
