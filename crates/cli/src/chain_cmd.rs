@@ -147,7 +147,7 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
                         "  step {}: {}{}\n",
                         i + 1,
                         s.label(),
-                        numbers(&s.eigenvalues)
+                        numbers(&s.eigenvalues, None)
                     ));
                 }
             }
@@ -157,7 +157,7 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
                 recipe.bc.name(),
                 recipe.mass.name(),
                 recipe.laplacian.name(),
-                numbers(&eigenvalues)
+                numbers(&eigenvalues, None)
             ));
             out
         }

@@ -121,8 +121,8 @@ const PER_ROW: usize = 5;
 /// (`\n    λ1   0  3.057320 ...`, [`significant`] digits each, columns aligned), where an
 /// eigenvalue within the solver's accuracy of 0 ([`spectrum::zero_level`]) is written `0`; JSON
 /// keeps the exact values.
-pub fn numbers(values: &[f64]) -> String {
-    let zero = spectrum::zero_level(values);
+pub fn numbers(values: &[f64], area: Option<f64>) -> String {
+    let zero = spectrum::zero_level(values, area);
     let width = values.len().to_string().len() + 1;
     let mut out = String::new();
     for (row, chunk) in values.chunks(PER_ROW).enumerate() {
@@ -175,7 +175,7 @@ mod tests {
     fn eigenvalues_in_rows_of_five_with_a_rounding_zero_as_0() {
         let mut values: Vec<f64> = (1..=12).map(|i| 2.5 * i as f64).collect();
         values[0] = -1.276756e-14;
-        let text = numbers(&values);
+        let text = numbers(&values, None);
         let rows: Vec<&str> = text.lines().skip(1).collect();
         assert_eq!(rows.len(), 3, "{text}");
         assert!(rows[0].trim_start().starts_with("λ1 "), "{text}");
@@ -187,7 +187,7 @@ mod tests {
         assert!(rows.iter().all(|r| r.chars().count() < 80), "{text}");
         // A small eigenvalue that is not rounding is kept.
         values[0] = 1e-3;
-        assert!(numbers(&values).contains("0.001000000"));
+        assert!(numbers(&values, None).contains("0.001000000"));
     }
 
     #[test]

@@ -735,7 +735,7 @@ fn render(outcomes: &[Outcome], format: Format, k: usize) -> Result<String> {
                             r.bc.name(),
                             r.mass.name(),
                             r.laplacian.name(),
-                            numbers(&r.eigenvalues)
+                            numbers(&r.eigenvalues, Some(r.area))
                         ));
                     }
                     // Said once, on stderr, as it happened.

@@ -319,7 +319,7 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
             u.recipe.bc.name(),
             u.recipe.mass.name(),
             u.recipe.laplacian.name(),
-            numbers(&eigenvalues)
+            numbers(&eigenvalues, None)
         ),
     };
     sink.write(&text)?;

@@ -46,11 +46,14 @@ pub fn looks_closed(eigenvalues: &[f64]) -> bool {
 pub const ZERO_FRACTION: f64 = 1e-10;
 
 /// The magnitude below which an eigenvalue among `eigenvalues` is 0 within the solver's accuracy:
-/// [`ZERO_FRACTION`] · max |λ|. A closed surface's λ1 = 0 comes out as ±1e-14 relative to its λ_k
-/// (the shift-invert solves' rounding, and the residual tolerance's error ≈ tolerance² λ); a
-/// Dirichlet λ1, however small the boundary, is many orders above 1e-10 λ_k.
-pub fn zero_level(eigenvalues: &[f64]) -> f64 {
-    ZERO_FRACTION * eigenvalues.iter().fold(0.0, |m: f64, v| m.max(v.abs()))
+/// [`ZERO_FRACTION`] · max(max |λ|, 1 / `area`) (the shape's area when known: λ·A is unit-free, a
+/// sphere's λ2·A = 8π, so 1 / A is the spectrum's scale even when every λ computed is 0, as for
+/// k closed components). A closed surface's λ1 = 0 comes out as ±1e-14 relative to its λ_k (the
+/// shift-invert solves' rounding, and the residual tolerance's error ≈ tolerance² λ); a Dirichlet
+/// λ1, however small the boundary, is many orders above 1e-10 λ_k.
+pub fn zero_level(eigenvalues: &[f64], area: Option<f64>) -> f64 {
+    let scale = area.filter(|a| *a > 0.0).map_or(0.0, |a| 1.0 / a);
+    ZERO_FRACTION * eigenvalues.iter().fold(scale, |m: f64, v| m.max(v.abs()))
 }
 
 /// The k smallest eigenvalues of a mesh, ascending, in (file units)⁻², with what made them.
@@ -232,8 +235,13 @@ mod tests {
     #[test]
     fn a_closed_surfaces_rounding_zero_is_below_the_level() {
         let closed: [f64; 5] = [-1.276756e-14, 2.917, 2.92, 8.8, 61.7];
-        assert!(closed[0].abs() <= zero_level(&closed));
-        assert!(closed[1] > zero_level(&closed));
-        assert_eq!(zero_level(&[]), 0.0);
+        assert!(closed[0].abs() <= zero_level(&closed, None));
+        assert!(closed[1] > zero_level(&closed, None));
+        assert_eq!(zero_level(&[], None), 0.0);
+        // Every eigenvalue 0 (k closed components): the area gives the scale.
+        let components: [f64; 3] = [-2.5e-13, -1.7e-13, 6.8e-14];
+        assert!(components
+            .iter()
+            .all(|l| l.abs() <= zero_level(&components, Some(0.5))));
     }
 }
