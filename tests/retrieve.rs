@@ -755,3 +755,28 @@ fn auto_compares_a_query_in_other_units_without_the_scale() {
     let plain = retrieve_json(&db, &[&same]);
     assert_eq!(plain["signature"], "relative");
 }
+
+/// Issue 34, item 5: a JSON array of two spectra (`spectrum --format json A B`) is the union query
+/// of its two parts, as the two files are.
+#[test]
+fn a_json_array_of_parts_is_a_union_query() {
+    let dir = scratch("array-query");
+    let db = small_index(&dir, 3);
+    let (a, b) = (
+        s(&repo().join("tests/data/peer/bumpy_cap.off")),
+        s(&repo().join("tests/data/peer/hemisphere.off")),
+    );
+    let both = dir.join("ab.json");
+    let written = ok(&specunion(&["spectrum", "--format", "json", &a, &b]))
+        .stdout
+        .clone();
+    std::fs::write(&both, written).unwrap();
+    let from_array = retrieve_json(&db, &[&s(&both)]);
+    let from_files = retrieve_json(&db, &[&a, &b]);
+    assert_eq!(from_array["query"]["source"], "union");
+    assert_eq!(
+        from_array["query"]["eigenvalues"],
+        from_files["query"]["eigenvalues"]
+    );
+    assert_eq!(from_array["matches"], from_files["matches"]);
+}

@@ -61,6 +61,16 @@ pub fn is_spectrum_json(path: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("json"))
 }
 
+/// Whether `path` is a spectrum JSON file holding an array of several spectra (false for anything
+/// else, unreadable files included: loading it reports those).
+pub fn holds_several(path: &Path) -> bool {
+    is_spectrum_json(path)
+        && std::fs::read_to_string(path)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .is_some_and(|v| v.as_array().is_some_and(|a| a.len() > 1))
+}
+
 /// Reads or computes one input's spectrum; a mesh gets `recipe` (the model's). A spectrum JSON
 /// file must hold one spectrum here ([`load_all`] takes arrays of several).
 pub fn load(

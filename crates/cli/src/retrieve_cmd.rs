@@ -314,9 +314,10 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
         return run_queries(list, &mut index, &pool, &options, wanted, signature, &args);
     }
 
-    let model = match args.parts.len() {
-        1 => None,
-        _ => Some(parts::model(
+    let several = args.parts.len() > 1 || parts::holds_several(&args.parts[0]);
+    let model = match several {
+        false => None,
+        true => Some(parts::model(
             &args.model,
             parts::RouteArg::WholeBody,
             args.common.quiet,
