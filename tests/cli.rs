@@ -892,6 +892,14 @@ fn help_is_one_line_per_flag_with_examples() {
             String::from_utf8(out.stdout).unwrap()
         };
         let (short, long) = (text("-h"), text("--help"));
+        // The long form wraps its paragraphs as the source does.
+        for line in long.lines() {
+            assert!(
+                line.chars().count() <= 160,
+                "{command:?} --help: a line of {} characters: {line}",
+                line.chars().count()
+            );
+        }
         for line in short.lines() {
             assert!(
                 line.chars().count() <= 160,

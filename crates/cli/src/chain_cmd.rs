@@ -17,28 +17,28 @@ use crate::union_cmd::{
 
 #[derive(Args)]
 pub struct ChainArgs {
-    /// Two or more parts: meshes or spectrum JSON files.
+    /// Two or more parts: meshes or spectrum JSON files
     ///
     /// Two or more parts, each a mesh or a spectrum JSON file (`specunion spectrum --format json`;
     /// a file holding an array of spectra gives each of them).
-    #[arg(num_args = 1.., required = true, value_name = "PART")]
+    #[arg(num_args = 1.., required = true, value_name = "PART", verbatim_doc_comment)]
     parts: Vec<PathBuf>,
-    /// Folding order: as given, or the largest part first.
+    /// Folding order: as given, or the largest part first
     ///
     /// Folding order: as given, or the largest part first (area from Weyl's law on its spectrum).
-    #[arg(long, value_enum, default_value_t = parts::OrderArg::Given)]
+    #[arg(long, value_enum, default_value_t = parts::OrderArg::Given, verbatim_doc_comment)]
     order: parts::OrderArg,
     /// Print every intermediate union (text); JSON always has them under `steps`.
     #[arg(short, long)]
     verbose: bool,
     #[command(flatten)]
     model: parts::ModelArgs,
-    /// How the union is predicted.
+    /// How the union is predicted
     ///
     /// How the union is predicted, as `union --method`: `model` folds the parts with the union
     /// model; `template` takes the union of all the parts' regions on the template at once (no
     /// folding); `hybrid` blends the model's fold with the whole template where the fold is closed.
-    #[arg(long, value_enum, default_value_t = Method::Model)]
+    #[arg(long, value_enum, default_value_t = Method::Model, verbatim_doc_comment)]
     method: Method,
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]

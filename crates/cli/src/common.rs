@@ -16,40 +16,40 @@ pub struct Common {
     /// Overwrite existing output files.
     #[arg(long)]
     pub force: bool,
-    /// Worker threads (default: all cores).
+    /// Worker threads (default: all cores)
     ///
     /// Worker threads: meshes processed at once, pairs inferred at once (default: all cores).
-    #[arg(short, long)]
+    #[arg(short, long, verbatim_doc_comment)]
     pub jobs: Option<usize>,
     /// Do not weld mesh vertices with identical coordinates.
     #[arg(long)]
     pub no_weld: bool,
-    /// Also weld vertices closer than REL × the bounding box's diagonal.
+    /// Also weld vertices closer than REL × the bounding box's diagonal
     ///
     /// Also weld vertices closer than REL times the bounding box's diagonal (cracks between
     /// stitched scan views, coordinates rounded apart), e.g. 1e-6.
-    #[arg(long, value_name = "REL", value_parser = non_negative, conflicts_with = "no_weld")]
+    #[arg(long, value_name = "REL", value_parser = non_negative, conflicts_with = "no_weld", verbatim_doc_comment)]
     pub weld_tolerance: Option<f64>,
-    /// Drop components of less than FRACTION of the largest one's area.
+    /// Drop components of less than FRACTION of the largest one's area
     ///
     /// Drop connected components whose area is below FRACTION of the largest one (scan debris:
     /// a closed speck adds an eigenvalue 0); 1 keeps only the largest.
-    #[arg(long, value_name = "FRACTION", value_parser = non_negative)]
+    #[arg(long, value_name = "FRACTION", value_parser = non_negative, verbatim_doc_comment)]
     pub min_component: Option<f64>,
-    /// Fill holes of perimeter at most RATIO · √(their component's area).
+    /// Fill holes of perimeter at most RATIO · √(their component's area)
     ///
     /// Fill holes whose perimeter is at most RATIO · √(area of their component), unit-free: a
     /// 5 cm hole in a 0.5 m² scan is 0.2, a cut around a limb about 1, a disk's rim 3.5. Keep it
     /// well below 1 for partial views, whose cuts must stay open.
-    #[arg(long, value_name = "RATIO", value_parser = non_negative)]
+    #[arg(long, value_name = "RATIO", value_parser = non_negative, verbatim_doc_comment)]
     pub fill_holes: Option<f64>,
-    /// Decimate meshes (thin point clouds) of more than N vertices to about N.
+    /// Decimate meshes (thin point clouds) of more than N vertices to about N
     ///
     /// Decimate meshes of more than N vertices to about N before the spectrum (quadric edge
-    /// collapse, the boundary kept in place, the topology never changed), and thin point clouds of more than N points to
-    /// about N (one per voxel): the low eigenvalues converge as O(h²), so a million-point scan
-    /// keeps them to a fraction of a percent at a small part of the cost.
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(100..))]
+    /// collapse, the boundary kept in place, the topology never changed), and thin point clouds
+    /// of more than N points to about N (one per voxel): the low eigenvalues converge as O(h²), so
+    /// a million-point scan keeps them to a fraction of a percent at a small part of the cost.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(100..), verbatim_doc_comment)]
     pub simplify: Option<u32>,
     /// No progress bar and no warnings on stderr (errors are still printed).
     #[arg(short, long)]

@@ -28,11 +28,12 @@ pub struct IndexArgs {
 
 #[derive(Subcommand)]
 enum IndexCommand {
-    /// Add meshes to the index (created if absent).
+    /// Add meshes to the index (created if absent)
     ///
     /// Add meshes (files, or directories searched recursively) to the index, creating it if
     /// needed. Spectra are computed in parallel; each shape is committed as soon as it is done.
     #[command(
+        verbatim_doc_comment,
         after_help = "Examples:\n  specunion index add --db bodies.db --label alice scans/alice/\n  specunion index add --db bodies.db -k 30 scans/*.ply\n  specunion index add --db rough.db --laplacian tufted --bc neumann broken.off"
     )]
     Add(AddArgs),
@@ -41,10 +42,11 @@ enum IndexCommand {
         after_help = "Examples:\n  specunion index list --db bodies.db\n  specunion index list --db bodies.db --format json > shapes.json"
     )]
     List(ListArgs),
-    /// Counts per recipe, cached signatures and an integrity check.
+    /// Counts per recipe, cached signatures and an integrity check
     ///
     /// Counts per recipe, cached signature matrices, schema version and an integrity check.
     #[command(
+        verbatim_doc_comment,
         after_help = "Examples:\n  specunion index info --db bodies.db\n  specunion index info --db bodies.db --format json"
     )]
     Info(ListArgs),
@@ -63,21 +65,21 @@ struct AddArgs {
     /// A label for every shape of this call (an identity or a class), reported with matches.
     #[arg(long, value_name = "L")]
     label: Option<String>,
-    /// Eigenvalues per shape (more than the 20 a query compares).
+    /// Eigenvalues per shape (more than the 20 a query compares)
     ///
     /// Eigenvalues per shape. More than the 20 a query compares, so that later signatures can
     /// use them.
     #[arg(short, default_value_t = retrieve::DEFAULT_K as u32,
-          value_parser = clap::value_parser!(u32).range(1..=retrieve::MAX_EIGENVALUES as i64))]
+          value_parser = clap::value_parser!(u32).range(1..=retrieve::MAX_EIGENVALUES as i64), verbatim_doc_comment)]
     k: u32,
     // The recipe, as `spectrum` takes it (default: Dirichlet, lumped mass, cotan: the union
     // model's); the index keeps each recipe's shapes apart, and a query searches its own.
     #[command(flatten)]
     recipe: RecipeArgs,
-    /// Mesh files or directories (point clouds too).
+    /// Mesh files or directories (point clouds too)
     ///
     /// Mesh files (.obj .gltf .glb .ply .off .stl, point clouds .xyz .pts .asc) or directories.
-    #[arg(required = true, value_name = "MESH or DIR")]
+    #[arg(required = true, value_name = "MESH or DIR", verbatim_doc_comment)]
     inputs: Vec<PathBuf>,
     /// `--output`: where the per-file report goes (default stdout).
     #[command(flatten)]

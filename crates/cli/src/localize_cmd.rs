@@ -14,47 +14,47 @@ use crate::union_cmd::describe_model;
 
 #[derive(Args)]
 pub struct LocalizeArgs {
-    /// One or more parts: meshes or spectrum JSON files.
+    /// One or more parts: meshes or spectrum JSON files
     ///
     /// One or more parts, each a mesh or a spectrum JSON file; several are localized as their
     /// union (folded left by the union model, as `chain`).
-    #[arg(num_args = 1.., required = true, value_name = "PART")]
+    #[arg(num_args = 1.., required = true, value_name = "PART", verbatim_doc_comment)]
     parts: Vec<PathBuf>,
-    /// What to write [default: mesh with -o FILE.ply or .glb, else text].
+    /// What to write [default: mesh with -o FILE.ply or .glb, else text]
     ///
     /// What to write: a text summary, the template coloured by mask probability (PLY or GLB, by
     /// the extension of -o, which is then required), or JSON (probabilities, covered area, the
     /// spectrum used). Default: the coloured template when -o names a .ply or .glb file, the
     /// summary otherwise.
-    #[arg(long, value_enum)]
+    #[arg(long, value_enum, verbatim_doc_comment)]
     format: Option<Format>,
-    /// A localization model file instead of the embedded one.
+    /// A localization model file instead of the embedded one
     ///
     /// A localization model (with its template) from `python -m specunion_train.localize --export`
     /// instead of the embedded one.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", verbatim_doc_comment)]
     model: Option<PathBuf>,
-    /// An ONNX union model instead of the embedded one (several parts).
+    /// An ONNX union model instead of the embedded one (several parts)
     ///
     /// An ONNX union model instead of the embedded one (for two or more parts). Localization
     /// takes the general model's union, with no gate: the localization model was trained on its
     /// outputs.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", verbatim_doc_comment)]
     union_model: Option<PathBuf>,
     /// What runs the union network.
     #[arg(long, value_enum, default_value_t = EngineArg::Native)]
     engine: EngineArg,
-    /// Folding order of several parts.
+    /// Folding order of several parts
     ///
     /// Folding order of several parts (for their union spectrum): as given, or the largest part first.
-    #[arg(long, value_enum, default_value_t = parts::OrderArg::Given)]
+    #[arg(long, value_enum, default_value_t = parts::OrderArg::Given, verbatim_doc_comment)]
     order: parts::OrderArg,
-    /// How several parts are localized.
+    /// How several parts are localized
     ///
     /// How several parts are localized: `union`, the mask of their union spectrum (the paper);
     /// `parts`, the pointwise maximum of each part's own mask; `blend`, the mean of the two; `auto`,
     /// `blend` where the two masks agree (IoU > 0.7) and `parts` where they do not.
-    #[arg(long, value_enum, default_value_t = CombineArg::Auto)]
+    #[arg(long, value_enum, default_value_t = CombineArg::Auto, verbatim_doc_comment)]
     combine: CombineArg,
     #[command(flatten)]
     common: Common,

@@ -260,13 +260,13 @@ impl From<OrderArg> for union::Order {
 /// Which union model, and what runs it (`union`, `chain`, `retrieve`).
 #[derive(Args)]
 pub struct ModelArgs {
-    /// An ONNX union model instead of the embedded one.
+    /// An ONNX union model instead of the embedded one
     ///
     /// An ONNX union model instead of the embedded one (then no gate, unless --route gate or
     /// --whole-body-model asks for one).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", verbatim_doc_comment)]
     model: Option<PathBuf>,
-    /// Which model predicts each union [default: gate; whole-body for retrieve].
+    /// Which model predicts each union [default: gate; whole-body for retrieve]
     ///
     /// Which model predicts each union: `gate` (the general model, and where its union is closed,
     /// λ1 < 0.1 λ2, i.e. the parts cover a whole body, the whole-body model: TEST A 2.4–3.0 % off
@@ -274,20 +274,20 @@ pub struct ModelArgs {
     /// `whole-body` (the whole-body model for every union: for parts known to cover a whole shape).
     /// Default: `gate` for union and chain, `whole-body` for retrieve (its database holds whole
     /// shapes), `general` with --model.
-    #[arg(long, value_enum, value_name = "ROUTE")]
+    #[arg(long, value_enum, value_name = "ROUTE", verbatim_doc_comment)]
     route: Option<RouteArg>,
-    /// An ONNX whole-body model for the gate instead of the embedded one.
+    /// An ONNX whole-body model for the gate instead of the embedded one
     ///
     /// An ONNX whole-body model (exported from a `train.py --closed-only true` run) for the gate
     /// instead of the embedded one.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", verbatim_doc_comment)]
     whole_body_model: Option<PathBuf>,
-    /// What runs the network.
+    /// What runs the network
     ///
     /// What runs the network: the native forward pass on the file's weights, or tract on its
     /// ONNX graph (for files the native engine cannot read, and for checking; for the shipped
     /// MLP tract is about 1.2x faster in large batches, the native pass 1.5x one pair at a time).
-    #[arg(long, value_enum, default_value_t = EngineArg::Native)]
+    #[arg(long, value_enum, default_value_t = EngineArg::Native, verbatim_doc_comment)]
     engine: EngineArg,
 }
 

@@ -20,23 +20,24 @@ use crate::union_cmd::{describe_model, model_of, Format};
 
 #[derive(Args)]
 pub struct RetrieveArgs {
-    /// The query: one shape, or two or more partial views of one.
+    /// The query: one shape, or two or more partial views of one
     ///
     /// The query. One part (a mesh or a spectrum JSON file): its own spectrum. Two or more
     /// (partial views of one shape): their union, U(...U(U(λ1, λ2), λ3)..., λm), by the model.
     #[arg(
         required_unless_present = "queries",
         conflicts_with = "queries",
-        value_name = "PART"
+        value_name = "PART",
+        verbatim_doc_comment
     )]
     parts: Vec<PathBuf>,
-    /// Many queries from a CSV or JSONL list, one JSON line each.
+    /// Many queries from a CSV or JSONL list, one JSON line each
     ///
     /// Many queries: a CSV file (one query per row: one or more part paths; a header row is
     /// skipped) or JSONL ({"parts": [PATH, ...]} per line). Relative paths are relative to the
     /// list's folder. Writes one JSON line per query, in the list's order (`--format` json's object,
     /// or {"parts", "error"} for a query that failed); the others still finish.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", verbatim_doc_comment)]
     queries: Option<PathBuf>,
     /// The index file (`specunion index add`).
     #[arg(long, value_name = "DB")]
@@ -44,12 +45,12 @@ pub struct RetrieveArgs {
     /// How many matches.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
     top: u32,
-    /// The signature that compares spectra.
+    /// The signature that compares spectra
     ///
     /// The signature. auto is relative (the query in the index's units), the best on the Table 4
     /// evaluation for complete shapes and for unions (python_train/RESULTS_retrieval.md), and log
     /// where the query's eigenvalues are more than 4× off its best match's (other units).
-    #[arg(long, value_enum, default_value_t = SignatureArg::Auto)]
+    #[arg(long, value_enum, default_value_t = SignatureArg::Auto, verbatim_doc_comment)]
     signature: SignatureArg,
     /// Eigenvalues compared (default: 20, the model's k, or all of a spectrum JSON's).
     #[arg(long, value_name = "N",
@@ -78,8 +79,7 @@ enum SignatureArg {
     Raw,
     /// Scale-robust: the spread of ln(λ_query / λ_shape) once the best common scale is removed.
     Log,
-    /// Relative differences: the root mean square of ln(λ_query / λ_shape), the scale kept (the
-    /// query and the index share units).
+    /// The root mean square of ln(λ_query / λ_shape), the scale kept (one unit for both).
     Relative,
 }
 

@@ -20,11 +20,11 @@ use crate::output::{numbers, refuse_existing, significant, write_npy, Sink};
 
 #[derive(Args)]
 pub struct SpectrumArgs {
-    /// Mesh files, point clouds, or directories searched recursively.
+    /// Mesh files, point clouds, or directories searched recursively
     ///
     /// Mesh files (.obj .gltf .glb .ply .off .stl), point clouds (.xyz .pts .txt .asc, or any mesh
     /// file with vertices and no faces), or directories searched recursively.
-    #[arg(required = true)]
+    #[arg(required = true, verbatim_doc_comment)]
     inputs: Vec<PathBuf>,
     /// Number of eigenvalues.
     #[arg(short, default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=10_000))]
@@ -34,26 +34,26 @@ pub struct SpectrumArgs {
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
-    /// Also write the eigenfunctions as a NumPy .npy file (one input only).
+    /// Also write the eigenfunctions as a NumPy .npy file (one input only)
     ///
     /// Also write the eigenfunctions (vertices × k, M-orthonormal) as a NumPy .npy file; one input only.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", verbatim_doc_comment)]
     vectors: Option<PathBuf>,
-    /// Eigensolver residual tolerance [default: 1e-7; 1e-8 with --vectors].
+    /// Eigensolver residual tolerance [default: 1e-7; 1e-8 with --vectors]
     ///
     /// Eigensolver residual tolerance (eigenvalue error ≈ tolerance², eigenvector error ≈
     /// tolerance) [default: 1e-7, 1e-8 with --vectors]
-    #[arg(long)]
+    #[arg(long, verbatim_doc_comment)]
     tolerance: Option<f64>,
-    /// Certify every result with an inertia count.
+    /// Certify every result with an inertia count
     ///
     /// Certify every result with an inertia count (Sylvester's law; one more factorization per mesh).
-    #[arg(long)]
+    #[arg(long, verbatim_doc_comment)]
     verify: bool,
-    /// Seed of the eigensolver's random start.
+    /// Seed of the eigensolver's random start
     ///
     /// Seed of the eigensolver's random start; results are deterministic given the seed.
-    #[arg(long, default_value_t = 0x5eed_5eed)]
+    #[arg(long, default_value_t = 0x5eed_5eed, verbatim_doc_comment)]
     seed: u64,
     #[command(flatten)]
     common: Common,
@@ -68,12 +68,12 @@ pub(crate) struct RecipeArgs {
     /// Mass matrix.
     #[arg(long, value_enum, default_value_t = MassArg::Lumped)]
     pub mass: MassArg,
-    /// Laplacian for meshes (tufted: non-manifold or badly shaped ones).
+    /// Laplacian for meshes (tufted: non-manifold or badly shaped ones)
     ///
     /// Laplacian for meshes: cotan (linear FEM; needs a manifold mesh) or tufted (Sharp & Crane's
     /// robust Laplacian: non-manifold, degenerate or badly shaped meshes). Point clouds always use
     /// the point-cloud Laplacian.
-    #[arg(long, value_enum, default_value_t = LaplacianArg::Cotan)]
+    #[arg(long, value_enum, default_value_t = LaplacianArg::Cotan, verbatim_doc_comment)]
     pub laplacian: LaplacianArg,
     /// Treat every input as a point cloud: use a mesh file's vertices only.
     #[arg(long)]
@@ -81,10 +81,10 @@ pub(crate) struct RecipeArgs {
     /// Point clouds: neighbours per point for the local triangulations.
     #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(2..=1000))]
     pub neighbors: u32,
-    /// Tufted and point-cloud Laplacians: mollification, relative.
+    /// Tufted and point-cloud Laplacians: mollification, relative
     ///
     /// Tufted and point-cloud Laplacians: intrinsic mollification, relative to the mean edge length.
-    #[arg(long, default_value_t = 1e-5)]
+    #[arg(long, default_value_t = 1e-5, verbatim_doc_comment)]
     pub mollify: f64,
 }
 

@@ -16,23 +16,23 @@ use crate::parts::{self, InputRecord, MeshOptions};
 
 #[derive(Args)]
 pub struct UnionArgs {
-    /// Two inputs A B: meshes or spectrum JSON files (or one file of both).
+    /// Two inputs A B: meshes or spectrum JSON files (or one file of both)
     ///
     /// Two inputs A B, each a mesh (its spectrum is computed with the model's recipe) or a
     /// spectrum JSON file written by `specunion spectrum --format json`; or one JSON file holding
     /// both (`specunion spectrum --format json A B > ab.json`). Three or more parts: `chain`.
-    #[arg(num_args = 1.., value_name = "A B", required_unless_present = "pairs", conflicts_with = "pairs")]
+    #[arg(num_args = 1.., value_name = "A B", required_unless_present = "pairs", conflicts_with = "pairs", verbatim_doc_comment)]
     inputs: Vec<PathBuf>,
-    /// Many pairs from a CSV or JSONL list, one JSON line each.
+    /// Many pairs from a CSV or JSONL list, one JSON line each
     ///
     /// Many pairs: a CSV file (two columns of paths; a header row is skipped) or JSONL
     /// ({"a": PATH, "b": PATH} per line). Relative paths are relative to the list's folder.
     /// Writes one JSON line per pair, in the list's order.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", verbatim_doc_comment)]
     pairs: Option<PathBuf>,
     #[command(flatten)]
     model: parts::ModelArgs,
-    /// How the union is predicted.
+    /// How the union is predicted
     ///
     /// How the union is predicted: `model` (the union model, the paper's method), `template`
     /// (localize each part on the embedded template body, cut the union of their regions out of it,
@@ -40,7 +40,7 @@ pub struct UnionArgs {
     /// wrong on whole-body unions), or `hybrid` (where the model's union is closed, i.e. the whole
     /// body, the geometric mean of it and the whole template scaled to the parts' size; the template
     /// elsewhere). Errors on the union report's test rows: python_train/RESULTS_template.md.
-    #[arg(long, value_enum, default_value_t = Method::Model)]
+    #[arg(long, value_enum, default_value_t = Method::Model, verbatim_doc_comment)]
     method: Method,
     /// Output format (--pairs always writes JSONL).
     #[arg(long, value_enum, default_value_t = Format::Text)]
