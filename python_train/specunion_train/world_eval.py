@@ -4,7 +4,9 @@ specunion_train.world_eval --data data/world --model gate=M/whole_body.onnx@M/un
 Rows: `val/*` (held-out identities from the training distribution) and `test_c/*` (TEST C: identities
 from a region of shape space no training identity comes from, every part re-meshed): `cuts` (cover,
 cut and chain-fold pairs), `views` (two depth-camera views), `complete` (views and cuts covering ≥ 60 %
-of the body, against the complete body's spectrum). Chains on the triples: U(U(a, b), c) against
+of the body, against the complete body's spectrum). `strat_vectors/*`: the old world, 100 test pairs of
+`data.py`'s dataset (`experiments/world/strat_pairs.json`: the shipped models' test vectors before they
+were re-exported; `any` mixes TEST A and B, `whole_body` is TEST A's whole-body unions). Chains on the triples: U(U(a, b), c) against
 a ∪ b ∪ c, for cut triples (`chain_cuts`) and three views (`chain_views`); `complete_views3`: the
 completion of three views folded, C(U(a, b), c), against the complete body.
 
@@ -29,6 +31,9 @@ from .evaluate import closed, larger, load_union, merge, metrics, predict
 
 GROUPS = ("val", "test_c")
 ROWS = ("cuts", "views", "complete")
+# 100 test pairs of data.py's dataset (data/strat), the old world, kept when the models were re-exported:
+# the check that a model trained on the wide world did not lose the template's world.
+STRAT_PAIRS = Path(__file__).resolve().parents[1] / "experiments" / "world" / "strat_pairs.json"
 
 
 def fold(model, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -71,11 +76,35 @@ def retrieval(data: str, grp: str, loaded: dict) -> dict[str, float]:
     return out
 
 
+def pair_cells(loaded: dict, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> dict[str, float]:
+    """Each model's mean relative error on the pairs (a, b) → u, and the baselines'."""
+    cells = {"larger": metrics(larger(a, b), u)["rel"], "merge": metrics(merge(a, b), u)["rel"]}
+    cells.update({name: metrics(predict(m, a, b), u)["rel"] for name, m in loaded.items()})
+    return cells
+
+
+def gate_cells(loaded: dict, gates: list[str], a: np.ndarray, b: np.ndarray, whole: np.ndarray) -> dict[str, float]:
+    """Per gate model, the share of pairs whose predicted union is closed exactly where `whole`."""
+    return {g: float((closed(predict(loaded[g], a, b)) == whole).mean()) for g in gates}
+
+
+def chain_cells(loaded: dict, a: np.ndarray, b: np.ndarray, c: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """U(U(a, b), c) of each model, and the spectra merged, against `truth`."""
+    cells = {"merge": metrics(merge(merge(a, b), c), truth)["rel"]}
+    cells.update({name: metrics(fold(m, a, b, c), truth)["rel"] for name, m in loaded.items()})
+    return cells
+
+
 def evaluate(data: str, models: dict[str, str], gates: list[str]) -> dict:
     """Every row, chain and retrieval for each model; `gates`: the models whose unions decide the
     gate (its rule: the union predicted closed) for the gate-accuracy columns."""
+    from .world import KINDS
+
     loaded = {name: load_union(spec)[0] for name, spec in models.items()}
     res: dict = {"rows": {}, "chains": {}, "gate": {}, "counts": {}, "retrieval": {}}
+    # Chains: (label, triple kind, column of the truth in the triples' lam: 4 = a ∪ b ∪ c, 5 = the body).
+    chains = (("chain_cuts", KINDS.index("chain_abc"), 4), ("chain_views", KINDS.index("views3"), 4),
+              ("complete_views3", KINDS.index("views3"), 5))
     for grp in GROUPS:
         res["retrieval"][grp] = retrieval(data, grp, loaded)
         for row in ROWS:
@@ -83,38 +112,24 @@ def evaluate(data: str, models: dict[str, str], gates: list[str]) -> dict:
             d = load_split(data, name)
             if "meta" not in d or len(d["meta"]) == 0:
                 continue
-            a, b, u = d["lam_a"], d["lam_b"], d["lam_u"]
-            res["counts"][name] = len(a)
-            cells = {"larger": metrics(larger(a, b), u)["rel"], "merge": metrics(merge(a, b), u)["rel"]}
-            for mname, m in loaded.items():
-                cells[mname] = metrics(predict(m, a, b), u)["rel"]
-            res["rows"][name] = cells
-            whole = d["meta"][:, 3] == 1
-            res["gate"][name] = {g: float((closed(predict(loaded[g], a, b)) == whole).mean()) for g in gates}
+            res["counts"][name] = len(d["meta"])
+            res["rows"][name] = pair_cells(loaded, d["lam_a"], d["lam_b"], d["lam_u"])
+            res["gate"][name] = gate_cells(loaded, gates, d["lam_a"], d["lam_b"], d["meta"][:, 3] == 1)
         t = load_split(data, f"{grp}/triples")
         if "lam" not in t or len(t["lam"]) == 0:
             continue
-        lam, kind = t["lam"], t["meta"][:, 2]
-        from .world import KINDS
-
-        for label, k in (("chain_cuts", KINDS.index("chain_abc")), ("chain_views", KINDS.index("views3"))):
-            sel = kind == k
-            if not sel.any():
-                continue
-            a, b, c, abc = lam[sel, 0], lam[sel, 1], lam[sel, 2], lam[sel, 4]
-            cells = {"merge": metrics(merge(merge(a, b), c), abc)["rel"]}
-            for mname, m in loaded.items():
-                cells[mname] = metrics(fold(m, a, b, c), abc)["rel"]
-            res["chains"][f"{grp}/{label}"] = cells
-            res["counts"][f"{grp}/{label}"] = int(sel.sum())
-        sel = kind == KINDS.index("views3")
-        if sel.any():
-            a, b, c, full = lam[sel, 0], lam[sel, 1], lam[sel, 2], lam[sel, 5]
-            cells = {"merge": metrics(merge(merge(a, b), c), full)["rel"]}
-            for mname, m in loaded.items():
-                cells[mname] = metrics(fold(m, a, b, c), full)["rel"]
-            res["chains"][f"{grp}/complete_views3"] = cells
-            res["counts"][f"{grp}/complete_views3"] = int(sel.sum())
+        for label, kind, truth in chains:
+            lam = t["lam"][t["meta"][:, 2] == kind]
+            if len(lam):
+                res["chains"][f"{grp}/{label}"] = chain_cells(loaded, lam[:, 0], lam[:, 1], lam[:, 2], lam[:, truth])
+                res["counts"][f"{grp}/{label}"] = len(lam)
+    pairs = json.loads(STRAT_PAIRS.read_text())["pairs"]
+    for tag in sorted({q["row"] for q in pairs}):
+        sel = [q for q in pairs if q["row"] == tag]
+        a, b, u = (np.array([q[k] for q in sel]) for k in ("lambda_a", "lambda_b", "lambda_union_true"))
+        res["rows"][tag] = pair_cells(loaded, a, b, u)
+        res["gate"][tag] = gate_cells(loaded, gates, a, b, closed(u))
+        res["counts"][tag] = len(sel)
     summary = json.loads((Path(data) / "summary.json").read_text())
     res["data"] = {"identities": summary["identities"], "train_hash": summary["train_hash"]}
     res["models"] = models
