@@ -69,6 +69,18 @@ fn spectrum(values: &[f64], label: &str) -> Spectrum {
     Spectrum::new(values.to_vec(), Recipe::default(), label)
 }
 
+/// λ_i = i for i = 1..=k, with the model's recipe but k eigenvalues (k = 20: the model's own).
+fn counting(k: u32, label: &str) -> Spectrum {
+    Spectrum::new(
+        (1..=k).map(f64::from).collect(),
+        Recipe {
+            k: k as usize,
+            ..Recipe::default()
+        },
+        label,
+    )
+}
+
 /// Both engines reproduce PyTorch on the committed vectors, for the embedded MLP and the
 /// transformer. The tolerance is 1e-5 in units of max(1, |λ|): outputs reach 627 here, where one
 /// f32 ulp is 6e-5, and onnxruntime itself differs from PyTorch by up to 3.7e-4 absolute (3.0e-6
@@ -265,15 +277,7 @@ fn scale_equivariant_on(model: &UnionModel, v: &[(Vec<f64>, Vec<f64>, Vec<f64>)]
 #[test]
 fn other_recipes_and_bad_spectra_are_refused() {
     let model = UnionModel::embedded().unwrap();
-    let good = spectrum(&(1..=20).map(f64::from).collect::<Vec<_>>(), "good.obj");
-    let k30 = Spectrum::new(
-        (1..=30).map(f64::from).collect(),
-        Recipe {
-            k: 30,
-            ..Recipe::default()
-        },
-        "k30.json",
-    );
+    let (good, k30) = (counting(20, "good.obj"), counting(30, "k30.json"));
     let e = model.union(&good, &k30).unwrap_err();
     assert!(matches!(e, UnionError::Recipe { .. }), "{e:?}");
     let message = e.to_string();
@@ -495,15 +499,7 @@ fn a_gate_with_the_wrong_model_is_refused() {
 #[test]
 fn a_longer_spectrum_of_the_same_operator_is_taken_once_conformed() {
     let model = UnionModel::embedded().unwrap();
-    let good = spectrum(&(1..=20).map(f64::from).collect::<Vec<_>>(), "good.obj");
-    let k30 = Spectrum::new(
-        (1..=30).map(f64::from).collect(),
-        Recipe {
-            k: 30,
-            ..Recipe::default()
-        },
-        "k30.json",
-    );
+    let (good, k30) = (counting(20, "good.obj"), counting(30, "k30.json"));
     let conformed = model.conform(k30);
     assert_eq!(conformed.eigenvalues, good.eigenvalues);
     assert_eq!(conformed.label(), "k30.json");
