@@ -2,9 +2,12 @@
 
 mod common;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use common::{eigenvalues, fails_with, json, repo, scratch, specunion, stderr};
+use common::{
+    eigenvalues, fails_with, json, nonmanifold, refuses_nonmanifold, repo, scratch, specunion,
+    stderr, TUFTED_RECIPE,
+};
 use serde_json::Value;
 
 fn fixture(path: &str) -> String {
@@ -409,22 +412,16 @@ fn point_clouds_and_non_manifold_meshes() {
     assert!(max_relative_difference(&eigenvalues(&mesh), &eigenvalues(&points)) < 0.02);
 
     // Cotan refuses a non-manifold mesh and names the way out; tufted takes it.
-    let nm = fixture("peer/robust_nonmanifold.off");
-    let refused = specunion(&["spectrum", &nm]);
-    assert_eq!(refused.status.code(), Some(1));
-    fails_with(&refused, "--laplacian tufted");
-    let tufted = json(&specunion(&[
-        "spectrum",
-        &nm,
-        "--laplacian",
-        "tufted",
-        "--bc",
-        "neumann",
-        "-k",
-        "4",
-        "--format",
-        "json",
-    ]));
+    let nm = nonmanifold();
+    refuses_nonmanifold(&specunion(&["spectrum", &nm]));
+    let tufted = json(&specunion(
+        &[
+            &["spectrum", &nm][..],
+            &TUFTED_RECIPE,
+            &["--format", "json"],
+        ]
+        .concat(),
+    ));
     assert_eq!(tufted["laplacian"], "tufted");
     assert!((eigenvalues(&tufted)[1] - 2.2884).abs() < 1e-3);
 
@@ -477,16 +474,11 @@ fn spectrum_json(args: &[&str], path: &Path) -> Value {
     json(&output)
 }
 
-/// Scan repairs: a hole filled gives back the closed sphere's spectrum (to discretization), and
-/// closed specks of debris dropped give exactly the sphere's.
-#[test]
-fn scan_repairs_fill_holes_and_drop_debris() {
-    let dir = scratch("repairs");
+/// `dir/hole.obj`: the sphere `icosphere(3)` (2,562 vertices) with the faces around one vertex
+/// removed, a pentagonal hole; and the closed sphere's positions and triangles.
+fn holed_sphere(dir: &Path) -> (PathBuf, Vec<[f64; 3]>, Vec<[usize; 3]>) {
     let sphere = spectrum::shapes::icosphere(3);
     let (positions, triangles) = (sphere.positions().to_vec(), sphere.triangles().to_vec());
-    let closed = dir.join("sphere.obj");
-    write_obj(&closed, &positions, &triangles);
-    // The faces around one vertex removed: a pentagonal hole.
     let holey: Vec<[usize; 3]> = triangles
         .iter()
         .copied()
@@ -494,6 +486,17 @@ fn scan_repairs_fill_holes_and_drop_debris() {
         .collect();
     let hole = dir.join("hole.obj");
     write_obj(&hole, &positions, &holey);
+    (hole, positions, triangles)
+}
+
+/// Scan repairs: a hole filled gives back the closed sphere's spectrum (to discretization), and
+/// closed specks of debris dropped give exactly the sphere's.
+#[test]
+fn scan_repairs_fill_holes_and_drop_debris() {
+    let dir = scratch("repairs");
+    let (hole, positions, triangles) = holed_sphere(&dir);
+    let closed = dir.join("sphere.obj");
+    write_obj(&closed, &positions, &triangles);
     // Two closed specks (tetrahedra of edge ~1e-2) after the sphere's vertices.
     let (mut with_debris, mut debris_triangles) = (positions.clone(), triangles.clone());
     for x in [3.0, 4.0] {
@@ -719,15 +722,7 @@ fn text_output_for_people_and_usage_errors_exit_2() {
 #[test]
 fn a_small_dirichlet_hole_gets_a_note_naming_fill_holes() {
     let dir = scratch("hole-note");
-    let sphere = spectrum::shapes::icosphere(3);
-    let (positions, triangles) = (sphere.positions().to_vec(), sphere.triangles().to_vec());
-    let holey: Vec<[usize; 3]> = triangles
-        .iter()
-        .copied()
-        .filter(|t| !t.contains(&0))
-        .collect();
-    let hole = dir.join("hole.obj");
-    write_obj(&hole, &positions, &holey);
+    let (hole, _, _) = holed_sphere(&dir);
     let hole = hole.to_str().unwrap();
     let out = specunion(&["spectrum", "-k", "5", hole]);
     let err = stderr(&out);

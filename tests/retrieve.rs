@@ -10,7 +10,10 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{eigenvalues, fails_with, json, ok, repo, scratch, specunion, stderr};
+use common::{
+    eigenvalues, fails_with, json, nonmanifold, ok, refuses_nonmanifold, repo, scratch, specunion,
+    stderr, TUFTED_RECIPE,
+};
 use serde_json::Value;
 
 fn write_off(mesh: &spectrum::Mesh, path: &Path) {
@@ -641,47 +644,29 @@ fn repairs_are_part_of_a_rows_identity() {
 fn index_add_takes_the_recipe_flags_and_query_lists_keep_every_row() {
     let dir = scratch("first-hour");
     let db = s(&dir.join("index.db"));
-    let nm = s(&repo().join("tests/data/peer/robust_nonmanifold.off"));
-    let refused = specunion(&["index", "add", "--db", &db, &nm]);
-    assert_eq!(refused.status.code(), Some(1));
-    fails_with(&refused, "--laplacian tufted");
+    let nm = nonmanifold();
+    refuses_nonmanifold(&specunion(&["index", "add", "--db", &db, &nm]));
     let empty = ok(&specunion(&["index", "list", "--db", &db])).clone();
     assert!(
         String::from_utf8_lossy(&empty.stdout).contains("empty index"),
         "{}",
         String::from_utf8_lossy(&empty.stdout)
     );
-    let added = specunion(&[
-        "index",
-        "add",
-        "--db",
-        &db,
-        "--laplacian",
-        "tufted",
-        "--bc",
-        "neumann",
-        "-k",
-        "4",
-        &nm,
-    ]);
+    let added = specunion(&[&["index", "add", "--db", &db][..], &TUFTED_RECIPE, &[&nm]].concat());
     assert!(added.status.success(), "{}", stderr(&added));
     let listed = rows(&db);
     assert_eq!(listed.len(), 1);
     assert_eq!(listed[0]["laplacian"], "tufted");
     assert_eq!(listed[0]["bc"], "neumann");
     // The same eigenvalues as `spectrum` with the same flags.
-    let spectrum = json(ok(&specunion(&[
-        "spectrum",
-        "--format",
-        "json",
-        "--laplacian",
-        "tufted",
-        "--bc",
-        "neumann",
-        "-k",
-        "4",
-        &nm,
-    ])));
+    let spectrum = json(ok(&specunion(
+        &[
+            &["spectrum", "--format", "json"][..],
+            &TUFTED_RECIPE,
+            &[&nm],
+        ]
+        .concat(),
+    )));
     assert_eq!(listed[0]["eigenvalues"], spectrum["eigenvalues"]);
     let usage = specunion(&[
         "index",

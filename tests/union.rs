@@ -284,11 +284,8 @@ fn chain_folds_left_and_reports_its_order() {
     );
 }
 
-#[test]
-fn a_point_cloud_part_is_taken_with_a_note() {
-    // The hemisphere's vertices as a point cloud: its spectrum is the point-cloud Laplacian's,
-    // another discretization of the operator the model was trained on.
-    let dir = scratch("cloud");
+/// `dir/hemisphere.xyz`: the vertices of `hemisphere.off` as a point cloud.
+fn hemisphere_cloud(dir: &Path) -> String {
     let text = std::fs::read_to_string(mesh("hemisphere.off")).unwrap();
     let mut lines = text
         .lines()
@@ -305,7 +302,15 @@ fn a_point_cloud_part_is_taken_with_a_note() {
     let points: String = lines.take(nv).map(|l| format!("{l}\n")).collect();
     let cloud = dir.join("hemisphere.xyz");
     std::fs::write(&cloud, points).unwrap();
-    let cloud = cloud.to_str().unwrap();
+    cloud.display().to_string()
+}
+
+#[test]
+fn a_point_cloud_part_is_taken_with_a_note() {
+    // The hemisphere's vertices as a point cloud: its spectrum is the point-cloud Laplacian's,
+    // another discretization of the operator the model was trained on.
+    let cloud = hemisphere_cloud(&scratch("cloud"));
+    let cloud = cloud.as_str();
     let cap = mesh("bumpy_cap.off");
 
     let with_note = specunion(&["union", "--format", "json", cloud, &cap]);
@@ -719,20 +724,8 @@ fn union_text_names_the_model_that_answered_and_wraps_the_eigenvalues() {
 /// with no path into the source tree.
 #[test]
 fn the_point_cloud_note_says_the_size_of_the_effect() {
-    let dir = scratch("cloud-note");
-    let text = std::fs::read_to_string(mesh("hemisphere.off")).unwrap();
-    let mut lines = text.lines().skip(1);
-    let nv: usize = lines
-        .next()
-        .unwrap()
-        .split_whitespace()
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
-    let cloud = dir.join("hemisphere.xyz");
-    std::fs::write(&cloud, lines.take(nv).collect::<Vec<_>>().join("\n")).unwrap();
-    let out = specunion(&["union", cloud.to_str().unwrap(), &mesh("bumpy_cap.off")]);
+    let cloud = hemisphere_cloud(&scratch("cloud-note"));
+    let out = specunion(&["union", &cloud, &mesh("bumpy_cap.off")]);
     let err = stderr(ok(&out));
     assert!(
         err.contains("point-cloud Laplacian") && err.contains('%') && err.contains("as meshes"),

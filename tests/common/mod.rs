@@ -75,3 +75,22 @@ pub fn numbers(array: &Value) -> Vec<f64> {
 pub fn eigenvalues(record: &Value) -> Vec<f64> {
     numbers(&record["eigenvalues"])
 }
+
+/// `tests/data/peer/robust_nonmanifold.off`: a mesh with non-manifold edges, which the cotangent
+/// Laplacian refuses and [`TUFTED_RECIPE`] takes.
+pub fn nonmanifold() -> String {
+    repo()
+        .join("tests/data/peer/robust_nonmanifold.off")
+        .display()
+        .to_string()
+}
+
+/// The recipe flags that take [`nonmanifold`]: the tufted Laplacian, Neumann, k = 4.
+pub const TUFTED_RECIPE: [&str; 6] = ["--laplacian", "tufted", "--bc", "neumann", "-k", "4"];
+
+/// Asserts that a command refused [`nonmanifold`] as an input failure (exit 1), naming the flag
+/// that takes it.
+pub fn refuses_nonmanifold(output: &Output) {
+    assert_eq!(output.status.code(), Some(1), "{}", stderr(output));
+    fails_with(output, "--laplacian tufted");
+}
