@@ -144,6 +144,14 @@ fn csv_fields(line: &str) -> Vec<String> {
 mod tests {
     use super::*;
 
+    /// A fresh folder for one test's lists.
+    fn scratch(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("specunion-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
     #[test]
     fn csv_rows_split_with_quotes() {
         assert_eq!(csv_fields("a.obj, b.obj"), ["a.obj", "b.obj"]);
@@ -155,8 +163,7 @@ mod tests {
 
     #[test]
     fn groups_of_any_size_from_csv_and_jsonl() {
-        let dir = std::env::temp_dir().join(format!("specunion-lists-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch("lists");
         let csv = dir.join("q.csv");
         std::fs::write(&csv, "parts\n# a comment\na.ply\nb.ply, c.ply, d.ply\n").unwrap();
         let groups = read_groups(&csv, "query list", Arity::AtLeast(1)).unwrap();
@@ -187,8 +194,7 @@ mod tests {
 
     #[test]
     fn a_header_is_told_by_its_words_not_by_missing_files() {
-        let dir = std::env::temp_dir().join(format!("specunion-header-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch("header");
         let csv = dir.join("pairs.csv");
         // None of these files exists: every row is data, the first included.
         std::fs::write(&csv, "missing/a.ply,missing/b.ply\nc.ply,d.ply\n").unwrap();
