@@ -51,7 +51,7 @@ pub struct Common {
     /// a million-point scan keeps them to a fraction of a percent at a small part of the cost.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(100..), verbatim_doc_comment)]
     pub simplify: Option<u32>,
-    /// No progress bar and no warnings on stderr (errors are still printed).
+    /// No progress bar, warnings or notes on stderr (errors are still printed).
     #[arg(short, long)]
     pub quiet: bool,
 }

@@ -20,12 +20,13 @@ pub struct LocalizeArgs {
     /// union (folded left by the union model, as `chain`).
     #[arg(num_args = 1.., required = true, value_name = "PART", verbatim_doc_comment)]
     parts: Vec<PathBuf>,
-    /// What to write [default: mesh with -o FILE.ply or .glb, else text]
+    /// What to write [default: mesh with -o FILE.ply or .glb, text without -o]
     ///
     /// What to write: a text summary, the template coloured by mask probability (PLY or GLB, by
     /// the extension of -o, which is then required), or JSON (probabilities, covered area, the
-    /// spectrum used). Default: the coloured template when -o names a .ply or .glb file, the
-    /// summary otherwise.
+    /// spectrum used). Default: the coloured template with -o (which must then name a .ply or
+    /// .glb file; for the summary or the numbers in a file, --format text or json), the summary
+    /// without.
     #[arg(long, value_enum, verbatim_doc_comment)]
     format: Option<Format>,
     /// A localization model file instead of the embedded one

@@ -266,7 +266,7 @@ pub struct ModelArgs {
     /// --whole-body-model asks for one).
     #[arg(long, value_name = "FILE", verbatim_doc_comment)]
     model: Option<PathBuf>,
-    /// Which model predicts each union [default: gate; whole-body for retrieve]
+    /// Which model predicts each union [default: by command and --model, see --help]
     ///
     /// Which model predicts each union: `gate` (the general model, and where its union is closed,
     /// λ1 < 0.1 λ2, i.e. the parts cover a whole body, the whole-body model: TEST A 2.4–3.0 % off

@@ -81,7 +81,7 @@ pub(crate) struct RecipeArgs {
     /// Point clouds: neighbours per point for the local triangulations.
     #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(2..=1000))]
     pub neighbors: u32,
-    /// Tufted and point-cloud Laplacians: mollification, relative
+    /// Tufted and point-cloud Laplacians: mollification (× the mean edge length)
     ///
     /// Tufted and point-cloud Laplacians: intrinsic mollification, relative to the mean edge length.
     #[arg(long, default_value_t = 1e-5, verbatim_doc_comment)]
@@ -490,8 +490,9 @@ fn root_message(error: &anyhow::Error) -> String {
     }
 }
 
-/// A message on stderr about one input: a `warning` for what the user did not ask and may change
-/// the result, a `note` for what was asked (repairs, decimation) or changes nothing.
+/// A message on stderr about one input: a `warning` where the result may not be what was asked
+/// for (points left out, eigenvalues missing, decimation stopped short), a `note` for repairs
+/// (asked for or routine: dropped faces, split vertices) and advice (holes under Dirichlet).
 pub(crate) struct Message {
     pub warning: bool,
     pub text: String,
@@ -530,14 +531,12 @@ impl Computed {
         }
         let (l1, l2) = (s.eigenvalues[0], s.eigenvalues[1]);
         let lift = format!("λ1 = {} ({:.0} % of λ2)", significant(l1), 100.0 * l1 / l2);
-        if let Some(h) = self.holes.filter(|h| h.small > 0) {
+        if let Some((h, ratio)) = self.holes.and_then(|h| Some((h, h.fill_ratio()?))) {
             let closed = if h.small == h.loops {
                 "; a closed surface has λ1 = 0"
             } else {
                 ""
             };
-            // A ratio a little above the largest small loop's, so that --fill-holes closes them all.
-            let ratio = ((h.largest_small * 1.2 * 100.0).ceil() / 100.0).max(0.01);
             let which = match (h.small, h.loops) {
                 (1, 1) => "its boundary loop is small against the shape (a hole, not a cut: \
                            perimeter"
@@ -601,9 +600,9 @@ fn cleaning_notes(
     }
     if c.split_vertices > 0 {
         out.push(Message::note(format!(
-            "{} non-manifold vertices split (one copy per fan of faces: surfaces that touch at \
-             a point only; the spectrum changes only near them; --laplacian tufted keeps them \
-             joined)",
+            "{} non-manifold vertices split (one copy per fan of faces: surfaces that touched \
+             at a point only are apart there, which can make two components of one; \
+             --laplacian tufted keeps them joined)",
             c.split_vertices
         )));
     }
