@@ -445,6 +445,12 @@ pub struct Holes {
 impl Holes {
     /// The ratio up to which a loop is a hole rather than a cut.
     pub const SMALL: f64 = 0.5;
+
+    /// A [`CleanOptions::fill_holes_below`] ratio that fills every small loop: 1.2 × the largest
+    /// one's, rounded up to 0.01 (`--fill-holes` as a user types it); `None` without small loops.
+    pub fn fill_ratio(&self) -> Option<f64> {
+        (self.small > 0).then(|| ((self.largest_small * 1.2 * 100.0).ceil() / 100.0).max(0.01))
+    }
 }
 
 /// Total area of `triangles`, positions' units squared.
@@ -731,6 +737,12 @@ mod tests {
         let h = holed.holes();
         assert_eq!((h.loops, h.small), (1, 1), "{h:?}");
         assert!(h.largest_small > 0.2 && h.largest_small < 0.3, "{h:?}");
+        let ratio = h.fill_ratio().unwrap();
+        assert!(
+            ratio > h.largest_small && ratio <= 1.2 * h.largest_small + 0.01,
+            "{ratio}"
+        );
+        assert_eq!(closed.holes().fill_ratio(), None);
         // A hemisphere's rim is a cut, not a hole.
         let rim = crate::shapes::hemisphere(10).holes();
         assert_eq!((rim.loops, rim.small), (1, 0), "{rim:?}");
