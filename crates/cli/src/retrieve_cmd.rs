@@ -8,9 +8,9 @@ use std::process::ExitCode;
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use rayon::prelude::*;
-use retrieve::{IndexError, Match, Query, SearchResult, ShapeIndex, Signature};
+use retrieve::{Match, Query, SearchResult, ShapeIndex, Signature};
 use serde::Serialize;
-use spectrum::{LaplacianKind, Recipe};
+use spectrum::Recipe;
 
 use crate::common::{progress_bar, thread_pool, Common};
 use crate::lists::{self, Arity};
@@ -185,60 +185,6 @@ struct Ask {
     quiet: bool,
 }
 
-/// Searches with `query`'s first `n` eigenvalues under its own discretization first; then, if the
-/// index holds none of it, another discretization of the same operator (a point-cloud query
-/// against meshes, say).
-fn search_any(
-    index: &mut ShapeIndex,
-    query: &union::Spectrum,
-    n: usize,
-    area: Option<f64>,
-    signature: Signature,
-    top: usize,
-    quiet: bool,
-) -> Result<SearchResult> {
-    let own = query.recipe.laplacian;
-    let mut search = |laplacian: LaplacianKind| {
-        index.search(
-            &Query {
-                eigenvalues: &query.eigenvalues[..n],
-                recipe: Recipe {
-                    laplacian,
-                    ..query.recipe
-                },
-                area,
-                signature,
-            },
-            top,
-        )
-    };
-    Ok(match search(own) {
-        Err(first @ IndexError::NothingComparable { .. }) => {
-            let other = LaplacianKind::ALL
-                .into_iter()
-                .filter(|&l| l != own)
-                .find_map(|l| match search(l) {
-                    Err(IndexError::NothingComparable { .. }) => None,
-                    found => Some((l, found)),
-                });
-            let Some((laplacian, found)) = other else {
-                return Err(first.into());
-            };
-            // Reading a part whose Laplacian is not the expected (cotan) one already said so.
-            if !quiet && laplacian != Recipe::default().laplacian {
-                let held = Recipe {
-                    laplacian,
-                    ..query.recipe
-                };
-                let note = union::discretization_note(&held, &query.recipe).expect("differs");
-                eprintln!("warning: {}: {note}", query.label());
-            }
-            found?
-        }
-        found => found?,
-    })
-}
-
 /// Searches with one part's spectrum, or with the union of several folded by `model`.
 fn answer(
     index: &mut ShapeIndex,
@@ -271,25 +217,43 @@ fn answer(
             query.label()
         );
     }
-    let mut found = search_any(index, &query, n, area, signature, top, quiet)?;
-    // Under auto, a query in other units (its eigenvalues far from its best match's whatever the
-    // shape) is compared without the scale.
-    let ratio = found.matches.first().and_then(|best| {
-        retrieve::scale_ratio(&query.eigenvalues, &best.shape.data.eigenvalues, n)
-    });
-    if let Some(ratio) = ratio.filter(|&r| auto && !retrieve::same_units(r)) {
-        if !quiet {
-            eprintln!(
-                "note: {}: the query's eigenvalues are {}× the nearest shape's (more than {}× off: \
-                 other units, such as millimetres against metres, 10⁶×), so --signature auto \
-                 compares without the scale (log); --signature relative keeps it",
-                query.label(),
-                crate::output::significant(ratio),
-                retrieve::UNITS_FACTOR
-            );
+    // The query's own discretization first, then another of the same operator (a point-cloud
+    // query against meshes); under auto, a query in other units (its eigenvalues far from its
+    // best match's whatever the shape) is compared without the scale.
+    let adapted = index.search_adapted(
+        &Query {
+            eigenvalues: &query.eigenvalues[..n],
+            recipe: query.recipe,
+            area,
+            signature,
+        },
+        top,
+        auto,
+    )?;
+    // Reading a part whose Laplacian is not the expected (cotan) one already said so.
+    if !quiet
+        && adapted.laplacian != query.recipe.laplacian
+        && adapted.laplacian != Recipe::default().laplacian
+    {
+        let held = Recipe {
+            laplacian: adapted.laplacian,
+            ..query.recipe
+        };
+        if let Some(note) = union::discretization_note(&held, &query.recipe) {
+            eprintln!("warning: {}: {note}", query.label());
         }
-        found = search_any(index, &query, n, area, Signature::Log, top, quiet)?;
     }
+    if let (Some(ratio), false) = (adapted.rescaled, quiet) {
+        eprintln!(
+            "note: {}: the query's eigenvalues are {}× the nearest shape's (more than {}× off: \
+             other units, such as millimetres against metres, 10⁶×), so --signature auto \
+             compares without the scale (log); --signature relative keeps it",
+            query.label(),
+            crate::output::significant(ratio),
+            retrieve::UNITS_FACTOR
+        );
+    }
+    let found = adapted.found;
     Ok(Answer {
         query,
         area,

@@ -7,7 +7,9 @@
 //! LaPy's ShapeDNA with or without area normalization, a scale-robust log variant for unions,
 //! whose area is unknown, and the relative one, log ratios with the scale kept, the best on the
 //! Table 4 evaluation) and compared with every comparable row by an exact scan of a packed
-//! matrix ([`search`]), cached in the file and rebuilt when stale.
+//! matrix ([`search`]), cached in the file and rebuilt when stale. [`ShapeIndex::search_adapted`]
+//! ([`adapt`]) takes a query as its user means it: a point-cloud query against meshes, a query in
+//! other units compared without the scale.
 //!
 //! ```no_run
 //! use retrieve::{Query, ShapeIndex, Signature};
@@ -48,11 +50,13 @@
 //!   replicas); the generation counter becomes a per-shard log position, and the packed matrix
 //!   a per-shard snapshot built from it.
 
+pub mod adapt;
 pub mod db;
 pub mod error;
 pub mod search;
 pub mod signature;
 
+pub use adapt::Adapted;
 pub use db::{
     content_hash, Added, Group, Info, Match, PackInfo, PackKey, Query, RecipeCount, SearchResult,
     Shape, ShapeData, ShapeIndex, Target, DEFAULT_K, DEFAULT_WIDTH, MAX_EIGENVALUES,
