@@ -119,6 +119,12 @@ def three_views(v: np.ndarray, g: M.Geometry, rng: np.random.Generator) -> list[
             return out
 
 
+def coincident_vertices(v: np.ndarray) -> bool:
+    """Whether two vertices share a position (to 1e-9 of the mesh's extent)."""
+    q = np.round(v / max(float(np.ptp(v)), 1e-30) * 1e9)
+    return len(np.unique(q, axis=0)) < len(v)
+
+
 def remesh_part(v: np.ndarray, f: np.ndarray, rng: np.random.Generator, cfg: WorldConfig
                 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """Isotropic remeshing (Botsch–Kobbelt, projected onto the part; its boundary vertices stay) at a
@@ -132,8 +138,11 @@ def remesh_part(v: np.ndarray, f: np.ndarray, rng: np.random.Generator, cfg: Wor
         rv, rf = gpytoolbox.remesh_botsch(v.astype(np.float64), f.astype(np.int32), i=5, h=float(h))
     except Exception:  # a part gpytoolbox cannot remesh keeps the template's mesh
         return v, f, False
+    # It can leave an edge in three faces, or two vertices at one point, which the binary's welding
+    # turns into such an edge (one part in each of 6 of the first 1,080 identities failed in the
+    # binary so; the one examined had two coincident vertices).
     if (len(rv) < cfg.min_remeshed_vertices or len(rf) == 0 or face_areas(rv, rf).min() <= 0
-            or len(gpytoolbox.non_manifold_edges(rf)) > 0):  # it can leave an edge in three faces
+            or len(gpytoolbox.non_manifold_edges(rf)) > 0 or coincident_vertices(rv)):
         return v, f, False
     return rv, rf.astype(np.int32), True
 

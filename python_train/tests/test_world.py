@@ -96,3 +96,10 @@ def test_a_failing_identity_is_reported_and_writes_no_shard(tmp_path, monkeypatc
     assert (group, index) == ("train", 3)
     assert isinstance(result, str) and "specunion failed" in result
     assert not W.shard_path(tmp_path, "train", 3).exists()
+
+
+def test_coincident_vertices_are_told_from_close_ones():
+    v = np.random.default_rng(0).uniform(size=(200, 3))
+    assert not W.coincident_vertices(v)
+    assert not W.coincident_vertices(np.concatenate([v, v[:1] + 1e-6]))
+    assert W.coincident_vertices(np.concatenate([v, v[:1]]))
