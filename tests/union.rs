@@ -438,7 +438,7 @@ fn the_gate_sends_whole_body_pairs_to_the_whole_body_model() {
     assert_eq!(general["model"]["unions"], "any");
     let text = String::from_utf8_lossy(&ok(&specunion(&["union", &a, &b])).stdout).into_owned();
     assert!(
-        text.contains("whole-body unions") && text.contains("gate: embedded whole-body"),
+        text.contains("predicts the whole body") && text.contains("gate: embedded whole-body"),
         "{text}"
     );
 

@@ -117,8 +117,26 @@ def evaluate(data: str, split: str, t: L.Template, loc, union, cache: SpectrumCa
             "hybrid": hybrid(model, template, whole), "whole": whole, "oracle": oracle, "closed": closed(model)}
 
 
+def refresh_closed_vectors(vectors: dict, union) -> dict:
+    """The vectors with their `closed` rows' `model` and `hybrid` made again by `union` (a new union
+    model; no data folder needed: `whole` is the whole template's spectrum at the row's scale), keeping
+    the rows whose new union is closed (the blend's rows)."""
+    rows = vectors["closed"]
+    a, b, whole = (np.array([r[k] for r in rows]) for k in ("a", "b", "whole"))
+    model = union(a, b)
+    keep = np.flatnonzero(closed(model))
+    blend = hybrid(model, whole, whole)  # every kept row is closed: the blend with `whole`
+    out = dict(vectors)
+    out["closed"] = [{**rows[i], "model": model[i].tolist(), "hybrid": blend[i].tolist()} for i in keep]
+    out["source"] = vectors["source"] + "; `closed` rows refreshed for a new union model by --refresh-vectors"
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--refresh-vectors", metavar="JSON",
+                    help="only make the `closed` rows of these committed vectors again with --union (model and "
+                         "hybrid), in place; no data folder needed")
     ap.add_argument("--data", default="data/strat")
     ap.add_argument("--union", default=str(REPO_ROOT / "crates/union/models/union.onnx"))
     ap.add_argument("--localize", default=str(REPO_ROOT / "crates/localize/models/localize.safetensors"))
@@ -129,6 +147,12 @@ def main() -> None:
                     "template route's output and scale) and of test_a/known's closed unions (hybrid's blend) "
                     "as test vectors for crates/localize")
     args = ap.parse_args()
+    if args.refresh_vectors:
+        path = Path(args.refresh_vectors)
+        fresh = refresh_closed_vectors(json.loads(path.read_text()), onnx_union(Path(args.union)))
+        path.write_text(json.dumps(fresh, indent=1) + "\n")
+        print(f"{path}: {len(fresh['closed'])} closed rows made again with {args.union}")
+        return
     t0 = time.time()
     t = L.Template.load(args.data)
     loc, _ = L.load_exported(args.localize)

@@ -6,7 +6,8 @@ from a region of shape space no training identity comes from, every part re-mesh
 cut and chain-fold pairs), `views` (two depth-camera views), `complete` (views and cuts covering ≥ 60 %
 of the body, against the complete body's spectrum). `strat_vectors/*`: the old world, 100 test pairs of
 `data.py`'s dataset (`experiments/world/strat_pairs.json`: the shipped models' test vectors before they
-were re-exported; `any` mixes TEST A and B, `whole_body` is TEST A's whole-body unions). Chains on the triples: U(U(a, b), c) against
+were re-exported; `any` holds TEST A and TEST B pairs, `whole_body` TEST A's whole-body unions; each
+split by test). Chains on the triples: U(U(a, b), c) against
 a ∪ b ∪ c, for cut triples (`chain_cuts`) and three views (`chain_views`); `complete_views3`: the
 completion of three views folded, C(U(a, b), c), against the complete body.
 
@@ -124,8 +125,10 @@ def evaluate(data: str, models: dict[str, str], gates: list[str]) -> dict:
                 res["chains"][f"{grp}/{label}"] = chain_cells(loaded, lam[:, 0], lam[:, 1], lam[:, 2], lam[:, truth])
                 res["counts"][f"{grp}/{label}"] = len(lam)
     pairs = json.loads(STRAT_PAIRS.read_text())["pairs"]
-    for tag in sorted({q["row"] for q in pairs}):
-        sel = [q for q in pairs if q["row"] == tag]
+    for q in pairs:  # by row and test: TEST A (region types the old training set held) or TEST B
+        q["tag"] = f"{q['row']}/{q['split'].split('/')[0]}"
+    for tag in sorted({q["tag"] for q in pairs}):
+        sel = [q for q in pairs if q["tag"] == tag]
         a, b, u = (np.array([q[k] for q in sel]) for k in ("lambda_a", "lambda_b", "lambda_union_true"))
         res["rows"][tag] = pair_cells(loaded, a, b, u)
         res["gate"][tag] = gate_cells(loaded, gates, a, b, closed(u))

@@ -32,3 +32,24 @@ def test_held_out_rows_are_exactly_those_the_hybrid_rule_was_not_chosen_on():
     assert not rows[0] and not rows[VIEWED_EVERY] and not rows[2 * VIEWED_EVERY]  # looked at
     assert rows.sum() == 10 - len(range(0, 10, VIEWED_EVERY))
     assert np.array_equal(np.flatnonzero(~rows), np.arange(0, 10, VIEWED_EVERY))
+
+
+def test_refreshed_vectors_keep_the_new_models_closed_rows_with_their_blend():
+    from specunion_train.template_union import refresh_closed_vectors
+
+    rng = np.random.default_rng(0)
+    rows = [{"a": list(np.sort(rng.uniform(1, 9, 20))), "b": list(np.sort(rng.uniform(1, 9, 20))),
+             "whole": list(np.sort(rng.uniform(0.5, 9, 20))), "model": [0.0] * 20, "hybrid": [0.0] * 20,
+             "scale": 1.0} for _ in range(3)]
+
+    def union(a, b):  # closed for the first two rows only
+        u = np.sort(np.maximum(a, b), axis=1)
+        u[:2, 0] = 1e-3
+        return u
+
+    out = refresh_closed_vectors({"source": "test", "closed": rows}, union)
+    assert len(out["closed"]) == 2
+    for r in out["closed"]:
+        m, w, h = (np.array(r[k]) for k in ("model", "whole", "hybrid"))
+        assert m[0] == 1e-3 and np.allclose(h, np.sqrt(m * w))
+    assert "refreshed" in out["source"]

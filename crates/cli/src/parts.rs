@@ -269,17 +269,19 @@ pub struct ModelArgs {
     /// Which model predicts each union [default: by command and --model, see --help]
     ///
     /// Which model predicts each union: `gate` (the general model, and where its union is closed,
-    /// λ1 < 0.1 λ2, i.e. the parts cover a whole body, the whole-body model: TEST A 2.4–3.0 % off
-    /// where the general model alone is 3.2–4.1 %), `general` (the general model for every union),
-    /// `whole-body` (the whole-body model for every union: for parts known to cover a whole shape).
+    /// λ1 < 0.1 λ2, i.e. the parts cover a whole body, the whole-body model), `general` (the general
+    /// model for every union), `whole-body` (the whole-body model for every pair: the embedded one is
+    /// a completion model, which predicts the complete body the parts came from, trained on parts
+    /// covering at least 60 % of a body). Accuracy: python_train/RESULTS_world.md.
     /// Default: `gate` for union and chain, `whole-body` for retrieve (its database holds whole
     /// shapes), `general` with --model.
     #[arg(long, value_enum, value_name = "ROUTE", verbatim_doc_comment)]
     route: Option<RouteArg>,
     /// An ONNX whole-body model for the gate instead of the embedded one
     ///
-    /// An ONNX whole-body model (exported from a `train.py --closed-only true` run) for the gate
-    /// instead of the embedded one.
+    /// An ONNX whole-body model (exported from a `train.py --split complete_train` or
+    /// `--closed-only true` run: metadata `unions` = `whole-body`) for the gate instead of the
+    /// embedded one.
     #[arg(long, value_name = "FILE", verbatim_doc_comment)]
     whole_body_model: Option<PathBuf>,
     /// What runs the network

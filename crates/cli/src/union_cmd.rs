@@ -339,7 +339,7 @@ pub fn describe_model(info: &union::ModelInfo) -> String {
         match info.unions {
             union::Unions::Any => format!("trained on the unions of training data {hash}"),
             union::Unions::WholeBody => {
-                format!("trained on the whole-body unions of training data {hash}")
+                format!("predicts the whole body of its parts; training data {hash}")
             }
         },
         match info.engine {

@@ -12,12 +12,14 @@ fn numbers(v: &serde_json::Value) -> Vec<f64> {
         .collect()
 }
 
-/// The rows under `key` of the committed vectors (at least eight).
+/// The rows under `key` of the committed vectors: eight `rows`; of the eight `closed` rows drawn,
+/// those whose union by the embedded model is closed (`template_union --refresh-vectors` keeps
+/// them when the model changes: 7 for the wide world's), at least six.
 fn vector_rows(key: &str) -> Vec<serde_json::Value> {
     let v: serde_json::Value =
         serde_json::from_str(include_str!("../models/template_union_vectors.json")).unwrap();
     let rows = v[key].as_array().unwrap().clone();
-    assert!(rows.len() >= 8);
+    assert!(rows.len() >= if key == "closed" { 6 } else { 8 });
     rows
 }
 

@@ -29,44 +29,40 @@
 //! # Ok::<(), union::UnionError>(())
 //! ```
 //!
-//! # The whole-body gate
+//! # The whole-body gate and the completion model
 //!
 //! Two parts that together cover a whole shape have a closed union: its λ1 is (near) zero under
-//! Dirichlet, while every open union's λ1 is a sizeable fraction of its λ2 (λ1/λ2 ≥ 0.13 on all
-//! 11,520 training pairs). One network serves both badly, so a second model,
-//! [`EMBEDDED_WHOLE_BODY_ONNX`] (`models/whole_body.onnx`, the same MLP trained on whole-body
-//! unions only; metadata `unions` = `whole-body`), sits behind a gate:
-//! [`UnionModel::with_whole_body`] ([`UnionModel::embedded_gated_with`] for the two embedded
-//! files) predicts every pair with the general model and predicts again, with the whole-body
-//! model, the rows whose predicted union [`spectrum::looks_closed`] (λ1 < 0.1 λ2). The gate reads
-//! only the two spectra; each result's provenance names the model that made it. A pair with a
-//! point-cloud part stays the general model's, and its union is marked a point cloud's so that
-//! a chain's later steps do the same: the whole-body model learned from mesh spectra, and
-//! through the gate the test pairs given as clouds came out worse than by the general model. The
-//! CLI's `union` and `chain` use the gate by default (`--route gate|general|whole-body`),
+//! Dirichlet, while an open union's λ1 is a sizeable fraction of its λ2. One network serves both
+//! badly, so a second model, [`EMBEDDED_WHOLE_BODY_ONNX`] (`models/whole_body.onnx`, metadata
+//! `unions` = `whole-body`), sits behind a gate: [`UnionModel::with_whole_body`]
+//! ([`UnionModel::embedded_gated_with`] for the two embedded files) predicts every pair with the
+//! general model and predicts again, with the whole-body model, the rows whose predicted union
+//! [`spectrum::looks_closed`] (λ1 < 0.1 λ2). The gate reads only the two spectra; each result's
+//! provenance names the model that made it. A pair with a point-cloud part stays the general
+//! model's, and its union is marked a point cloud's so that a chain's later steps do the same.
+//! The CLI's `union` and `chain` use the gate by default (`--route gate|general|whole-body`),
 //! `retrieve` the whole-body model (its database holds complete shapes).
 //!
-//! Measured in `python_train/RESULTS.md` (`ours` is the gate, `general` the general model
-//! alone): TEST A mean relative error 3.18 → 2.43 % and 3.33 → 2.50 % (seen poses), 3.95 →
-//! 2.94 % and 4.06 → 2.95 % (unseen), every row under the issue's 3 %; TEST B unchanged at
-//! 15.1–15.8 % (none of its unions is predicted closed). On the 50 committed whole-body vectors
-//! the general model is 5.3 % off, the gate 4.6 % (`tests/contract.rs`). Retrieval from two
-//! partial views (`python_train/RESULTS_retrieval.md`, through the binary): top-1 66.1 % with the
-//! general model, 83.0 % through the gate, 89.1 % with the whole-body model alone. The cost is
-//! in chains: the two fold orders of a triple agree far worse through the gate (their λ1, near
-//! zero once closed, differ by factors), though each stays 29–31 % from the truth.
+//! The embedded whole-body model is a *completion* model: C(λA, λB) is the spectrum of the complete
+//! body the parts came from, trained on parts that cover at least 60 % of a body (depth-camera
+//! views, cuts, covers in several pieces); for parts that cover the body it is their union. Both
+//! embedded models were trained on `python_train`'s wide-world dataset (`world.py`: 995 identities
+//! over anny's whole shape space, parts re-meshed on their own); their accuracy, against the models
+//! before them and the baselines, is in `python_train/RESULTS_world.md` (`models/README.md` says
+//! how they were made).
 //!
 //! # Chain and associativity
 //!
 //! The operator is commutative by construction (both architectures run one network on both
 //! orders and add, z = g(x1, x2) + g(x2, x1); float addition commutes, so U(A, B) and U(B, A) are
 //! bitwise equal, tested) but nothing makes it associative: U(U(A, B), C) and U(A, U(B, C))
-//! differ. Measured on the shipped general MLP (`python_train/RESULTS.md`, 100 triples of
-//! overlapping regions on test poses): U(U(a,b),c) is 28.7 % from the true λ(A ∪ B ∪ C) (mean
+//! differ. Measured on the general MLP shipped until 2026-12-24 (`python_train/RESULTS.md`, 100
+//! triples of overlapping regions on test poses): U(U(a,b),c) is 28.7 % from the true λ(A ∪ B ∪ C) (mean
 //! relative error), U(a,U(b,c)) 29.3 %, and the two fold orders are 270 % apart, almost all of it
 //! in the λ_1 of nearly closed folds (the 100-epoch MLP before it: 28.2 %, 27.7 %, 41.7 %; the
 //! transformer: 27.9 %, 27.1 %, 24.2 %); merging the three spectra is 45.7 % off. So the fold
-//! order matters about as much as the model's own error.
+//! order matters about as much as the model's own error. The current models' chains (cut triples
+//! and three views) are in `python_train/RESULTS_world.md` (rows `*/chain_*`).
 //! [`Order::Area`] (largest part first) is offered because each step then adds a smaller part to a
 //! larger whole.
 //!

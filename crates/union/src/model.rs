@@ -140,7 +140,8 @@ impl UnionModel {
 
     /// This model behind a gate with `whole_body`: a union this model predicts closed
     /// ([`spectrum::looks_closed`], λ1 < 0.1 λ2: the parts cover a whole shape) is predicted
-    /// again by `whole_body`, a model trained on whole-body unions only; every other union is
+    /// again by `whole_body`, a model of the whole shape (trained on whole-body unions, or to
+    /// complete the body from parts that cover most of it, as the embedded one); every other union is
     /// this model's, and so is every union of a point-cloud part (the whole-body model was
     /// trained on mesh spectra, and through the gate the test pairs given as clouds came out
     /// worse than by this model alone). The gate reads only the two spectra, as the models do.
