@@ -201,11 +201,14 @@ pub fn check_recipe(want: &Recipe, found: &Recipe) -> Result<(), RecipeMismatch>
 pub fn discretization_note(want: &Recipe, found: &Recipe) -> Option<String> {
     (want.laplacian != found.laplacian).then(|| {
         let effect = match found.laplacian {
-            // python_train/RESULTS.md, the `_points` rows against the mesh rows.
+            // python_train/RESULTS.md, the `_points` rows against the mesh rows, measured with
+            // the models before 2026-12-24; the wide world's models were trained on meshes only
+            // and are not yet measured on clouds.
             LaplacianKind::PointCloud => {
-                "unions of point-cloud parts came out 46-48 % off on held-out unions of seen \
-                 region types (mesh parts: 2.4-2.9 %) and about 25 % on unseen ones (15-16 %); \
-                 give the parts as meshes where you have them"
+                "the model learned from mesh spectra only and is not measured on clouds; the \
+                 models before it were 46-48 % off on unions of point-cloud parts where mesh parts \
+                 gave 2.4-2.9 %, and about 25 % where meshes gave 15-16 %; give the parts as \
+                 meshes where you have them"
             }
             _ => {
                 "on a well-shaped manifold mesh the two Laplacians agree closely (the difference \
