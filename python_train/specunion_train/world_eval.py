@@ -84,9 +84,18 @@ def pair_cells(loaded: dict, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> dic
     return cells
 
 
+GATE_THRESHOLDS = (0.05, 0.1, 0.15, 0.2, 0.3)  # the rule's λ1/λ2 bound, swept (the binary's is 0.1)
+
+
 def gate_cells(loaded: dict, gates: list[str], a: np.ndarray, b: np.ndarray, whole: np.ndarray) -> dict[str, float]:
     """Per gate model, the share of pairs whose predicted union is closed exactly where `whole`."""
     return {g: float((closed(predict(loaded[g], a, b)) == whole).mean()) for g in gates}
+
+
+def gate_sweep(model, a: np.ndarray, b: np.ndarray, whole: np.ndarray) -> dict[str, float]:
+    """The same share for the rule at each of `GATE_THRESHOLDS`."""
+    u = predict(model, a, b)
+    return {str(t): float((closed(u, t) == whole).mean()) for t in GATE_THRESHOLDS}
 
 
 def chain_cells(loaded: dict, a: np.ndarray, b: np.ndarray, c: np.ndarray, truth: np.ndarray) -> dict[str, float]:
@@ -102,7 +111,7 @@ def evaluate(data: str, models: dict[str, str], gates: list[str]) -> dict:
     from .world import KINDS
 
     loaded = {name: load_union(spec)[0] for name, spec in models.items()}
-    res: dict = {"rows": {}, "chains": {}, "gate": {}, "counts": {}, "retrieval": {}}
+    res: dict = {"rows": {}, "chains": {}, "gate": {}, "gate_sweep": {}, "counts": {}, "retrieval": {}}
     # Chains: (label, triple kind, column of the truth in the triples' lam: 4 = a ∪ b ∪ c, 5 = the body).
     chains = (("chain_cuts", KINDS.index("chain_abc"), 4), ("chain_views", KINDS.index("views3"), 4),
               ("complete_views3", KINDS.index("views3"), 5))
@@ -116,6 +125,8 @@ def evaluate(data: str, models: dict[str, str], gates: list[str]) -> dict:
             res["counts"][name] = len(d["meta"])
             res["rows"][name] = pair_cells(loaded, d["lam_a"], d["lam_b"], d["lam_u"])
             res["gate"][name] = gate_cells(loaded, gates, d["lam_a"], d["lam_b"], d["meta"][:, 3] == 1)
+            if gates:
+                res["gate_sweep"][name] = gate_sweep(loaded[gates[0]], d["lam_a"], d["lam_b"], d["meta"][:, 3] == 1)
         t = load_split(data, f"{grp}/triples")
         if "lam" not in t or len(t["lam"]) == 0:
             continue
@@ -132,6 +143,8 @@ def evaluate(data: str, models: dict[str, str], gates: list[str]) -> dict:
         a, b, u = (np.array([q[k] for q in sel]) for k in ("lambda_a", "lambda_b", "lambda_union_true"))
         res["rows"][tag] = pair_cells(loaded, a, b, u)
         res["gate"][tag] = gate_cells(loaded, gates, a, b, closed(u))
+        if gates:
+            res["gate_sweep"][tag] = gate_sweep(loaded[gates[0]], a, b, closed(u))
         res["counts"][tag] = len(sel)
     summary = json.loads((Path(data) / "summary.json").read_text())
     res["data"] = {"identities": summary["identities"], "train_hash": summary["train_hash"]}
@@ -161,6 +174,13 @@ def markdown(res: dict, cmd: str) -> str:
         lines.append(f"| {name} | {res['counts'][name]} | " + " | ".join(
             f"{cells[c]:.2%}" if c in cells else "" for c in cols)
             + "".join(f" | {g[x]:.1%}" if x in g else " | " for x in res["gates"]) + " |")
+    if res.get("gate_sweep"):
+        lines += ["", f"The gate's rule on `{res['gates'][0]}`'s union at other bounds of λ1/λ2 (share of rows "
+                  "decided rightly; the binary's bound is 0.1):", "",
+                  "| row | " + " | ".join(f"< {t}" for t in GATE_THRESHOLDS) + " |",
+                  "|---|" + "---:|" * len(GATE_THRESHOLDS)]
+        for name, sweep in res["gate_sweep"].items():
+            lines.append(f"| {name} | " + " | ".join(f"{sweep[str(t)]:.1%}" for t in GATE_THRESHOLDS) + " |")
     lines += ["", "Retrieval from two views (every views pair; the group's complete bodies, the query's own body "
               "left out; the `relative` signature over λ2..λ20): top-1 identity.", ""]
     for grp, r in res["retrieval"].items():
