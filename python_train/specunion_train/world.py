@@ -6,14 +6,14 @@ template's connectivity, single-piece regions with smooth cuts) fell apart on re
 `../shared/DESIGN.md` §5). Spectra vary ~1.2 % across poses of one identity and ~34.5 % across
 identities, so this build buys identities (2 poses each) instead of poses.
 
-Identities (`bodies.sample_world_phenotype`), in three groups, each identity drawn from its own stream
-`[seed, group, index]` so that asking for more identities later keeps every earlier one:
+Identities (`bodies.sample_world_phenotype`), in three groups, each identity drawn from its own streams
+(`[seed, group, index, 0]` its phenotype, `[..., 1]` its poses and parts) so that asking for more identities later keeps every earlier one:
 - `train`: outside TEST C's region; the training rows.
 - `val`: the same distribution, never trained on: in-distribution held-out identities.
 - `test_c`: TEST C, identities from the region no training identity comes from (the tallest and
   heaviest: height + weight ≥ `bodies.TEST_C_SIZE`).
 
-Per posed body (`body_items`), masks on the template's faces, so that a union is the OR of its parts:
+Per posed body (`build_shard`), masks on the template's faces, so that a union is the OR of its parts:
 - `cover`: a region of `masks.random_region` and the complement widened by a geodesic band, *not*
   reduced to its largest piece (the complement of a torso band is a head with arms and the legs);
   A ∪ B is the whole body.
