@@ -6,8 +6,9 @@ template's connectivity, single-piece regions with smooth cuts) fell apart on re
 `../shared/DESIGN.md` §5). Spectra vary ~1.2 % across poses of one identity and ~34.5 % across
 identities, so this build buys identities (2 poses each) instead of poses.
 
-Identities (`bodies.sample_world_phenotype`), in three groups, each identity drawn from its own streams
-(`[seed, group, index, 0]` its phenotype, `[..., 1]` its poses and parts) so that asking for more identities later keeps every earlier one:
+Identities (`bodies.sample_world_phenotype`), in three groups, each identity drawn from its own
+streams (`[seed, group, index, 0]` its phenotype, `[..., 1]` its poses and parts), so that asking for
+more identities later keeps every earlier one:
 - `train`: outside TEST C's region; the training rows.
 - `val`: the same distribution, never trained on: in-distribution held-out identities.
 - `test_c`: TEST C, identities from the region no training identity comes from (the tallest and
