@@ -161,6 +161,15 @@ def completes(info: dict) -> bool:
     return bool(tc.get("closed_only")) or tc.get("split") == "complete_train"
 
 
+def predicts(info: dict) -> str:
+    """What the model's output is, in words (metadata `predicts`)."""
+    if info.get("train_config", {}).get("split") == "complete_train":
+        return "the complete body's spectrum from parts covering at least 60 % of it (completion)"
+    if completes(info):
+        return "the spectrum of the whole body, from parts that cover it"
+    return "the spectrum of the union of the two parts"
+
+
 def export_onnx(model: torch.nn.Module, info: dict, path: Path, placeholder: str | None = None) -> None:
     """Writes `path`: the graph with named initializers (module docs), compacted, with its contract
     in metadata_props; `placeholder` (a reason) marks an untrained model."""
@@ -197,10 +206,7 @@ def export_onnx(model: torch.nn.Module, info: dict, path: Path, placeholder: str
         # A completion model (world.py's `complete_train` rows) predicts the whole body too, from parts
         # that cover most of it, so the binary takes it where it takes a whole-body model.
         "unions": "whole-body" if completes(info) else "any",
-        "predicts": ("the complete body's spectrum from parts covering at least 60 % of it (completion)"
-                     if info.get("train_config", {}).get("split") == "complete_train" else
-                     "the spectrum of the whole body, from parts that cover it" if completes(info) else
-                     "the spectrum of the union of the two parts"),
+        "predicts": predicts(info),
     }
     if placeholder:
         meta["placeholder"] = placeholder

@@ -309,11 +309,12 @@ def build(cfg: WorldConfig) -> dict:
 # The dataset file
 
 
-def load_shards(cfg: WorldConfig, group: str, limit: int | None = None) -> list[tuple[int, dict]]:
+def load_shards(cfg: WorldConfig, group: str) -> list[tuple[int, dict]]:
+    """(index, arrays) of every shard of `group` built so far."""
     out = Path(cfg.out)
     n = {"train": cfg.n_train, "val": cfg.n_val, "test_c": cfg.n_test_c}[group]
     found = []
-    for i in range(n if limit is None else min(n, limit)):
+    for i in range(n):
         path = shard_path(out, group, i)
         if path.exists():
             with np.load(path) as z:
@@ -352,14 +353,11 @@ def rows_of(shards: list[tuple[int, dict]], identity_offset: int) -> dict[str, n
                     KINDS.index("chain_ab"), False, int(rem[pa]) + int(rem[pb]), int(pcs[pa]) + int(pcs[pb]))
             row(ident, pose, lam[mab], lam[mesh[pc]], lam[mabc], lf, area[mabc] / area[full[pose]], kind,
                 False, int(rem[pc]), int(pcs[pc]))
-    width = {"meta": 7, "coverage": None}
-    out = {}
-    for k, v in cols.items():
-        arr = np.asarray(v, dtype=np.int64 if k == "meta" else np.float64)
-        if width.get(k, 0) is None:
-            out[k] = arr.reshape(len(v))
-        else:
-            out[k] = arr.reshape(len(v), width.get(k) or (arr.shape[1] if len(v) else 0))
+    k = len(cols["lam_a"][0]) if cols["lam_a"] else 0  # no rows: empty arrays of the right rank
+    out = {name: np.asarray(cols[name], dtype=np.float64).reshape(len(cols[name]), k)
+           for name in ("lam_a", "lam_b", "lam_u", "lam_full")}
+    out["coverage"] = np.asarray(cols["coverage"], dtype=np.float64)
+    out["meta"] = np.asarray(cols["meta"], dtype=np.int64).reshape(len(cols["meta"]), 7)
     return out
 
 

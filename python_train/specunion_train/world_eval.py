@@ -29,6 +29,7 @@ import torch
 
 from .data import load_split
 from .evaluate import closed, larger, load_union, merge, metrics, predict
+from .world import KINDS
 
 GROUPS = ("val", "test_c")
 ROWS = ("cuts", "views", "complete")
@@ -108,8 +109,6 @@ def chain_cells(loaded: dict, a: np.ndarray, b: np.ndarray, c: np.ndarray, truth
 def evaluate(data: str, models: dict[str, str], gates: list[str]) -> dict:
     """Every row, chain and retrieval for each model; `gates`: the models whose unions decide the
     gate (its rule: the union predicted closed) for the gate-accuracy columns."""
-    from .world import KINDS
-
     loaded = {name: load_union(spec)[0] for name, spec in models.items()}
     res: dict = {"rows": {}, "chains": {}, "gate": {}, "gate_sweep": {}, "counts": {}, "retrieval": {}}
     # Chains: (label, triple kind, column of the truth in the triples' lam: 4 = a ∪ b ∪ c, 5 = the body).
