@@ -16,6 +16,7 @@ stops at `--epochs`).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import time
 from dataclasses import asdict, dataclass
@@ -60,8 +61,38 @@ class TrainConfig:
     closed_every: int = 1  # of those, every n-th pair
     closed_only: bool = False  # only rows whose union is the whole body (scenario 1): a specialist for a gate
     type_fraction: float = 1.0  # train on the pairs of this random share of the pair types (see of_types)
-    split: str = "train"  # the rows to train on (world.py's data: `complete_train` trains a completion model)
+    split: str = "train"  # the rows to train on, `+`-joined sources (see training_rows; world.py: `complete_train`)
     identities: int = 0  # train only on the rows of identities 0..N-1 (0: all), for the identity curve
+
+
+def training_rows(data: str, split: str) -> tuple[dict[str, np.ndarray], str]:
+    """The rows of `split` of the dataset `data`, or of several sources joined by `+`, each `SPLIT` (of
+    `data`) or `DIR:SPLIT` (of the dataset in DIR), and `SPLIT[whole]` only its rows whose union is the
+    whole body (scenario 1), e.g. `train+train_points+data/strat:train`: lam_a, lam_b, lam_u and
+    meta's first four columns (identity, pose, kind, scenario), which every dataset writes alike; the
+    identities of the i-th other dataset offset by i·10⁶, so that bodies stay apart in the validation
+    draw. Returns the rows and the training-set hash to stamp on the model: the dataset's own for one
+    split of `data` (as before sources could be joined), else SHA-256 over each source's dataset hash
+    and split."""
+    sources = [(data, name) if ":" not in name else tuple(name.split(":", 1)) for name in split.split("+")]
+    dirs = list(dict.fromkeys(d for d, _ in sources if d != data))
+    parts, tags = [], []
+    for d, name in sources:
+        whole = name.endswith("[whole]")
+        rows = load_split(d, name.removesuffix("[whole]"))
+        if "meta" not in rows or len(rows["meta"]) == 0:
+            raise SystemExit(f"--split {split}: {d}/dataset.npz has no rows {name!r}")
+        if whole:
+            rows = {k: v[rows["meta"][:, 3] == 1] for k, v in rows.items()}
+        meta = rows["meta"][:, :4].copy()
+        if d != data:
+            meta[:, 0] += 1_000_000 * (1 + dirs.index(d))
+        parts.append({**{k: rows[k] for k in ("lam_a", "lam_b", "lam_u")}, "meta": meta})
+        tags.append(f"{name}@{json.loads((Path(d) / 'summary.json').read_text())['train_hash']}")
+    if len(parts) == 1 and sources[0][0] == data:
+        return parts[0], tags[0].split("@")[1]
+    joined = {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
+    return joined, hashlib.sha256("+".join(tags).encode()).hexdigest()
 
 
 def union_loss(model: torch.nn.Module, a: torch.Tensor, b: torch.Tensor, u: torch.Tensor,
@@ -142,10 +173,10 @@ def train(cfg: TrainConfig) -> dict:
     rng = np.random.default_rng(cfg.seed)
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    d = load_split(cfg.data, cfg.split)
+    d, train_hash = training_rows(cfg.data, cfg.split)
+    summary = {**json.loads((Path(cfg.data) / "summary.json").read_text()), "train_hash": train_hash}
     if cfg.identities:  # before the validation draw: each prefix validates on its own identities' bodies
         d = {k: v[d["meta"][:, 0] < cfg.identities] for k, v in d.items()}
-    summary = json.loads((Path(cfg.data) / "summary.json").read_text())
     tr, va = split_train_val(d, cfg.val_frac, rng)
     if cfg.closed_only:  # after the split, which draws from rng: the validation bodies stay the same
         tr, va = whole_body_rows(d["meta"], tr, va)

@@ -27,11 +27,16 @@ random target edge length 0.9–1.9× the part's mean edge): every part of the h
 `p_remesh_train` of the training parts. Unions and the complete body keep the template's mesh (they are
 targets, not inputs).
 
+Point clouds (`build_points`, a second stage): every part of the held-out identities and of the first
+`n_points_train` training identities also sampled as a point cloud from the same surface, its spectrum
+by the point-cloud Laplacian (`points/GROUP-INDEX.npz`); the `*_points` rows are the same pairs with
+both parts given so.
+
 Spectra: `specunion spectrum` (Dirichlet, k = 20, lumped), the project's one definition. Each identity is
 one shard (`shards/GROUP-INDEX.npz`, written when all its spectra are in): a stopped build resumes at
-the first missing shard, and `assemble` (run at the end of every build) turns whatever shards exist
-into `dataset.npz` (train.py's format, plus each row's complete-body spectrum and coverage) and
-`summary.json`.
+the first missing shard (then the first missing cloud file), and `assemble` (run at the end of every
+build) turns whatever shards exist into `dataset.npz` (train.py's format, plus each row's
+complete-body spectrum, coverage and input areas) and `summary.json`.
 """
 
 from __future__ import annotations
@@ -69,6 +74,7 @@ class WorldConfig:
     p_remesh_train: float = 0.5
     remesh_range: tuple[float, float] = (0.9, 1.9)  # target edge length over the part's mean edge
     min_remeshed_vertices: int = 300
+    n_points_train: int = 300  # training identities whose parts also come as point clouds (`build_points`)
     jobs: int = 2
     recipe: Recipe = field(default_factory=Recipe)
 
@@ -173,11 +179,13 @@ def identity_phenotype(cfg: WorldConfig, group: str, index: int, local_labels: l
     return sample_world_phenotype(rng, local_labels, test_c=group == "test_c")
 
 
-def build_shard(cfg: WorldConfig, group: str, index: int) -> dict[str, np.ndarray]:
-    """Every part, pair and triple of one identity's `n_poses` bodies, with their spectra."""
+def posed_bodies(cfg: WorldConfig, group: str, index: int
+                 ) -> tuple[dict, np.random.Generator, list[np.ndarray], int]:
+    """One identity's phenotype and `n_poses` posed bodies (poses that cross themselves redrawn), the
+    parts' generator as the poses left it, and the poses tried. Deterministic in (seed, group, index):
+    the clouds of `build_points` are sampled from the very bodies `build_shard` cut."""
     w = _worker_state()
     anny, g, checker = w["anny"], w["g"], w["checker"]
-    faces = anny.template.faces
     phen = identity_phenotype(cfg, group, index, w["local"])
     rng = np.random.default_rng([cfg.seed, GROUPS[group], index, 1])
     base = checker.count(anny.bodies([phen], [{}])[0], g.part)
@@ -191,6 +199,14 @@ def build_shard(cfg: WorldConfig, group: str, index: int) -> dict[str, np.ndarra
                 bodies.append(v.astype(np.float64))
         if tried > 40 and not bodies:  # an identity whose every pose crosses itself: its rest pose
             bodies.append(anny.bodies([phen], [{}])[0].astype(np.float64))
+    return phen, rng, bodies, tried
+
+
+def build_shard(cfg: WorldConfig, group: str, index: int) -> dict[str, np.ndarray]:
+    """Every part, pair and triple of one identity's `n_poses` bodies, with their spectra."""
+    w = _worker_state()
+    g, faces = w["g"], w["anny"].template.faces
+    phen, rng, bodies, tried = posed_bodies(cfg, group, index)
     p_remesh = cfg.p_remesh_train if group == "train" else 1.0
 
     meshes: list[tuple[np.ndarray, np.ndarray]] = []
@@ -255,20 +271,68 @@ def build_shard(cfg: WorldConfig, group: str, index: int) -> dict[str, np.ndarra
     }
 
 
+def build_points(cfg: WorldConfig, group: str, index: int) -> dict[str, np.ndarray]:
+    """The point-cloud spectrum of every part of one built shard: the part's surface on its posed
+    body (the template's faces under its mask) sampled uniformly by area with as many points as the
+    part's mesh has vertices (`points.sample_surface`, the old dataset's `_points` recipe), from the
+    generator `[seed, group, index, 2, part]`, through `specunion spectrum` on a PLY without faces (the
+    point-cloud Laplacian). A cloud whose spectrum fails gets NaN (its pairs have no cloud row)."""
+    from .points import sample_surface
+
+    w = _worker_state()
+    faces = w["anny"].template.faces
+    with np.load(shard_path(Path(cfg.out), group, index)) as z:
+        shard = {k: z[k] for k in ("phenotype", "part/pose", "part/mask", "part/vertices", "n_faces")}
+    phen, _, bodies, _ = posed_bodies(cfg, group, index)
+    if json.dumps(phen) != str(shard["phenotype"]):
+        raise RuntimeError(f"{group} {index}: the shard was built from another phenotype (another seed or anny)")
+    masks = np.unpackbits(shard["part/mask"], axis=1, count=int(shard["n_faces"])).astype(bool)
+    clouds = []
+    for j, (pose, mask, n) in enumerate(zip(shard["part/pose"], masks, shard["part/vertices"])):
+        v, f = submesh(bodies[pose], faces, mask)
+        rng = np.random.default_rng([cfg.seed, GROUPS[group], index, 2, j])
+        clouds.append((sample_surface(v, f, int(n), rng), np.zeros((0, 3), dtype=np.int32)))
+    lam = np.full((len(clouds), cfg.recipe.k), np.nan)
+    with tempfile.TemporaryDirectory(prefix="world-points-") as tmp:
+        cache = SpectrumCache(Path(tmp), cfg.recipe, jobs=1)
+        try:
+            lam[:] = np.stack(cache.compute(clouds))
+        except RuntimeError:  # the good ones are cached: find the ones that failed
+            for j, c in enumerate(clouds):
+                try:
+                    lam[j] = cache.compute([c])[0]
+                except RuntimeError:
+                    pass
+    return {"phenotype": shard["phenotype"], "lam": lam}
+
+
 def shard_path(out: Path, group: str, index: int) -> Path:
     return out / "shards" / f"{group}-{index:05d}.npz"
 
 
-def _run_shard(args: tuple[WorldConfig, str, int]) -> tuple[str, int, float | str]:
-    """Builds and writes one shard; a shard that fails is reported (the build goes on without it, and
-    the next build tries it again)."""
-    cfg, group, index = args
+def points_path(out: Path, group: str, index: int) -> Path:
+    return out / "points" / f"{group}-{index:05d}.npz"
+
+
+STAGES = ("parts", "points")  # an identity's shard (`build_shard`), then its clouds (`build_points`)
+
+
+def stage_path(out: Path, stage: str, group: str, index: int) -> Path:
+    return (shard_path if stage == "parts" else points_path)(out, group, index)
+
+
+def _run_shard(args: tuple[WorldConfig, str, str, int]) -> tuple[str, int, float | str]:
+    """Builds and writes one identity's file of a stage (`parts`: its shard, `points`: its clouds'
+    spectra); one that fails is reported (the build goes on without it, and the next build tries it
+    again)."""
+    cfg, stage, group, index = args
+    make = build_shard if stage == "parts" else build_points
     t = time.time()
     try:
-        arrays = build_shard(cfg, group, index)
+        arrays = make(cfg, group, index)
     except Exception as e:  # noqa: BLE001 — one identity's failure must not cost the others
         return group, index, f"{type(e).__name__}: {str(e)[:300]}"
-    path = shard_path(Path(cfg.out), group, index)
+    path = stage_path(Path(cfg.out), stage, group, index)
     tmp = path.with_name(path.stem + ".tmp.npz")
     np.savez_compressed(tmp, **arrays)
     tmp.replace(path)
@@ -282,26 +346,37 @@ def plan(cfg: WorldConfig) -> list[tuple[str, int]]:
             + [("train", i) for i in range(cfg.n_train)])
 
 
+def points_plan(cfg: WorldConfig) -> list[tuple[str, int]]:
+    """The identities whose parts also come as point clouds: every held-out one and the first
+    `n_points_train` training identities."""
+    return [(grp, i) for grp, i in plan(cfg) if grp != "train" or i < cfg.n_points_train]
+
+
 def build(cfg: WorldConfig) -> dict:
     out = Path(cfg.out)
-    (out / "shards").mkdir(parents=True, exist_ok=True)
+    for stage in STAGES:
+        stage_path(out, stage, "train", 0).parent.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps({**asdict(cfg), "recipe": asdict(cfg.recipe)}, indent=2))
-    todo = [(cfg, grp, i) for grp, i in plan(cfg) if not shard_path(out, grp, i).exists()]
-    t0 = time.time()
-    print(f"{len(plan(cfg)) - len(todo)} shards present, {len(todo)} to build", flush=True)
     failed: list[str] = []
-    if todo:
+    for stage, wanted in zip(STAGES, (plan(cfg), points_plan(cfg))):
+        # The clouds of an identity are sampled from its shard's parts: only shards that exist.
+        todo = [(cfg, stage, grp, i) for grp, i in wanted if not stage_path(out, stage, grp, i).exists()
+                and (stage == "parts" or shard_path(out, grp, i).exists())]
+        t0 = time.time()
+        print(f"{stage}: {len(wanted) - len(todo)} present, {len(todo)} to build", flush=True)
+        if not todo:
+            continue
         with mp.get_context("fork").Pool(cfg.jobs) as pool:
             for n, (grp, i, dt) in enumerate(pool.imap_unordered(_run_shard, todo), 1):
                 el = time.time() - t0
                 if isinstance(dt, str):
-                    failed.append(f"{grp} {i}")
-                    print(f"  {grp} {i} FAILED (tried again by the next build): {dt}", flush=True)
+                    failed.append(f"{stage} {grp} {i}")
+                    print(f"  {stage} {grp} {i} FAILED (tried again by the next build): {dt}", flush=True)
                     continue
-                print(f"  {grp} {i}: {dt:.0f} s; {n}/{len(todo)} in {el / 60:.1f} min, "
+                print(f"  {stage} {grp} {i}: {dt:.0f} s; {n}/{len(todo)} in {el / 60:.1f} min, "
                       f"~{el / n * (len(todo) - n) / 60:.0f} min left", flush=True)
     if failed:
-        print(f"{len(failed)} shards failed: {', '.join(failed)}", flush=True)
+        print(f"{len(failed)} failed: {', '.join(failed)}", flush=True)
     return assemble(cfg)
 
 
@@ -310,7 +385,8 @@ def build(cfg: WorldConfig) -> dict:
 
 
 def load_shards(cfg: WorldConfig, group: str) -> list[tuple[int, dict]]:
-    """(index, arrays) of every shard of `group` built so far."""
+    """(index, arrays) of every shard of `group` built so far; `points/lam` holds its parts' cloud
+    spectra where `build_points` made them."""
     out = Path(cfg.out)
     n = {"train": cfg.n_train, "val": cfg.n_val, "test_c": cfg.n_test_c}[group]
     found = []
@@ -318,19 +394,39 @@ def load_shards(cfg: WorldConfig, group: str) -> list[tuple[int, dict]]:
         path = shard_path(out, group, i)
         if path.exists():
             with np.load(path) as z:
-                found.append((i, {k: z[k] for k in z.files}))
+                arrays = {k: z[k] for k in z.files}
+            if points_path(out, group, i).exists():
+                with np.load(points_path(out, group, i)) as z:
+                    arrays["points/lam"] = z["lam"]
+            found.append((i, arrays))
     return found
 
 
-def rows_of(shards: list[tuple[int, dict]], identity_offset: int) -> dict[str, np.ndarray]:
+def rows_of(shards: list[tuple[int, dict]], identity_offset: int, clouds: bool = False
+            ) -> dict[str, np.ndarray]:
     """Pairs and triples as rows: lam_a, lam_b, lam_u (the union), lam_full (the complete body),
-    coverage (of the union), meta (identity, pose, kind, scenario: 1 when the union is the whole
-    body, else 2; augmented: 0; remeshed parts: 0–2; pieces of the parts, summed). A cut triple gives
+    coverage (of the union), area_a, area_b (the inputs' meshes, m²), meta (identity, pose, kind,
+    scenario: 1 when the union is the whole body, else 2; augmented: 0; remeshed parts: 0–2; pieces of
+    the parts, summed). A cut triple gives
     two chain rows, (a, b) → a ∪ b and (a ∪ b, c) → a ∪ b ∪ c, and a views triple the second (its first
-    is a views pair); the first input of a second fold is the true a ∪ b."""
-    cols: dict[str, list] = {k: [] for k in ("lam_a", "lam_b", "lam_u", "lam_full", "coverage", "meta")}
+    is a views pair); the first input of a second fold is the true a ∪ b. With `clouds`, the same rows
+    with the parts given as point clouds (`points/lam`), for the shards that have them: only the rows
+    whose every input is a part with a cloud spectrum (no second folds)."""
+    cols: dict[str, list] = {k: [] for k in ("lam_a", "lam_b", "lam_u", "lam_full", "coverage", "area_a",
+                                             "area_b", "meta")}
 
-    def row(ident, pose, la, lb, lu, lf, cov, kind, whole, remeshed, pieces):
+    def row(z, ident, pose, pa, pb, lu, lf, cov, kind, whole, remeshed, pieces, union_input=False):
+        """pa: a part, or with `union_input` the mesh of a union; pb: a part."""
+        ma, mb = (pa if union_input else z["part/mesh"][pa]), z["part/mesh"][pb]
+        la, lb = z["lam"][ma], z["lam"][mb]
+        if clouds:
+            if union_input:
+                return
+            la, lb = z["points/lam"][pa], z["points/lam"][pb]
+            if not (np.isfinite(la).all() and np.isfinite(lb).all()):
+                return
+        cols["area_a"].append(z["area"][ma])
+        cols["area_b"].append(z["area"][mb])
         cols["lam_a"].append(la)
         cols["lam_b"].append(lb)
         cols["lam_u"].append(lu)
@@ -339,24 +435,27 @@ def rows_of(shards: list[tuple[int, dict]], identity_offset: int) -> dict[str, n
         cols["meta"].append([ident, pose, kind, 1 if whole else 2, 0, remeshed, pieces])
 
     for i, z in shards:
+        if clouds and "points/lam" not in z:
+            continue
         ident = identity_offset + i
         lam, area, full = z["lam"], z["area"], z["full"]
-        mesh, rem, pcs = z["part/mesh"], z["part/remeshed"], z["part/pieces"]
+        rem, pcs = z["part/remeshed"], z["part/pieces"]
         for pose, pa, pb, kind, mu in z["pairs"]:
             cov = area[mu] / area[full[pose]]
-            row(ident, pose, lam[mesh[pa]], lam[mesh[pb]], lam[mu], lam[full[pose]], cov, kind,
+            row(z, ident, pose, pa, pb, lam[mu], lam[full[pose]], cov, kind,
                 mu == full[pose], int(rem[pa]) + int(rem[pb]), int(pcs[pa]) + int(pcs[pb]))
         for pose, pa, pb, pc, kind, mab, mabc in z["triples"]:
             lf = lam[full[pose]]
             if kind == KINDS.index("chain_abc"):  # a views triple's first fold is already a views pair
-                row(ident, pose, lam[mesh[pa]], lam[mesh[pb]], lam[mab], lf, area[mab] / area[full[pose]],
+                row(z, ident, pose, pa, pb, lam[mab], lf, area[mab] / area[full[pose]],
                     KINDS.index("chain_ab"), False, int(rem[pa]) + int(rem[pb]), int(pcs[pa]) + int(pcs[pb]))
-            row(ident, pose, lam[mab], lam[mesh[pc]], lam[mabc], lf, area[mabc] / area[full[pose]], kind,
-                False, int(rem[pc]), int(pcs[pc]))
+            row(z, ident, pose, mab, pc, lam[mabc], lf, area[mabc] / area[full[pose]], kind,
+                False, int(rem[pc]), int(pcs[pc]), union_input=True)
     k = len(cols["lam_a"][0]) if cols["lam_a"] else 0  # no rows: empty arrays of the right rank
     out = {name: np.asarray(cols[name], dtype=np.float64).reshape(len(cols[name]), k)
            for name in ("lam_a", "lam_b", "lam_u", "lam_full")}
-    out["coverage"] = np.asarray(cols["coverage"], dtype=np.float64)
+    for name in ("coverage", "area_a", "area_b"):
+        out[name] = np.asarray(cols[name], dtype=np.float64)
     out["meta"] = np.asarray(cols["meta"], dtype=np.int64).reshape(len(cols["meta"]), 7)
     return out
 
@@ -396,26 +495,29 @@ def evaluation_rows(rows: dict[str, np.ndarray], prefix: str) -> dict[str, dict[
 def assemble(cfg: WorldConfig) -> dict:
     """`dataset.npz` from the shards at hand: `train` (train.py's format: lam_a, lam_b, lam_u, meta;
     plus lam_full and coverage), `complete_train` (the training rows covering ≥ 60 % with the complete
-    body as target), `val/*` and `test_c/*` (see `evaluation_rows`), `val/triples`, `test_c/triples`;
-    `summary.json` with counts and the training-set hash that train.py stamps on a model."""
+    body as target), `val/*` and `test_c/*` (see `evaluation_rows`), each also as `*_points` (the same
+    rows with the parts as point clouds, where `build_points` made them: `rows_of`), `val/triples`,
+    `test_c/triples`; `summary.json` with counts and the training-set hash that train.py stamps on a
+    model (of `train`'s mesh rows, so that adding clouds leaves it)."""
     out = Path(cfg.out)
     t = time.time()
     offsets = {"train": 0, "val": 100_000, "test_c": 200_000}  # identity numbers unique across groups
     arrays: dict[str, np.ndarray] = {}
     counts: dict[str, int] = {}
     found = {grp: load_shards(cfg, grp) for grp in GROUPS}
-    train = rows_of(found["train"], offsets["train"])
-    for k, v in train.items():
-        arrays[f"train/{k}"] = v
-    kind = train["meta"][:, 2]
-    wide = train["coverage"] >= COMPLETE_COVERAGE
-    for k, v in select(train, wide & (kind != KINDS.index("chain_ab")), True).items():
-        arrays[f"complete_train/{k}"] = v
-    for grp in ("val", "test_c"):
-        rows = rows_of(found[grp], offsets[grp])
-        for name, sel in evaluation_rows(rows, grp).items():
-            for k, v in sel.items():
-                arrays[f"{name}/{k}"] = v
+    for suffix, clouds in (("", False), ("_points", True)):
+        train = rows_of(found["train"], offsets["train"], clouds)
+        for k, v in train.items():
+            arrays[f"train{suffix}/{k}"] = v
+        kind = train["meta"][:, 2]
+        wide = train["coverage"] >= COMPLETE_COVERAGE
+        for k, v in select(train, wide & (kind != KINDS.index("chain_ab")), True).items():
+            arrays[f"complete_train{suffix}/{k}"] = v
+        for grp in ("val", "test_c"):
+            rows = rows_of(found[grp], offsets[grp], clouds)
+            for name, sel in evaluation_rows(rows, grp).items():
+                for k, v in sel.items():
+                    arrays[f"{name}{suffix}/{k}"] = v
         for k, v in triples_of(found[grp], offsets[grp]).items():
             arrays[f"{grp}/triples/{k}"] = v
     for name in {k.rsplit("/", 1)[0] for k in arrays if k.endswith("/meta")}:
@@ -447,11 +549,14 @@ def main() -> None:
     ap.add_argument("--val-identities", type=int, default=WorldConfig.n_val)
     ap.add_argument("--test-c-identities", type=int, default=WorldConfig.n_test_c)
     ap.add_argument("--poses", type=int, default=WorldConfig.n_poses)
+    ap.add_argument("--points-train-identities", type=int, default=WorldConfig.n_points_train,
+                    help="training identities whose parts also come as point clouds (the held-out ones all do)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--assemble-only", action="store_true", help="only write dataset.npz from the shards at hand")
     args = ap.parse_args()
     cfg = WorldConfig(out=args.out, seed=args.seed, n_train=args.train_identities, n_val=args.val_identities,
-                      n_test_c=args.test_c_identities, n_poses=args.poses, jobs=args.jobs)
+                      n_test_c=args.test_c_identities, n_poses=args.poses, jobs=args.jobs,
+                      n_points_train=args.points_train_identities)
     if args.assemble_only:
         assemble(cfg)
     else:

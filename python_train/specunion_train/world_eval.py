@@ -4,10 +4,11 @@ specunion_train.world_eval --data data/world --model gate=M/whole_body.onnx@M/un
 Rows: `val/*` (held-out identities from the training distribution) and `test_c/*` (TEST C: identities
 from a region of shape space no training identity comes from, every part re-meshed): `cuts` (cover,
 cut and chain-fold pairs), `views` (two depth-camera views), `complete` (views and cuts covering ≥ 60 %
-of the body, against the complete body's spectrum). `strat_vectors/*`: the old world, 100 test pairs of
-`data.py`'s dataset (`experiments/world/strat_pairs.json`: the shipped models' test vectors before they
-were re-exported; `any` holds TEST A and TEST B pairs, `whole_body` TEST A's whole-body unions; each
-split by test). Chains on the triples: U(U(a, b), c) against
+of the body, against the complete body's spectrum), and each again as `*_points`, the same pairs with
+both parts given as point clouds (`world.build_points`; the truth stays the meshes'). `strat_vectors/*`:
+the old world, 100 test pairs of `data.py`'s dataset (`experiments/world/strat_pairs.json`: the shipped
+models' test vectors before they were re-exported; `any` holds TEST A and TEST B pairs, `whole_body`
+TEST A's whole-body unions; each split by test). Chains on the triples: U(U(a, b), c) against
 a ∪ b ∪ c, for cut triples (`chain_cuts`) and three views (`chain_views`); `complete_views3`: the
 completion of three views folded, C(U(a, b), c), against the complete body.
 
@@ -32,7 +33,7 @@ from .evaluate import closed, larger, load_union, merge, metrics, predict
 from .world import KINDS
 
 GROUPS = ("val", "test_c")
-ROWS = ("cuts", "views", "complete")
+ROWS = ("cuts", "views", "complete", "cuts_points", "views_points", "complete_points")
 # 100 test pairs of data.py's dataset (data/strat), the old world, kept when the models were re-exported:
 # the check that a model trained on the wide world did not lose the template's world.
 STRAT_PAIRS = Path(__file__).resolve().parents[1] / "experiments" / "world" / "strat_pairs.json"

@@ -155,3 +155,33 @@ def test_near_duplicates_counts_queries_whose_two_parts_both_have_a_close_copy()
     reference = [pair([1, 1, 0, 0], [0, 0, 1, 1])]
     assert near_duplicates(geometry, queries, reference) == 1  # the second's B has IoU 2/3 only
     assert near_duplicates(geometry, queries, reference, iou=0.6) == 2
+
+
+def test_joined_sources_keep_their_rows_and_their_bodies_apart(tmp_path):
+    from specunion_train.train import training_rows
+
+    def dataset(path, tag, rows):
+        path.mkdir()
+        lam = np.arange(rows * 2, dtype=float).reshape(rows, 2) + 1
+        meta = np.stack([np.arange(rows), np.zeros(rows, int), np.zeros(rows, int), 1 + np.arange(rows) % 2,
+                         np.full(rows, 9)], axis=1)
+        arrays = {f"{s}/{k}": v for s in ("train", "more") for k, v in
+                  (("lam_a", lam), ("lam_b", 2 * lam), ("lam_u", lam / 2), ("meta", meta))}
+        np.savez(path / "dataset.npz", **arrays)
+        (path / "summary.json").write_text(json.dumps({"train_hash": tag}))
+
+    dataset(tmp_path / "world", "w", 4)
+    dataset(tmp_path / "old", "o", 6)
+    world, old = str(tmp_path / "world"), str(tmp_path / "old")
+    alone, h = training_rows(world, "train")
+    assert h == "w" and alone["meta"].shape == (4, 4)  # one split of the dataset: its own hash
+    rows, h2 = training_rows(world, f"train+more+{old}:train[whole]")
+    assert len(rows["lam_a"]) == 4 + 4 + 3
+    assert (rows["meta"][8:, 3] == 1).all()  # [whole]: only scenario 1
+    # The other dataset's identities are offset, so that no body is shared in the validation draw.
+    assert rows["meta"][8:, 0].tolist() == [1_000_000, 1_000_002, 1_000_004]
+    assert np.allclose(rows["lam_b"], 2 * rows["lam_a"])
+    assert h2 not in ("w", "o") and training_rows(world, f"train+more+{old}:train[whole]")[1] == h2
+    assert training_rows(world, f"train+{old}:train")[1] != h2
+    with pytest.raises(SystemExit, match="no rows"):
+        training_rows(world, "nothing")

@@ -74,6 +74,24 @@ def test_rows_carry_parts_unions_and_the_complete_body():
     assert np.allclose(complete["lam_u"], rows["lam_full"])
 
 
+def test_cloud_rows_are_the_pairs_of_parts_with_cloud_spectra():
+    z = synthetic_shard(np.random.default_rng(3))
+    clouds = z["lam"][z["part/mesh"]] * 1.1
+    clouds[4] = np.nan  # a cloud whose spectrum failed: the rows it is in are left out
+    z["points/lam"] = clouds
+    without = synthetic_shard(np.random.default_rng(4))  # a shard with no clouds gives no cloud rows
+    rows = W.rows_of([(0, z), (1, without)], 0, clouds=True)
+    mesh = W.rows_of([(0, z)], 0)
+    # The cover and views pairs of both poses, then the chains' first folds but pose 0's, which holds
+    # part 4; no second fold (a union as input) is a cloud row.
+    assert rows["meta"][:, 2].tolist() == [W.KINDS.index(k) for k in ("cover", "views", "cover", "views", "chain_ab")]
+    assert (rows["meta"][:, 0] == 0).all()
+    keep = [0, 1, 2, 3, 6]
+    assert np.allclose(rows["lam_a"], 1.1 * mesh["lam_a"][keep]) and np.allclose(rows["lam_u"], mesh["lam_u"][keep])
+    assert np.allclose(rows["area_a"], mesh["area_a"][keep])
+    assert np.allclose(mesh["area_a"][0], z["area"][z["part/mesh"][0]])
+
+
 def test_evaluation_rows_split_by_what_they_test():
     z = synthetic_shard(np.random.default_rng(2))
     rows = W.rows_of([(0, z)], 0)
@@ -92,7 +110,7 @@ def test_a_failing_identity_is_reported_and_writes_no_shard(tmp_path, monkeypatc
 
     monkeypatch.setattr(W, "build_shard", broken)
     (tmp_path / "shards").mkdir()
-    group, index, result = W._run_shard((W.WorldConfig(out=str(tmp_path)), "train", 3))
+    group, index, result = W._run_shard((W.WorldConfig(out=str(tmp_path)), "parts", "train", 3))
     assert (group, index) == ("train", 3)
     assert isinstance(result, str) and "specunion failed" in result
     assert not W.shard_path(tmp_path, "train", 3).exists()
