@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from .data import load_split
-from .evaluate import closed, larger, load_union, merge, metrics, predict
+from .evaluate import Gated, closed, larger, load_union, merge, metrics, predict
 from .world import KINDS
 
 GROUPS = ("val", "test_c")
@@ -59,10 +59,24 @@ def top1(queries: np.ndarray, q_body: np.ndarray, db: np.ndarray, db_body: np.nd
     return float((db_body[d.argmin(axis=1), 0] == q_body[:, 0]).mean())
 
 
-def retrieval(data: str, grp: str, loaded: dict) -> dict[str, float]:
+ERROR_SCALES = (0.0, 0.1, 0.25, 0.5, 1.0)  # the retrieval curve's s
+
+
+def scaled_errors(pred: np.ndarray, truth: np.ndarray, s: float) -> np.ndarray:
+    """Each query as its own body's spectrum times (pred / truth)^s, λ1 kept at the truth's: the
+    model's errors s× as large on the log scale (s = 0: the truth, 1: the predictions)."""
+    out = truth.copy()
+    out[:, 1:] = truth[:, 1:] * (np.maximum(pred[:, 1:], 1e-12) / truth[:, 1:]) ** s
+    return out
+
+
+def retrieval(data: str, grp: str, loaded: dict, curve: list[str] = ()) -> dict[str, float]:
     """Top-1 identity from two views (every `views` pair of the group) against the group's complete
     bodies, the query's own body left out: through each model, by merging the two spectra, and (the
-    reference) from the complete body itself."""
+    reference) from the complete body itself. For each model in `curve`: top-1 were its errors s×
+    as large (`scaled_errors`, s in `ERROR_SCALES`), and the median distance of its completions to
+    their own bodies against the median distance of a body to the nearest body of another identity
+    (`spacing`): how small the errors must get."""
     d = load_split(data, f"{grp}/views")
     c = load_split(data, f"{grp}/complete")
     if "meta" not in d or len(d["meta"]) == 0:
@@ -76,6 +90,16 @@ def retrieval(data: str, grp: str, loaded: dict) -> dict[str, float]:
     for name, m in loaded.items():
         out[name] = top1(predict(m, d["lam_a"], d["lam_b"]), qb, db, db_body)
     out["queries"], out["bodies"] = int(len(qb)), int(len(db))
+    if curve:
+        dd = relative_distance(db, db)
+        dd[db_body[:, None, 0] == db_body[None, :, 0]] = np.inf
+        own = np.array([np.flatnonzero((db_body == q).all(axis=1))[0] for q in qb])
+        out["spacing"] = {"nearest_other_identity": float(np.median(dd.min(axis=1)))}
+        for name in curve:
+            pred = predict(loaded[name], d["lam_a"], d["lam_b"])
+            out["spacing"][name] = float(np.median(relative_distance(pred, db)[np.arange(len(qb)), own]))
+            out[f"{name}_scaled"] = {str(x): top1(scaled_errors(pred, db[own], x), qb, db, db_body)
+                                     for x in ERROR_SCALES}
     return out
 
 
@@ -87,6 +111,17 @@ def pair_cells(loaded: dict, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> dic
 
 
 GATE_THRESHOLDS = (0.05, 0.1, 0.15, 0.2, 0.3)  # the rule's λ1/λ2 bound, swept (the binary's is 0.1)
+
+
+def oracle_cells(loaded: dict, a: np.ndarray, b: np.ndarray, u: np.ndarray, whole: np.ndarray) -> dict[str, float]:
+    """Each gated model (`S@G`) behind a perfect gate, `NAME_oracle`: the specialist exactly where the
+    union is the whole body, the general model elsewhere; what no rule or classifier can beat."""
+    cells = {}
+    for name, m in loaded.items():
+        if isinstance(m, Gated):
+            best = np.where(whole[:, None], predict(m.specialist, a, b), predict(m.general, a, b))
+            cells[f"{name}_oracle"] = metrics(best, u)["rel"]
+    return cells
 
 
 def gate_cells(loaded: dict, gates: list[str], a: np.ndarray, b: np.ndarray, whole: np.ndarray) -> dict[str, float]:
@@ -107,26 +142,29 @@ def chain_cells(loaded: dict, a: np.ndarray, b: np.ndarray, c: np.ndarray, truth
     return cells
 
 
-def evaluate(data: str, models: dict[str, str], gates: list[str]) -> dict:
+def evaluate(data: str, models: dict[str, str], gates: list[str], curve: list[str] = ()) -> dict:
     """Every row, chain and retrieval for each model; `gates`: the models whose unions decide the
-    gate (its rule: the union predicted closed) for the gate-accuracy columns."""
+    gate (its rule: the union predicted closed) for the gate-accuracy columns; `curve`: the models
+    of the retrieval curve (`retrieval`)."""
     loaded = {name: load_union(spec)[0] for name, spec in models.items()}
     res: dict = {"rows": {}, "chains": {}, "gate": {}, "gate_sweep": {}, "counts": {}, "retrieval": {}}
     # Chains: (label, triple kind, column of the truth in the triples' lam: 4 = a ∪ b ∪ c, 5 = the body).
     chains = (("chain_cuts", KINDS.index("chain_abc"), 4), ("chain_views", KINDS.index("views3"), 4),
               ("complete_views3", KINDS.index("views3"), 5))
     for grp in GROUPS:
-        res["retrieval"][grp] = retrieval(data, grp, loaded)
+        res["retrieval"][grp] = retrieval(data, grp, loaded, curve)
         for row in ROWS:
             name = f"{grp}/{row}"
             d = load_split(data, name)
             if "meta" not in d or len(d["meta"]) == 0:
                 continue
             res["counts"][name] = len(d["meta"])
-            res["rows"][name] = pair_cells(loaded, d["lam_a"], d["lam_b"], d["lam_u"])
-            res["gate"][name] = gate_cells(loaded, gates, d["lam_a"], d["lam_b"], d["meta"][:, 3] == 1)
+            whole = d["meta"][:, 3] == 1
+            res["rows"][name] = {**pair_cells(loaded, d["lam_a"], d["lam_b"], d["lam_u"]),
+                                 **oracle_cells(loaded, d["lam_a"], d["lam_b"], d["lam_u"], whole)}
+            res["gate"][name] = gate_cells(loaded, gates, d["lam_a"], d["lam_b"], whole)
             if gates:
-                res["gate_sweep"][name] = gate_sweep(loaded[gates[0]], d["lam_a"], d["lam_b"], d["meta"][:, 3] == 1)
+                res["gate_sweep"][name] = gate_sweep(loaded[gates[0]], d["lam_a"], d["lam_b"], whole)
         t = load_split(data, f"{grp}/triples")
         if "lam" not in t or len(t["lam"]) == 0:
             continue
@@ -141,7 +179,7 @@ def evaluate(data: str, models: dict[str, str], gates: list[str]) -> dict:
     for tag in sorted({q["tag"] for q in pairs}):
         sel = [q for q in pairs if q["tag"] == tag]
         a, b, u = (np.array([q[k] for q in sel]) for k in ("lambda_a", "lambda_b", "lambda_union_true"))
-        res["rows"][tag] = pair_cells(loaded, a, b, u)
+        res["rows"][tag] = {**pair_cells(loaded, a, b, u), **oracle_cells(loaded, a, b, u, closed(u))}
         res["gate"][tag] = gate_cells(loaded, gates, a, b, closed(u))
         if gates:
             res["gate_sweep"][tag] = gate_sweep(loaded[gates[0]], a, b, closed(u))
@@ -186,7 +224,20 @@ def markdown(res: dict, cmd: str) -> str:
     for grp, r in res["retrieval"].items():
         if r:
             lines.append(f"- {grp} ({r['queries']} queries, {r['bodies']} bodies): " + ", ".join(
-                f"{k} {v:.1%}" for k, v in r.items() if k not in ("queries", "bodies")))
+                f"{k} {v:.1%}" for k, v in r.items() if isinstance(v, float)))
+    curves = [(grp, k.removesuffix("_scaled"), v) for grp, r in res["retrieval"].items() for k, v in r.items()
+              if k.endswith("_scaled")]
+    if curves:
+        lines += ["", "Top-1 were a model's errors s× as large (each query its own body's spectrum × "
+                  "(pred / truth)^s), and the median distances (the same signature) of its predictions "
+                  "to their own bodies and of a body to the nearest body of another identity:", "",
+                  "| group | model | " + " | ".join(f"s = {x}" for x in ERROR_SCALES)
+                  + " | to its own body | nearest other identity |",
+                  "|---|---|" + "---:|" * (len(ERROR_SCALES) + 2)]
+        for grp, name, v in curves:
+            sp = res["retrieval"][grp]["spacing"]
+            lines.append(f"| {grp} | {name} | " + " | ".join(f"{v[str(x)]:.1%}" for x in ERROR_SCALES)
+                         + f" | {sp[name]:.3f} | {sp['nearest_other_identity']:.3f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -197,14 +248,16 @@ def main() -> None:
                     help="a model to evaluate (a run folder, an .onnx file, A+B, SPECIALIST@GENERAL)")
     ap.add_argument("--gate", action="append", default=[], metavar="NAME",
                     help="a --model whose unions decide a gate-accuracy column (the gate's rule on its union)")
+    ap.add_argument("--retrieval-curve", action="append", default=[], metavar="NAME",
+                    help="a --model whose retrieval is measured again with its errors scaled down")
     ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1]))
     args = ap.parse_args()
     torch.set_num_threads(1)
     models = dict(m.split("=", 1) for m in args.model)
-    res = evaluate(args.data, models, args.gate)
+    res = evaluate(args.data, models, args.gate, args.retrieval_curve)
     out = Path(args.out)
     cmd = "python -m specunion_train.world_eval --data " + args.data + "".join(f" --model {m}" for m in args.model) + "".join(
-        f" --gate {g}" for g in args.gate)
+        f" --gate {g}" for g in args.gate) + "".join(f" --retrieval-curve {c}" for c in args.retrieval_curve)
     (out / "results_world.json").write_text(json.dumps(res, indent=2))
     (out / "RESULTS_world.md").write_text(markdown(res, cmd))
     print(markdown(res, cmd))
