@@ -86,10 +86,10 @@ def closed(lam: np.ndarray, threshold: float = CLOSED) -> np.ndarray:
 
 class Gated:
     """Two models told apart by the kind of union: the general model's union, and where that is closed
-    (the whole body, [`closed`]) the specialist's. The gate reads only the two spectra, as the models do.
-    Parts given as point clouds stay the general model's (`evaluate`'s `_points` rows), as in the binary:
-    through the gate they came out worse (measured on 2026-12-23 before this rule: TEST A clouds 54.7 / 56.4 %
-    against 45.5 / 44.6 %, TEST B 28.1 / 27.2 % against 25.9 / 25.9 %)."""
+    (the whole body, [`closed`]) the specialist's. The gate reads only the two spectra, as the models do,
+    and parts given as point clouds take the same road, as in the binary. (Until the models learned clouds
+    (2026-12-24), clouds stayed the general model's: through the gate they came out worse, TEST A clouds
+    54.7 / 56.4 % against 45.5 / 44.6 %; now the gate is the better road for them, `RESULTS_world.md`.)"""
 
     def __init__(self, specialist, general) -> None:
         self.specialist, self.general = specialist, general
@@ -158,9 +158,7 @@ def evaluate(data: str, runs: dict[str, str]) -> dict:
             continue
         ok = pts["ok"]
         a, b, u = pts["lam_a"][ok], pts["lam_b"][ok], load_split(data, row)["lam_u"][ok]
-        # A gate leaves clouds to its general model, as the binary does (UnionModel::with_whole_body).
-        r = {name: metrics(predict(m.general if isinstance(m, Gated) else m, a, b), u)
-             for name, (m, _) in models.items()}
+        r = {name: metrics(predict(m, a, b), u) for name, (m, _) in models.items()}
         r["larger"], r["merge"], r["nearest"] = (metrics(larger(a, b), u), metrics(merge(a, b), u),
                                                  metrics(nearest(train, a, b), u))
         r["n"], r["left_out"] = int(ok.sum()), int((~ok).sum())

@@ -154,16 +154,27 @@ def compact(m: onnx.ModelProto) -> None:
     del g.value_info[:]
 
 
+def split_sources(info: dict) -> list[str]:
+    """The split names of the run's `--split` sources (`train.training_rows`: `A+DIR:B[whole]`)."""
+    return [name.split(":", 1)[-1] for name in info.get("train_config", {}).get("split", "train").split("+")]
+
+
+def completion_source(name: str) -> bool:
+    """world.py's completion rows (`complete_train`, `complete_train_points`): the complete body as target."""
+    return name.startswith("complete_train")
+
+
 def completes(info: dict) -> bool:
     """Whether the model predicts the whole body: trained on whole-body unions only (train.py
-    --closed-only) or as a completion model (--split complete_train)."""
+    --closed-only), or on sources that each hold the whole body as target (completion rows, or a
+    source's `[whole]` rows)."""
     tc = info.get("train_config", {})
-    return bool(tc.get("closed_only")) or tc.get("split") == "complete_train"
+    return bool(tc.get("closed_only")) or all(completion_source(n) or n.endswith("[whole]") for n in split_sources(info))
 
 
 def predicts(info: dict) -> str:
     """What the model's output is, in words (metadata `predicts`)."""
-    if info.get("train_config", {}).get("split") == "complete_train":
+    if completes(info) and any(completion_source(n) for n in split_sources(info)):
         return "the complete body's spectrum from parts covering at least 60 % of it (completion)"
     if completes(info):
         return "the spectrum of the whole body, from parts that cover it"

@@ -198,11 +198,13 @@ def markdown(res: dict, cmd: str) -> str:
              f"Identities built: {res['data']['identities']} (training-set hash "
              f"{res['data']['train_hash'][:12]}…). Models: " +
              ", ".join(f"`{k}` = `{v}`" for k, v in res["models"].items()) + ".", "",
-             "How each model was made: `python_train/README.md`, section *The wide world* (`previous_*`: the "
-             "models embedded until 2026-12-24, `git show ee6492a:crates/union/models/union.onnx` and "
-             "`whole_body.onnx`; `*_i50`, `*_i250`: the shipped commands on the first 50 and 250 training "
-             "identities at equal optimizer steps, the identity curve). What each row is: the module "
-             "docstring of `specunion_train/world_eval.py`.", "",
+             "How each model was made: `python_train/README.md`, section *The wide world*, whose commands "
+             "name every run (`previous_*`: the models embedded until 2026-12-24, `git show "
+             "ee6492a:crates/union/models/union.onnx` and `whole_body.onnx`; `world_*`: the wide world's "
+             "mesh rows only, shipped in stop 28; `joint_*`: the shipped sources without dropout; `*_i50`, "
+             "`*_i250`: `world_*`'s commands on the first 50 and 250 training identities at equal optimizer "
+             "steps, the identity curve; `NAME_oracle`: NAME behind a perfect gate). What each row is: the "
+             "module docstring of `specunion_train/world_eval.py`.", "",
              "Mean relative error per pair (eigenvalues above 1e-6); `gate by M`: share of the rows where "
              "the gate's rule on M's union decides rightly whether the union is the whole body.", "",
              "| row | pairs | " + " | ".join(cols) + "".join(f" | gate by {g}" for g in res["gates"]) + " |",

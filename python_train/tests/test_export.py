@@ -53,3 +53,19 @@ def test_every_native_tensor_is_named(tmp_path):
     meta = {p.key: p.value for p in g.metadata_props}
     assert json.loads(meta["model_config"]) == asdict(m.cfg)
     assert meta["placeholder"] == "untrained, for a test"
+
+
+def test_a_model_of_whole_body_sources_is_exported_as_one():
+    from specunion_train.export import completes, predicts
+
+    def run(split, closed_only=False):
+        return {"train_config": {"split": split, "closed_only": closed_only}}
+
+    joint = run("complete_train+complete_train_points+data/strat:train[whole]")
+    assert completes(joint) and "completion" in predicts(joint)
+    assert completes(run("complete_train")) and "completion" in predicts(run("complete_train"))
+    covers = run("data/strat:train[whole]")
+    assert completes(covers) and "completion" not in predicts(covers)
+    assert completes(run("train", closed_only=True))
+    for general in ("train", "train+train_points+data/strat:train", "complete_train+train"):
+        assert not completes(run(general)) and "union of the two parts" in predicts(run(general))
