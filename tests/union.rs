@@ -317,7 +317,7 @@ fn a_point_cloud_part_is_taken_with_a_note() {
     let record = json(ok(&with_note));
     let l = eigenvalues(&record);
     assert!(l.len() == 20 && l.windows(2).all(|w| w[0] <= w[1]), "{l:?}");
-    // Behind the gate, a pair with a cloud part stays the general model's.
+    // Behind the gate like meshes: a hemisphere and a cap make an open union, the general model's.
     assert!(record["gate"].is_object(), "{record}");
     assert_eq!(record["model"]["unions"], "any", "{record}");
     let warning = String::from_utf8_lossy(&with_note.stderr).into_owned();
@@ -598,7 +598,8 @@ fn chain_takes_the_template_method_too() {
 }
 
 /// The cleaning flags reach the union's parts, and what they did is noted on stderr (silenced by
-/// `-q`): decimated parts give a union close to the full parts' one.
+/// `-q`): decimated parts give a union close to the full parts' one, moved no more than twice as
+/// much as the parts' own spectra moved.
 #[test]
 fn cleaning_flags_reach_the_parts_with_a_note() {
     let (a, b) = (example_part("part_a.ply"), example_part("part_b.ply"));
@@ -613,13 +614,24 @@ fn cleaning_flags_reach_the_parts_with_a_note() {
             "{noted}"
         );
     }
+    let worst_change = |u: &[f64], v: &[f64]| {
+        u.iter()
+            .zip(v)
+            .map(|(x, y)| (x - y).abs() / x)
+            .fold(0.0, f64::max)
+    };
     let (u, v) = (eigenvalues(&json(&full)), eigenvalues(&json(ok(&coarse))));
-    let worst = u
-        .iter()
-        .zip(&v)
-        .map(|(x, y)| (x - y).abs() / x)
-        .fold(0.0, f64::max);
-    assert!(worst < 0.05, "{worst}: {u:?} vs {v:?}");
+    let worst = worst_change(&u, &v);
+    let parts = [&a, &b].map(|part| {
+        let spectrum = |extra: &[&str]| {
+            let args = [&["spectrum", "-q", "--format", "json"], extra, &[part.as_str()]].concat();
+            eigenvalues(&json(ok(&specunion(&args))))
+        };
+        worst_change(&spectrum(&[]), &spectrum(&["--simplify", "3000"]))
+    });
+    let parts = parts[0].max(parts[1]);
+    assert!(parts > 0.0 && worst < 0.1, "{worst}, parts {parts}: {u:?} vs {v:?}");
+    assert!(worst < 2.0 * parts, "{worst} against the parts' {parts}");
     let quiet = specunion(&["union", "-q", "--simplify", "3000", &a, &b]);
     assert!(
         ok(&quiet).stderr.is_empty(),

@@ -166,7 +166,7 @@ pub struct Gate<'a> {
 /// When the gate takes the whole-body model's union (`UnionModel::with_whole_body`).
 fn gate_rule() -> String {
     format!(
-        "the general model's union is closed (λ1 < {} λ2) and neither part is a point cloud",
+        "the general model's union is closed (λ1 < {} λ2)",
         spectrum::CLOSED_RATIO
     )
 }

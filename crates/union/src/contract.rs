@@ -201,14 +201,12 @@ pub fn check_recipe(want: &Recipe, found: &Recipe) -> Result<(), RecipeMismatch>
 pub fn discretization_note(want: &Recipe, found: &Recipe) -> Option<String> {
     (want.laplacian != found.laplacian).then(|| {
         let effect = match found.laplacian {
-            // python_train/RESULTS.md, the `_points` rows against the mesh rows, measured with
-            // the models before 2026-12-24; the wide world's models were trained on meshes only
-            // and are not yet measured on clouds.
+            // python_train/RESULTS_world.md and RESULTS.md, the `*_points` rows against the mesh
+            // rows, measured with the embedded models (trained on clouds beside meshes).
             LaplacianKind::PointCloud => {
-                "the model learned from mesh spectra only and is not measured on clouds; the \
-                 models before it were 46-48 % off on unions of point-cloud parts where mesh parts \
-                 gave 2.4-2.9 %, and about 25 % where meshes gave 15-16 %; give the parts as \
-                 meshes where you have them"
+                "the embedded models learned clouds beside meshes, and unions of point-cloud \
+                 parts of other people's bodies came out 15-27 % off where mesh parts gave \
+                 12-18 %; give the parts as meshes where you have them"
             }
             _ => {
                 "on a well-shaped manifold mesh the two Laplacians agree closely (the difference \

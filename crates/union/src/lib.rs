@@ -38,18 +38,19 @@
 //! ([`UnionModel::embedded_gated_with`] for the two embedded files) predicts every pair with the
 //! general model and predicts again, with the whole-body model, the rows whose predicted union
 //! [`spectrum::looks_closed`] (λ1 < 0.1 λ2). The gate reads only the two spectra; each result's
-//! provenance names the model that made it. A pair with a point-cloud part stays the general
-//! model's, and its union is marked a point cloud's so that a chain's later steps do the same.
+//! provenance names the model that made it. A pair with a point-cloud part takes the same road
+//! (the embedded models learned clouds beside meshes); its union's recipe says a cloud was in it.
 //! The CLI's `union` and `chain` use the gate by default (`--route gate|general|whole-body`),
 //! `retrieve` the whole-body model (its database holds complete shapes).
 //!
 //! The embedded whole-body model is a *completion* model: C(λA, λB) is the spectrum of the complete
 //! body the parts came from, trained on parts that cover at least 60 % of a body (depth-camera
 //! views, cuts, covers in several pieces); for parts that cover the body it is their union. Both
-//! embedded models were trained on `python_train`'s wide-world dataset (`world.py`: 995 identities
-//! over anny's whole shape space, parts re-meshed on their own); their accuracy, against the models
-//! before them and the baselines, is in `python_train/RESULTS_world.md` (`models/README.md` says
-//! how they were made).
+//! embedded models were trained on `python_train`'s wide-world dataset (`world.py`: 1,000
+//! identities over anny's whole shape space, parts re-meshed on their own, a share given as point
+//! clouds) beside the old dataset's rows; their accuracy, against the models before them and the
+//! baselines, is in `python_train/RESULTS_world.md` and `RESULTS.md` (`models/README.md` says how
+//! they were made).
 //!
 //! # Chain and associativity
 //!

@@ -142,9 +142,11 @@ impl UnionModel {
     /// ([`spectrum::looks_closed`], λ1 < 0.1 λ2: the parts cover a whole shape) is predicted
     /// again by `whole_body`, a model of the whole shape (trained on whole-body unions, or to
     /// complete the body from parts that cover most of it, as the embedded one); every other union is
-    /// this model's, and so is every union of a point-cloud part (the whole-body model was
-    /// trained on mesh spectra, and through the gate the test pairs given as clouds came out
-    /// worse than by this model alone). The gate reads only the two spectra, as the models do.
+    /// this model's. Parts given as point clouds take the same road as meshes: the embedded models
+    /// learned clouds beside meshes, and through the gate the wide world's cloud pairs come out as
+    /// close as by the general model alone, and the old dataset's TEST A clouds closer
+    /// (`python_train/RESULTS_world.md` and `RESULTS.md`, rows `*_points`).
+    /// The gate reads only the two spectra, as the models do.
     /// Refused unless `whole_body` says it is a whole-body model (metadata `unions`) and takes
     /// the same inputs.
     pub fn with_whole_body(self, whole_body: UnionModel) -> Result<Self, UnionError> {
@@ -382,7 +384,7 @@ impl UnionModel {
         let mut by = vec![&self.info; pairs.len()];
         if let Some(whole_body) = &self.whole_body {
             let closed: Vec<usize> = (0..rows.len())
-                .filter(|&i| spectrum::looks_closed(&rows[i]) && meshes_only(pairs[i]))
+                .filter(|&i| spectrum::looks_closed(&rows[i]))
                 .collect();
             let again: Vec<_> = closed.iter().map(|&i| pairs[i]).collect();
             for (&i, row) in closed.iter().zip(whole_body.predict(&again)?) {
@@ -457,8 +459,7 @@ impl UnionModel {
     }
 }
 
-/// Whether neither spectrum of a pair is a point cloud's: the pairs the whole-body model of a
-/// gate may take.
+/// Whether neither spectrum of a pair is a point cloud's.
 fn meshes_only((a, b): (&Spectrum, &Spectrum)) -> bool {
     [a, b]
         .iter()
@@ -466,7 +467,7 @@ fn meshes_only((a, b): (&Spectrum, &Spectrum)) -> bool {
 }
 
 /// The recipe a union is reported with: the model's, marked a point cloud's when a part was one
-/// (so that a chain's later steps keep such unions away from the whole-body model too).
+/// (what the union was made from, carried through a chain's later steps).
 fn union_recipe(model: spectrum::Recipe, pair: (&Spectrum, &Spectrum)) -> spectrum::Recipe {
     spectrum::Recipe {
         laplacian: if meshes_only(pair) {

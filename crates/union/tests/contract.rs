@@ -457,8 +457,8 @@ fn the_gate_sends_closed_unions_to_the_whole_body_model() {
     eprintln!("whole-body vectors: general model {alone:.4}, gate {through_gate:.4}");
     assert!(through_gate < alone, "{through_gate} >= {alone}");
 
-    // A pair with a point-cloud part stays the general model's (the closed ones above included),
-    // and its union says so, so that a chain's later steps keep it from the whole-body model too.
+    // A pair with a point-cloud part takes the gate's road as the same numbers from meshes do (the
+    // closed ones above included), and its union's recipe says a cloud was in it.
     let cloud = Recipe {
         laplacian: spectrum::LaplacianKind::PointCloud,
         ..Recipe::default()
@@ -469,15 +469,14 @@ fn the_gate_sends_closed_unions_to_the_whole_body_model() {
         .collect();
     let pairs: Vec<(&Spectrum, &Spectrum)> = clouds.iter().map(|(a, b)| (a, b)).collect();
     let by_gate = gated.union_batch(&pairs).unwrap();
-    for (i, (x, y)) in by_gate.iter().zip(&g).enumerate() {
+    let mut whole_body = 0;
+    for (i, (x, y)) in by_gate.iter().zip(&u).enumerate() {
         assert_eq!(x.eigenvalues, y.eigenvalues, "cloud pair {i}");
-        assert_eq!(
-            x.model().unwrap().unions,
-            union::Unions::Any,
-            "cloud pair {i}"
-        );
+        assert_eq!(x.model().unwrap(), y.model().unwrap(), "cloud pair {i}");
         assert_eq!(x.recipe.laplacian, spectrum::LaplacianKind::PointCloud);
+        whole_body += (x.model().unwrap().unions == union::Unions::WholeBody) as usize;
     }
+    assert!(whole_body > 0, "no cloud pair went to the whole-body model");
     assert_eq!(g[0].recipe.laplacian, spectrum::LaplacianKind::Cotan);
 }
 
