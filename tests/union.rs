@@ -624,13 +624,21 @@ fn cleaning_flags_reach_the_parts_with_a_note() {
     let worst = worst_change(&u, &v);
     let parts = [&a, &b].map(|part| {
         let spectrum = |extra: &[&str]| {
-            let args = [&["spectrum", "-q", "--format", "json"], extra, &[part.as_str()]].concat();
+            let args = [
+                &["spectrum", "-q", "--format", "json"],
+                extra,
+                &[part.as_str()],
+            ]
+            .concat();
             eigenvalues(&json(ok(&specunion(&args))))
         };
         worst_change(&spectrum(&[]), &spectrum(&["--simplify", "3000"]))
     });
     let parts = parts[0].max(parts[1]);
-    assert!(parts > 0.0 && worst < 0.1, "{worst}, parts {parts}: {u:?} vs {v:?}");
+    assert!(
+        parts > 0.0 && worst < 0.1,
+        "{worst}, parts {parts}: {u:?} vs {v:?}"
+    );
     assert!(worst < 2.0 * parts, "{worst} against the parts' {parts}");
     let quiet = specunion(&["union", "-q", "--simplify", "3000", &a, &b]);
     assert!(

@@ -89,7 +89,8 @@ class Gated:
     (the whole body, [`closed`]) the specialist's. The gate reads only the two spectra, as the models do,
     and parts given as point clouds take the same road, as in the binary. (Until the models learned clouds
     (2026-12-24), clouds stayed the general model's: through the gate they came out worse, TEST A clouds
-    54.7 / 56.4 % against 45.5 / 44.6 %; now the gate is the better road for them, `RESULTS_world.md`.)"""
+    54.7 / 56.4 % against 45.5 / 44.6 %; now the gate is as good a road for them or better: the wide
+    world's cloud rows as close, TEST A's closer, TEST B's 0.4 points farther, `RESULTS_world.md`, `RESULTS.md`.)"""
 
     def __init__(self, specialist, general) -> None:
         self.specialist, self.general = specialist, general

@@ -62,7 +62,10 @@ class TrainConfig:
     closed_only: bool = False  # only rows whose union is the whole body (scenario 1): a specialist for a gate
     type_fraction: float = 1.0  # train on the pairs of this random share of the pair types (see of_types)
     split: str = "train"  # the rows to train on, `+`-joined sources (see training_rows; world.py: `complete_train`)
-    identities: int = 0  # train only on the rows of identities 0..N-1 (0: all), for the identity curve
+    identities: int = 0  # train only on the rows of --data's identities 0..N-1 (0: all), for the identity curve
+
+
+OTHER_DATASET = 1_000_000  # identity offset of the rows of another dataset than --data (training_rows)
 
 
 def training_rows(data: str, split: str) -> tuple[dict[str, np.ndarray], str]:
@@ -86,7 +89,7 @@ def training_rows(data: str, split: str) -> tuple[dict[str, np.ndarray], str]:
             rows = {k: v[rows["meta"][:, 3] == 1] for k, v in rows.items()}
         meta = rows["meta"][:, :4].copy()
         if d != data:
-            meta[:, 0] += 1_000_000 * (1 + dirs.index(d))
+            meta[:, 0] += OTHER_DATASET * (1 + dirs.index(d))
         parts.append({**{k: rows[k] for k in ("lam_a", "lam_b", "lam_u")}, "meta": meta})
         tags.append(f"{name}@{json.loads((Path(d) / 'summary.json').read_text())['train_hash']}")
     if len(parts) == 1 and sources[0][0] == data:
@@ -176,7 +179,8 @@ def train(cfg: TrainConfig) -> dict:
     d, train_hash = training_rows(cfg.data, cfg.split)
     summary = {**json.loads((Path(cfg.data) / "summary.json").read_text()), "train_hash": train_hash}
     if cfg.identities:  # before the validation draw: each prefix validates on its own identities' bodies
-        d = {k: v[d["meta"][:, 0] < cfg.identities] for k, v in d.items()}
+        ident = d["meta"][:, 0]  # `data`'s own identities; another dataset's (offset by 10⁶) are kept
+        d = {k: v[(ident < cfg.identities) | (ident >= OTHER_DATASET)] for k, v in d.items()}
     tr, va = split_train_val(d, cfg.val_frac, rng)
     if cfg.closed_only:  # after the split, which draws from rng: the validation bodies stay the same
         tr, va = whole_body_rows(d["meta"], tr, va)

@@ -407,11 +407,11 @@ def rows_of(shards: list[tuple[int, dict]], identity_offset: int, clouds: bool =
     """Pairs and triples as rows: lam_a, lam_b, lam_u (the union), lam_full (the complete body),
     coverage (of the union), area_a, area_b (the inputs' meshes, m²), meta (identity, pose, kind,
     scenario: 1 when the union is the whole body, else 2; augmented: 0; remeshed parts: 0–2; pieces of
-    the parts, summed). A cut triple gives
-    two chain rows, (a, b) → a ∪ b and (a ∪ b, c) → a ∪ b ∪ c, and a views triple the second (its first
-    is a views pair); the first input of a second fold is the true a ∪ b. With `clouds`, the same rows
-    with the parts given as point clouds (`points/lam`), for the shards that have them: only the rows
-    whose every input is a part with a cloud spectrum (no second folds)."""
+    the parts, summed). A cut triple gives two chain rows, (a, b) → a ∪ b and (a ∪ b, c) → a ∪ b ∪ c,
+    and a views triple the second (its first is a views pair); the first input of a second fold is the
+    true a ∪ b. With `clouds`, the same rows with the parts given as point clouds (`points/lam`), for
+    the shards that have them: only the rows whose every input is a part with a cloud spectrum (no
+    second folds)."""
     cols: dict[str, list] = {k: [] for k in ("lam_a", "lam_b", "lam_u", "lam_full", "coverage", "area_a",
                                              "area_b", "meta")}
 
