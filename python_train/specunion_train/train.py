@@ -8,7 +8,9 @@ With `--resume RUN`, training continues RUN's model from its last epoch (same co
 sampling stream is replayed, and the optimizer state restored when RUN saved it) up to `--epochs`.
 With `--minutes`, training stops at a restart-cycle end (10, 30, 70, 150, ... epochs): at each one it goes
 on to the next only if the mean epoch time so far says that one fits the budget; otherwise it runs
-`--epochs`. `--optimizer adamw --schedule onecycle` (the `mlp` variant's recipe) replaces Adam and the
+`--epochs`. `--config FILE` reads the settings from a JSON file (`configs/general.json` and
+`configs/completion.json` are the shipped models' runs, whole); flags given beside it win.
+`--optimizer adamw --schedule onecycle` (the `mlp` variant's recipe) replaces Adam and the
 restarts by AdamW and one cycle over all `--epochs` to `--lr`, stepped per batch (`--minutes` then only
 stops at `--epochs`).
 """
@@ -390,15 +392,36 @@ def load_model(path: str | Path) -> tuple[torch.nn.Module, dict]:
     return model, ck
 
 
-def main() -> None:
+def config_from(argv: list[str] | None = None) -> TrainConfig:
+    """The run's configuration: TrainConfig's defaults, then `--config FILE` (a JSON object of
+    TrainConfig fields, e.g. `configs/general.json`, the shipped general model's), then every flag
+    given on the command line. A key that is not a field is refused."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for f, v in asdict(TrainConfig()).items():
+    ap.add_argument("--config", default=None, metavar="FILE",
+                    help="a JSON file of these settings (configs/*.json: the shipped models'); flags given win")
+    fields = asdict(TrainConfig())
+    for f, v in fields.items():
         typ = float if f == "minutes" else type(v)
         if typ is bool:
-            ap.add_argument(f"--{f.replace('_', '-')}", type=lambda x: x.lower() in ("1", "true", "yes"), default=v)
+            ap.add_argument(f"--{f.replace('_', '-')}", type=lambda x: x.lower() in ("1", "true", "yes"),
+                            default=argparse.SUPPRESS)
         else:
-            ap.add_argument(f"--{f.replace('_', '-')}", type=typ, default=v)
-    train(TrainConfig(**vars(ap.parse_args())))
+            ap.add_argument(f"--{f.replace('_', '-')}", type=typ, default=argparse.SUPPRESS)
+    args = vars(ap.parse_args(argv))
+    path = args.pop("config")
+    settings = dict(fields)
+    if path:
+        given = json.loads(Path(path).read_text())
+        unknown = sorted(set(given) - set(fields))
+        if unknown:
+            raise SystemExit(f"{path}: not training settings: {', '.join(unknown)}")
+        settings.update(given)
+    settings.update(args)
+    return TrainConfig(**settings)
+
+
+def main() -> None:
+    train(config_from())
 
 
 if __name__ == "__main__":

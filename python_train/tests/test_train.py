@@ -185,3 +185,22 @@ def test_joined_sources_keep_their_rows_and_their_bodies_apart(tmp_path):
     assert training_rows(world, f"train+{old}:train")[1] != h2
     with pytest.raises(SystemExit, match="no rows"):
         training_rows(world, "nothing")
+
+
+def test_a_config_file_sets_the_run_and_flags_given_win(tmp_path):
+    from pathlib import Path
+
+    from specunion_train.train import config_from
+
+    root = Path(__file__).resolve().parents[1]
+    for name in ("general", "completion"):  # the shipped models' files are whole configurations
+        shipped = config_from(["--config", str(root / "configs" / f"{name}.json")])
+        assert shipped.variant == "mlp" and shipped.dropout == 0.1 and shipped.absorb is True
+    f = tmp_path / "run.json"
+    f.write_text(json.dumps({"epochs": 7, "dropout": 0.3, "absorb": True}))
+    cfg = config_from(["--config", str(f), "--epochs", "9", "--absorb", "false"])
+    assert (cfg.epochs, cfg.dropout, cfg.absorb) == (9, 0.3, False)
+    assert config_from([]) == TrainConfig()
+    f.write_text(json.dumps({"epochs": 7, "epoch": 3}))
+    with pytest.raises(SystemExit, match="not training settings: epoch"):
+        config_from(["--config", str(f)])
