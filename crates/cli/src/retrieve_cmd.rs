@@ -56,10 +56,10 @@ pub struct RetrieveArgs {
     #[arg(long, value_name = "N",
           value_parser = clap::value_parser!(u32).range(1..=retrieve::MAX_EIGENVALUES as i64))]
     eigenvalues: Option<u32>,
-    /// The union model (two or more parts). By default the whole-body model folds them
+    /// The union model (two or more parts). By default the completion model folds them
     /// (`--route whole-body`): the index holds whole shapes, so the query is the whole shape the
-    /// parts are views of; on the Table 4 evaluation it finds the right identity first for
-    /// 89 % of query pairs where the gate does for 83 % (python_train/RESULTS_retrieval.md).
+    /// parts are views of. How often that finds the right person: python_train/RESULTS_world.md
+    /// (retrieval from two views) and RESULTS_retrieval.md (the paper's Table 4 protocol).
     #[command(flatten)]
     model: parts::ModelArgs,
     /// Output format (--queries always writes JSONL).
