@@ -77,17 +77,9 @@ def build(data: str, jobs: int, seed: int = 0, train: bool = False,
                 sv, sf = submesh(v, faces, m)
                 rng = np.random.default_rng([seed, r, i, len(clouds) % 2])
                 clouds.append((sample_surface(sv, sf, len(sv), rng), np.zeros((0, 3), dtype=np.int32)))
-        lam = np.full((len(clouds), cfg.recipe.k), np.nan)
-        try:
-            got = cache.compute(clouds)
-            lam[:] = np.stack(got)
-        except RuntimeError as e:  # the good ones are cached; find which failed
-            print(f"  {name}: {str(e).splitlines()[0][:300]}")
-            for j, c in enumerate(clouds):
-                try:
-                    lam[j] = cache.compute([c])[0]
-                except RuntimeError:
-                    pass
+        lam, error = cache.compute_or_nan(clouds)
+        if error:
+            print(f"  {name}: {error[:300]}")
         lam_a, lam_b = (np.full((len(meta), cfg.recipe.k), np.nan) for _ in range(2))
         lam_a[chosen], lam_b[chosen] = lam[0::2], lam[1::2]
         ok = np.isfinite(lam_a).all(1) & np.isfinite(lam_b).all(1)

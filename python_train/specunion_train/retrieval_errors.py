@@ -87,17 +87,26 @@ def by_pair_type(info: dict, bodies: list[str], database: np.ndarray, own: list[
     return out
 
 
+def scaled_errors(pred: np.ndarray, truth: np.ndarray, s: float) -> np.ndarray:
+    """Each query as its own body's spectrum times (pred / truth)^s, λ1 kept at the truth's: the
+    model's errors s× as large on the log scale (s = 0: the truth, 1: the predictions)."""
+    out = truth.copy()
+    out[:, 1:] = truth[:, 1:] * (np.maximum(pred[:, 1:], 1e-12) / truth[:, 1:]) ** s
+    return out
+
+
 def error_curve(bodies: list[str], database: np.ndarray, own: list[str], pred: np.ndarray, truth: np.ndarray,
                 scales: tuple[float, ...] = (0.0, 0.25, 0.5, 0.55, 0.6, 0.65, 0.75, 1.0)) -> dict[str, dict]:
     """How retrieval's accuracy follows the union model's error: each query's own body's spectrum
     times (pred / truth)^s, the model's error vectors shrunk by s (s = 1: the predictions themselves,
     s = 0: the complete body, which is (a) less its pose change), ranked log-Euclidean as
     `retrieve --signature relative`; with each s the mean relative error over λ_2..λ_k it stands for."""
-    x_db, ratio = np.log(database[:, 1:]), np.log(pred[:, 1:] / truth[:, 1:])
+    x_db = np.log(database[:, 1:])
     out = {}
     for s in scales:
-        query = np.log(truth[:, 1:]) + s * ratio
-        out[f"{s:g}"] = {"mean_rel_error": float(np.abs(np.expm1(s * ratio)).mean()), **top_k(x_db, bodies, query, own)}
+        query = scaled_errors(pred, truth, s)[:, 1:]
+        out[f"{s:g}"] = {"mean_rel_error": float(np.abs(query / truth[:, 1:] - 1).mean()),
+                         **top_k(x_db, bodies, np.log(query), own)}
     return out
 
 

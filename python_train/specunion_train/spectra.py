@@ -96,6 +96,22 @@ class SpectrumCache:
             self._run(todo)
         return [np.asarray(self.table[k]["eigenvalues"], dtype=np.float64) for k in keys]
 
+    def compute_or_nan(self, meshes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, str | None]:
+        """(n, k) spectra of `meshes`, a row of NaN for each one the binary refuses, and the first
+        line of the binary's error if any did: one batch, then (the good ones are cached by then) one
+        mesh at a time to find which."""
+        lam = np.full((len(meshes), self.recipe.k), np.nan)
+        try:
+            lam[:] = np.stack(self.compute(meshes))
+            return lam, None
+        except RuntimeError as e:
+            for j, m in enumerate(meshes):
+                try:
+                    lam[j] = self.compute([m])[0]
+                except RuntimeError:
+                    pass
+            return lam, str(e).splitlines()[0]
+
     def _run(self, todo: dict[str, bytes]) -> None:
         binary = find_binary()
         with tempfile.TemporaryDirectory(prefix="specunion-") as tmp:

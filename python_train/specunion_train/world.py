@@ -292,17 +292,8 @@ def build_points(cfg: WorldConfig, group: str, index: int) -> dict[str, np.ndarr
         v, f = submesh(bodies[pose], faces, mask)
         rng = np.random.default_rng([cfg.seed, GROUPS[group], index, 2, j])
         clouds.append((sample_surface(v, f, int(n), rng), np.zeros((0, 3), dtype=np.int32)))
-    lam = np.full((len(clouds), cfg.recipe.k), np.nan)
     with tempfile.TemporaryDirectory(prefix="world-points-") as tmp:
-        cache = SpectrumCache(Path(tmp), cfg.recipe, jobs=1)
-        try:
-            lam[:] = np.stack(cache.compute(clouds))
-        except RuntimeError:  # the good ones are cached: find the ones that failed
-            for j, c in enumerate(clouds):
-                try:
-                    lam[j] = cache.compute([c])[0]
-                except RuntimeError:
-                    pass
+        lam, _ = SpectrumCache(Path(tmp), cfg.recipe, jobs=1).compute_or_nan(clouds)
     return {"phenotype": shard["phenotype"], "lam": lam}
 
 

@@ -30,6 +30,7 @@ import torch
 
 from .data import load_split
 from .evaluate import Gated, closed, larger, load_union, merge, metrics, predict
+from .retrieval_errors import scaled_errors
 from .world import KINDS
 
 GROUPS = ("val", "test_c")
@@ -60,14 +61,6 @@ def top1(queries: np.ndarray, q_body: np.ndarray, db: np.ndarray, db_body: np.nd
 
 
 ERROR_SCALES = (0.0, 0.1, 0.25, 0.5, 1.0)  # the retrieval curve's s
-
-
-def scaled_errors(pred: np.ndarray, truth: np.ndarray, s: float) -> np.ndarray:
-    """Each query as its own body's spectrum times (pred / truth)^s, λ1 kept at the truth's: the
-    model's errors s× as large on the log scale (s = 0: the truth, 1: the predictions)."""
-    out = truth.copy()
-    out[:, 1:] = truth[:, 1:] * (np.maximum(pred[:, 1:], 1e-12) / truth[:, 1:]) ** s
-    return out
 
 
 def retrieval(data: str, grp: str, loaded: dict, curve: list[str] = ()) -> dict[str, float]:
@@ -103,10 +96,11 @@ def retrieval(data: str, grp: str, loaded: dict, curve: list[str] = ()) -> dict[
     return out
 
 
-def pair_cells(loaded: dict, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> dict[str, float]:
-    """Each model's mean relative error on the pairs (a, b) → u, and the baselines'."""
+def pair_cells(preds: dict[str, np.ndarray], a: np.ndarray, b: np.ndarray, u: np.ndarray) -> dict[str, float]:
+    """Each model's mean relative error on the pairs (a, b) → u (`preds`: its unions of them), and the
+    baselines'."""
     cells = {"larger": metrics(larger(a, b), u)["rel"], "merge": metrics(merge(a, b), u)["rel"]}
-    cells.update({name: metrics(predict(m, a, b), u)["rel"] for name, m in loaded.items()})
+    cells.update({name: metrics(p, u)["rel"] for name, p in preds.items()})
     return cells
 
 
@@ -124,15 +118,26 @@ def oracle_cells(loaded: dict, a: np.ndarray, b: np.ndarray, u: np.ndarray, whol
     return cells
 
 
-def gate_cells(loaded: dict, gates: list[str], a: np.ndarray, b: np.ndarray, whole: np.ndarray) -> dict[str, float]:
+def gate_cells(preds: dict[str, np.ndarray], gates: list[str], whole: np.ndarray) -> dict[str, float]:
     """Per gate model, the share of pairs whose predicted union is closed exactly where `whole`."""
-    return {g: float((closed(predict(loaded[g], a, b)) == whole).mean()) for g in gates}
+    return {g: float((closed(preds[g]) == whole).mean()) for g in gates}
 
 
-def gate_sweep(model, a: np.ndarray, b: np.ndarray, whole: np.ndarray) -> dict[str, float]:
-    """The same share for the rule at each of `GATE_THRESHOLDS`."""
-    u = predict(model, a, b)
+def gate_sweep(u: np.ndarray, whole: np.ndarray) -> dict[str, float]:
+    """The same share for the rule on the unions `u` at each of `GATE_THRESHOLDS`."""
     return {str(t): float((closed(u, t) == whole).mean()) for t in GATE_THRESHOLDS}
+
+
+def row_cells(res: dict, name: str, loaded: dict, gates: list[str], a: np.ndarray, b: np.ndarray,
+              u: np.ndarray, whole: np.ndarray) -> None:
+    """Row `name`'s errors, perfect-gate errors, gate accuracies and sweep into `res`, each model's
+    unions predicted once."""
+    preds = {m: predict(model, a, b) for m, model in loaded.items()}
+    res["rows"][name] = {**pair_cells(preds, a, b, u), **oracle_cells(loaded, a, b, u, whole)}
+    res["gate"][name] = gate_cells(preds, gates, whole)
+    if gates:
+        res["gate_sweep"][name] = gate_sweep(preds[gates[0]], whole)
+    res["counts"][name] = len(a)
 
 
 def chain_cells(loaded: dict, a: np.ndarray, b: np.ndarray, c: np.ndarray, truth: np.ndarray) -> dict[str, float]:
@@ -158,13 +163,7 @@ def evaluate(data: str, models: dict[str, str], gates: list[str], curve: list[st
             d = load_split(data, name)
             if "meta" not in d or len(d["meta"]) == 0:
                 continue
-            res["counts"][name] = len(d["meta"])
-            whole = d["meta"][:, 3] == 1
-            res["rows"][name] = {**pair_cells(loaded, d["lam_a"], d["lam_b"], d["lam_u"]),
-                                 **oracle_cells(loaded, d["lam_a"], d["lam_b"], d["lam_u"], whole)}
-            res["gate"][name] = gate_cells(loaded, gates, d["lam_a"], d["lam_b"], whole)
-            if gates:
-                res["gate_sweep"][name] = gate_sweep(loaded[gates[0]], d["lam_a"], d["lam_b"], whole)
+            row_cells(res, name, loaded, gates, d["lam_a"], d["lam_b"], d["lam_u"], d["meta"][:, 3] == 1)
         t = load_split(data, f"{grp}/triples")
         if "lam" not in t or len(t["lam"]) == 0:
             continue
@@ -179,11 +178,7 @@ def evaluate(data: str, models: dict[str, str], gates: list[str], curve: list[st
     for tag in sorted({q["tag"] for q in pairs}):
         sel = [q for q in pairs if q["tag"] == tag]
         a, b, u = (np.array([q[k] for q in sel]) for k in ("lambda_a", "lambda_b", "lambda_union_true"))
-        res["rows"][tag] = {**pair_cells(loaded, a, b, u), **oracle_cells(loaded, a, b, u, closed(u))}
-        res["gate"][tag] = gate_cells(loaded, gates, a, b, closed(u))
-        if gates:
-            res["gate_sweep"][tag] = gate_sweep(loaded[gates[0]], a, b, closed(u))
-        res["counts"][tag] = len(sel)
+        row_cells(res, tag, loaded, gates, a, b, u, closed(u))
     summary = json.loads((Path(data) / "summary.json").read_text())
     res["data"] = {"identities": summary["identities"], "train_hash": summary["train_hash"]}
     res["models"] = models

@@ -24,3 +24,17 @@ def test_cache_and_units(tmp_path):
     again = SpectrumCache(tmp_path, jobs=1).compute([cap])[0]  # read back from the cache file
     np.testing.assert_array_equal(again, lam)
     assert 1.8 < lam[0] < 2.3  # a unit hemisphere has λ1 = 2 (a coarse, ragged one: about that)
+
+
+@pytest.mark.skipif(not HAVE_BINARY, reason="specunion binary not built")
+def test_a_refused_mesh_gets_a_nan_row_and_the_others_their_spectra(tmp_path):
+    v, f = icosphere(3)
+    cap = submesh(v, f, v[f].mean(axis=1)[:, 2] > 0.0)
+    broken = (np.zeros((3, 3)), np.array([[0, 1, 2]], dtype=np.int32))  # one degenerate face: no unknowns
+    cache = SpectrumCache(tmp_path, jobs=1)
+    lam, error = cache.compute_or_nan([cap, broken, cap])
+    assert error and np.isnan(lam[1]).all()
+    np.testing.assert_array_equal(lam[0], cache.compute([cap])[0])
+    np.testing.assert_array_equal(lam[2], lam[0])
+    fine, none = cache.compute_or_nan([cap])
+    assert none is None and np.isfinite(fine).all()
