@@ -181,9 +181,52 @@ def predicts(info: dict) -> str:
     return "the spectrum of the union of the two parts"
 
 
-def export_onnx(model: torch.nn.Module, info: dict, path: Path, placeholder: str | None = None) -> None:
+class WithSpread(torch.nn.Module):
+    """The union model and its spread head (`uncertainty.SpreadHead`) as one graph: (λA, λB) →
+    (λ̂, ln σ), the head reading the union's output."""
+
+    def __init__(self, union: torch.nn.Module, spread: torch.nn.Module) -> None:
+        super().__init__()
+        self.union, self.spread = union, spread
+
+    def forward(self, a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        u = self.union(a, b)
+        return u, self.spread(a, b, u)
+
+
+def load_spread(path: Path, k: int) -> tuple[torch.nn.Module, dict]:
+    """The spread head saved by `uncertainty.save_heads` (`spread.pt`), in eval mode, and its record."""
+    from .uncertainty import SpreadConfig, SpreadHead
+
+    ck = torch.load(path, map_location="cpu", weights_only=False)
+    if ck["k"] != k:
+        raise SystemExit(f"{path}: a head for k = {ck['k']}, the model has k = {k}")
+    head = SpreadHead(k, SpreadConfig(**ck["spread_config"]))
+    head.load_state_dict(ck["state_dict"])
+    head.eval()
+    return head, ck
+
+
+def spread_metadata(ck: dict) -> dict[str, str]:
+    """The metadata that tells the binary what `log_sd` is and how to turn it into an interval."""
+    cfg = ck["spread_config"]
+    return {
+        "outputs": "lambda_union; log_sd: ln sigma_i of ln(lambda_i / lambda_union_i), (batch, k)",
+        "spread_config": json.dumps({"width": cfg["width"], "depth": cfg["depth"],
+                                     "features": "ln(max(x / s, 1e-4)) of lambda_a, lambda_b, lambda_union"}),
+        "spread_weights": "spread.g.{3i}.weight/.bias, spread.rho.weight/.bias (named as the union's)",
+        "spread_q": json.dumps(ck["q"]),
+        "spread_coverage": repr(float(ck["coverage"])),
+        "novelty_reference": repr(float(ck["novelty_reference"])),
+        "spread_command": ck["command"],
+    }
+
+
+def export_onnx(model: torch.nn.Module, info: dict, path: Path, placeholder: str | None = None,
+                spread: tuple[torch.nn.Module, dict] | None = None) -> None:
     """Writes `path`: the graph with named initializers (module docs), compacted, with its contract
-    in metadata_props; `placeholder` (a reason) marks an untrained model."""
+    in metadata_props; `placeholder` (a reason) marks an untrained model; `spread` (a head and its
+    record, `load_spread`) adds the output `log_sd` and its metadata."""
     k = info["model_config"]["k"]
     a = torch.linspace(1.0, 20.0, k)[None].repeat(2, 1)
     b = torch.linspace(2.0, 30.0, k)[None].repeat(2, 1)
@@ -191,17 +234,21 @@ def export_onnx(model: torch.nn.Module, info: dict, path: Path, placeholder: str
     fast = torch.backends.mha.get_fastpath_enabled()
     torch.backends.mha.set_fastpath_enabled(False)  # the fused encoder layer has no ONNX op
     buf = io.BytesIO()
+    graph, outputs, tensors = model, ["lambda_union"], native_tensors(model)
+    if spread is not None:
+        graph, outputs = WithSpread(model, spread[0]).eval(), ["lambda_union", "log_sd"]  # export restores its mode
+        tensors.update({f"spread.{k}": v.detach().cpu().numpy() for k, v in spread[0].state_dict().items()})
     try:
         with torch.no_grad():
             torch.onnx.export(
-                model, (a, b), buf, opset_version=17, dynamo=False,
-                input_names=["lambda_a", "lambda_b"], output_names=["lambda_union"],
-                dynamic_axes={"lambda_a": {0: "batch"}, "lambda_b": {0: "batch"}, "lambda_union": {0: "batch"}},
+                graph, (a, b), buf, opset_version=17, dynamo=False,
+                input_names=["lambda_a", "lambda_b"], output_names=outputs,
+                dynamic_axes={"lambda_a": {0: "batch"}, "lambda_b": {0: "batch"}, **{o: {0: "batch"} for o in outputs}},
             )
     finally:
         torch.backends.mha.set_fastpath_enabled(fast)
     m = onnx.load_from_string(buf.getvalue())
-    name_tensors(m, native_tensors(model))
+    name_tensors(m, tensors)
     compact(m)
     recipe = info["recipe"]
     meta = {
@@ -221,6 +268,8 @@ def export_onnx(model: torch.nn.Module, info: dict, path: Path, placeholder: str
     }
     if placeholder:
         meta["placeholder"] = placeholder
+    if spread is not None:
+        meta.update(spread_metadata(spread[1]))
     del m.metadata_props[:]
     for key, value in meta.items():
         p = m.metadata_props.add()
@@ -251,6 +300,11 @@ def onnx_outputs(path: Path, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return OnnxUnion(path)(torch.from_numpy(a.astype(np.float32)), torch.from_numpy(b.astype(np.float32))).numpy()
 
 
+def onnx_log_sd(path: Path, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The file's `log_sd` output for float32 copies of `a` and `b`, by onnxruntime."""
+    return OnnxUnion(path).session.run(["log_sd"], {"lambda_a": a.astype(np.float32), "lambda_b": b.astype(np.float32)})[0]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", default="runs/default")
@@ -266,6 +320,9 @@ def main() -> None:
                          "splits of data.py's dataset; world.py's data: e.g. test_c/complete,val/complete)")
     ap.add_argument("--placeholder", metavar="TEXT", default=None,
                     help="mark the model as an untrained placeholder (metadata `placeholder` = TEXT)")
+    ap.add_argument("--spread", metavar="DIR", default=None,
+                    help="the run's spread head (uncertainty.py's spread_general/ or spread_completion/): the "
+                         "file gets the output log_sd and its calibration")
     args = ap.parse_args()
     from .evaluate import closed  # evaluate imports this module
 
@@ -273,7 +330,11 @@ def main() -> None:
     model, info = load_model(Path(args.run) / "model.pt")
     out = Path(args.out)
     onnx_path = out / f"{args.name}.onnx"
-    export_onnx(model, info, onnx_path, args.placeholder)
+    spread = load_spread(Path(args.spread) / "spread.pt", info["model_config"]["k"]) if args.spread else None
+    if spread is not None and spread[1]["central_train_hash"] != info["train_hash"]:
+        raise SystemExit(f"{args.spread}: a head for the model trained on {spread[1]['central_train_hash'][:12]}, "
+                         f"not this run's {info['train_hash'][:12]}")
+    export_onnx(model, info, onnx_path, args.placeholder, spread)
 
     rng = np.random.default_rng(0)
     rows = []
@@ -303,6 +364,15 @@ def main() -> None:
                    "lambda_union_pytorch": pt[i].tolist(), "lambda_union_true": r[3].tolist()}
                   for i, r in enumerate(rows)],
     }
+    if spread is not None:
+        with torch.no_grad():
+            sd = spread[0](torch.from_numpy(a), torch.from_numpy(b), torch.from_numpy(pt)).numpy()
+        sd_err = float(np.max(np.abs(onnx_log_sd(onnx_path, a, b) - sd)))
+        vectors["max_abs_diff_log_sd_onnxruntime"] = sd_err
+        for i, p in enumerate(vectors["pairs"]):
+            p["log_sd_pytorch"] = sd[i].tolist()
+        if sd_err > 1e-4:
+            raise SystemExit(f"ONNX parity of log_sd failed: {sd_err:.2e} > 1e-4")
     (out / f"{args.name}_test_vectors.json").write_text(json.dumps(vectors, indent=1))
     print(f"wrote {onnx_path} ({onnx_path.stat().st_size} bytes) and {len(rows)} test vectors; "
           f"onnxruntime vs PyTorch max relative difference {err:.2e}")

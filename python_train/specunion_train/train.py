@@ -73,8 +73,9 @@ OTHER_DATASET = 1_000_000  # identity offset of the rows of another dataset than
 def training_rows(data: str, split: str) -> tuple[dict[str, np.ndarray], str]:
     """The rows of `split` of the dataset `data`, or of several sources joined by `+`, each `SPLIT` (of
     `data`) or `DIR:SPLIT` (of the dataset in DIR), and `SPLIT[whole]` only its rows whose union is the
-    whole body (scenario 1), e.g. `train+train_points+data/strat:train`: lam_a, lam_b, lam_u and
-    meta's first four columns (identity, pose, kind, scenario), which every dataset writes alike; the
+    whole body (scenario 1), e.g. `train+train_points+data/strat:train`: lam_a, lam_b, lam_u,
+    meta's first four columns (identity, pose, kind, scenario), which every dataset writes alike, and
+    `source`, each row's source by its place in `split` (0, 1, ...); the
     identities of the i-th other dataset offset by i·10⁶, so that bodies stay apart in the validation
     draw. Returns the rows and the training-set hash to stamp on the model: the dataset's own for one
     split of `data` (as before sources could be joined), else SHA-256 over each source's dataset hash
@@ -92,7 +93,8 @@ def training_rows(data: str, split: str) -> tuple[dict[str, np.ndarray], str]:
         meta = rows["meta"][:, :4].copy()
         if d != data:
             meta[:, 0] += OTHER_DATASET * (1 + dirs.index(d))
-        parts.append({**{k: rows[k] for k in ("lam_a", "lam_b", "lam_u")}, "meta": meta})
+        parts.append({**{k: rows[k] for k in ("lam_a", "lam_b", "lam_u")}, "meta": meta,
+                      "source": np.full(len(meta), len(parts))})
         tags.append(f"{name}@{json.loads((Path(d) / 'summary.json').read_text())['train_hash']}")
     if len(parts) == 1 and sources[0][0] == data:
         return parts[0], tags[0].split("@")[1]

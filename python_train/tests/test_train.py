@@ -178,6 +178,7 @@ def test_joined_sources_keep_their_rows_and_their_bodies_apart(tmp_path):
     rows, h2 = training_rows(world, f"train+more+{old}:train[whole]")
     assert len(rows["lam_a"]) == 4 + 4 + 3
     assert (rows["meta"][8:, 3] == 1).all()  # [whole]: only scenario 1
+    assert rows["source"].tolist() == [0] * 4 + [1] * 4 + [2] * 3  # each row's place in the split
     # The other dataset's identities are offset, so that no body is shared in the validation draw.
     assert rows["meta"][8:, 0].tolist() == [1_000_000, 1_000_002, 1_000_004]
     assert np.allclose(rows["lam_b"], 2 * rows["lam_a"])

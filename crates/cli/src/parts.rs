@@ -161,6 +161,7 @@ fn from_json(
             faces: record.faces,
             area: record.area,
         },
+        interval: None,
     };
     Ok((
         spectrum,

@@ -3,7 +3,9 @@
 //! Keys (written by `python_train/specunion_train/export.py`): `k`, `bc` (`dirichlet`|`neumann`),
 //! `mass` (`lumped`|`consistent`), `normalization` (`shared-scale: ...` or `none ...`), `variant`,
 //! `version`, `train_hash`, `unions` (`any`, or `whole-body` for the gate's specialist; `any` when
-//! absent), and informational ones (`parameters`, `epochs`, `units`, `placeholder`).
+//! absent), and informational ones (`parameters`, `epochs`, `units`, `placeholder`). A file with
+//! a spread head adds `outputs`, `spread_config`, `spread_q`, `spread_coverage` and
+//! `novelty_reference` ([`crate::uncertainty::Calibration`]).
 //! `laplacian` (`cotan`|`tufted`|`point-cloud`) is optional and means `cotan` when absent: the
 //! training data are linear-FEM spectra of meshes. An input must match the model's k, boundary
 //! condition and mass exactly; its Laplacian may be another discretization of the same
@@ -14,6 +16,8 @@
 use std::collections::BTreeMap;
 
 use spectrum::{BoundaryCondition, LaplacianKind, MassKind, Recipe};
+
+use crate::uncertainty::Calibration;
 
 /// How the network expects its inputs scaled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -51,6 +55,8 @@ pub struct Contract {
     pub unions: Unions,
     /// `Some(reason)` when the file says it is a placeholder (untrained; outputs meaningless).
     pub placeholder: Option<String>,
+    /// The spread head's calibration, when the file has one ([`crate::uncertainty`]).
+    pub spread: Option<Calibration>,
     /// Every metadata_props entry, as written.
     pub metadata: BTreeMap<String, String>,
 }
@@ -135,6 +141,7 @@ impl Contract {
             train_hash: get("train_hash")?.to_owned(),
             unions,
             placeholder: metadata.get("placeholder").cloned(),
+            spread: Calibration::from_metadata(&metadata)?,
             metadata,
         })
     }

@@ -116,6 +116,7 @@ pub mod error;
 pub mod model;
 pub mod native;
 pub mod spectra;
+pub mod uncertainty;
 
 pub use chain::{chain, fold_order, Chain, Order};
 pub use contract::{
@@ -125,3 +126,4 @@ pub use contract::{
 pub use error::{UnionError, WeightsError};
 pub use model::{Engine, ModelInfo, UnionModel, CHUNK, EMBEDDED_ONNX, EMBEDDED_WHOLE_BODY_ONNX};
 pub use spectra::{Provenance, Spectrum};
+pub use uncertainty::{Calibration, Interval};

@@ -16,6 +16,7 @@ use crate::contract::{Contract, Normalization, Unions};
 use crate::error::UnionError;
 use crate::native::NativeNet;
 use crate::spectra::{Provenance, Spectrum};
+use crate::uncertainty::Interval;
 
 /// The model compiled into the binary (`crates/union/models/union.onnx`; see the README there).
 pub static EMBEDDED_ONNX: &[u8] = include_bytes!("../models/union.onnx");
@@ -282,6 +283,17 @@ impl UnionModel {
     /// The network itself on `n` pairs: `a` and `b` are row-major (n, k) f32, exactly as the ONNX
     /// graph takes them (no checks, no rescaling). Returns (n, k) row-major.
     pub fn run_f32(&self, a: &[f32], b: &[f32], n: usize) -> Result<Vec<f32>, UnionError> {
+        Ok(self.run_f32_with_spread(a, b, n)?.0)
+    }
+
+    /// [`UnionModel::run_f32`] and, when the file has a spread head, its output `log_sd` (n, k):
+    /// ln σᵢ of ln(λᵢ / λ̂ᵢ) ([`crate::uncertainty`]).
+    pub fn run_f32_with_spread(
+        &self,
+        a: &[f32],
+        b: &[f32],
+        n: usize,
+    ) -> Result<(Vec<f32>, Option<Vec<f32>>), UnionError> {
         let k = self.contract.recipe.k;
         if a.len() != n * k || b.len() != n * k {
             return Err(UnionError::Inference(format!(
@@ -294,7 +306,9 @@ impl UnionModel {
             Backend::Native(net) => {
                 let mut out = vec![0.0; n * k];
                 net.run(a, b, &mut out);
-                return Ok(out);
+                let mut log_sd = vec![0.0; n * k];
+                let spread = net.run_log_sd(a, b, &out, &mut log_sd).then_some(log_sd);
+                return Ok((out, spread));
             }
             Backend::Tract(plan) => plan,
         };
@@ -302,14 +316,20 @@ impl UnionModel {
         let ta = Tensor::from_shape(&[n, k], a).map_err(fail)?;
         let tb = Tensor::from_shape(&[n, k], b).map_err(fail)?;
         let out = plan.run(tvec!(ta.into(), tb.into())).map_err(fail)?;
-        let view = out[0].to_plain_array_view::<f32>().map_err(fail)?;
-        if view.len() != n * k {
-            return Err(UnionError::Inference(format!(
-                "the model returned shape {:?}, expected [{n}, {k}]",
-                view.shape()
-            )));
+        let mut outputs = Vec::with_capacity(2);
+        for (i, tensor) in out.iter().enumerate().take(2) {
+            let view = tensor.to_plain_array_view::<f32>().map_err(fail)?;
+            if view.len() != n * k {
+                return Err(UnionError::Inference(format!(
+                    "the model's output {i} has shape {:?}, expected [{n}, {k}]",
+                    view.shape()
+                )));
+            }
+            outputs.push(view.iter().copied().collect::<Vec<f32>>());
         }
-        Ok(view.iter().copied().collect())
+        let spread =
+            (self.contract.spread.is_some() && outputs.len() == 2).then(|| outputs.remove(1));
+        Ok((outputs.remove(0), spread))
     }
 
     /// `s` as this model takes it: cut to its first k eigenvalues when it holds more of the same
@@ -381,42 +401,55 @@ impl UnionModel {
             self.check(b)?;
         }
         let mut rows = self.predict(pairs)?;
-        let mut by = vec![&self.info; pairs.len()];
+        let mut by = vec![self; pairs.len()];
         if let Some(whole_body) = &self.whole_body {
             let closed: Vec<usize> = (0..rows.len())
-                .filter(|&i| spectrum::looks_closed(&rows[i]))
+                .filter(|&i| spectrum::looks_closed(&rows[i].0))
                 .collect();
             let again: Vec<_> = closed.iter().map(|&i| pairs[i]).collect();
             for (&i, row) in closed.iter().zip(whole_body.predict(&again)?) {
                 rows[i] = row;
-                by[i] = &whole_body.info;
+                by[i] = &**whole_body;
             }
         }
         Ok(rows
             .into_iter()
             .zip(pairs)
             .zip(by)
-            .map(|((eigenvalues, (a, b)), info)| Spectrum {
-                eigenvalues,
-                recipe: union_recipe(self.contract.recipe, (a, b)),
-                provenance: Provenance::Union {
-                    model: Box::new((**info).clone()),
-                    inputs: Box::new([a.provenance.clone(), b.provenance.clone()]),
-                },
+            .map(|(((eigenvalues, log_sd), (a, b)), model)| {
+                let interval = model
+                    .contract
+                    .spread
+                    .as_ref()
+                    .zip(log_sd)
+                    .map(|(c, log_sd)| {
+                        let own = c.half_widths(&log_sd, !meshes_only((a, b)));
+                        Interval::new(own, [a.interval.as_ref(), b.interval.as_ref()], c)
+                    });
+                Spectrum {
+                    eigenvalues,
+                    recipe: union_recipe(self.contract.recipe, (a, b)),
+                    provenance: Provenance::Union {
+                        model: Box::new((*model.info).clone()),
+                        inputs: Box::new([a.provenance.clone(), b.provenance.clone()]),
+                    },
+                    interval,
+                }
             })
             .collect())
     }
 
     /// This network's unions of checked pairs, in f64: the inputs divided by their shared scale,
-    /// run in f32 chunks of [`CHUNK`] in parallel, the outputs scaled back.
-    fn predict(&self, pairs: &[(&Spectrum, &Spectrum)]) -> Result<Vec<Vec<f64>>, UnionError> {
+    /// run in f32 chunks of [`CHUNK`] in parallel, the outputs scaled back; with each, the spread
+    /// head's ln σ when the file has one (scale-free: nothing to scale back).
+    fn predict(&self, pairs: &[(&Spectrum, &Spectrum)]) -> Result<Vec<Prediction>, UnionError> {
         let k = self.contract.recipe.k;
         let scales = pairs
             .iter()
             .map(|(a, b)| self.scale(a, b))
             .collect::<Result<Vec<f64>, UnionError>>()?;
         let indices: Vec<usize> = (0..pairs.len()).collect();
-        let chunks: Vec<Vec<Vec<f64>>> = indices
+        let chunks: Vec<Vec<Prediction>> = indices
             .par_chunks(CHUNK)
             .map(|chunk| {
                 let n = chunk.len();
@@ -427,11 +460,18 @@ impl UnionModel {
                     a.extend(pairs[i].0.eigenvalues.iter().map(|&v| (v / s) as f32));
                     b.extend(pairs[i].1.eigenvalues.iter().map(|&v| (v / s) as f32));
                 }
-                let out = self.run_f32(&a, &b, n)?;
+                let (out, log_sd) = self.run_f32_with_spread(&a, &b, n)?;
                 Ok(out
                     .chunks(k)
                     .zip(chunk)
-                    .map(|(row, &i)| row.iter().map(|&v| v as f64 * scales[i]).collect())
+                    .enumerate()
+                    .map(|(p, (row, &i))| {
+                        let eigenvalues = row.iter().map(|&v| v as f64 * scales[i]).collect();
+                        (
+                            eigenvalues,
+                            log_sd.as_ref().map(|l| l[p * k..][..k].to_vec()),
+                        )
+                    })
                     .collect())
             })
             .collect::<Result<_, UnionError>>()?;
@@ -458,6 +498,9 @@ impl UnionModel {
         }
     }
 }
+
+/// A network's union of one pair (f64) and its spread head's ln σ (f32, when it has one).
+type Prediction = (Vec<f64>, Option<Vec<f32>>);
 
 /// Whether neither spectrum of a pair is a point cloud's.
 fn meshes_only((a, b): (&Spectrum, &Spectrum)) -> bool {

@@ -69,6 +69,15 @@ enum Net {
 pub struct NativeNet {
     k: usize,
     net: Net,
+    /// The spread head, when the file has one (metadata `spread_config`).
+    spread: Option<MlpNet>,
+}
+
+/// The spread head's shape (metadata `spread_config`, written by export.py).
+#[derive(Debug, Clone, serde::Deserialize)]
+struct SpreadShape {
+    width: usize,
+    depth: usize,
 }
 
 impl std::fmt::Debug for NativeNet {
@@ -235,7 +244,33 @@ impl NativeNet {
                 )))
             }
         };
-        Ok(NativeNet { k, net })
+        let spread = match contract.metadata.get("spread_config") {
+            None => None,
+            Some(json) => {
+                let shape: SpreadShape = serde_json::from_str(json).map_err(|e| {
+                    WeightsError::Config(format!("spread_config is not the head's shape JSON: {e}"))
+                })?;
+                Some(MlpNet::load_spread(&w, k, shape.width, shape.depth)?)
+            }
+        };
+        Ok(NativeNet { k, net, spread })
+    }
+
+    /// Whether the file has a spread head ([`NativeNet::run_log_sd`]).
+    pub fn has_spread(&self) -> bool {
+        self.spread.is_some()
+    }
+
+    /// The spread head's ln σ (n, k) for the pairs `a`, `b` (n, k) and the unions `u` this network
+    /// gave them; false (and `out` untouched) when the file has no head.
+    pub fn run_log_sd(&self, a: &[f32], b: &[f32], u: &[f32], out: &mut [f32]) -> bool {
+        match &self.spread {
+            Some(head) => {
+                head.log_sd(a, b, u, out);
+                true
+            }
+            None => false,
+        }
     }
 
     /// The network on `n` pairs: `a`, `b` and `out` are row-major (n × k). Chunks of
@@ -417,6 +452,21 @@ mod tests {
 
         let e = edited(&proto, &contract, |t, _| t.retain(|t| t.name != "g.6.bias"));
         assert_eq!(e, WeightsError::Missing("g.6.bias".into()));
+
+        // The spread head's tensors are checked alike, and its shape must be the metadata's.
+        assert!(net.has_spread());
+        let e = edited(&proto, &contract, |t, _| {
+            t.retain(|t| t.name != "spread.rho.bias")
+        });
+        assert_eq!(e, WeightsError::Missing("spread.rho.bias".into()));
+        let e = edited(&proto, &contract, |_, m| {
+            let c = m["spread_config"].replace("\"depth\": 2", "\"depth\": 1");
+            m.insert("spread_config".into(), c);
+        });
+        assert!(
+            matches!(&e, WeightsError::Extra(name) if name.starts_with("spread.g.3.")),
+            "{e:?}"
+        );
 
         let e = edited(&proto, &contract, |t, _| {
             t.iter_mut().find(|t| t.name == "g.0.weight").unwrap().dims = vec![40, 512];

@@ -4,6 +4,7 @@
 use spectrum::Recipe;
 
 use crate::model::ModelInfo;
+use crate::uncertainty::Interval;
 
 /// k eigenvalues, ascending, in (shape units)⁻², with their recipe and provenance. Made from a
 /// computed [`spectrum::Spectrum`] with [`Spectrum::from_computed`], from numbers with
@@ -13,6 +14,9 @@ pub struct Spectrum {
     pub eigenvalues: Vec<f64>,
     pub recipe: Recipe,
     pub provenance: Provenance,
+    /// A predicted spectrum's 90 % interval, when the model has a spread head.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interval: Option<Interval>,
 }
 
 /// Where a spectrum came from.
@@ -61,6 +65,7 @@ impl Spectrum {
                 faces: None,
                 area: None,
             },
+            interval: None,
         }
     }
 
@@ -75,6 +80,7 @@ impl Spectrum {
                 faces: Some(computed.faces),
                 area: Some(computed.area),
             },
+            interval: None,
         }
     }
 
@@ -93,6 +99,10 @@ impl Spectrum {
                 ..self.recipe
             },
             provenance: self.provenance.clone(),
+            interval: self.interval.as_ref().map(|x| Interval {
+                log_half_width: x.log_half_width.iter().take(want.k).copied().collect(),
+                ..x.clone()
+            }),
         })
     }
 

@@ -220,6 +220,117 @@ fn native_matches_tract() {
     }
 }
 
+/// Each embedded model's spread head ([`union::uncertainty`]) against PyTorch's `log_sd_pytorch` on
+/// the committed vectors, on both engines, and native against tract on random inputs. ln σ is
+/// O(1) and read through the union's f32 output, so the bound is absolute.
+#[test]
+fn spread_head_parity_with_pytorch() {
+    for engine in [Engine::Native, Engine::Tract] {
+        for (model, vectors) in models(engine).into_iter().take(2) {
+            let v: Value =
+                serde_json::from_str(&std::fs::read_to_string(vectors).unwrap()).unwrap();
+            let want: Vec<f64> = v["pairs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .flat_map(|p| p["log_sd_pytorch"].as_array().unwrap().clone())
+                .map(|x| x.as_f64().unwrap())
+                .collect();
+            let rows = vectors_of(vectors);
+            let (a, b) = inputs(&rows);
+            let (_, log_sd) = model.run_f32_with_spread(&a, &b, rows.len()).unwrap();
+            let got: Vec<f64> = log_sd
+                .expect("a spread head")
+                .iter()
+                .map(|&x| x as f64)
+                .collect();
+            let (abs, _) = worst(&got, &want);
+            eprintln!("spread head on {engine:?} ({vectors}) vs PyTorch: max |Δ ln σ| {abs:.3e}");
+            assert!(abs <= 1e-4, "{engine:?} {vectors}: {abs:e}");
+        }
+    }
+    for ((native, _), (tract, _)) in models(Engine::Native)
+        .into_iter()
+        .zip(models(Engine::Tract))
+        .take(2)
+    {
+        for (n, seed) in [(1, 1), (9, 5), (1024, 3)] {
+            let (a, b) = random_pairs(n, seed);
+            let x = native.run_f32_with_spread(&a, &b, n).unwrap().1.unwrap();
+            let y = tract.run_f32_with_spread(&a, &b, n).unwrap().1.unwrap();
+            let d = x
+                .iter()
+                .zip(&y)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0f32, f32::max);
+            assert!(d <= 1e-3, "batch {n}: native vs tract ln σ {d:e}");
+        }
+    }
+}
+
+/// Every union of a model with a spread head has an interval around its central values, wider
+/// where a part was a point cloud, and a fold of unions carries its inputs' intervals.
+#[test]
+fn unions_carry_intervals_and_chains_widen_them() {
+    let model = UnionModel::embedded_gated_with(Engine::Native).unwrap();
+    let v = vectors();
+    let (a, b) = (spectrum(&v[0].0, "a"), spectrum(&v[0].1, "b"));
+    let u = model.union(&a, &b).unwrap();
+    let interval = u
+        .interval
+        .clone()
+        .expect("the embedded models have spread heads");
+    assert_eq!(interval.coverage, 0.9);
+    let (lo, hi) = (
+        interval.lower(&u.eigenvalues),
+        interval.upper(&u.eigenvalues),
+    );
+    for ((l, c), h) in lo.iter().zip(&u.eigenvalues).zip(&hi) {
+        assert!(l <= c && c <= h && l > &0.0, "{l} {c} {h}");
+    }
+    let cloud = |s: &Spectrum| Spectrum {
+        recipe: Recipe {
+            laplacian: spectrum::LaplacianKind::PointCloud,
+            ..s.recipe
+        },
+        ..s.clone()
+    };
+    let uc = model.union(&cloud(&a), &cloud(&b)).unwrap();
+    assert_eq!(
+        uc.eigenvalues, u.eigenvalues,
+        "the same numbers take the same network"
+    );
+    let wider = uc.interval.unwrap().spread() / interval.spread();
+    let calibration = model.general().contract().spread.unwrap();
+    assert!(
+        (wider - calibration.q_clouds / calibration.q_meshes).abs() < 1e-9,
+        "{wider}"
+    );
+    // U(U(a, b), c): the second fold's own half-widths, widened by the first's.
+    let c = spectrum(&v[1].0, "c");
+    let folded = model.union(&u, &c).unwrap();
+    let u_plain = Spectrum {
+        interval: None,
+        ..u.clone()
+    };
+    let own = model.union(&u_plain, &c).unwrap();
+    assert_eq!(
+        folded.eigenvalues, own.eigenvalues,
+        "intervals never move central values"
+    );
+    for ((f, o), h) in folded
+        .interval
+        .as_ref()
+        .unwrap()
+        .log_half_width
+        .iter()
+        .zip(&own.interval.as_ref().unwrap().log_half_width)
+        .zip(&interval.log_half_width)
+    {
+        assert!((f * f - o * o - h * h).abs() < 1e-12, "{f} {o} {h}");
+    }
+}
+
 #[test]
 fn commutative_bitwise_ascending_and_batch_independent() {
     for (model, vectors) in models(Engine::Native) {
@@ -241,6 +352,10 @@ fn commutative_bitwise_ascending_and_batch_independent_on(
     let ba = model.union_batch(&swapped).unwrap();
     for (i, (x, y)) in ab.iter().zip(&ba).enumerate() {
         assert_eq!(x.eigenvalues, y.eigenvalues, "pair {i}: U(a, b) != U(b, a)");
+        assert_eq!(
+            x.interval, y.interval,
+            "pair {i}: the intervals of U(a, b), U(b, a)"
+        );
         assert!(
             x.eigenvalues.windows(2).all(|w| w[0] <= w[1]),
             "pair {i} not ascending: {:?}",
@@ -250,6 +365,10 @@ fn commutative_bitwise_ascending_and_batch_independent_on(
         assert_eq!(
             alone.eigenvalues, x.eigenvalues,
             "pair {i}: depends on its batch"
+        );
+        assert_eq!(
+            alone.interval, x.interval,
+            "pair {i}: interval depends on its batch"
         );
     }
     assert_eq!(ab[0].label(), "U(a, b)");
@@ -274,6 +393,14 @@ fn scale_equivariant_on(model: &UnionModel, v: &[(Vec<f64>, Vec<f64>, Vec<f64>)]
             .unwrap();
         for (x, y) in u.eigenvalues.iter().zip(&us.eigenvalues) {
             assert!((x / 1e6 - y).abs() <= 1e-5 * y.abs(), "{x} / 1e6 vs {y}");
+        }
+        // The interval is multiplicative and its head reads scale-free features: the same
+        // log half-widths at any scale.
+        assert_eq!(u.interval.is_some(), model.contract().spread.is_some());
+        if let (Some(h), Some(hs)) = (u.interval, us.interval) {
+            for (x, y) in h.log_half_width.iter().zip(&hs.log_half_width) {
+                assert!((x - y).abs() <= 1e-5 * x.abs().max(1.0), "{x} vs {y}");
+            }
         }
     }
 }

@@ -9,9 +9,13 @@
 //! - out_i = Σ_{j≤i} softplus(ρ(z)_j) · s / input_gain, ρ a Linear (width → k).
 //!
 //! Weights: `g.{3i}.weight` and `g.{3i}.bias` (the Linear layers of the nn.Sequential, whose
-//! GELU and Dropout take the indices between), `rho.weight`, `rho.bias`. Cost for the shipped
+//! GELU and Dropout take the indices between), `rho.weight`, `rho.bias`. A file with a spread
+//! head holds it under `spread.` in the same layout (inputs [f(λA) ‖ f(λB) ‖ f(λ̂)], output ln σ as
+//! it is; [`MlpNet::load_spread`]). Cost for the shipped
 //! 3 × 512 network: 1.1 M multiply-adds and 3,072 erf per pair; the pairs of a chunk run as the
 //! rows of one matrix product per layer, both orders at once.
+
+use rayon::prelude::*;
 
 use super::kernels::{gelu, linear, softplus, Epilogue, Linear};
 use super::{Architecture, Forward, Weights, PAIRS_PER_TASK};
@@ -20,87 +24,141 @@ use crate::error::WeightsError;
 /// The floor of λ / s under the logarithm (model.py's `LOG_FLOOR`).
 const LOG_FLOOR: f32 = 1e-4;
 
+/// What the last Linear layer's outputs become.
+#[derive(Clone, Copy)]
+enum Output {
+    /// The union: out_i = Σ_{j≤i} softplus(ρ(z)_j) · s / input_gain.
+    Offsets { input_gain: f32 },
+    /// The spread head's ln σ_i = ρ(z)_i, as they are.
+    LogSd,
+}
+
 /// The loaded MLP: every Linear weight in the kernels' panel layout.
 pub(super) struct MlpNet {
     k: usize,
+    /// Feature blocks of k per row: 2 (λA, λB) for the union, 3 (λA, λB, λ̂) for the spread head.
+    blocks: usize,
     hidden: Vec<Linear>,
     rho: Linear,
-    input_gain: f32,
+    output: Output,
 }
 
 impl std::fmt::Debug for MlpNet {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MlpNet")
-            .field("k", &self.k)
+        let mut d = f.debug_struct("MlpNet");
+        d.field("k", &self.k)
             .field("width", &self.width())
-            .field("depth", &self.hidden.len())
-            .field("input_gain", &self.input_gain)
-            .finish_non_exhaustive()
+            .field("depth", &self.hidden.len());
+        match self.output {
+            Output::Offsets { input_gain } => d.field("input_gain", &input_gain),
+            Output::LogSd => d.field("output", &"ln σ"),
+        };
+        d.finish_non_exhaustive()
     }
 }
 
 impl MlpNet {
     /// The network of `a` (variant `mlp`) from the file's weights.
     pub(super) fn load(w: &Weights, a: &Architecture) -> Result<Self, WeightsError> {
-        let (k, width, depth) = (a.k, a.mlp_width, a.mlp_depth);
+        let output = Output::Offsets {
+            input_gain: a.input_gain,
+        };
+        Self::load_under(w, "", a.k, a.mlp_width, a.mlp_depth, output)
+    }
+
+    /// The spread head (`SpreadHead` in `python_train/specunion_train/uncertainty.py`) of width ×
+    /// depth under the names `spread.*`: ln σ = ρ(g([f(λA) ‖ f(λB) ‖ f(λ̂)]) + g([f(λB) ‖ f(λA) ‖
+    /// f(λ̂)])), the same features and the same commutative sum as the union's.
+    pub(super) fn load_spread(
+        w: &Weights,
+        k: usize,
+        width: usize,
+        depth: usize,
+    ) -> Result<Self, WeightsError> {
+        Self::load_under(w, "spread.", k, width, depth, Output::LogSd)
+    }
+
+    fn load_under(
+        w: &Weights,
+        prefix: &str,
+        k: usize,
+        width: usize,
+        depth: usize,
+        output: Output,
+    ) -> Result<Self, WeightsError> {
         if width == 0 || depth == 0 {
+            let names = match output {
+                Output::Offsets { .. } => ("mlp_width", "mlp_depth"),
+                Output::LogSd => ("spread width", "spread depth"),
+            };
             return Err(WeightsError::Config(format!(
-                "has mlp_width {width}, mlp_depth {depth}: the mlp variant needs both positive"
+                "has {} {width}, {} {depth}: an MLP needs both positive",
+                names.0, names.1
             )));
         }
+        let blocks = match output {
+            Output::Offsets { .. } => 2,
+            Output::LogSd => 3,
+        };
         let hidden = (0..depth)
             .map(|i| {
-                let n_in = if i == 0 { 2 * k } else { width };
-                w.linear(&format!("g.{}", 3 * i), n_in, width)
+                let n_in = if i == 0 { blocks * k } else { width };
+                w.linear(&format!("{prefix}g.{}", 3 * i), n_in, width)
             })
             .collect::<Result<Vec<_>, _>>()?;
-        w.nothing_under(&format!("g.{}.", 3 * depth))?;
+        w.nothing_under(&format!("{prefix}g.{}.", 3 * depth))?;
         Ok(MlpNet {
             k,
+            blocks,
             hidden,
-            rho: w.linear("rho", width, k)?,
-            input_gain: a.input_gain,
+            rho: w.linear(&format!("{prefix}rho"), width, k)?,
+            output,
         })
     }
 
     fn width(&self) -> usize {
         self.rho.n_in
     }
-}
 
-impl Forward for MlpNet {
-    type Scratch = Scratch;
-
-    fn scratch(&self) -> Scratch {
-        let rows = 2 * PAIRS_PER_TASK;
-        Scratch {
-            x: vec![0.0; rows * 2 * self.k],
-            h: [
-                vec![0.0; rows * self.width()],
-                vec![0.0; rows * self.width()],
-            ],
-            offsets: vec![0.0; PAIRS_PER_TASK * self.k],
-        }
+    /// The spread head's ln σ for the pairs (a, b) and their unions `u`, in chunks in parallel.
+    pub(super) fn log_sd(&self, a: &[f32], b: &[f32], u: &[f32], out: &mut [f32]) {
+        let step = PAIRS_PER_TASK * self.k;
+        out.par_chunks_mut(step)
+            .zip(
+                a.par_chunks(step)
+                    .zip(b.par_chunks(step))
+                    .zip(u.par_chunks(step)),
+            )
+            .for_each_init(
+                || self.scratch(),
+                |s, (o, ((a, b), u))| self.forward(a, b, Some(u), o, s),
+            );
     }
 
-    fn pairs(&self, a: &[f32], b: &[f32], out: &mut [f32], s: &mut Scratch) {
-        let (k, width) = (self.k, self.width());
+    /// One chunk: rows 2p and 2p + 1 are pair p's features in both orders (the union's `u`, for
+    /// the spread head, after both), through g, summed, through ρ and the output's epilogue.
+    fn forward(&self, a: &[f32], b: &[f32], u: Option<&[f32]>, out: &mut [f32], s: &mut Scratch) {
+        let (k, width, n_in) = (self.k, self.width(), self.blocks * self.k);
         let n = out.len() / k;
         debug_assert!(
             n <= PAIRS_PER_TASK,
-            "run_chunked hands out chunks of at most PAIRS_PER_TASK"
+            "chunks hold at most PAIRS_PER_TASK pairs"
         );
         let rows = 2 * n;
-        // Row 2p is [f(λA) ‖ f(λB)] of pair p, row 2p + 1 is [f(λB) ‖ f(λA)].
         let mut scales = [0.0f32; PAIRS_PER_TASK];
         for (p, (a, b)) in a.chunks_exact(k).zip(b.chunks_exact(k)).enumerate() {
             let scale = a[k - 1].max(b[k - 1]).max(1e-12);
             scales[p] = scale;
-            let (ab, ba) = s.x[2 * p * 2 * k..][..4 * k].split_at_mut(2 * k);
+            let (ab, ba) = s.x[2 * p * n_in..][..2 * n_in].split_at_mut(n_in);
+            let f = |v: f32| (v / scale).max(LOG_FLOOR).ln();
             for i in 0..k {
-                let fa = (a[i] / scale).max(LOG_FLOOR).ln();
-                let fb = (b[i] / scale).max(LOG_FLOOR).ln();
+                let (fa, fb) = (f(a[i]), f(b[i]));
                 (ab[i], ab[k + i], ba[i], ba[k + i]) = (fa, fb, fb, fa);
+            }
+            if let Some(u) = u {
+                for (i, &v) in u[p * k..][..k].iter().enumerate() {
+                    (ab[2 * k + i], ba[2 * k + i]) = (f(v), f(v));
+                }
             }
         }
         let [h, spare] = &mut s.h;
@@ -135,23 +193,48 @@ impl Forward for MlpNet {
             k,
             Epilogue::Store,
         );
-        for ((o, offsets), &scale) in out
-            .chunks_exact_mut(k)
-            .zip(s.offsets.chunks_exact(k))
-            .zip(&scales)
-        {
-            let factor = scale / self.input_gain;
-            let mut total = 0.0f32;
-            for (o, &off) in o.iter_mut().zip(offsets) {
-                total += softplus(off);
-                *o = total * factor;
+        match self.output {
+            Output::LogSd => out.copy_from_slice(&s.offsets[..n * k]),
+            Output::Offsets { input_gain } => {
+                for ((o, offsets), &scale) in out
+                    .chunks_exact_mut(k)
+                    .zip(s.offsets.chunks_exact(k))
+                    .zip(&scales)
+                {
+                    let factor = scale / input_gain;
+                    let mut total = 0.0f32;
+                    for (o, &off) in o.iter_mut().zip(offsets) {
+                        total += softplus(off);
+                        *o = total * factor;
+                    }
+                }
             }
         }
     }
 }
 
-/// The activations of one chunk: features (2 × pairs rows of 2k), two hidden buffers (rows of
-/// `width`) used in turn, and the offsets ρ(z) (pairs × k).
+impl Forward for MlpNet {
+    type Scratch = Scratch;
+
+    fn scratch(&self) -> Scratch {
+        let rows = 2 * PAIRS_PER_TASK;
+        Scratch {
+            x: vec![0.0; rows * self.blocks * self.k],
+            h: [
+                vec![0.0; rows * self.width()],
+                vec![0.0; rows * self.width()],
+            ],
+            offsets: vec![0.0; PAIRS_PER_TASK * self.k],
+        }
+    }
+
+    fn pairs(&self, a: &[f32], b: &[f32], out: &mut [f32], s: &mut Scratch) {
+        self.forward(a, b, None, out, s)
+    }
+}
+
+/// The activations of one chunk: features (2 × pairs rows of `blocks` × k), two hidden buffers
+/// (rows of `width`) used in turn, and ρ(z) (pairs × k).
 pub(super) struct Scratch {
     x: Vec<f32>,
     h: [Vec<f32>; 2],
