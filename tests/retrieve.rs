@@ -232,6 +232,16 @@ fn add_list_retrieve_remove() {
         union["query"]["eigenvalues"]
     );
     assert_eq!(union["matches"].as_array().unwrap().len(), 6);
+    // The union's interval weighs each eigenvalue by its 1 / log-sd, unless --unweighted.
+    assert_eq!(union["weighted"], true);
+    assert!(union["query"]["spread"].as_f64().unwrap() > 0.0);
+    let plain = retrieve_json(&db, &["--unweighted", "-q", &a, &b]);
+    assert_eq!(plain["weighted"], false);
+    assert_eq!(plain["query"]["eigenvalues"], union["query"]["eigenvalues"]);
+    assert_ne!(
+        plain["matches"][0]["distance"],
+        union["matches"][0]["distance"]
+    );
     let area = specunion(&["retrieve", "--db", &db, "--signature", "area", "-q", &a, &b]);
     assert_eq!(area.status.code(), Some(1));
     fails_with(&area, "--signature relative");
@@ -764,4 +774,51 @@ fn a_json_array_of_parts_is_a_union_query() {
         from_files["query"]["eigenvalues"]
     );
     assert_eq!(from_array["matches"], from_files["matches"]);
+}
+
+/// Each match's margin over the next other label: 1 − d / d_next, 1 for an exact match, absent
+/// where no other label follows among the matches returned.
+#[test]
+fn matches_report_their_margin_over_the_next_label() {
+    let dir = scratch("margins");
+    let shapes = dir.join("shapes");
+    std::fs::create_dir_all(&shapes).unwrap();
+    let db = s(&dir.join("index.db"));
+    for (i, label) in ["p", "p", "q"].iter().enumerate() {
+        let path = s(&shapes.join(format!("e{i}.off")));
+        ellipsoid(2, axes(i), shapes.join(format!("e{i}.off")).as_path());
+        ok(&specunion(&[
+            "index", "add", "--db", &db, "-q", "--label", label, &path,
+        ]));
+    }
+    let query = s(&shapes.join("e0.off"));
+    let found = retrieve_json(&db, &["--top", "3", &query]);
+    let m = found["matches"].as_array().unwrap();
+    assert_eq!(m[0]["label"], "p");
+    assert_eq!(
+        m[0]["margin"].as_f64().unwrap(),
+        1.0,
+        "an exact match: {}",
+        m[0]
+    );
+    let q = m.iter().position(|x| x["label"] == "q").unwrap();
+    for (i, x) in m.iter().enumerate() {
+        let d = x["distance"].as_f64().unwrap();
+        match (x["label"] == "p", i < q) {
+            (true, true) => {
+                let next = m[q]["distance"].as_f64().unwrap();
+                assert!((x["margin"].as_f64().unwrap() - (1.0 - d / next)).abs() < 1e-12);
+            }
+            _ if m[i + 1..].iter().all(|y| y["label"] == x["label"]) => {
+                assert!(x.get("margin").is_none(), "{x}")
+            }
+            _ => assert!(x["margin"].as_f64().is_some()),
+        }
+    }
+    let text = String::from_utf8_lossy(&ok(&specunion(&["retrieve", "--db", &db, &query])).stdout)
+        .into_owned();
+    assert!(
+        text.contains("margin") && text.contains("100.0 %"),
+        "{text}"
+    );
 }

@@ -756,3 +756,102 @@ fn the_point_cloud_note_says_the_size_of_the_effect() {
         "{err}"
     );
 }
+
+/// The interval a union's JSON carries: (lower, upper, log-sd, spread, novelty).
+fn interval(v: &Value) -> (Vec<f64>, Vec<f64>, Vec<f64>, f64, f64) {
+    (
+        numbers(&v["lower"]),
+        numbers(&v["upper"]),
+        numbers(&v["log_sd"]),
+        v["spread"].as_f64().unwrap(),
+        v["novelty"].as_f64().unwrap(),
+    )
+}
+
+#[test]
+fn unions_carry_their_90_percent_interval_through_every_output() {
+    let (a, b) = (example_part("part_a.ply"), example_part("part_b.ply"));
+    let ab = json(&specunion(&["union", "--format", "json", &a, &b]));
+    let ba = json(&specunion(&["union", "--format", "json", &b, &a]));
+    let l = eigenvalues(&ab);
+    let (lo, hi, sd, spread, novelty) = interval(&ab);
+    assert_eq!(ab["coverage"], 0.9);
+    assert_eq!((lo.len(), hi.len(), sd.len()), (20, 20, 20));
+    for i in 0..20 {
+        assert!(
+            lo[i] < l[i] && l[i] < hi[i],
+            "λ{}: {} {} {}",
+            i + 1,
+            lo[i],
+            l[i],
+            hi[i]
+        );
+        // Multiplicative: the centre is the geometric mean, the half-width 1.645 log-sd.
+        assert!((lo[i] * hi[i] / (l[i] * l[i]) - 1.0).abs() < 1e-9);
+        assert!(((hi[i] / l[i]).ln() - 1.6448536269514722 * sd[i]).abs() < 1e-9);
+    }
+    let mean_tail: f64 = (1..20).map(|i| (hi[i] / l[i]).ln()).sum::<f64>() / 19.0;
+    assert!((spread - mean_tail).abs() < 1e-9, "{spread} {mean_tail}");
+    assert!(novelty > 0.0 && novelty.is_finite());
+    assert_eq!(
+        interval(&ab),
+        interval(&ba),
+        "the interval of U(a, b) is U(b, a)'s"
+    );
+    // Text: the central values and, below them, each eigenvalue's half-width.
+    let text = String::from_utf8_lossy(&ok(&specunion(&["union", &a, &b])).stdout).into_owned();
+    assert!(
+        text.contains("90 % interval") && text.contains("novelty"),
+        "{text}"
+    );
+    // Only the model's own eigenvalues have an interval.
+    let template = union_by("template", &a, &b);
+    assert!(template.get("lower").is_none() && template.get("spread").is_none());
+    // A chain's result and each of its steps.
+    let c = mesh("hemisphere.off");
+    let chain = json(&specunion(&["chain", "--format", "json", &a, &b, &c]));
+    let (clo, chi, _, chain_spread, _) = interval(&chain);
+    let cl = eigenvalues(&chain);
+    assert!((0..20).all(|i| clo[i] < cl[i] && cl[i] < chi[i]));
+    assert_eq!(chain["steps"][0]["spread"].as_f64().unwrap(), spread);
+    assert_eq!(chain["steps"][1]["spread"].as_f64().unwrap(), chain_spread);
+    // Pairs lists too.
+    let dir = scratch("interval_pairs");
+    let csv = dir.join("pairs.csv");
+    std::fs::write(&csv, format!("{a},{b}\n")).unwrap();
+    let out = specunion(&["union", "--pairs", csv.to_str().unwrap()]);
+    let line: Value =
+        serde_json::from_str(String::from_utf8_lossy(&ok(&out).stdout).trim()).unwrap();
+    assert_eq!(interval(&line), interval(&ab));
+}
+
+#[test]
+fn a_union_beyond_the_training_world_is_warned_about() {
+    // Two copies of one part put far apart in spectrum: the disk's spectrum against a copy 10⁴×
+    // smaller, a pair no training world holds (the union of a shape and one 100× its size).
+    let dir = scratch("novel");
+    let (disk, big) = (mesh("disk.off"), dir.join("big.off"));
+    scaled_off(&disk, 100.0, &big);
+    let out = specunion(&["union", "--format", "json", &disk, big.to_str().unwrap()]);
+    let v = json(&out);
+    let (lo, hi, _, _, novelty) = interval(&v);
+    assert!(novelty > 1.0, "novelty {novelty}");
+    assert!(
+        stderr(&out).contains("look like nothing it was trained on"),
+        "{}",
+        stderr(&out)
+    );
+    // Far outside, the head's σ grows without bound; the bounds stay finite numbers.
+    assert!(
+        lo.iter().chain(&hi).all(|x| x.is_finite() && *x > 0.0),
+        "{lo:?} {hi:?}"
+    );
+    let body = specunion(&[
+        "union",
+        &example_part("part_a.ply"),
+        &example_part("part_b.ply"),
+    ]);
+    assert!(!stderr(&body).contains("trained on"), "{}", stderr(&body));
+    let quiet = specunion(&["union", "-q", &disk, big.to_str().unwrap()]);
+    assert!(!stderr(&quiet).contains("trained on"));
+}

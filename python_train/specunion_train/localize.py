@@ -204,6 +204,16 @@ def symmetric_loss(logits: torch.Tensor, target: torch.Tensor, vsym: torch.Tenso
     return torch.minimum(direct, mirrored).mean()
 
 
+def expected_iou(prob: np.ndarray, area: np.ndarray) -> np.ndarray:
+    """Per row, the mask's (prob ≥ 0.5) expected IoU with the true region were each vertex in it with
+    its probability: Σ_M p·a / (Σ_M a + Σ_{not M} p·a), area-weighted; the binary's one-number
+    confidence (`localize::Template::confidence`)."""
+    m = prob >= 0.5
+    inter = (np.where(m, prob, 0.0) * area).sum(1)
+    union = (np.where(m, 1.0, prob) * area).sum(1)
+    return np.where(union > 0, inter / np.maximum(union, 1e-30), 1.0)
+
+
 def iou_scores(prob: np.ndarray, target: np.ndarray, vsym: np.ndarray, area: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per row (IoU, accuracy), area-weighted at threshold 0.5, each maximised over the mirror (the
     accuracy of the mirror choice that maximises IoU)."""
@@ -482,7 +492,11 @@ def evaluate_rows(model: MaskMLP, data: str, union: torch.nn.Module, t: Template
 
     def score(prob: np.ndarray, target: np.ndarray) -> dict:
         iou, acc = iou_scores(prob, target, t.vertex_sym, t.vertex_area)
-        return {"iou": float(iou.mean()), "acc": float(acc.mean()), "n": int(len(iou))}
+        conf = expected_iou(prob, t.vertex_area)
+        rank = lambda x: np.argsort(np.argsort(x))  # noqa: E731
+        return {"iou": float(iou.mean()), "acc": float(acc.mean()), "n": int(len(iou)),
+                "confidence": float(conf.mean()),
+                "confidence_spearman": float(np.corrcoef(rank(conf), rank(iou))[0, 1]) if len(iou) > 2 else float("nan")}
 
     for name in ROWS:
         d = load_split(data, name)
@@ -535,8 +549,11 @@ def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_
         if prev.get("test_hash", rows_hash) != rows_hash:
             bridge = same_rows_bridge(out_json.parent / "results.json", prev["test_hash"], rows_hash)
         for label in carry:
-            key = label.rstrip("*")  # the previous report's fresh column, or its carried one
-            entry = prev["settings"].get(key) or prev["settings"][key + "*"]
+            # The previous report's carried column, or its fresh one where it had none: a fresh
+            # column is made again in this run, so carrying the carried one keeps a rerun's report
+            # the same.
+            key = label.rstrip("*")
+            entry = prev["settings"].get(key + "*") or prev["settings"][key]
             settings[key + "*"] = {"union_model": prev["union_model"], **entry}
     shipped = next(iter(settings))
     main_rows = {n: {k: v for k, v in r.items() if k != "methods"} for n, r in settings[shipped]["rows"].items()}
@@ -561,15 +578,19 @@ def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_
              "`single_part` localizes A alone from λA.", "",
              f"Shipped model: `{shipped}` ({settings[shipped]['model']}, setting `{settings[shipped]['setting']}`, "
              f"{settings[shipped]['parameters']:,} parameters).", "",
-             "| row | n | auto | union (paper) | parts | blend | acc (auto) | true_union | single_part |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "`confidence`: the mean of the binary's one-number confidence for the `auto` mask (its expected IoU "
+             "under its own probabilities, `expected_iou`), beside the measured IoU; `ρ`: Spearman between the two "
+             "over the row's pairs (how well the confidence ranks the masks).", "",
+             "| row | n | auto | union (paper) | parts | blend | acc (auto) | true_union | single_part | confidence | ρ |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for n in ROWS:
         r = ship[n]
         base = n.replace("_remeshed", "")
         m = r["methods"]
         lines.append(f"| {n} | {r['n']} | {pct(m['auto']['iou'])} | {pct(m['union']['iou'])} | "
                      f"{pct(m['parts']['iou'])} | {pct(m['blend']['iou'])} | {pct(m['auto']['acc'])} | "
-                     f"{pct(ship[base + '/true_union']['iou'])} | {pct(ship[base + '/single_part']['iou'])} |")
+                     f"{pct(ship[base + '/true_union']['iou'])} | {pct(ship[base + '/single_part']['iou'])} | "
+                     f"{pct(m['auto']['confidence'])} | {m['auto']['confidence_spearman']:.2f} |")
     lines += ["", "Every run, IoU of `auto` / `union` (settings: `single` trains on one identity, `six` on six, "
               "`all` on the 48 known ones; the paper's Tables 2 and 3 are its single- and six-identity settings; "
               "`known` rows hold test poses of the union model's training identities, most of which a "

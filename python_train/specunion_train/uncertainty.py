@@ -359,7 +359,7 @@ def main() -> None:
     c, odd = calibrate(cal, cfg)
     save_heads(c, cfg, Path(args.out), cmd, {"general": gi["train_hash"], "completion": ci["train_hash"]})
     res = {"rows": {**row_report(odd, c), **row_report(test, c)}, "q": c.q, "novelty_reference": c.novelty_ref,
-           "targets": targets(test, c), "chains": chain_report(c, gate, args.world, args.strat),
+           "targets": targets(test, c), "novelty": novelty_report(test, cal, c, args.general), "chains": chain_report(c, gate, args.world, args.strat),
            "retrieval": retrieval_report(c, gate, args.world), "calibration_rows": int(len(cal.a))}
     if args.compare:
         g2, c2 = (load_model(Path(r) / "model.pt")[0] for r in args.compare.split(","))
@@ -433,7 +433,7 @@ def retrieval_report(c: Calibrated, gate: Gate, world: str) -> dict[str, dict]:
     """Top-1 and top-5 identity from two views through the completion model, with the plain
     `relative` distance (rms of ln(q_i / r_i), i ≥ 2) and with each term divided by the query's own
     log-sd (half-width / 1.645); and selective top-1: answering only the half of the queries whose
-    margin (the second identity's distance over the first's, minus 1) is the larger."""
+    margin (1 − the first identity's distance / the second's, as the binary's `margin`) is the larger."""
     out = {}
     for grp in ("val", "test_c"):
         d = load_split(world, f"{grp}/views")
@@ -456,7 +456,7 @@ def retrieval_report(c: Calibrated, gate: Gate, world: str) -> dict[str, dict]:
             dist = np.where(own, np.inf, dist)
             ids, dl = label_distances(dist, db_body[:, 0])
             right = ids == q_body[:, :1]
-            margin = dl[:, 1] / dl[:, 0] - 1
+            margin = 1 - dl[:, 0] / np.maximum(dl[:, 1], 1e-300)
             answered = margin >= np.median(margin)
             res[name] = {"top1": float(right[:, 0].mean()), "top5": float(right[:, :5].any(1).mean()),
                          "selective_top1": float(right[answered, 0].mean())}
@@ -485,6 +485,48 @@ def targets(test: Rows, c: Calibrated) -> dict:
             "bar": bar, "high_pairs": int(high.sum()), "warned_high": float(warn[high].mean()),
             "warned_test_a": float(warn[groups["test_a"]].mean()),
             "warned_test_a_meshes": float(warn[a_meshes].mean())}
+
+
+def pair_features(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """A pair's scale-free, order-free features: [min ‖ max] of ln(max(λ/s, 1e-4)) per index."""
+    s = np.maximum(a[:, -1:], b[:, -1:])
+    fa, fb = np.log(np.maximum(a / s, LOG_FLOOR)), np.log(np.maximum(b / s, LOG_FLOOR))
+    return np.concatenate([np.minimum(fa, fb), np.maximum(fa, fb)], axis=1)
+
+
+def novelty_report(test: Rows, cal: Rows, c: Calibrated, general_run: str) -> dict:
+    """The shipped novelty (spread over its training-world 99th percentile) against a feature
+    distance: the Mahalanobis distance of `pair_features` to the general model's training pairs,
+    over its 99th percentile on the held-out bodies, and the larger of the two; each one's warning
+    rate on the pairs above the bar and on TEST A. And the bound the targets meet: the share of
+    TEST A's own pairs above the bar (the warning cannot fire on 90 % of those and on ≤ 5 % of TEST A
+    when that share exceeds 5.6 %)."""
+    tc = json.loads((Path(general_run) / "info.json").read_text())["train_config"]
+    d, _ = training_rows(tc["data"], tc["split"])
+    f = pair_features(d["lam_a"], d["lam_b"])
+    mean, precision = f.mean(0), np.linalg.pinv(np.cov(f.T))
+
+    def distance(rows: Rows) -> np.ndarray:
+        x = pair_features(rows.a, rows.b) - mean
+        return np.sqrt(np.einsum("ij,jk,ik->i", x, precision, x))
+
+    held = cal.take(np.char.startswith(cal.name.astype(str), "train_heldout"))
+    ref = float(np.quantile(distance(held), 0.99))
+    hw = c.half_width(test)
+    scores = {"spread (shipped)": c.novelty(test, hw), "feature distance": distance(test) / ref}
+    scores["larger of the two"] = np.maximum(*scores.values())
+    err = pair_errors(test)
+    groups = test_groups(test)
+    bar = 3 * float(np.median(err[groups["test_a"] & ~np.char.endswith(test.name.astype(str), "_points")]))
+    high = err > bar
+    out = {name: {"warned_high": float((v[high] > 1).mean()), "warned_test_a": float((v[groups["test_a"]] > 1).mean())}
+           for name, v in scores.items()}
+    in_a = groups["test_a"]
+    out["test_a_share_above_bar"] = float(high[in_a].mean())
+    # Firing on 90 % of all pairs above the bar needs, at best (every other one fired), this many of
+    # TEST A's own: a share of TEST A no warning can stay under.
+    out["least_test_a_warned"] = float(max(0.0, math.ceil(0.9 * high.sum()) - (high & ~in_a).sum()) / in_a.sum())
+    return out
 
 
 def mc_dropout(model, a: np.ndarray, b: np.ndarray, passes: int = 16) -> np.ndarray:
@@ -543,7 +585,23 @@ def markdown(res: dict, cmd: str) -> str:
               "- Spearman (spread, error), target ≥ 0.5: " + ", ".join(f"{g} {v:.2f}" for g, v in t["spearman"].items()) + ".",
               f"- Novelty warning on the {t['high_pairs']} test pairs whose error is above 3× TEST A's median "
               f"({t['bar']:.1%}): {t['warned_high']:.1%} (target ≥ 90 %); on TEST A's pairs {t['warned_test_a']:.1%} "
-              f"(meshes {t['warned_test_a_meshes']:.1%}; target ≤ 5 %).", ""]
+              f"(meshes {t['warned_test_a_meshes']:.1%}; target ≤ 5 %).", "",
+              "## Why the novelty warning cannot reach its target", "",
+              f"TEST A's own pairs above the bar are {res['novelty']['test_a_share_above_bar']:.1%} of TEST A (its point-cloud "
+              "rows, mostly). A warning that fires on 90 % of the pairs above the bar must, even if it fires on every one of "
+              f"TEST B's and C's, fire on {res['novelty']['least_test_a_warned']:.1%} of TEST A: the ≤ 5 % target is out of "
+              "reach whatever the score. Scores measured at their training-world "
+              "99th percentile (`novelty_report`; the feature distance is the Mahalanobis distance of the pair's "
+              "scale-free features to the general model's training pairs):", "",
+              "| score | warned: pairs above the bar | warned: TEST A |", "|---|---:|---:|"]
+    for name, v in res["novelty"].items():
+        if isinstance(v, dict):
+            lines.append(f"| {name} | {v['warned_high']:.1%} | {v['warned_test_a']:.1%} |")
+    lines += ["", "Neither score sees what makes these unions wrong: how the two parts meet is not in their spectra "
+              "(a perfect gate still leaves TEST C cuts at 12.5 %, `RESULTS_world.md`), and twenty scale-free "
+              "eigenvalue ratios are not distinctive enough for a distance to the training pairs to single out "
+              "the pairs that go wrong. The warning is kept for what it does catch: spreads beyond anything the training "
+              "world gives.", ""]
     if "signals" in res:
         groups = list(next(iter(res["signals"].values())).keys())
         lines += ["## Which spread signal ranks the error", "",
@@ -563,7 +621,7 @@ def markdown(res: dict, cmd: str) -> str:
     lines += ["", "## Retrieval from two views", "",
               "Top-1 / top-5 identity through the completion model with the plain `relative` distance and with each "
               "term divided by the query's log-sd; selective top-1: on the half of the queries with the larger margin "
-              "(second identity's distance / first's − 1).", "",
+              "(1 − first identity's distance / second's, the binary's `margin`).", "",
               "| group | queries | distance | top-1 | top-5 | selective top-1 |", "|---|---:|---|---:|---:|---:|"]
     for grp, r in res["retrieval"].items():
         for name in ("plain", "weighted"):

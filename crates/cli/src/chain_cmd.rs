@@ -8,11 +8,11 @@ use clap::Args;
 use serde::Serialize;
 
 use crate::common::{thread_pool, Common};
-use crate::output::{numbers, Sink};
+use crate::output::{interval_lines, numbers, warn_novel, Sink};
 use crate::parts::{self, InputRecord};
 use crate::union_cmd::{
-    check_route, describe_model, for_method, model_of, predict, template_model, Format, Gate,
-    Method,
+    check_route, describe_model, for_method, interval_of, model_of, predict, template_model,
+    Format, Gate, Method,
 };
 
 #[derive(Args)]
@@ -54,6 +54,9 @@ struct Step<'a> {
     eigenvalues: &'a [f64],
     /// The source of the model that gave this fold (behind the gate, the one it chose).
     model: Option<&'a str>,
+    /// The fold's spread (mean log half-width over λ2..λk, its inputs' carried in quadrature).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    spread: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -74,6 +77,9 @@ struct Record<'a> {
     model: &'a union::ModelInfo,
     #[serde(skip_serializing_if = "Option::is_none")]
     gate: Option<Gate<'a>>,
+    /// The last fold's 90 % interval, every fold's carried in (as in `union`).
+    #[serde(flatten)]
+    interval: Option<union::IntervalRecord>,
 }
 
 pub fn run(args: ChainArgs) -> Result<ExitCode> {
@@ -105,6 +111,8 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
         &all,
         chain.union.eigenvalues.clone(),
     )?;
+    let interval = interval_of(&chain.union, method);
+    warn_novel(interval, &chain.union.label(), args.common.quiet);
     let paths: Vec<&str> = records.iter().map(|r| r.path.as_str()).collect();
     let folded: Vec<&str> = chain.order.iter().map(|&i| paths[i]).collect();
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
@@ -126,10 +134,12 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
                         parts: folded[..i + 2].to_vec(),
                         eigenvalues: &s.eigenvalues,
                         model: s.model().map(|m| m.source.as_str()),
+                        spread: s.interval.as_ref().map(|x| x.spread()),
                     })
                     .collect(),
                 model: model_of(&chain.union, &model),
                 gate: Gate::of(&model),
+                interval: interval.map(|x| x.record(&eigenvalues)),
             };
             serde_json::to_string_pretty(&record)? + "\n"
         }
@@ -152,12 +162,13 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
                 }
             }
             out.push_str(&format!(
-                "  λ (k = {}, {}, {}, {}):{}\n",
+                "  λ (k = {}, {}, {}, {}):{}{}\n",
                 recipe.k,
                 recipe.bc.name(),
                 recipe.mass.name(),
                 recipe.laplacian.name(),
-                numbers(&eigenvalues, None)
+                numbers(&eigenvalues, None),
+                interval.map(interval_lines).unwrap_or_default()
             ));
             out
         }

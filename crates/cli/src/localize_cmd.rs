@@ -8,7 +8,7 @@ use clap::{Args, ValueEnum};
 use serde::Serialize;
 
 use crate::common::{thread_pool, Common};
-use crate::output::Sink;
+use crate::output::{warn_novel, Sink};
 use crate::parts::{self, EngineArg, InputRecord};
 use crate::union_cmd::describe_model;
 
@@ -111,6 +111,11 @@ struct Record<'a> {
     combine: Option<CombineRecord<'a>>,
     /// Area fraction of the template with probability ≥ 0.5.
     covered_area_fraction: f64,
+    /// The mask's expected IoU under its own probabilities (`localize::Template::confidence`).
+    confidence: f64,
+    /// The union spectrum's 90 % interval (several parts), as `union` writes it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    union_interval: Option<union::IntervalRecord>,
     template: TemplateRecord,
     model: &'a localize::ModelInfo,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -200,6 +205,7 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         }
     };
     let label = spectrum.label();
+    warn_novel(spectrum.interval.as_ref(), &label, args.common.quiet);
     let t = model.template();
     let mut loc = model.localize(&spectrum.eigenvalues, &label)?;
     let method = match args.combine {
@@ -221,17 +227,19 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
         let mut c = localize::combine(t, &loc.probabilities, &masks, method);
         loc.probabilities = std::mem::take(&mut c.probabilities);
         loc.covered_area_fraction = t.covered_fraction(&loc.probabilities);
+        loc.confidence = t.confidence(&loc.probabilities);
         combined = Some(c);
     }
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let summary = |what: &str| {
         format!(
-            "{what}: {label}{} covers {:.1} % of the template ({} vertices, {:.3} m²)\n  \
-             model: {} ({} parameters){}\n",
+            "{what}: {label}{} covers {:.1} % of the template ({} vertices, {:.3} m²), \
+             confidence {:.2} (expected IoU)\n  model: {} ({} parameters){}\n",
             combined.as_ref().map(describe_combined).unwrap_or_default(),
             100.0 * loc.covered_area_fraction,
             t.vertices.len(),
             t.area(),
+            loc.confidence,
             model.info().source,
             model.info().parameters,
             union_model
@@ -272,6 +280,11 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
                     .as_ref()
                     .map(|c| CombineRecord { method, result: c }),
                 covered_area_fraction: loc.covered_area_fraction,
+                confidence: loc.confidence,
+                union_interval: spectrum
+                    .interval
+                    .as_ref()
+                    .map(|x| x.record(&spectrum.eigenvalues)),
                 template: TemplateRecord {
                     vertices: t.vertices.len(),
                     faces: t.faces.len(),

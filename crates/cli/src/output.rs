@@ -142,6 +142,43 @@ pub fn numbers(values: &[f64], area: Option<f64>) -> String {
     out
 }
 
+/// A result's 90 % interval for text output: a line with its coverage, spread and novelty, and
+/// each eigenvalue's interval λᵢ·exp(±hᵢ) as ±(exp(hᵢ) − 1) in percent, in the rows of [`numbers`].
+pub fn interval_lines(interval: &union::Interval) -> String {
+    let width = interval.log_half_width.len().to_string().len() + 2;
+    let mut out = format!(
+        "\n  {:.0} % interval, λᵢ·exp(±hᵢ) as ±(exp(hᵢ) − 1) (spread {:.3}, novelty {:.2}{}):",
+        100.0 * interval.coverage,
+        interval.spread(),
+        interval.novelty,
+        if interval.beyond_training() {
+            ", beyond the training world"
+        } else {
+            ""
+        }
+    );
+    for (row, chunk) in interval.log_half_width.chunks(PER_ROW).enumerate() {
+        out.push_str(&format!(
+            "\n    {:<width$}",
+            format!("±λ{}", row * PER_ROW + 1)
+        ));
+        for &h in chunk {
+            let text = format!("±{:.1} %", 100.0 * h.exp_m1());
+            out.push_str(&format!(" {text:>12}")); // under [`numbers`]' columns: the label is one longer
+        }
+    }
+    out
+}
+
+/// The warning on stderr for a result beyond the training world (`quiet`: none).
+pub fn warn_novel(interval: Option<&union::Interval>, label: &str, quiet: bool) {
+    if let Some(w) = interval.and_then(|x| x.warning(label)) {
+        if !quiet {
+            eprintln!("warning: {w}");
+        }
+    }
+}
+
 /// `x` to seven significant digits, for text output (JSON keeps every digit): fixed-point from
 /// 1e-3 to 1e7 (`3.057320`, `61.70994`, `1999992`), scientific outside (`1.999992e12`,
 /// `-1.184238e-15`), so that a mesh in millimetres or in kilometres reads as well as one in metres.

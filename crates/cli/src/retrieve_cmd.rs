@@ -14,7 +14,7 @@ use spectrum::Recipe;
 
 use crate::common::{progress_bar, thread_pool, Common};
 use crate::lists::{self, Arity};
-use crate::output::Sink;
+use crate::output::{warn_novel, Sink};
 use crate::parts::{self, InputRecord, MeshOptions};
 use crate::union_cmd::{describe_model, model_of, Format};
 
@@ -62,6 +62,14 @@ pub struct RetrieveArgs {
     /// (retrieval from two views) and RESULTS_retrieval.md (the paper's Table 4 protocol).
     #[command(flatten)]
     model: parts::ModelArgs,
+    /// Compare a union query's eigenvalues with equal weights
+    ///
+    /// Compare a union query's eigenvalues with equal weights. By default, where the model gives the
+    /// union a 90 % interval, each term of the log and relative signatures is divided by that
+    /// eigenvalue's log-sd (its half-width / 1.645), so that the eigenvalues the model is least sure
+    /// of count least (python_train/RESULTS_uncertainty.md: top-1 and top-5 at least as good).
+    #[arg(long, verbatim_doc_comment)]
+    unweighted: bool,
     /// Output format (--queries always writes JSONL).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -96,12 +104,17 @@ struct QueryRecord<'a> {
     parts: &'a [InputRecord],
     #[serde(skip_serializing_if = "Option::is_none")]
     model: Option<&'a union::ModelInfo>,
+    /// A union query's 90 % interval (as `union` writes it).
+    #[serde(flatten)]
+    interval: Option<union::IntervalRecord>,
 }
 
 #[derive(Serialize)]
 struct Output<'a> {
     query: QueryRecord<'a>,
     signature: Signature,
+    /// Whether each eigenvalue's term was weighted by the query's 1 / log-sd.
+    weighted: bool,
     /// Eigenvalues compared.
     compared: usize,
     /// Shapes compared with (one per content, with enough eigenvalues).
@@ -115,6 +128,7 @@ struct Answer {
     /// The query's area (one part; a union's is unknown).
     area: Option<f64>,
     compared: usize,
+    weighted: bool,
     found: SearchResult,
 }
 
@@ -133,8 +147,14 @@ impl Answer {
                 area: self.area,
                 parts: records,
                 model: model.map(|m| model_of(&self.query, m)),
+                interval: self
+                    .query
+                    .interval
+                    .as_ref()
+                    .map(|x| x.record(&self.query.eigenvalues)),
             },
             signature: self.found.signature,
+            weighted: self.weighted,
             compared: self.compared,
             searched: self.found.searched,
             matches: &self.found.matches,
@@ -183,6 +203,8 @@ struct Ask {
     auto: bool,
     top: usize,
     quiet: bool,
+    /// Weigh a union query's terms by its 1 / log-sd where it has an interval.
+    weighted: bool,
 }
 
 /// Searches with one part's spectrum, or with the union of several folded by `model`.
@@ -199,6 +221,7 @@ fn answer(
         auto,
         top,
         quiet,
+        weighted,
     } = *ask;
     let (query, area) = match model {
         _ if spectra.len() == 1 => (spectra[0].clone(), records[0].area),
@@ -217,6 +240,12 @@ fn answer(
             query.label()
         );
     }
+    warn_novel(query.interval.as_ref(), &query.label(), quiet);
+    let weights: Option<Vec<f64>> = query
+        .interval
+        .as_ref()
+        .filter(|_| weighted && matches!(signature, Signature::Log | Signature::Relative))
+        .map(|x| x.log_sd()[..n].iter().map(|sd| 1.0 / sd).collect());
     // The query's own discretization first, then another of the same operator (a point-cloud
     // query against meshes); under auto, a query in other units (its eigenvalues far from its
     // best match's whatever the shape) is compared without the scale.
@@ -226,6 +255,7 @@ fn answer(
             recipe: query.recipe,
             area,
             signature,
+            weights: weights.as_deref(),
         },
         top,
         auto,
@@ -258,6 +288,7 @@ fn answer(
         query,
         area,
         compared: n,
+        weighted: weights.is_some(),
         found,
     })
 }
@@ -304,6 +335,7 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
                 auto: args.signature == SignatureArg::Auto,
                 top: args.top as usize,
                 quiet: args.common.quiet,
+                weighted: !args.unweighted,
             },
         )
     })?;
@@ -320,7 +352,7 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
         }
         Format::Text => {
             let mut out = format!(
-                "query: {}{}\n  {} eigenvalues compared, signature {}, {} shapes searched\n",
+                "query: {}{}\n  {} eigenvalues compared, signature {}{}, {} shapes searched\n",
                 query.label(),
                 model
                     .as_ref()
@@ -328,17 +360,25 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
                     .unwrap_or_default(),
                 n,
                 found.signature.name(),
+                if answered.weighted {
+                    " (each eigenvalue by the query's 1 / log-sd)"
+                } else {
+                    ""
+                },
                 found.searched
             );
             out.push_str(&format!(
-                "{:>5}  {:>12}  {:>6}  {:<16}  path\n",
-                "rank", "distance", "id", "label"
+                "{:>5}  {:>12}  {:>8}  {:>6}  {:<16}  path\n",
+                "rank", "distance", "margin", "id", "label"
             ));
             for m in &found.matches {
                 out.push_str(&format!(
-                    "{:>5}  {:>12.6e}  {:>6}  {:<16}  {}\n",
+                    "{:>5}  {:>12.6e}  {:>8}  {:>6}  {:<16}  {}\n",
                     m.rank,
                     m.distance,
+                    m.margin
+                        .map(|x| format!("{:.1} %", 100.0 * x))
+                        .unwrap_or_else(|| "-".into()),
                     m.shape.id,
                     m.shape.data.label.as_deref().unwrap_or("-"),
                     m.shape.data.path
@@ -435,6 +475,7 @@ fn run_queries(
                         auto: args.signature == SignatureArg::Auto,
                         top: args.top as usize,
                         quiet: args.common.quiet,
+                        weighted: !args.unweighted,
                     },
                 )
             })

@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::common::{progress_bar, thread_pool, Common};
 use crate::lists::{self, Arity};
-use crate::output::{numbers, Sink};
+use crate::output::{interval_lines, numbers, warn_novel, Sink};
 use crate::parts::{self, InputRecord, MeshOptions};
 
 #[derive(Args)]
@@ -152,6 +152,10 @@ struct Record<'a> {
     model: &'a union::ModelInfo,
     #[serde(skip_serializing_if = "Option::is_none")]
     gate: Option<Gate<'a>>,
+    /// The 90 % interval (`lower`, `upper`, `log_sd`, `coverage`, `spread`, `novelty`), when the
+    /// model has a spread head and the method is `model`.
+    #[serde(flatten)]
+    interval: Option<union::IntervalRecord>,
 }
 
 /// The two models of a gate, as written in JSON.
@@ -296,6 +300,8 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
         &[&a, &b],
         u.eigenvalues.clone(),
     )?;
+    let interval = interval_of(&u, method);
+    warn_novel(interval, &u.label(), args.common.quiet);
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let text = match args.format {
         Format::Json => {
@@ -306,11 +312,12 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
                 inputs: [&ra, &rb],
                 model: model_of(&u, &model),
                 gate: Gate::of(&model),
+                interval: interval.map(|x| x.record(&eigenvalues)),
             };
             serde_json::to_string_pretty(&record)? + "\n"
         }
         Format::Text => format!(
-            "{}\n  model: {}\n{}  method: {}\n  λ (k = {}, {}, {}, {}):{}\n",
+            "{}\n  model: {}\n{}  method: {}\n  λ (k = {}, {}, {}, {}):{}{}\n",
             u.label(),
             describe_model(model_of(&u, &model)),
             Gate::line(&model, &u),
@@ -319,12 +326,21 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
             u.recipe.bc.name(),
             u.recipe.mass.name(),
             u.recipe.laplacian.name(),
-            numbers(&eigenvalues, None)
+            numbers(&eigenvalues, None),
+            interval.map(interval_lines).unwrap_or_default()
         ),
     };
     sink.write(&text)?;
     sink.finish()?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// `u`'s interval where the reported eigenvalues are the model's own (`method` model): the
+/// template and hybrid routes change them, and no interval was calibrated for that.
+pub fn interval_of(u: &union::Spectrum, method: Method) -> Option<&union::Interval> {
+    (method == Method::Model)
+        .then_some(u.interval.as_ref())
+        .flatten()
 }
 
 /// One line naming a model: source, version, variant, training hash, engine, and a placeholder
@@ -365,6 +381,8 @@ enum PairLine<'a> {
         method: Method,
         inputs: [&'a InputRecord; 2],
         model: &'a union::ModelInfo,
+        #[serde(flatten)]
+        interval: Option<union::IntervalRecord>,
     },
     Failed {
         a: String,
@@ -465,13 +483,15 @@ fn run_pairs(
     let mut out = String::new();
     let mut result = good.iter().zip(predicted.iter().zip(&unions));
     let mut next = result.next();
-    let mut failed = 0;
+    let (mut failed, mut novel) = (0, 0);
     for (i, (a, b)) in pairs.iter().enumerate() {
         let (sa, sb) = (a.display().to_string(), b.display().to_string());
         let line = match next {
             Some((&j, (Ok((eigenvalues, method)), u))) if j == i => {
                 next = result.next();
                 let record = |p: &PathBuf| &loaded[p].as_ref().expect("a good pair").1;
+                let interval = interval_of(u, *method);
+                novel += usize::from(interval.is_some_and(|x| x.beyond_training()));
                 PairLine::Ok {
                     a: sa,
                     b: sb,
@@ -479,6 +499,7 @@ fn run_pairs(
                     method: *method,
                     inputs: [record(a), record(b)],
                     model: model_of(u, model),
+                    interval: interval.map(|x| x.record(eigenvalues)),
                 }
             }
             Some((&j, (Err(e), _))) if j == i => {
@@ -508,6 +529,13 @@ fn run_pairs(
     }
     sink.write(&out)?;
     sink.finish()?;
+    if novel > 0 && !args.common.quiet {
+        eprintln!(
+            "warning: {novel} of {} unions look like nothing the model was trained on (novelty \
+             above 1: their lines' `novelty`); their intervals were calibrated on parts that did",
+            pairs.len()
+        );
+    }
     if failed > 0 {
         eprintln!("{failed} of {} pairs failed", pairs.len());
         return Ok(ExitCode::from(1));

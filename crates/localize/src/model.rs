@@ -100,6 +100,8 @@ pub struct Localization {
     pub probabilities: Vec<f32>,
     /// Area fraction of the template with probability ≥ 0.5.
     pub covered_area_fraction: f64,
+    /// The mask's expected IoU under its own probabilities ([`Template::confidence`]).
+    pub confidence: f64,
 }
 
 impl LocalizationModel {
@@ -320,6 +322,7 @@ impl LocalizationModel {
         let probabilities: Vec<f32> = logits.iter().map(|&z| 1.0 / (1.0 + (-z).exp())).collect();
         Ok(Localization {
             covered_area_fraction: self.template.covered_fraction(&probabilities),
+            confidence: self.template.confidence(&probabilities),
             probabilities,
         })
     }

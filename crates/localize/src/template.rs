@@ -46,6 +46,29 @@ impl Template {
         covered / self.area()
     }
 
+    /// The expected IoU of the mask (probability ≥ 0.5) with the true region, were each vertex in
+    /// it with its probability p: E|M ∩ R| / E|M ∪ R| = Σ_M p·a / (Σ_M a + Σ_{not M} p·a),
+    /// area-weighted (1 for an empty mask of an empty region). A one-number confidence: 1 when
+    /// every probability is 0 or 1, lower the more of them sit near 0.5; how well it tracks the
+    /// measured IoU is in the localization report (`python_train/RESULTS.md`).
+    pub fn confidence(&self, probabilities: &[f32]) -> f64 {
+        let (mut inter, mut union) = (0.0, 0.0);
+        for (&p, &a) in probabilities.iter().zip(&self.vertex_area) {
+            let p = f64::from(p);
+            if p >= 0.5 {
+                inter += p * a;
+                union += a;
+            } else {
+                union += p * a;
+            }
+        }
+        if union > 0.0 {
+            inter / union
+        } else {
+            1.0
+        }
+    }
+
     /// The mask mirrored left ↔ right: `out[v] = probabilities[mirror[v]]` (a spectrum cannot tell
     /// a region from its mirror image, so both are equally valid answers).
     pub fn mirrored(&self, probabilities: &[f32]) -> Vec<f32> {

@@ -138,6 +138,7 @@ mod tests {
             },
             area: None,
             signature: Signature::Relative,
+            weights: None,
         };
         let a = index.search_adapted(&cloud, 3, true).unwrap();
         assert_eq!(a.laplacian, LaplacianKind::Cotan);

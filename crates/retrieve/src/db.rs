@@ -216,6 +216,9 @@ pub struct Query<'a> {
     pub recipe: Recipe,
     pub area: Option<f64>,
     pub signature: Signature,
+    /// One weight per eigenvalue for the log and relative signatures, e.g. 1 / log-sd of a
+    /// predicted spectrum's interval ([`crate::Signature::weighted_distance`]); None: all 1.
+    pub weights: Option<&'a [f64]>,
 }
 
 /// A ranked answer.
@@ -223,8 +226,28 @@ pub struct Query<'a> {
 pub struct Match {
     pub rank: usize,
     pub distance: f64,
+    /// 1 − d / d_next, d_next the distance of the first match below this one with another label
+    /// (any match below, where this one has no label): 0 for a tie with the next other answer, 1
+    /// for an exact match. None when no such match is among those returned. A caller who
+    /// answers only above a margin trades answers for accuracy.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub margin: Option<f64>,
     #[serde(flatten)]
     pub shape: Shape,
+}
+
+/// Fills each match's [`Match::margin`] (`matches` nearest first).
+pub fn set_margins(matches: &mut [Match]) {
+    for i in 0..matches.len() {
+        let label = matches[i].shape.data.label.clone();
+        let next = matches[i + 1..]
+            .iter()
+            .find(|m| m.shape.data.label != label || label.is_none());
+        matches[i].margin = next.map(|m| match m.distance > 0.0 {
+            true => 1.0 - matches[i].distance / m.distance,
+            false => 0.0,
+        });
+    }
 }
 
 /// The answer to a [`Query`].
@@ -675,7 +698,8 @@ impl ShapeIndex {
     /// lock at that moment.
     pub fn search(&mut self, query: &Query, top: usize) -> Result<SearchResult, IndexError> {
         let width = query.eigenvalues.len();
-        let q = QuerySignature::new(query.signature, query.eigenvalues, query.area)?;
+        let mut q = QuerySignature::new(query.signature, query.eigenvalues, query.area)?;
+        q.weights = query.weights.map(|w| w.to_vec());
         let key = PackKey {
             group: Group::of(&query.recipe),
             width,
@@ -713,9 +737,11 @@ impl ShapeIndex {
             matches.push(Match {
                 rank: rank + 1,
                 distance: hit.distance,
+                margin: None,
                 shape,
             });
         }
+        set_margins(&mut matches);
         tx.finish().map_err(&e)?;
         let rebuilt = built.is_some();
         if let Some(packed) = built {
@@ -1254,6 +1280,7 @@ mod tests {
             recipe: Recipe::default(),
             area,
             signature,
+            weights: None,
         }
     }
 

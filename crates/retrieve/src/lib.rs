@@ -18,7 +18,7 @@
 //! let mut index = ShapeIndex::open("bodies.db".as_ref())?;
 //! let union_spectrum: Vec<f64> = vec![/* 20 eigenvalues from the union model */];
 //! let found = index.search(
-//!     &Query { eigenvalues: &union_spectrum, recipe: Recipe::default(), area: None, signature: Signature::Relative },
+//!     &Query { eigenvalues: &union_spectrum, recipe: Recipe::default(), area: None, signature: Signature::Relative, weights: None },
 //!     10,
 //! )?;
 //! for m in &found.matches {

@@ -38,6 +38,8 @@ pub struct QuerySignature {
     pub signature: Signature,
     pub values: Vec<f64>,
     pub zeros: usize,
+    /// Per eigenvalue, the weight of its term ([`Signature::weighted_distance`]), if any.
+    pub weights: Option<Vec<f64>>,
 }
 
 impl QuerySignature {
@@ -53,6 +55,7 @@ impl QuerySignature {
             signature,
             values,
             zeros,
+            weights: None,
         })
     }
 }
@@ -101,7 +104,11 @@ impl<'q> Nearest<'q> {
         let s = self.query.signature;
         for (i, row) in values.chunks_exact(width).enumerate() {
             let zeros = row.iter().take_while(|v| v.is_nan()).count();
-            let e = Entry(s.distance(q, self.query.zeros, row, zeros), first + i);
+            let weights = self.query.weights.as_deref();
+            let e = Entry(
+                s.weighted_distance(q, self.query.zeros, row, zeros, weights),
+                first + i,
+            );
             if self.heap.len() < self.top {
                 self.heap.push(e);
             } else if self.heap.peek().is_some_and(|worst| e < *worst) {

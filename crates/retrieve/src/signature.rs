@@ -157,6 +157,23 @@ impl Signature {
     /// The distance between two signatures of equal length, with their leading zero-mode counts.
     #[inline]
     pub fn distance(self, q: &[f64], zq: usize, r: &[f64], zr: usize) -> f64 {
+        self.weighted_distance(q, zq, r, zr, None)
+    }
+
+    /// [`Signature::distance`] with each eigenvalue's term multiplied by its weight under the log
+    /// and relative signatures (the query's 1 / log-sd: each difference of logarithms counted in
+    /// the query's own standard deviations; the log signature's offset is then the weighted mean),
+    /// rms over the compared eigenvalues. The area and raw signatures, not logarithms, take no
+    /// weights: `weights` is ignored there.
+    #[inline]
+    pub fn weighted_distance(
+        self,
+        q: &[f64],
+        zq: usize,
+        r: &[f64],
+        zr: usize,
+        weights: Option<&[f64]>,
+    ) -> f64 {
         match self {
             Signature::Area | Signature::Raw => q
                 .iter()
@@ -173,6 +190,29 @@ impl Signature {
                 // Log: two passes, as mean(d²) − mean(d)² would cancel to ~1e-8 for a scaled
                 // copy. Relative: no common scale is removed.
                 let (q, r) = (&q[skip..], &r[skip..]);
+                if let Some(w) = weights {
+                    let w = &w[skip..];
+                    let offset = match self {
+                        Signature::Relative => 0.0,
+                        _ => {
+                            let ww: f64 = w.iter().map(|w| w * w).sum();
+                            q.iter()
+                                .zip(r)
+                                .zip(w)
+                                .map(|((a, b), w)| w * w * (a - b))
+                                .sum::<f64>()
+                                / ww
+                        }
+                    };
+                    let mean_square = q
+                        .iter()
+                        .zip(r)
+                        .zip(w)
+                        .map(|((a, b), w)| (w * (a - b - offset)).powi(2))
+                        .sum::<f64>()
+                        / m;
+                    return mean_square.sqrt();
+                }
                 let offset = match self {
                     Signature::Relative => 0.0,
                     _ => q.iter().zip(r).map(|(a, b)| a - b).sum::<f64>() / m,

@@ -52,6 +52,15 @@
 //! baselines, is in `python_train/RESULTS_world.md` and `RESULTS.md` (`models/README.md` says how
 //! they were made).
 //!
+//! # How sure: a 90 % interval on every union
+//!
+//! The embedded files carry a spread head beside each network ([`uncertainty`]): every union
+//! they predict has an [`Interval`] (`Spectrum::interval`), λᵢ ∈ λ̂ᵢ·exp(±hᵢ), calibrated to
+//! cover 90 % of held-out eigenvalues, commutative and scale-free like the union itself; a fold
+//! of unions carries its inputs' intervals (in quadrature), and a result whose spread is beyond
+//! the training world's 99th percentile has novelty above 1 (the CLI warns). Coverage on every
+//! row of the reports, and what the novelty can and cannot flag: `python_train/RESULTS_uncertainty.md`.
+//!
 //! # Chain and associativity
 //!
 //! The operator is commutative by construction (both architectures run one network on both
@@ -126,4 +135,4 @@ pub use contract::{
 pub use error::{UnionError, WeightsError};
 pub use model::{Engine, ModelInfo, UnionModel, CHUNK, EMBEDDED_ONNX, EMBEDDED_WHOLE_BODY_ONNX};
 pub use spectra::{Provenance, Spectrum};
-pub use uncertainty::{Calibration, Interval};
+pub use uncertainty::{Calibration, Interval, IntervalRecord};

@@ -36,6 +36,11 @@ use crate::contract::ContractError;
 /// The standard normal's 95th percentile: a 90 % interval's half-width in standard deviations.
 pub const Z90: f64 = 1.644_853_626_951_472_2;
 
+/// The largest log half-width an interval is given: a factor of e²⁰ ≈ 5·10⁸ either way, which
+/// says the eigenvalue is unknown (far outside the training world the head's σ grows without
+/// bound; this keeps the bounds finite numbers).
+pub const MAX_LOG_HALF_WIDTH: f64 = 20.0;
+
 /// The coverage the binary's intervals are calibrated for (metadata `spread_coverage`).
 pub const COVERAGE: f64 = 0.9;
 
@@ -118,10 +123,14 @@ impl Calibration {
         }))
     }
 
-    /// hᵢ = q·σᵢ from the head's ln σᵢ, q by the kind of input.
+    /// hᵢ = q·σᵢ from the head's ln σᵢ, q by the kind of input, at most
+    /// [`MAX_LOG_HALF_WIDTH`].
     pub fn half_widths(&self, log_sd: &[f32], clouds: bool) -> Vec<f64> {
         let q = if clouds { self.q_clouds } else { self.q_meshes };
-        log_sd.iter().map(|&l| q * f64::from(l).exp()).collect()
+        log_sd
+            .iter()
+            .map(|&l| (q * f64::from(l).exp()).min(MAX_LOG_HALF_WIDTH))
+            .collect()
     }
 }
 
@@ -192,6 +201,49 @@ impl Interval {
     /// Whether the result is beyond the training world (novelty above 1).
     pub fn beyond_training(&self) -> bool {
         self.novelty > 1.0
+    }
+}
+
+/// An interval as a result's JSON carries it (beside `eigenvalues`, the central values).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct IntervalRecord {
+    /// λ̂ᵢ·exp(−hᵢ), per eigenvalue.
+    pub lower: Vec<f64>,
+    /// λ̂ᵢ·exp(+hᵢ), per eigenvalue.
+    pub upper: Vec<f64>,
+    /// The log-sd the interval implies, hᵢ / 1.645.
+    pub log_sd: Vec<f64>,
+    /// The interval's calibrated coverage (0.9).
+    pub coverage: f64,
+    /// Mean hᵢ over λ2..λk.
+    pub spread: f64,
+    /// The spread over the model's training-world 99th percentile; above 1: warned.
+    pub novelty: f64,
+}
+
+impl Interval {
+    /// The record of this interval around `central`.
+    pub fn record(&self, central: &[f64]) -> IntervalRecord {
+        IntervalRecord {
+            lower: self.lower(central),
+            upper: self.upper(central),
+            log_sd: self.log_sd(),
+            coverage: self.coverage,
+            spread: self.spread(),
+            novelty: self.novelty,
+        }
+    }
+
+    /// The warning for a result called `label` whose novelty is above 1, None otherwise.
+    pub fn warning(&self, label: &str) -> Option<String> {
+        self.beyond_training().then(|| {
+            format!(
+                "{label}: its spread is {:.2}× the largest the model gives 99 % of the pairs of \
+                 its training world: the parts look like nothing it was trained on, and its \
+                 interval was calibrated on parts that did",
+                self.novelty
+            )
+        })
     }
 }
 
