@@ -46,12 +46,17 @@ enum Command {
     Spectrum(spectrum_cmd::SpectrumArgs),
     /// The spectrum of the union of two shapes (meshes or spectrum JSON files), by the learned model.
     #[command(
-        after_help = "Examples:\n  specunion union part_a.ply part_b.ply\n  specunion spectrum --format json a.ply b.ply > ab.json && specunion union ab.json\n  specunion union --pairs pairs.csv -o unions.jsonl"
+        after_help = "Each union comes with a 90 % interval per eigenvalue, λᵢ·exp(±hᵢ), calibrated on identities \
+                      no model trained on (JSON: lower, upper, log_sd, coverage, spread, novelty), and a \
+                      warning on stderr where its spread is beyond the training world's (novelty > 1).\n\n\
+                      Examples:\n  specunion union part_a.ply part_b.ply\n  specunion spectrum --format json a.ply b.ply > ab.json && specunion union ab.json\n  specunion union --pairs pairs.csv -o unions.jsonl"
     )]
     Union(union_cmd::UnionArgs),
     /// The union of two or more parts, folded left: U(...U(U(λ1, λ2), λ3)..., λm).
     #[command(
-        after_help = "Examples:\n  specunion chain hand.ply forearm.ply upper_arm.ply\n  specunion chain --order area --verbose parts/*.json"
+        after_help = "Each fold's 90 % interval is carried into the next (half-widths in quadrature); the \
+                      result's is reported as `union`'s.\n\n\
+                      Examples:\n  specunion chain hand.ply forearm.ply upper_arm.ply\n  specunion chain --order area --verbose parts/*.json"
     )]
     Chain(chain_cmd::ChainArgs),
     /// Build and inspect a shape index: complete shapes' spectra in one SQLite file.
