@@ -173,12 +173,19 @@ def calibration_rows(world: str, gate: Gate, general_run: str, completion_run: s
     parts.append(rows_of("train_heldout/general", g["lam_a"], g["lam_b"], g["lam_u"], g["meta"][:, 0], gate, False, g["cloud"]))
     c = held_out_training_rows(completion_run)
     parts.append(rows_of("train_heldout/completion", c["lam_a"], c["lam_b"], c["lam_u"], c["meta"][:, 0], gate, True, c["cloud"]))
+    return Rows.join(parts + world_rows(world, "val", gate))
+
+
+def world_rows(world: str, group: str, gate: Gate) -> list[Rows]:
+    """Each of `WORLD_ROWS` of the wide world's `group`: completion rows by the completion model (as
+    `retrieve` folds them), the others through the gate."""
+    parts = []
     for row in WORLD_ROWS:
-        d = load_split(world, f"val/{row}")
+        d = load_split(world, f"{group}/{row}")
         if "meta" in d and len(d["meta"]):
-            parts.append(rows_of(f"val/{row}", d["lam_a"], d["lam_b"], d["lam_u"], d["meta"][:, 0], gate,
+            parts.append(rows_of(f"{group}/{row}", d["lam_a"], d["lam_b"], d["lam_u"], d["meta"][:, 0], gate,
                                  row.startswith("complete"), row.endswith("_points")))
-    return Rows.join(parts)
+    return parts
 
 
 def test_rows(world: str, strat: str, gate: Gate) -> Rows:
@@ -193,12 +200,7 @@ def test_rows(world: str, strat: str, gate: Gate) -> Rows:
             ok = pts["ok"]
             parts.append(rows_of(f"{row}_points", pts["lam_a"][ok], pts["lam_b"][ok], d["lam_u"][ok],
                                  d["meta"][ok, 0], gate, False, True))
-    for row in WORLD_ROWS:
-        d = load_split(world, f"test_c/{row}")
-        if "meta" in d and len(d["meta"]):
-            parts.append(rows_of(f"test_c/{row}", d["lam_a"], d["lam_b"], d["lam_u"], d["meta"][:, 0], gate,
-                                 row.startswith("complete"), row.endswith("_points")))
-    return Rows.join(parts)
+    return Rows.join(parts + world_rows(world, "test_c", gate))
 
 
 def fit_head(rows: Rows, cfg: SpreadConfig) -> SpreadHead:

@@ -74,21 +74,30 @@ pub enum ContractError {
     },
 }
 
+/// The metadata entry `key`, trimmed, or the error that it is missing.
+pub(crate) fn entry<'m>(
+    metadata: &'m BTreeMap<String, String>,
+    key: &'static str,
+) -> Result<&'m str, ContractError> {
+    metadata
+        .get(key)
+        .map(|v| v.trim())
+        .ok_or(ContractError::Missing(key))
+}
+
+/// The error that entry `key` holds `value`, not one of `allowed`.
+pub(crate) fn invalid(key: &'static str, value: &str, allowed: &'static str) -> ContractError {
+    ContractError::Invalid {
+        key,
+        value: value.to_owned(),
+        allowed,
+    }
+}
+
 impl Contract {
     /// Reads the contract from ONNX metadata_props entries.
     pub fn from_metadata(metadata: BTreeMap<String, String>) -> Result<Self, ContractError> {
-        let get = |key: &'static str| {
-            metadata
-                .get(key)
-                .map(|v| v.trim())
-                .ok_or(ContractError::Missing(key))
-        };
-        let invalid =
-            |key: &'static str, value: &str, allowed: &'static str| ContractError::Invalid {
-                key,
-                value: value.to_owned(),
-                allowed,
-            };
+        let get = |key: &'static str| entry(&metadata, key);
         let k = get("k")?;
         let k = k
             .parse::<usize>()

@@ -31,7 +31,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::contract::ContractError;
+use crate::contract::{entry, invalid, ContractError};
 
 /// The standard normal's 95th percentile: a 90 % interval's half-width in standard deviations.
 pub const Z90: f64 = 1.644_853_626_951_472_2;
@@ -67,18 +67,7 @@ impl Calibration {
         if !metadata.contains_key("spread_config") {
             return Ok(None);
         }
-        let get = |key: &'static str| {
-            metadata
-                .get(key)
-                .map(|v| v.trim())
-                .ok_or(ContractError::Missing(key))
-        };
-        let invalid =
-            |key: &'static str, value: &str, allowed: &'static str| ContractError::Invalid {
-                key,
-                value: value.to_owned(),
-                allowed,
-            };
+        let get = |key: &'static str| entry(metadata, key);
         let positive = |key: &'static str, value: &str| {
             value
                 .parse::<f64>()
