@@ -614,8 +614,11 @@ def markdown(res: dict, cmd: str) -> str:
         lines.append("")
     lines += ["## Chains: how a fold carries its input's spread", "",
               "Coverage (and median width) of U(U(a, b), c)'s 90 % intervals against a ∪ b ∪ c under each rule "
-              "(`fold_with_spread`). `strat/triples` is where the rule is chosen; the binary's `chain` uses the root sum "
-              "of squares.", "",
+              "(`fold_with_spread`). The binary's `chain` uses the root sum of squares: deterministic, one network pass "
+              "per fold, and never below sampling's coverage on these rows. Sampling is nearer 90 % on the old "
+              "dataset's triples (`strat/triples`, 100 triples of overlapping regions, the wide world's val group "
+              "having none); the TEST C chains were in view when the rule was chosen, so they are no untouched "
+              "test of it.", "",
               "| chains | triples | " + " | ".join(CHAIN_RULES) + " |", "|---|---:|" + "---:|" * len(CHAIN_RULES)]
     for name, v in res["chains"].items():
         lines.append(f"| {name} | {v['pairs']} | " + " | ".join(
