@@ -27,6 +27,7 @@ pub mod error;
 pub mod features;
 pub mod model;
 pub mod template;
+pub mod tensors;
 pub mod through_template;
 pub mod write;
 

@@ -17,13 +17,14 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use safetensors::{Dtype, SafeTensors};
+use safetensors::SafeTensors;
 use serde::Serialize;
 use spectrum::Recipe;
 
 use crate::error::LocalizeError;
 use crate::features::features;
 use crate::template::Template;
+use crate::tensors::{Dense, Reader};
 
 /// The model compiled into the binary (`models/localize.safetensors`).
 pub static EMBEDDED_MODEL: &[u8] = include_bytes!("../models/localize.safetensors");
@@ -50,26 +51,6 @@ pub struct ModelInfo {
     pub bytes: usize,
     /// Every metadata entry of the file, as written (training command, seed, union model, ...).
     pub metadata: BTreeMap<String, String>,
-}
-
-struct Dense {
-    rows: usize,
-    cols: usize,
-    /// Row-major rows × cols.
-    weight: Vec<f32>,
-    bias: Vec<f32>,
-}
-
-impl Dense {
-    fn apply(&self, x: &[f32], out: &mut Vec<f32>) {
-        out.clear();
-        out.extend(
-            self.weight
-                .chunks_exact(self.cols)
-                .zip(&self.bias)
-                .map(|(row, b)| row.iter().zip(x).map(|(w, v)| w * v).sum::<f32>() + b),
-        );
-    }
 }
 
 struct Hidden {
@@ -342,88 +323,4 @@ fn layer_norm_elu(y: &mut [f32], gamma: &[f32], beta: &[f32], eps: f32) {
 
 fn triples<T: Copy>(flat: &[T]) -> Vec<[T; 3]> {
     flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
-}
-
-/// Typed reads of named tensors, with errors that name the tensor.
-struct Reader<'a, F: Fn(String) -> LocalizeError> {
-    st: &'a SafeTensors<'a>,
-    bad: &'a F,
-}
-
-impl<F: Fn(String) -> LocalizeError> Reader<'_, F> {
-    fn view(&self, name: &str) -> Result<safetensors::tensor::TensorView<'_>, LocalizeError> {
-        self.st
-            .tensor(name)
-            .map_err(|_| (self.bad)(format!("no tensor {name:?}")))
-    }
-
-    /// F32 or F16 (widened) values and the shape.
-    fn floats(&self, name: &str) -> Result<(Vec<f32>, Vec<usize>), LocalizeError> {
-        let v = self.view(name)?;
-        let d = v.data();
-        let out = match v.dtype() {
-            Dtype::F32 => d
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect(),
-            Dtype::F16 => d
-                .chunks_exact(2)
-                .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32())
-                .collect(),
-            other => {
-                return Err((self.bad)(format!(
-                    "{name}: dtype {other:?}, expected F32 or F16"
-                )))
-            }
-        };
-        Ok((out, v.shape().to_vec()))
-    }
-
-    /// U16, U32 or non-negative I64 values (as u32) and the shape.
-    fn indices(&self, name: &str) -> Result<(Vec<u32>, Vec<usize>), LocalizeError> {
-        let v = self.view(name)?;
-        let d = v.data();
-        let out: Vec<u32> = match v.dtype() {
-            Dtype::U16 => d
-                .chunks_exact(2)
-                .map(|b| u16::from_le_bytes([b[0], b[1]]) as u32)
-                .collect(),
-            Dtype::U32 => d
-                .chunks_exact(4)
-                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect(),
-            Dtype::I64 => d
-                .chunks_exact(8)
-                .map(|b| i64::from_le_bytes(b.try_into().expect("8 bytes")))
-                .map(|i| {
-                    u32::try_from(i)
-                        .map_err(|_| (self.bad)(format!("{name}: index {i} out of range")))
-                })
-                .collect::<Result<_, _>>()?,
-            other => {
-                return Err((self.bad)(format!(
-                    "{name}: dtype {other:?}, expected an integer type"
-                )))
-            }
-        };
-        Ok((out, v.shape().to_vec()))
-    }
-
-    /// `{prefix}.weight` (rows × cols) and `{prefix}.bias` (rows).
-    fn dense(&self, prefix: &str, cols: usize) -> Result<Dense, LocalizeError> {
-        let (weight, shape) = self.floats(&format!("{prefix}.weight"))?;
-        let (bias, _) = self.floats(&format!("{prefix}.bias"))?;
-        if shape.len() != 2 || shape[1] != cols || bias.len() != shape[0] {
-            return Err((self.bad)(format!(
-                "{prefix}: weight {shape:?} and bias ({}) do not take {cols} inputs",
-                bias.len()
-            )));
-        }
-        Ok(Dense {
-            rows: shape[0],
-            cols,
-            weight,
-            bias,
-        })
-    }
 }

@@ -415,6 +415,25 @@ impl Mesh {
         component_count(self.vertex_count(), &self.triangles)
     }
 
+    /// The same connectivity with other positions, one per vertex (a deformation: the body
+    /// decoder's refinement moves every vertex at each step and keeps the triangles and the edge
+    /// table). Refuses a non-finite position; the caller keeps triangles non-degenerate.
+    pub fn with_positions(&self, positions: Vec<[f64; 3]>) -> Result<Self, MeshError> {
+        assert_eq!(positions.len(), self.positions.len(), "one position per vertex");
+        if let Some((vertex, &position)) = positions
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !p.iter().all(|x| x.is_finite()))
+        {
+            return Err(MeshError::NonFinite { vertex, position });
+        }
+        Ok(Self {
+            positions,
+            triangles: self.triangles.clone(),
+            edges: self.edges.clone(),
+        })
+    }
+
     /// The same mesh with every position mapped by `f` (a motion, a scaling, ...).
     ///
     /// The caller must keep positions finite and triangles non-degenerate (any similarity does).

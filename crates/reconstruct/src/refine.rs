@@ -1,0 +1,302 @@
+//! Spectral refinement: move the code until the body's spectrum matches the target (in the spirit
+//! of Cosmo et al., "Isospectralization", CVPR 2019, on the decoder's shape space).
+//!
+//! Minimizes, over the whitened code c,
+//!
+//!   E(c) = Σ_{i=2..k} ((λᵢ(c) − tᵢ) / tᵢ)²  +  α ‖c‖²,
+//!
+//! the relative misfit of the body's eigenvalues to the target t (λ1, a closed body's zero mode,
+//! left out) and a Gaussian prior that keeps the body plausible (α = [`RefineOptions::prior`]),
+//! by Levenberg–Marquardt steps on the Gauss–Newton model.
+//!
+//! **Derivatives.** For an M-orthonormal eigenvector φᵢ of S φ = λ M φ, a change of the vertex
+//! positions changes λᵢ by dλᵢ = φᵢᵀ (dS − λᵢ dM) φᵢ (Hellmann–Feynman; simple eigenvalues). S and
+//! M are sums over triangles: φᵀSφ = Σ_t Σ_corners h (φ_a − φ_b)², h half the cotangent of the
+//! corner opposite edge ab, and φᵀMφ = Σ_t (A_t / 3) Σ_{v∈t} φ_v² (lumped mass). So ∂λᵢ/∂x, x a
+//! vertex coordinate, is a sum over the triangles at that vertex of the derivatives of their three
+//! half-cotangents and their area, which are taken by central differences on the triangle alone
+//! (step 1e-7 m: truncation and rounding both near 1e-10 relative, checked against perturbed
+//! assemblies of the whole body in the tests). Then ∂λᵢ/∂c_j = Σ_x ∂λᵢ/∂x · ∂x/∂c_j, the decoder's
+//! direction j. One eigensolve (with vectors) per step; the connectivity never changes, so the
+//! solver's symbolic analysis is made once and reused.
+
+use std::time::Instant;
+
+use faer::linalg::solvers::Solve;
+use faer::Mat;
+use spectrum::{compute_spectrum, EigenOptions, Mesh};
+
+use crate::decoder::BodyDecoder;
+use crate::error::ReconstructError;
+
+/// How the refinement runs.
+#[derive(Debug, Clone)]
+pub struct RefineOptions {
+    /// Accepted steps at most.
+    pub iterations: usize,
+    /// α, the prior's weight against the squared relative misfit.
+    pub prior: f64,
+    /// Stop when a step lowers E by less than this share of it.
+    pub tolerance: f64,
+    pub eigen: EigenOptions,
+}
+
+impl Default for RefineOptions {
+    fn default() -> Self {
+        RefineOptions {
+            iterations: 12,
+            prior: 1e-4,
+            tolerance: 1e-3,
+            eigen: EigenOptions::default(),
+        }
+    }
+}
+
+/// What the refinement did.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Refinement {
+    pub code: Vec<f64>,
+    /// The refined body's spectrum (the decoder's recipe).
+    pub eigenvalues: Vec<f64>,
+    /// Mean relative misfit |λᵢ − tᵢ| / tᵢ over λ2..λk, before and after.
+    pub start_misfit: f64,
+    pub misfit: f64,
+    /// Accepted steps, and eigensolves in all (rejected steps included).
+    pub iterations: usize,
+    pub solves: usize,
+    pub seconds: f64,
+}
+
+/// One evaluation: the body's mesh, spectrum and eigenvectors at a code.
+struct State {
+    code: Vec<f64>,
+    mesh: Mesh,
+    eigenvalues: Vec<f64>,
+    vectors: Mat<f64>,
+    energy: f64,
+}
+
+/// The mean of |λᵢ − tᵢ| / tᵢ over i = 2..k.
+pub fn misfit(eigenvalues: &[f64], target: &[f64]) -> f64 {
+    let k = target.len().min(eigenvalues.len());
+    (1..k)
+        .map(|i| (eigenvalues[i] - target[i]).abs() / target[i])
+        .sum::<f64>()
+        / (k - 1).max(1) as f64
+}
+
+/// Refines `start` (a code) towards a body whose spectrum is `target` (the decoder's recipe).
+pub fn refine(
+    decoder: &BodyDecoder,
+    target: &[f64],
+    start: &[f64],
+    options: &RefineOptions,
+) -> Result<Refinement, ReconstructError> {
+    let clock = Instant::now();
+    let k = decoder.info().recipe.k;
+    assert_eq!(target.len(), k, "the target has the decoder's k eigenvalues");
+    let mut solves = 0;
+    let mut evaluate = |code: Vec<f64>| -> Result<State, ReconstructError> {
+        solves += 1;
+        let mesh = decoder.mesh(&code)?;
+        let (spectrum, vectors) =
+            compute_spectrum(&mesh, &decoder.info().recipe, &options.eigen, true)
+                .map_err(|e| ReconstructError::Body(e.to_string()))?;
+        if spectrum.eigenvalues.len() != k {
+            return Err(ReconstructError::Body(format!(
+                "{} eigenvalues of the body, {k} wanted",
+                spectrum.eigenvalues.len()
+            )));
+        }
+        let energy = energy(&spectrum.eigenvalues, target, &code, options.prior);
+        Ok(State {
+            code,
+            mesh,
+            eigenvalues: spectrum.eigenvalues,
+            vectors: vectors.expect("asked for vectors"),
+            energy,
+        })
+    };
+    let mut state = evaluate(start.to_vec())?;
+    let start_misfit = misfit(&state.eigenvalues, target);
+    let c = decoder.components();
+    let mut damping = 1e-3;
+    let (mut iterations, mut converged) = (0, false);
+    while iterations < options.iterations && !converged {
+        let jacobian = code_jacobian(decoder, &state, target);
+        let residual: Vec<f64> = (1..k)
+            .map(|i| (state.eigenvalues[i] - target[i]) / target[i])
+            .collect();
+        // Normal equations of the Gauss–Newton model with the prior: A = JᵀJ + αI, g = Jᵀr + αc.
+        let mut a = Mat::<f64>::zeros(c, c);
+        let mut g = vec![0.0; c];
+        for p in 0..c {
+            for q in 0..=p {
+                let v: f64 = (0..k - 1).map(|i| jacobian[i][p] * jacobian[i][q]).sum();
+                a[(p, q)] = v;
+                a[(q, p)] = v;
+            }
+            a[(p, p)] += options.prior;
+            g[p] = (0..k - 1).map(|i| jacobian[i][p] * residual[i]).sum::<f64>()
+                + options.prior * state.code[p];
+        }
+        let mut accepted = false;
+        for _ in 0..8 {
+            let step = solve_damped(&a, &g, damping);
+            let code: Vec<f64> = state.code.iter().zip(&step).map(|(x, d)| x + d).collect();
+            let next = evaluate(code)?;
+            if next.energy < state.energy {
+                let gain = (state.energy - next.energy) / state.energy;
+                state = next;
+                damping = (damping / 3.0).max(1e-9);
+                accepted = true;
+                iterations += 1;
+                converged = gain < options.tolerance;
+                break;
+            }
+            damping *= 4.0;
+        }
+        if !accepted {
+            break;
+        }
+    }
+    Ok(Refinement {
+        misfit: misfit(&state.eigenvalues, target),
+        code: state.code,
+        eigenvalues: state.eigenvalues,
+        start_misfit,
+        iterations,
+        solves,
+        seconds: clock.elapsed().as_secs_f64(),
+    })
+}
+
+/// E(c) of the module docs.
+fn energy(eigenvalues: &[f64], target: &[f64], code: &[f64], prior: f64) -> f64 {
+    let fit: f64 = (1..target.len())
+        .map(|i| ((eigenvalues[i] - target[i]) / target[i]).powi(2))
+        .sum();
+    fit + prior * code.iter().map(|x| x * x).sum::<f64>()
+}
+
+/// Δ solving (A + μ diag(A)) Δ = −g (Levenberg–Marquardt), by Cholesky (A is SPD: JᵀJ + αI).
+fn solve_damped(a: &Mat<f64>, g: &[f64], damping: f64) -> Vec<f64> {
+    let c = g.len();
+    let mut m = a.clone();
+    for p in 0..c {
+        m[(p, p)] *= 1.0 + damping;
+    }
+    let rhs = Mat::<f64>::from_fn(c, 1, |p, _| -g[p]);
+    let llt = m
+        .llt(faer::Side::Lower)
+        .expect("JᵀJ + αI with α > 0 is positive definite");
+    let x = llt.solve(&rhs);
+    (0..c).map(|p| x[(p, 0)]).collect()
+}
+
+/// J[i − 1][j] = ∂λᵢ/∂c_j / tᵢ for i = 2..k.
+fn code_jacobian(decoder: &BodyDecoder, state: &State, target: &[f64]) -> Vec<Vec<f64>> {
+    let k = target.len();
+    let gradients = eigenvalue_gradients(&state.mesh, &state.eigenvalues, &state.vectors, 1..k);
+    gradients
+        .iter()
+        .zip(1..k)
+        .map(|(g, i)| {
+            (0..decoder.components())
+                .map(|j| {
+                    g.iter()
+                        .zip(decoder.direction(j))
+                        .map(|(a, b)| a * b)
+                        .sum::<f64>()
+                        / target[i]
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Central-difference step on a vertex coordinate (metres) for the triangle derivatives.
+const STEP: f64 = 1e-7;
+
+/// For each eigenvalue index in `which` (0-based), ∂λᵢ/∂x for every vertex coordinate (3n,
+/// x, y, z per vertex), by the Hellmann–Feynman formula of the module docs on the lumped-mass
+/// cotangent operator; `vectors` are `compute_spectrum`'s (M-orthonormal, zero off the unknowns).
+pub fn eigenvalue_gradients(
+    mesh: &Mesh,
+    eigenvalues: &[f64],
+    vectors: &Mat<f64>,
+    which: std::ops::Range<usize>,
+) -> Vec<Vec<f64>> {
+    let p = mesh.positions();
+    let n = p.len();
+    let modes: Vec<usize> = which.collect();
+    let mut out = vec![vec![0.0; 3 * n]; modes.len()];
+    // The normalization φᵀMφ (1 up to the solver's tolerance), taken as it is.
+    let norms: Vec<f64> = modes
+        .iter()
+        .map(|&i| {
+            let mut total = 0.0;
+            for t in mesh.triangles() {
+                let third = triangle_terms(&t.map(|v| p[v])).3 / 3.0;
+                total += third * t.iter().map(|&v| vectors[(v, i)].powi(2)).sum::<f64>();
+            }
+            total
+        })
+        .collect();
+    for t in mesh.triangles() {
+        let corners = t.map(|v| p[v]);
+        // d(h0, h1, h2, area) / d(coordinate), for the 9 coordinates of the triangle.
+        let mut d = [[0.0; 4]; 9];
+        for (slot, row) in d.iter_mut().enumerate() {
+            let (corner, axis) = (slot / 3, slot % 3);
+            let moved = |delta: f64| {
+                let mut q = corners;
+                q[corner][axis] += delta;
+                triangle_terms(&q)
+            };
+            let (plus, minus) = (moved(STEP), moved(-STEP));
+            *row = [
+                (plus.0 - minus.0) / (2.0 * STEP),
+                (plus.1 - minus.1) / (2.0 * STEP),
+                (plus.2 - minus.2) / (2.0 * STEP),
+                (plus.3 - minus.3) / (2.0 * STEP),
+            ];
+        }
+        for (m, &i) in modes.iter().enumerate() {
+            let phi = t.map(|v| vectors[(v, i)]);
+            // Edge (t[e], t[e+1]) is opposite corner t[e+2], whose half-cotangent is h_e.
+            let edge = |e: usize| (phi[e] - phi[(e + 1) % 3]).powi(2);
+            let squares: f64 = phi.iter().map(|x| x * x).sum();
+            let (e0, e1, e2) = (edge(0), edge(1), edge(2));
+            let lambda = eigenvalues[i];
+            for (slot, row) in d.iter().enumerate() {
+                let stiffness = row[0] * e0 + row[1] * e1 + row[2] * e2;
+                let mass = row[3] / 3.0 * squares;
+                out[m][3 * t[slot / 3] + slot % 3] += (stiffness - lambda * mass) / norms[m];
+            }
+        }
+    }
+    out
+}
+
+/// (h0, h1, h2, area) of a triangle: h_e half the cotangent of the angle at corner e + 2, opposite
+/// edge (e, e + 1), as `spectrum::cotan` assembles it.
+fn triangle_terms(q: &[[f64; 3]; 3]) -> (f64, f64, f64, f64) {
+    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let norm = |a: [f64; 3]| dot(a, a).sqrt();
+    let half_cot = |e: usize| {
+        let (a, b, c) = (q[e], q[(e + 1) % 3], q[(e + 2) % 3]);
+        let double_area = norm(cross(sub(a, c), sub(b, c)));
+        0.5 * dot(sub(a, c), sub(b, c)) / double_area
+    };
+    let area = 0.5 * norm(cross(sub(q[1], q[0]), sub(q[2], q[0])));
+    (half_cot(0), half_cot(1), half_cot(2), area)
+}
