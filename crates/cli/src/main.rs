@@ -11,6 +11,7 @@ mod lists;
 mod localize_cmd;
 mod output;
 mod parts;
+mod reconstruct_cmd;
 mod retrieve_cmd;
 mod spectrum_cmd;
 mod union_cmd;
@@ -71,6 +72,13 @@ enum Command {
         after_help = "Examples:\n  specunion localize part_a.ply part_b.ply            # a summary\n  specunion localize part_a.ply part_b.ply -o union.ply\n  specunion localize --format json part.ply > mask.json"
     )]
     Localize(localize_cmd::LocalizeArgs),
+    /// A body back from a spectrum: one complete shape's, or the completion of several parts.
+    #[command(
+        after_help = "The body is on the template's connectivity (13,348 vertices), in metres, z up, in the rest \
+                      pose: a spectrum carries no pose, and cannot tell a body from its mirror image.\n\n\
+                      Examples:\n  specunion reconstruct scan.ply -o body.ply\n  specunion reconstruct front.ply back.ply -o body.glb --format json\n  specunion reconstruct --no-refine spectrum.json"
+    )]
+    Reconstruct(reconstruct_cmd::ReconstructArgs),
 }
 
 fn main() -> ExitCode {
@@ -82,6 +90,7 @@ fn main() -> ExitCode {
         Command::Index(args) => index_cmd::run(args),
         Command::Retrieve(args) => retrieve_cmd::run(args),
         Command::Localize(args) => localize_cmd::run(args),
+        Command::Reconstruct(args) => reconstruct_cmd::run(args),
     };
     match result {
         Ok(code) => code,
@@ -124,6 +133,9 @@ pub fn describe(error: &anyhow::Error) -> String {
         || error.downcast_ref::<union::UnionError>().is_some()
         || error.downcast_ref::<retrieve::IndexError>().is_some()
         || error.downcast_ref::<localize::LocalizeError>().is_some()
+        || error
+            .downcast_ref::<reconstruct::ReconstructError>()
+            .is_some()
     {
         error.to_string()
     } else {

@@ -117,7 +117,9 @@ impl BodyDecoder {
         let (mean, mean_shape) = read.floats("mean")?;
         let n = mean.len() / 3;
         if mean_shape != [n, 3] || n == 0 {
-            return Err(bad(format!("mean has shape {mean_shape:?}, expected (n, 3)")));
+            return Err(bad(format!(
+                "mean has shape {mean_shape:?}, expected (n, 3)"
+            )));
         }
         let (basis, basis_shape) = read.floats("basis")?;
         let (sd, _) = read.floats("sd")?;
@@ -155,7 +157,10 @@ impl BodyDecoder {
         }
         let mut layers = Vec::new();
         let mut width = features;
-        while st.tensor(&format!("net.{}.weight", 2 * layers.len())).is_ok() {
+        while st
+            .tensor(&format!("net.{}.weight", 2 * layers.len()))
+            .is_ok()
+        {
             let dense = read.dense(&format!("net.{}", 2 * layers.len()), width)?;
             width = dense.rows;
             layers.push(dense);

@@ -78,7 +78,13 @@ pub fn reconstruct(
     let (code, eigenvalues, start_misfit, iterations, solves) = match refine_options {
         Some(options) => {
             let r = refine(decoder, target, &start_code, options)?;
-            (r.code, r.eigenvalues, r.start_misfit, r.iterations, r.solves)
+            (
+                r.code,
+                r.eigenvalues,
+                r.start_misfit,
+                r.iterations,
+                r.solves,
+            )
         }
         None => {
             let mesh = decoder.mesh(&start_code)?;

@@ -94,7 +94,11 @@ pub fn refine(
 ) -> Result<Refinement, ReconstructError> {
     let clock = Instant::now();
     let k = decoder.info().recipe.k;
-    assert_eq!(target.len(), k, "the target has the decoder's k eigenvalues");
+    assert_eq!(
+        target.len(),
+        k,
+        "the target has the decoder's k eigenvalues"
+    );
     let mut solves = 0;
     let mut evaluate = |code: Vec<f64>| -> Result<State, ReconstructError> {
         solves += 1;
@@ -137,7 +141,9 @@ pub fn refine(
                 a[(q, p)] = v;
             }
             a[(p, p)] += options.prior;
-            g[p] = (0..k - 1).map(|i| jacobian[i][p] * residual[i]).sum::<f64>()
+            g[p] = (0..k - 1)
+                .map(|i| jacobian[i][p] * residual[i])
+                .sum::<f64>()
                 + options.prior * state.code[p];
         }
         let mut accepted = false;

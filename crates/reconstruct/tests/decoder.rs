@@ -114,10 +114,20 @@ fn refinement_brings_the_spectrum_to_the_target() {
         assert_eq!(plain.code, plain.start_code);
         assert_eq!(r.start_code, plain.code);
         assert!((r.start_misfit - plain.misfit).abs() < 1e-9);
-        assert!(r.misfit < r.start_misfit, "{} → {}", r.start_misfit, r.misfit);
+        assert!(
+            r.misfit < r.start_misfit,
+            "{} → {}",
+            r.start_misfit,
+            r.misfit
+        );
         assert!(r.misfit < 0.005, "misfit {}", r.misfit);
         assert!((misfit(&r.eigenvalues, &target) - r.misfit).abs() < 1e-15);
-        assert!(r.height > 1.0 && r.height < 2.5 && r.area > 1.0 && r.area < 4.0, "{} m, {} m²", r.height, r.area);
+        assert!(
+            r.height > 1.0 && r.height < 2.5 && r.area > 1.0 && r.area < 4.0,
+            "{} m, {} m²",
+            r.height,
+            r.area
+        );
     }
 }
 
@@ -125,11 +135,21 @@ fn refinement_brings_the_spectrum_to_the_target() {
 fn bad_spectra_are_refused_with_their_label() {
     let decoder = BodyDecoder::embedded().unwrap();
     let short = decoder.code(&[1.0; 5], "short.json").unwrap_err();
-    assert!(matches!(short, ReconstructError::Length { expected: 20, found: 5, .. }));
+    assert!(matches!(
+        short,
+        ReconstructError::Length {
+            expected: 20,
+            found: 5,
+            ..
+        }
+    ));
     assert!(short.to_string().contains("short.json"));
     let mut zero = numbers(&vectors()[0]["eigenvalues"]);
     zero[3] = 0.0;
     let e = decoder.code(&zero, "zero.json").unwrap_err();
-    assert!(matches!(e, ReconstructError::Eigenvalue { index: 4, .. }), "{e}");
+    assert!(
+        matches!(e, ReconstructError::Eigenvalue { index: 4, .. }),
+        "{e}"
+    );
     assert!(BodyDecoder::from_bytes(b"not a file", "x.safetensors").is_err());
 }
