@@ -297,6 +297,130 @@ def export(run: Path, data: Path, out: Path) -> Path:
     return path
 
 
+WORLD_OFFSET = {"val": 100_000, "test_c": 200_000}  # world.py's identity offsets of the held-out groups
+
+
+def read_ply_vertices(path: Path) -> np.ndarray:
+    """The vertices of a binary PLY the binary wrote (float x, y, z)."""
+    data = path.read_bytes()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    n = int(next(line.split()[2] for line in data[:end].decode().splitlines() if line.startswith("element vertex")))
+    return np.frombuffer(data[end:end + 12 * n], dtype="<f4").reshape(n, 3).astype(np.float64)
+
+
+def spectrum_json(lam: np.ndarray) -> dict:
+    return {"k": int(len(lam)), "bc": "dirichlet", "mass": "lumped", "eigenvalues": [float(x) for x in lam]}
+
+
+def run_binary(inputs: list[dict], decoder: Path | None, tmp: Path, name: str, refine: bool = True) -> tuple[dict, np.ndarray]:
+    """`specunion reconstruct` on one spectrum (or several parts: one JSON array) on one core: its
+    JSON report and the body's vertices."""
+    import subprocess
+
+    from .spectra import find_binary
+
+    src = tmp / f"{name}.json"
+    src.write_text(json.dumps(inputs[0] if len(inputs) == 1 else inputs))
+    body = tmp / f"{name}.ply"
+    cmd = [str(find_binary()), "reconstruct", str(src), "-o", str(body), "--force", "--format", "json", "-j", "1", "-q"]
+    if decoder is not None:
+        cmd += ["--decoder", str(decoder)]
+    if not refine:
+        cmd.append("--no-refine")
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)}: {proc.stderr.strip()}")
+    return json.loads(proc.stdout), read_ply_vertices(body)
+
+
+def evaluate(data: Path, world: Path, run: Path, decoder: Path | None, jobs: int, per_group: int) -> dict:
+    """Every row of RESULTS_reconstruct.md (module docs): per held-out group, the rest-pose bodies
+    from their own spectra (baselines: the mean body, the nearest training body by spectrum; the
+    network alone; the binary with refinement), from the posed complete body's spectrum, and from
+    two parts completed by the whole-body model."""
+    import tempfile
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .data import load_split
+
+    d = load_run(run)
+    tr = load_group(data, "train")
+    faces = np.load(data / "faces.npy")
+    mean_body = d["mean"].reshape(-1, 3)
+    f_train = spectrum_features(tr["lam"])
+    res: dict = {"groups": {}}
+    with tempfile.TemporaryDirectory(prefix="reconstruct-") as tmpdir:
+        tmp = Path(tmpdir)
+        for group in ("val", "test_c"):
+            g = load_group(data, group)
+            truth = g["vertices"].astype(np.float64)
+            n = len(truth)
+            rows: dict[str, dict] = {}
+
+            def summary(v: np.ndarray, idx: np.ndarray, extra: dict | None = None) -> dict:
+                t = truth[idx]
+                return {"bodies": int(len(idx)), "vertex_mm": 1000 * float(vertex_error(v, t).mean()),
+                        "height": float(np.mean(np.abs(height(v) - height(t)) / height(t))),
+                        "area": float(np.mean(np.abs(surface_area(v, faces) - surface_area(t, faces)) / surface_area(t, faces))),
+                        **(extra or {})}
+
+            every = np.arange(n)
+            rows["mean body"] = summary(np.broadcast_to(mean_body, truth.shape), every)
+            dist = np.sqrt(((spectrum_features(g["lam"])[:, None] - f_train[None]) ** 2).mean(2))
+            rows["nearest training body by spectrum"] = summary(tr["vertices"][dist.argmin(1)].astype(np.float64), every)
+            net = decode(code_of(d, g["lam"]), d["mean"], shipped_basis(d), d["sd"])
+            rows["network (python)"] = summary(net, every)
+
+            def binary_rows(label: str, jobs_in: list[tuple[int, list[dict]]], refine: bool) -> None:
+                with ThreadPoolExecutor(jobs) as ex:
+                    out = list(ex.map(lambda a: run_binary(a[1][1], decoder, tmp, f"{group}_{label[:4]}_{a[0]}", refine),
+                                      enumerate(jobs_in)))
+                idx = np.array([i for i, _ in jobs_in])
+                verts = np.stack([v for _, v in out])
+                rows[label] = summary(verts, idx, {
+                    "misfit": float(np.mean([r["misfit"] for r, _ in out])),
+                    "start_misfit": float(np.mean([r["start_misfit"] for r, _ in out])),
+                    "seconds_median": float(np.median([r["seconds"] for r, _ in out])),
+                    "seconds_max": float(np.max([r["seconds"] for r, _ in out])),
+                    "iterations": float(np.mean([r["iterations"] for r, _ in out]))})
+                print(group, label, json.dumps({k: round(v, 4) for k, v in rows[label].items()}), flush=True)
+
+            own = [(i, [spectrum_json(g["lam"][i])]) for i in range(min(n, per_group))]
+            binary_rows("binary, no refinement", own, False)
+            binary_rows("binary, refined", own, True)
+            c = load_split(world, f"{group}/complete")
+            ident = c["meta"][:, 0] - WORLD_OFFSET[group]
+            first = [int(np.flatnonzero(ident == i)[0]) for i in range(n) if (ident == i).any()][:per_group]
+            posed = [(int(ident[r]), [spectrum_json(c["lam_full"][r])]) for r in first]
+            binary_rows("posed complete body, refined", posed, True)
+            parts = [(int(ident[r]), [spectrum_json(c["lam_a"][r]), spectrum_json(c["lam_b"][r])]) for r in first]
+            binary_rows("two parts: completion, refined", parts, True)
+            res["groups"][group] = rows
+    res["data_hash"] = json.loads((data / "summary.json").read_text())["hash"]
+    res["training_bodies"] = int(len(tr["lam"]))
+    return res
+
+
+def markdown(res: dict, cmd: str) -> str:
+    lines = ["# Shape from spectrum: `specunion reconstruct`", "", f"Made by `{cmd}` (from `python_train/`).", "",
+             f"Held-out identities (the wide world's `val` and `test_c`, never in training; `test_c` is the region of "
+             f"tall and heavy bodies no training identity comes from), rest pose, the template's vertex order, so the "
+             f"error is per vertex with no alignment. Training bodies: {res['training_bodies']:,} (data hash "
+             f"{res['data_hash'][:12]}…). Columns: mean vertex error (mm); height and surface-area error (mean "
+             "relative); the spectrum's misfit after / before refinement (mean |λᵢ − tᵢ| / tᵢ over λ2..λ20); the "
+             "binary's seconds per body on one core (median / max) and its accepted steps.", ""]
+    for group, rows in res["groups"].items():
+        lines += [f"## {group}", "", "| from | bodies | vertex error | height | area | misfit | misfit before | s (median / max) | steps |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for name, r in rows.items():
+            m = (f"{100 * r['misfit']:.2f} % | {100 * r['start_misfit']:.2f} % | {r['seconds_median']:.2f} / {r['seconds_max']:.2f} | "
+                 f"{r['iterations']:.1f}") if "misfit" in r else " |  |  | "
+            lines.append(f"| {name} | {r['bodies']} | {r['vertex_mm']:.1f} mm | {100 * r['height']:.2f} % | "
+                         f"{100 * r['area']:.2f} % | {m} |")
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -314,8 +438,24 @@ def main() -> None:
     e.add_argument("--run", default="runs/reconstruct")
     e.add_argument("--data", default="data/bodies")
     e.add_argument("--out", default=str(MODEL_DIR))
+    v = sub.add_parser("evaluate", help="RESULTS_reconstruct.md")
+    v.add_argument("--data", default="data/bodies")
+    v.add_argument("--world", default="data/world")
+    v.add_argument("--run", default="runs/reconstruct")
+    v.add_argument("--decoder", default=None, help="a decoder file for the binary (default: the embedded one)")
+    v.add_argument("--jobs", type=int, default=2, help="binary runs at once (each on one core)")
+    v.add_argument("--per-group", type=int, default=40, help="bodies per group through the binary (one per identity)")
+    v.add_argument("--report", default=str(Path(__file__).resolve().parents[1] / "RESULTS_reconstruct.md"))
     args = ap.parse_args()
-    if args.command == "export":
+    if args.command == "evaluate":
+        res = evaluate(Path(args.data), Path(args.world), Path(args.run), Path(args.decoder) if args.decoder else None,
+                       args.jobs, args.per_group)
+        cmd = (f"python -m specunion_train.reconstruct evaluate --data {args.data} --world {args.world} --run {args.run}"
+               + (f" --decoder {args.decoder}" if args.decoder else ""))
+        Path(args.report).with_suffix(".json").write_text(json.dumps(res, indent=1))
+        Path(args.report).write_text(markdown(res, cmd))
+        print(markdown(res, cmd))
+    elif args.command == "export":
         export(Path(args.run), Path(args.data), Path(args.out))
     elif args.command == "build":
         build(Path(args.out), args.identities, args.held_out, args.jobs)

@@ -158,6 +158,69 @@ def write_example(data: str, out: Path) -> None:
     print(f"wrote {out}: identity {ident}, pose {pose}, test_a/unknown row {row}")
 
 
+def render_reconstruction(parts: list[Path], truth: Path | None, out: Path, binary: Path) -> str:
+    """The README's reconstruction picture: the parts as given, the body `specunion reconstruct
+    PARTS` gives back (rest pose), and the true body in its rest pose."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with tempfile.TemporaryDirectory() as tmp:
+        body = Path(tmp) / "body.ply"
+        run = subprocess.run([str(binary), "reconstruct", *map(str, parts), "-o", str(body)], check=True,
+                             capture_output=True, text=True)
+        bv, bf, _ = read_ply(body)
+    panels = len(parts) + 1 + (truth is not None)
+    fig = plt.figure(figsize=(3.2 * panels, 4.2), dpi=110)
+    palette = [np.array([0.85, 0.45, 0.25]), np.array([0.25, 0.55, 0.85]), np.array([0.45, 0.75, 0.35])]
+    grey = np.array([0.75, 0.75, 0.72])
+    view = (-70.0, 10.0)
+    for i, p in enumerate(parts):
+        v, f, _ = read_ply(p)
+        draw(fig.add_subplot(1, panels, i + 1, projection="3d"), v, f, np.tile(palette[i % 3], (len(f), 1)),
+             f"part {i + 1}: {p.name}\n({len(v)} vertices, its own pose)", view)
+    draw(fig.add_subplot(1, panels, len(parts) + 1, projection="3d"), bv, bf, np.tile(grey, (len(bf), 1)),
+         "reconstructed from the parts' spectra\n(rest pose)", view)
+    if truth is not None:
+        tv, tf, _ = read_ply(truth)
+        draw(fig.add_subplot(1, panels, panels, projection="3d"), tv, tf, np.tile(grey, (len(tf), 1)),
+             "the true body (rest pose)", view)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    return run.stdout
+
+
+def write_reconstruct_example(out: Path, index: int = 0) -> None:
+    """Two depth-camera views (front and back) of a TEST C identity (the wide world's region of tall,
+    heavy bodies no training identity comes from) in its first pose, and its true body in the rest
+    pose, all on the template's meshing (metres)."""
+    from . import views as V
+    from .world import WorldConfig, _worker_state, posed_bodies
+
+    cfg = WorldConfig()
+    w = _worker_state()
+    anny, g = w["anny"], w["g"]
+    phen, rng, bodies, _ = posed_bodies(cfg, "test_c", index)
+    v, faces = bodies[0], anny.template.faces
+    out.mkdir(parents=True, exist_ok=True)
+    for name, azimuth in (("front", 0.0), ("back", 180.0)):
+        m = V.view_mask(v, faces, V.camera_around(v, azimuth, rng), g.adj, g.areas)
+        (out / f"{name}.ply").write_bytes(ply_bytes(*submesh(v, faces, m)))
+    rest = anny.bodies([phen], [{}])[0].astype(np.float64)
+    (out / "truth_rest.ply").write_bytes(ply_bytes(rest, faces))
+    (out / "README.md").write_text(
+        "# Example parts for `specunion reconstruct`\n\n"
+        f"Two depth-camera views (front and back) of one synthetic anny body: TEST C identity {index} of the wide "
+        "world (`specunion_train.world`; a tall, heavy body from the region of shape space no training identity "
+        "comes from), in a random pose, on the template's meshing; metres, z up. `truth_rest.ply` is the same "
+        "identity in the rest pose, what a spectrum can give back. Made by\n"
+        f"`python -m specunion_train.render --reconstruct-example {out}` (from `python_train/`).\n\n"
+        "```sh\nspecunion reconstruct examples/reconstruct/front.ply examples/reconstruct/back.ply -o body.ply\n```\n")
+    print(f"wrote {out}: test_c identity {index}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--parts", nargs="+", type=Path)
@@ -165,7 +228,17 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("../docs/localize.png"))
     ap.add_argument("--data", default="data/full")
     ap.add_argument("--example", type=Path, help="write example parts to this folder first")
+    ap.add_argument("--reconstruct-example", type=Path, help="write the reconstruction example to this folder")
+    ap.add_argument("--reconstruct", action="store_true",
+                    help="draw the reconstruction picture of --parts (and --truth, a PLY of the true body)")
     args = ap.parse_args()
+    if args.reconstruct_example:
+        write_reconstruct_example(args.reconstruct_example)
+        return
+    if args.reconstruct:
+        print(render_reconstruction(args.parts, args.truth, args.out, find_binary()), end="")
+        print(f"wrote {args.out}")
+        return
     if args.example:
         write_example(args.data, args.example)
         if not args.parts:
