@@ -419,7 +419,11 @@ impl Mesh {
     /// decoder's refinement moves every vertex at each step and keeps the triangles and the edge
     /// table). Refuses a non-finite position; the caller keeps triangles non-degenerate.
     pub fn with_positions(&self, positions: Vec<[f64; 3]>) -> Result<Self, MeshError> {
-        assert_eq!(positions.len(), self.positions.len(), "one position per vertex");
+        assert_eq!(
+            positions.len(),
+            self.positions.len(),
+            "one position per vertex"
+        );
         if let Some((vertex, &position)) = positions
             .iter()
             .enumerate()
