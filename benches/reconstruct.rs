@@ -18,7 +18,10 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 fn reconstruct_example(c: &mut Criterion) {
     let decoder = BodyDecoder::embedded().unwrap();
     let recipe = decoder.info().recipe;
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/reconstruct/truth_rest.ply");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/reconstruct/truth_rest.ply"
+    );
     let (truth, _) = load_mesh(path.as_ref(), &CleanOptions::default()).unwrap();
     let options = EigenOptions::default();
     let target = compute_spectrum(&truth, &recipe, &options, false)
@@ -30,7 +33,11 @@ fn reconstruct_example(c: &mut Criterion) {
     let mut group = c.benchmark_group("reconstruct");
     group.sample_size(10);
     group.bench_function("network body (code + decode)", |b| {
-        b.iter(|| decoder.mesh(&decoder.code(black_box(&target), "example").unwrap()).unwrap())
+        b.iter(|| {
+            decoder
+                .mesh(&decoder.code(black_box(&target), "example").unwrap())
+                .unwrap()
+        })
     });
     group.bench_function("eigensolve with vectors (13,348 vertices, k = 20)", |b| {
         b.iter(|| compute_spectrum(black_box(&mesh), &recipe, &options, true).unwrap())
@@ -41,7 +48,15 @@ fn reconstruct_example(c: &mut Criterion) {
         b.iter(|| eigenvalue_gradients(black_box(&mesh), &s.eigenvalues, &phi, 1..recipe.k))
     });
     group.bench_function("refinement (default options)", |b| {
-        b.iter(|| refine(&decoder, black_box(&target), &start, &RefineOptions::default()).unwrap())
+        b.iter(|| {
+            refine(
+                &decoder,
+                black_box(&target),
+                &start,
+                &RefineOptions::default(),
+            )
+            .unwrap()
+        })
     });
     group.finish();
 }

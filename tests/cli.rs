@@ -880,6 +880,7 @@ fn help_is_one_line_per_flag_with_examples() {
         &["index", "remove"],
         &["retrieve"],
         &["localize"],
+        &["reconstruct"],
     ] {
         let text = |flag: &str| {
             let out = specunion(&[command, &[flag]].concat());

@@ -47,15 +47,15 @@ enum Command {
     Spectrum(spectrum_cmd::SpectrumArgs),
     /// The spectrum of the union of two shapes (meshes or spectrum JSON files), by the learned model.
     #[command(
-        after_help = "Each union comes with a 90 % interval per eigenvalue, λᵢ·exp(±hᵢ), calibrated on identities \
-                      no model trained on (JSON: lower, upper, log_sd, coverage, spread, novelty), and a \
+        after_help = "Each union comes with a 90 % interval per eigenvalue, λᵢ·exp(±hᵢ), calibrated on identities\n\
+                      no model trained on (JSON: lower, upper, log_sd, coverage, spread, novelty), and a\n\
                       warning on stderr where its spread is beyond the training world's (novelty > 1).\n\n\
                       Examples:\n  specunion union part_a.ply part_b.ply\n  specunion spectrum --format json a.ply b.ply > ab.json && specunion union ab.json\n  specunion union --pairs pairs.csv -o unions.jsonl"
     )]
     Union(union_cmd::UnionArgs),
     /// The union of two or more parts, folded left: U(...U(U(λ1, λ2), λ3)..., λm).
     #[command(
-        after_help = "Each fold's 90 % interval is carried into the next (half-widths in quadrature); the \
+        after_help = "Each fold's 90 % interval is carried into the next (half-widths in quadrature); the\n\
                       result's is reported as `union`'s.\n\n\
                       Examples:\n  specunion chain hand.ply forearm.ply upper_arm.ply\n  specunion chain --order area --verbose parts/*.json"
     )]
@@ -74,7 +74,7 @@ enum Command {
     Localize(localize_cmd::LocalizeArgs),
     /// A body back from a spectrum: one complete shape's, or the completion of several parts.
     #[command(
-        after_help = "The body is on the template's connectivity (13,348 vertices), in metres, z up, in the rest \
+        after_help = "The body is on the template's connectivity (13,348 vertices), in metres, z up, in the rest\n\
                       pose: a spectrum carries no pose, and cannot tell a body from its mirror image.\n\n\
                       Examples:\n  specunion reconstruct scan.ply -o body.ply\n  specunion reconstruct front.ply back.ply -o body.glb --format json\n  specunion reconstruct --no-refine spectrum.json"
     )]

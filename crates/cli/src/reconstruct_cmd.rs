@@ -36,6 +36,14 @@ pub struct ReconstructArgs {
     /// mean, smaller fits the spectrum more closely.
     #[arg(long, default_value_t = reconstruct::RefineOptions::default().prior, verbatim_doc_comment)]
     prior: f64,
+    /// Weigh a completion's eigenvalues by the model's certainty
+    ///
+    /// Weigh each eigenvalue's misfit by the completion's 1 / log-sd (scaled to mean 1), where the
+    /// parts' completion has a 90 % interval. Off by default: on the held-out `val` group it gave
+    /// bodies as far off as equal weights (62.7 against 62.1 mm;
+    /// python_train/experiments/reconstruct/weighted_parts.py).
+    #[arg(long, verbatim_doc_comment)]
+    weighted: bool,
     /// A body decoder file instead of the embedded one
     ///
     /// A body decoder (`python -m specunion_train.reconstruct export`) instead of the embedded one.
@@ -126,9 +134,16 @@ pub fn run(args: ReconstructArgs) -> Result<ExitCode> {
     union::check_recipe(&recipe, &target.recipe)
         .map_err(|e| anyhow::anyhow!("{label}: {e} (the decoder's recipe)"))?;
     warn_novel(target.interval.as_ref(), &label, args.common.quiet);
+    // With --weighted, a completion's misfit counts each eigenvalue by how sure the model is of it.
+    let weights = target
+        .interval
+        .as_ref()
+        .filter(|_| args.weighted)
+        .map(|x| reconstruct::weights_from_log_sd(&x.log_sd()));
     let refine = reconstruct::RefineOptions {
         iterations: args.iterations,
         prior: args.prior,
+        weights,
         ..Default::default()
     };
     let result = pool.install(|| {

@@ -35,7 +35,7 @@ use std::time::Instant;
 
 pub use decoder::{BodyDecoder, DecoderInfo, EMBEDDED_DECODER};
 pub use error::ReconstructError;
-pub use refine::{misfit, refine, RefineOptions, Refinement};
+pub use refine::{misfit, refine, weights_from_log_sd, RefineOptions, Refinement};
 pub use write::{write, BodyFormat};
 
 use spectrum::{compute_spectrum, EigenOptions, Mesh};

@@ -3,10 +3,11 @@
 //!
 //! Minimizes, over the whitened code c,
 //!
-//!   E(c) = Σ_{i=2..k} ((λᵢ(c) − tᵢ) / tᵢ)²  +  α ‖c‖²,
+//!   E(c) = Σ_{i=2..k} (wᵢ (λᵢ(c) − tᵢ) / tᵢ)²  +  α ‖c‖²,
 //!
 //! the relative misfit of the body's eigenvalues to the target t (λ1, a closed body's zero mode,
-//! left out) and a Gaussian prior that keeps the body plausible (α = [`RefineOptions::prior`]),
+//! left out; wᵢ = 1, or the target's 1 / log-sd where it is a prediction with an interval) and a
+//! Gaussian prior that keeps the body plausible (α = [`RefineOptions::prior`]),
 //! by Levenberg–Marquardt steps on the Gauss–Newton model.
 //!
 //! **Derivatives.** For an M-orthonormal eigenvector φᵢ of S φ = λ M φ, a change of the vertex
@@ -36,6 +37,10 @@ pub struct RefineOptions {
     pub iterations: usize,
     /// α, the prior's weight against the squared relative misfit.
     pub prior: f64,
+    /// One weight per eigenvalue (k of them; λ1's is unused) on its relative misfit, e.g. the
+    /// target's 1 / log-sd where the target is a prediction with an interval, scaled to mean 1
+    /// over λ2..λk ([`weights_from_log_sd`]); None: all 1.
+    pub weights: Option<Vec<f64>>,
     /// Stop when a step lowers E by less than this share of it.
     pub tolerance: f64,
     pub eigen: EigenOptions,
@@ -46,6 +51,7 @@ impl Default for RefineOptions {
         RefineOptions {
             iterations: 12,
             prior: 1e-4,
+            weights: None,
             tolerance: 1e-3,
             eigen: EigenOptions::default(),
         }
@@ -99,6 +105,8 @@ pub fn refine(
         k,
         "the target has the decoder's k eigenvalues"
     );
+    let weights = options.weights.clone().unwrap_or_else(|| vec![1.0; k]);
+    assert_eq!(weights.len(), k, "one weight per eigenvalue");
     let mut solves = 0;
     let mut evaluate = |code: Vec<f64>| -> Result<State, ReconstructError> {
         solves += 1;
@@ -112,7 +120,13 @@ pub fn refine(
                 spectrum.eigenvalues.len()
             )));
         }
-        let energy = energy(&spectrum.eigenvalues, target, &code, options.prior);
+        let energy = energy(
+            &spectrum.eigenvalues,
+            target,
+            &weights,
+            &code,
+            options.prior,
+        );
         Ok(State {
             code,
             mesh,
@@ -127,9 +141,12 @@ pub fn refine(
     let mut damping = 1e-3;
     let (mut iterations, mut converged) = (0, false);
     while iterations < options.iterations && !converged {
-        let jacobian = code_jacobian(decoder, &state, target);
+        let mut jacobian = code_jacobian(decoder, &state, target);
+        for (row, w) in jacobian.iter_mut().zip(&weights[1..]) {
+            row.iter_mut().for_each(|x| *x *= w);
+        }
         let residual: Vec<f64> = (1..k)
-            .map(|i| (state.eigenvalues[i] - target[i]) / target[i])
+            .map(|i| weights[i] * (state.eigenvalues[i] - target[i]) / target[i])
             .collect();
         // Normal equations of the Gauss–Newton model with the prior: A = JᵀJ + αI, g = Jᵀr + αc.
         let mut a = Mat::<f64>::zeros(c, c);
@@ -178,11 +195,20 @@ pub fn refine(
 }
 
 /// E(c) of the module docs.
-fn energy(eigenvalues: &[f64], target: &[f64], code: &[f64], prior: f64) -> f64 {
+fn energy(eigenvalues: &[f64], target: &[f64], weights: &[f64], code: &[f64], prior: f64) -> f64 {
     let fit: f64 = (1..target.len())
-        .map(|i| ((eigenvalues[i] - target[i]) / target[i]).powi(2))
+        .map(|i| (weights[i] * (eigenvalues[i] - target[i]) / target[i]).powi(2))
         .sum();
     fit + prior * code.iter().map(|x| x * x).sum::<f64>()
+}
+
+/// Weights 1 / sᵢ from a target's log-sd sᵢ, scaled to mean 1 over λ2..λk (λ1's set to 1).
+pub fn weights_from_log_sd(log_sd: &[f64]) -> Vec<f64> {
+    let inverse: Vec<f64> = log_sd.iter().map(|s| 1.0 / s.max(1e-12)).collect();
+    let mean = inverse[1..].iter().sum::<f64>() / (inverse.len() - 1).max(1) as f64;
+    std::iter::once(1.0)
+        .chain(inverse[1..].iter().map(|w| w / mean))
+        .collect()
 }
 
 /// Δ solving (A + μ diag(A)) Δ = −g (Levenberg–Marquardt), by Cholesky (A is SPD: JᵀJ + αI).

@@ -153,3 +153,27 @@ fn bad_spectra_are_refused_with_their_label() {
     );
     assert!(BodyDecoder::from_bytes(b"not a file", "x.safetensors").is_err());
 }
+
+#[test]
+fn weights_scale_to_mean_one_and_uniform_ones_change_nothing() {
+    let w = reconstruct::weights_from_log_sd(&[5.0, 0.1, 0.2, 0.4]);
+    assert_eq!(w[0], 1.0);
+    assert!((w[1..].iter().sum::<f64>() / 3.0 - 1.0).abs() < 1e-12);
+    assert!((w[1] / w[3] - 4.0).abs() < 1e-12, "1 / log-sd");
+    let decoder = BodyDecoder::embedded().unwrap();
+    let target = numbers(&vectors()[1]["eigenvalues"]);
+    let start = decoder.code(&target, "vector").unwrap();
+    let options = RefineOptions {
+        iterations: 2,
+        ..Default::default()
+    };
+    let uniform = RefineOptions {
+        weights: Some(vec![1.0; 20]),
+        ..options.clone()
+    };
+    let (a, b) = (
+        reconstruct::refine(&decoder, &target, &start, &options).unwrap(),
+        reconstruct::refine(&decoder, &target, &start, &uniform).unwrap(),
+    );
+    assert_eq!(a.code, b.code);
+}
