@@ -15,9 +15,10 @@
 //! M are sums over triangles: φᵀSφ = Σ_t Σ_corners h (φ_a − φ_b)², h half the cotangent of the
 //! corner opposite edge ab, and φᵀMφ = Σ_t (A_t / 3) Σ_{v∈t} φ_v² (lumped mass). So ∂λᵢ/∂x, x a
 //! vertex coordinate, is a sum over the triangles at that vertex of the derivatives of their three
-//! half-cotangents and their area, which are taken by central differences on the triangle alone
-//! (step 1e-7 m: truncation and rounding both near 1e-10 relative, checked against perturbed
-//! assemblies of the whole body in the tests). Then ∂λᵢ/∂c_j = Σ_x ∂λᵢ/∂x · ∂x/∂c_j, the decoder's
+//! half-cotangents and their area, in closed form ([`triangle_derivatives`]; checked against
+//! central differences on the triangle, and the whole gradient against perturbed spectra of the
+//! whole body, in the tests); central differences on each triangle, the first version, took 1.45×
+//! as long (74 against 51 ms for a body's 19 gradients, `benches/RESULTS.md`). Then ∂λᵢ/∂c_j = Σ_x ∂λᵢ/∂x · ∂x/∂c_j, the decoder's
 //! direction j. One eigensolve (with vectors) per step; the connectivity never changes, so the
 //! solver's symbolic analysis is made once and reused.
 
@@ -247,9 +248,6 @@ fn code_jacobian(decoder: &BodyDecoder, state: &State, target: &[f64]) -> Vec<Ve
         .collect()
 }
 
-/// Central-difference step on a vertex coordinate (metres) for the triangle derivatives.
-const STEP: f64 = 1e-7;
-
 /// For each eigenvalue index in `which` (0-based), ∂λᵢ/∂x for every vertex coordinate (3n,
 /// x, y, z per vertex), by the Hellmann–Feynman formula of the module docs on the lumped-mass
 /// cotangent operator; `vectors` are `compute_spectrum`'s (M-orthonormal, zero off the unknowns).
@@ -263,37 +261,18 @@ pub fn eigenvalue_gradients(
     let n = p.len();
     let modes: Vec<usize> = which.collect();
     let mut out = vec![vec![0.0; 3 * n]; modes.len()];
-    // The normalization φᵀMφ (1 up to the solver's tolerance), taken as it is.
+    // The normalization φᵀMφ (1 up to the solver's tolerance), taken as it is, on the lumped mass.
+    let mut mass = vec![0.0; n];
+    for t in mesh.triangles() {
+        let third = triangle_terms(&t.map(|v| p[v])).3 / 3.0;
+        t.iter().for_each(|&v| mass[v] += third);
+    }
     let norms: Vec<f64> = modes
         .iter()
-        .map(|&i| {
-            let mut total = 0.0;
-            for t in mesh.triangles() {
-                let third = triangle_terms(&t.map(|v| p[v])).3 / 3.0;
-                total += third * t.iter().map(|&v| vectors[(v, i)].powi(2)).sum::<f64>();
-            }
-            total
-        })
+        .map(|&i| (0..n).map(|v| mass[v] * vectors[(v, i)].powi(2)).sum())
         .collect();
     for t in mesh.triangles() {
-        let corners = t.map(|v| p[v]);
-        // d(h0, h1, h2, area) / d(coordinate), for the 9 coordinates of the triangle.
-        let mut d = [[0.0; 4]; 9];
-        for (slot, row) in d.iter_mut().enumerate() {
-            let (corner, axis) = (slot / 3, slot % 3);
-            let moved = |delta: f64| {
-                let mut q = corners;
-                q[corner][axis] += delta;
-                triangle_terms(&q)
-            };
-            let (plus, minus) = (moved(STEP), moved(-STEP));
-            *row = [
-                (plus.0 - minus.0) / (2.0 * STEP),
-                (plus.1 - minus.1) / (2.0 * STEP),
-                (plus.2 - minus.2) / (2.0 * STEP),
-                (plus.3 - minus.3) / (2.0 * STEP),
-            ];
-        }
+        let d = triangle_derivatives(&t.map(|v| p[v]));
         for (m, &i) in modes.iter().enumerate() {
             let phi = t.map(|v| vectors[(v, i)]);
             // Edge (t[e], t[e+1]) is opposite corner t[e+2], whose half-cotangent is h_e.
@@ -311,19 +290,68 @@ pub fn eigenvalue_gradients(
     out
 }
 
+/// d(h0, h1, h2, area) / d(coordinate) for the 9 coordinates of a triangle (slot 3 · corner +
+/// axis), analytically: for the corner c opposite edge (a, b), with u = a − c, w = b − c,
+/// N = u × w, n = |N|, N̂ = N / n and d = u · w, cot = d / n has ∂/∂a = (w n − d (w × N̂)) / n²,
+/// ∂/∂b = (u n − d (N̂ × u)) / n² and ∂/∂c = −(∂/∂a + ∂/∂b); the area ½|(q1 − q0) × (q2 − q0)| has
+/// ∂/∂q1 = ½ (q2 − q0) × N̂, ∂/∂q2 = ½ N̂ × (q1 − q0), ∂/∂q0 = −(the two). (Checked against central
+/// differences of [`triangle_terms`] in the tests.)
+fn triangle_derivatives(q: &[[f64; 3]; 3]) -> [[f64; 4]; 9] {
+    let mut out = [[0.0; 4]; 9];
+    for e in 0..3 {
+        let (ia, ib, ic) = (e, (e + 1) % 3, (e + 2) % 3);
+        let (u, w) = (sub(q[ia], q[ic]), sub(q[ib], q[ic]));
+        let normal = cross(u, w);
+        let n = norm(normal);
+        let unit = scale(normal, 1.0 / n);
+        let d = dot(u, w);
+        let da = scale(sub(scale(w, n), scale(cross(w, unit), d)), 0.5 / (n * n));
+        let db = scale(sub(scale(u, n), scale(cross(unit, u), d)), 0.5 / (n * n));
+        for axis in 0..3 {
+            out[3 * ia + axis][e] += da[axis];
+            out[3 * ib + axis][e] += db[axis];
+            out[3 * ic + axis][e] -= da[axis] + db[axis];
+        }
+    }
+    let normal = cross(sub(q[1], q[0]), sub(q[2], q[0]));
+    let unit = scale(normal, 1.0 / norm(normal));
+    let d1 = scale(cross(sub(q[2], q[0]), unit), 0.5);
+    let d2 = scale(cross(unit, sub(q[1], q[0])), 0.5);
+    for axis in 0..3 {
+        out[3 + axis][3] = d1[axis];
+        out[6 + axis][3] = d2[axis];
+        out[axis][3] = -(d1[axis] + d2[axis]);
+    }
+    out
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
 /// (h0, h1, h2, area) of a triangle: h_e half the cotangent of the angle at corner e + 2, opposite
 /// edge (e, e + 1), as `spectrum::cotan` assembles it.
 fn triangle_terms(q: &[[f64; 3]; 3]) -> (f64, f64, f64, f64) {
-    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    let cross = |a: [f64; 3], b: [f64; 3]| {
-        [
-            a[1] * b[2] - a[2] * b[1],
-            a[2] * b[0] - a[0] * b[2],
-            a[0] * b[1] - a[1] * b[0],
-        ]
-    };
-    let norm = |a: [f64; 3]| dot(a, a).sqrt();
     let half_cot = |e: usize| {
         let (a, b, c) = (q[e], q[(e + 1) % 3], q[(e + 2) % 3]);
         let double_area = norm(cross(sub(a, c), sub(b, c)));
@@ -331,4 +359,33 @@ fn triangle_terms(q: &[[f64; 3]; 3]) -> (f64, f64, f64, f64) {
     };
     let area = 0.5 * norm(cross(sub(q[1], q[0]), sub(q[2], q[0])));
     (half_cot(0), half_cot(1), half_cot(2), area)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn triangle_derivatives_are_the_central_differences() {
+        let q = [[0.1, -0.2, 0.05], [1.3, 0.1, -0.2], [0.4, 0.9, 0.3]];
+        let d = triangle_derivatives(&q);
+        let h = 1e-6;
+        for slot in 0..9 {
+            let moved = |delta: f64| {
+                let mut r = q;
+                r[slot / 3][slot % 3] += delta;
+                let t = triangle_terms(&r);
+                [t.0, t.1, t.2, t.3]
+            };
+            let (plus, minus) = (moved(h), moved(-h));
+            for term in 0..4 {
+                let numeric = (plus[term] - minus[term]) / (2.0 * h);
+                assert!(
+                    (d[slot][term] - numeric).abs() < 1e-7,
+                    "slot {slot} term {term}: {} vs {numeric}",
+                    d[slot][term]
+                );
+            }
+        }
+    }
 }
