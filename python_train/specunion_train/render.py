@@ -97,25 +97,44 @@ def draw(ax, v: np.ndarray, f: np.ndarray, face_rgb: np.ndarray, title: str, vie
     ax.set_title(title, fontsize=10)
 
 
-def render(parts: list[Path], out: Path, truth: Path | None, binary: Path) -> str:
+VIEW = (-70.0, 10.0)  # azimuth, elevation of every panel
+PALETTE = [np.array([0.85, 0.45, 0.25]), np.array([0.25, 0.55, 0.85]), np.array([0.45, 0.75, 0.35])]
+
+
+def pyplot():
+    """matplotlib's pyplot on the file-only Agg backend."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def binary_mesh(binary: Path, command: str, parts: list[Path]):
+    """`specunion COMMAND PARTS -o <tmp>.ply`: its stdout and the mesh it wrote (`read_ply`)."""
     with tempfile.TemporaryDirectory() as tmp:
-        loc = Path(tmp) / "localization.ply"
-        run = subprocess.run([str(binary), "localize", *map(str, parts), "-o", str(loc)], check=True,
+        out = Path(tmp) / "out.ply"
+        run = subprocess.run([str(binary), command, *map(str, parts), "-o", str(out)], check=True,
                              capture_output=True, text=True)
-        tv, tf, rgb = read_ply(loc)
-    panels = len(parts) + 1 + (truth is not None)
+        return run.stdout, read_ply(out)
+
+
+def parts_figure(plt, parts: list[Path], panels: int, note: str):
+    """A figure of `panels` panels in a row, the parts drawn in the first ones; (figure, view)."""
     fig = plt.figure(figsize=(3.2 * panels, 4.2), dpi=110)
-    palette = [np.array([0.85, 0.45, 0.25]), np.array([0.25, 0.55, 0.85]), np.array([0.45, 0.75, 0.35])]
-    view = (-70.0, 10.0)
     for i, p in enumerate(parts):
         v, f, _ = read_ply(p)
-        draw(fig.add_subplot(1, panels, i + 1, projection="3d"), v, f,
-             np.tile(palette[i % 3], (len(f), 1)), f"part {i + 1}: {p.name}\n({len(v)} vertices)", view)
+        draw(fig.add_subplot(1, panels, i + 1, projection="3d"), v, f, np.tile(PALETTE[i % 3], (len(f), 1)),
+             f"part {i + 1}: {p.name}\n({len(v)} vertices{note})", VIEW)
+    return fig, VIEW
+
+
+def render(parts: list[Path], out: Path, truth: Path | None, binary: Path) -> str:
+    plt = pyplot()
+    stdout, (tv, tf, rgb) = binary_mesh(binary, "localize", parts)
+    panels = len(parts) + 1 + (truth is not None)
+    fig, view = parts_figure(plt, parts, panels, "")
     draw(fig.add_subplot(1, panels, len(parts) + 1, projection="3d"), tv, tf, rgb[tf].mean(axis=1),
          "predicted region on the template\n(viridis: p = 0 purple, 1 yellow)", view)
     if truth is not None:
@@ -125,7 +144,7 @@ def render(parts: list[Path], out: Path, truth: Path | None, binary: Path) -> st
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
-    return run.stdout
+    return stdout
 
 
 def write_example(data: str, out: Path) -> None:
@@ -161,25 +180,11 @@ def write_example(data: str, out: Path) -> None:
 def render_reconstruction(parts: list[Path], truth: Path | None, out: Path, binary: Path) -> str:
     """The README's reconstruction picture: the parts as given, the body `specunion reconstruct
     PARTS` gives back (rest pose), and the true body in its rest pose."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    with tempfile.TemporaryDirectory() as tmp:
-        body = Path(tmp) / "body.ply"
-        run = subprocess.run([str(binary), "reconstruct", *map(str, parts), "-o", str(body)], check=True,
-                             capture_output=True, text=True)
-        bv, bf, _ = read_ply(body)
+    plt = pyplot()
+    stdout, (bv, bf, _) = binary_mesh(binary, "reconstruct", parts)
     panels = len(parts) + 1 + (truth is not None)
-    fig = plt.figure(figsize=(3.2 * panels, 4.2), dpi=110)
-    palette = [np.array([0.85, 0.45, 0.25]), np.array([0.25, 0.55, 0.85]), np.array([0.45, 0.75, 0.35])]
+    fig, view = parts_figure(plt, parts, panels, ", its own pose")
     grey = np.array([0.75, 0.75, 0.72])
-    view = (-70.0, 10.0)
-    for i, p in enumerate(parts):
-        v, f, _ = read_ply(p)
-        draw(fig.add_subplot(1, panels, i + 1, projection="3d"), v, f, np.tile(palette[i % 3], (len(f), 1)),
-             f"part {i + 1}: {p.name}\n({len(v)} vertices, its own pose)", view)
     draw(fig.add_subplot(1, panels, len(parts) + 1, projection="3d"), bv, bf, np.tile(grey, (len(bf), 1)),
          "reconstructed from the parts' spectra\n(rest pose)", view)
     if truth is not None:
@@ -189,7 +194,7 @@ def render_reconstruction(parts: list[Path], truth: Path | None, out: Path, bina
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
-    return run.stdout
+    return stdout
 
 
 def write_reconstruct_example(out: Path, index: int = 0) -> None:

@@ -373,6 +373,20 @@ pub fn model(args: &ModelArgs, default_route: RouteArg, quiet: bool) -> Result<u
 }
 
 /// Warns on stderr (unless `quiet`) for each of `model`'s networks that is a placeholder.
+/// The completion model for a query of several parts (several paths, or one JSON file of several
+/// spectra): `args`'s, by default the whole-body route, as `retrieve` and `reconstruct` fold them;
+/// None for one shape.
+pub fn completion_model(
+    inputs: &[PathBuf],
+    args: &ModelArgs,
+    quiet: bool,
+) -> Result<Option<union::UnionModel>> {
+    let several = inputs.len() > 1 || inputs.first().is_some_and(|p| holds_several(p));
+    several
+        .then(|| model(args, RouteArg::WholeBody, quiet))
+        .transpose()
+}
+
 pub fn warn_on_placeholders(model: &union::UnionModel, quiet: bool) {
     if quiet {
         return;

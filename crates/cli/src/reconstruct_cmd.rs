@@ -108,15 +108,7 @@ pub fn run(args: ReconstructArgs) -> Result<ExitCode> {
     let recipe = decoder.info().recipe;
     let pool = thread_pool(args.common.jobs)?;
     let options = args.common.mesh_options();
-    let several = args.inputs.len() > 1 || parts::holds_several(&args.inputs[0]);
-    let model = match several {
-        false => None,
-        true => Some(parts::model(
-            &args.model,
-            parts::RouteArg::WholeBody,
-            args.common.quiet,
-        )?),
-    };
+    let model = parts::completion_model(&args.inputs, &args.model, args.common.quiet)?;
     let load_recipe = model.as_ref().map_or(recipe, |m| m.contract().recipe);
     let (spectra, records) = parts::load_all(&pool, &args.inputs, &load_recipe, &options)?;
     let target = match &model {

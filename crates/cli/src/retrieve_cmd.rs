@@ -309,15 +309,7 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
         return run_queries(list, &mut index, &pool, &options, wanted, signature, &args);
     }
 
-    let several = args.parts.len() > 1 || parts::holds_several(&args.parts[0]);
-    let model = match several {
-        false => None,
-        true => Some(parts::model(
-            &args.model,
-            parts::RouteArg::WholeBody,
-            args.common.quiet,
-        )?),
-    };
+    let model = parts::completion_model(&args.parts, &args.model, args.common.quiet)?;
     let recipe = match &model {
         None => single_recipe(wanted),
         Some(m) => m.contract().recipe,

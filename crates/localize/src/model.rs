@@ -17,14 +17,13 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use safetensors::SafeTensors;
 use serde::Serialize;
 use spectrum::Recipe;
 
 use crate::error::LocalizeError;
 use crate::features::features;
 use crate::template::Template;
-use crate::tensors::{Dense, Reader};
+use crate::tensors::{open, Dense, ModelFile, Reader};
 
 /// The model compiled into the binary (`models/localize.safetensors`).
 pub static EMBEDDED_MODEL: &[u8] = include_bytes!("../models/localize.safetensors");
@@ -105,27 +104,11 @@ impl LocalizationModel {
             model: source.to_string(),
             message,
         };
-        let st =
-            SafeTensors::deserialize(bytes).map_err(|e| bad(format!("not safetensors: {e}")))?;
-        let (_, header) =
-            SafeTensors::read_metadata(bytes).map_err(|e| bad(format!("not safetensors: {e}")))?;
-        let metadata: BTreeMap<String, String> = header
-            .metadata()
-            .clone()
-            .unwrap_or_default()
-            .into_iter()
-            .collect();
-        match metadata.get("format") {
-            Some(f) if f == FORMAT => {}
-            Some(f) => return Err(bad(format!("format {f:?}, this build reads {FORMAT:?}"))),
-            None => return Err(bad(format!("no `format` metadata (expected {FORMAT:?})"))),
-        }
-        let recipe: Recipe = metadata
-            .get("recipe")
-            .ok_or_else(|| bad("no `recipe` metadata".into()))
-            .and_then(|r| {
-                serde_json::from_str(r).map_err(|e| bad(format!("bad `recipe` metadata: {e}")))
-            })?;
+        let ModelFile {
+            tensors: st,
+            metadata,
+            recipe,
+        } = open(bytes, FORMAT, &bad)?;
         let layer_norm_eps = match metadata.get("layer_norm_eps") {
             Some(s) => s
                 .parse()

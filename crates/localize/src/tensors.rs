@@ -2,7 +2,10 @@
 //! the dense layers read from them: shared by the localization model and the body decoder of the
 //! `reconstruct` crate.
 
+use std::collections::BTreeMap;
+
 use safetensors::{Dtype, SafeTensors};
+use spectrum::Recipe;
 
 /// A Linear layer y = W x + b (f32).
 pub struct Dense {
@@ -109,4 +112,46 @@ impl<E, F: Fn(String) -> E> Reader<'_, E, F> {
             bias,
         })
     }
+}
+
+/// A small model file: its tensors, its metadata (checked to say `format`) and its `recipe`.
+pub struct ModelFile<'a> {
+    pub tensors: SafeTensors<'a>,
+    pub metadata: BTreeMap<String, String>,
+    pub recipe: Recipe,
+}
+
+/// Opens a model file written by `python_train` (safetensors with a `format` and a JSON `recipe`
+/// in its metadata), `bad` turning a message into the caller's error.
+pub fn open<'a, E>(
+    bytes: &'a [u8],
+    format: &str,
+    bad: &impl Fn(String) -> E,
+) -> Result<ModelFile<'a>, E> {
+    let tensors =
+        SafeTensors::deserialize(bytes).map_err(|e| bad(format!("not safetensors: {e}")))?;
+    let (_, header) =
+        SafeTensors::read_metadata(bytes).map_err(|e| bad(format!("not safetensors: {e}")))?;
+    let metadata: BTreeMap<String, String> = header
+        .metadata()
+        .clone()
+        .unwrap_or_default()
+        .into_iter()
+        .collect();
+    match metadata.get("format") {
+        Some(f) if f == format => {}
+        Some(f) => return Err(bad(format!("format {f:?}, this build reads {format:?}"))),
+        None => return Err(bad(format!("no `format` metadata (expected {format:?})"))),
+    }
+    let recipe: Recipe = metadata
+        .get("recipe")
+        .ok_or_else(|| bad("no `recipe` metadata".into()))
+        .and_then(|r| {
+            serde_json::from_str(r).map_err(|e| bad(format!("bad `recipe` metadata: {e}")))
+        })?;
+    Ok(ModelFile {
+        tensors,
+        metadata,
+        recipe,
+    })
 }

@@ -16,8 +16,7 @@
 
 use std::collections::BTreeMap;
 
-use localize::tensors::{Dense, Reader};
-use safetensors::SafeTensors;
+use localize::tensors::{open, Dense, ModelFile, Reader};
 use spectrum::{Mesh, Recipe};
 
 use crate::error::ReconstructError;
@@ -91,27 +90,11 @@ impl BodyDecoder {
             decoder: source.to_string(),
             message,
         };
-        let st =
-            SafeTensors::deserialize(bytes).map_err(|e| bad(format!("not safetensors: {e}")))?;
-        let (_, header) =
-            SafeTensors::read_metadata(bytes).map_err(|e| bad(format!("not safetensors: {e}")))?;
-        let metadata: BTreeMap<String, String> = header
-            .metadata()
-            .clone()
-            .unwrap_or_default()
-            .into_iter()
-            .collect();
-        match metadata.get("format") {
-            Some(f) if f == FORMAT => {}
-            Some(f) => return Err(bad(format!("format {f:?}, this build reads {FORMAT:?}"))),
-            None => return Err(bad(format!("no `format` metadata (expected {FORMAT:?})"))),
-        }
-        let recipe: Recipe = metadata
-            .get("recipe")
-            .ok_or_else(|| bad("no `recipe` metadata".into()))
-            .and_then(|r| {
-                serde_json::from_str(r).map_err(|e| bad(format!("bad `recipe` metadata: {e}")))
-            })?;
+        let ModelFile {
+            tensors: st,
+            metadata,
+            recipe,
+        } = open(bytes, FORMAT, &bad)?;
         let read = Reader { st: &st, bad: &bad };
         let wide = |v: Vec<f32>| v.into_iter().map(f64::from).collect::<Vec<f64>>();
         let (mean, mean_shape) = read.floats("mean")?;
