@@ -4,9 +4,11 @@ at a time).
 
     cd python_train && PYTHONPATH=. python experiments/reconstruct/prior_sweep.py
 
-Measured 2026-12-24 (α: mm, misfit, height, area, s): 1e-4: 30.7, 0.45 %, 1.13 %, 1.57 %, 1.68;
-1e-3: 30.3, 1.21 %, 1.33 %, 1.91 %, 0.85; 1e-5: 32.2, 0.12 %, 1.26 %, 1.71 %, 2.82; 1e-4 with 20 steps
-allowed: as with 12. Shipped: 1e-4, the largest α whose misfit is within 0.5 %.
+Measured 2026-12-24 13:58 (α: mm, misfit, height, area, s): 1e-4: 30.7, 0.45 %, 1.13 %, 1.57 %, 1.02;
+1e-3: 30.3, 1.21 %, 1.33 %, 1.91 %, 0.56; 1e-5: 32.2, 0.12 %, 1.26 %, 1.71 %, 1.70; 1e-4 with 20 steps
+allowed: as with 12 (0.44 %). Shipped: 1e-4, the largest α whose misfit is within 0.5 %. (The first
+run, with the gradients' triangle derivatives by central differences, gave the same but for the
+seconds: 1.68, 0.85, 2.82.)
 """
 
 import json
