@@ -1,4 +1,5 @@
-"""The README's localization picture, from the binary's real output.
+"""The pictures of the docs from the binary's real output: localization (docs/commands.md) and
+reconstruction (the README, `--reconstruct`).
 
 `python -m specunion_train.render --parts ../examples/localize/part_a.ply ../examples/localize/part_b.ply
 --out ../docs/localize.png` runs `specunion localize PARTS -o <tmp>.ply`, reads the coloured template it
