@@ -139,3 +139,19 @@ fn bad_requests_are_refused_clearly() {
     assert_eq!(missing.status.code(), Some(1));
     fails_with(&missing, "nowhere.ply");
 }
+
+#[test]
+fn a_spectrum_no_body_has_is_warned_about() {
+    let disk = repo()
+        .join("tests/data/peer/disk.off")
+        .display()
+        .to_string();
+    let out = specunion(&["reconstruct", &disk]);
+    assert!(
+        stderr(ok(&out)).contains("the body is a guess"),
+        "{}",
+        stderr(&out)
+    );
+    let body = specunion(&["reconstruct", &example("truth_rest.ply")]);
+    assert!(!stderr(ok(&body)).contains("guess"), "{}", stderr(&body));
+}

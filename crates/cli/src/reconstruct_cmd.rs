@@ -146,6 +146,9 @@ pub fn run(args: ReconstructArgs) -> Result<ExitCode> {
             (!args.no_refine).then_some(&refine),
         )
     })?;
+    if let Some(w) = result.warning(&label).filter(|_| !args.common.quiet) {
+        eprintln!("warning: {w}");
+    }
     if let (Some(format), Some(path)) = (body_format, args.common.output.as_deref()) {
         let mut sink = Sink::open(Some(path), args.common.force)?;
         sink.write_bytes(&reconstruct::write(&result.mesh, format))?;

@@ -65,6 +65,36 @@ pub struct Reconstruction {
     pub mesh: Mesh,
 }
 
+/// Above this misfit (mean relative, λ2..λk) a result is warned about: no body of the decoder's
+/// space has that spectrum (held-out bodies end at 0.4–0.6 %).
+pub const IMPLAUSIBLE_MISFIT: f64 = 0.05;
+
+/// Above this root mean square of the whitened code a result is warned about: the body lies
+/// beyond three standard deviations of the training bodies on average.
+pub const IMPLAUSIBLE_CODE: f64 = 3.0;
+
+impl Reconstruction {
+    /// The root mean square of the whitened code.
+    pub fn code_rms(&self) -> f64 {
+        (self.code.iter().map(|c| c * c).sum::<f64>() / self.code.len().max(1) as f64).sqrt()
+    }
+
+    /// A warning for a result called `label` that is not a body the decoder can vouch for (its
+    /// spectrum far from the target, or its code far outside the training bodies'), None otherwise.
+    pub fn warning(&self, label: &str) -> Option<String> {
+        let (misfit, rms) = (self.misfit, self.code_rms());
+        (misfit > IMPLAUSIBLE_MISFIT || rms > IMPLAUSIBLE_CODE).then(|| {
+            format!(
+                "{label}: the body is a guess: its spectrum is {:.1} % off the target and its code \
+                 {rms:.1} standard deviations (rms) from the training bodies' mean: the spectrum is \
+                 not that of a body like the training ones (a complete human body, Dirichlet, in \
+                 metres)",
+                100.0 * misfit
+            )
+        })
+    }
+}
+
 /// The body of `target` (k eigenvalues of the decoder's recipe, in 1/m²): the network's code,
 /// refined when `refine_options` is given. `label` names the spectrum in errors.
 pub fn reconstruct(

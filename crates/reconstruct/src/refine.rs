@@ -166,7 +166,10 @@ pub fn refine(
         }
         let mut accepted = false;
         for _ in 0..8 {
-            let step = solve_damped(&a, &g, damping);
+            // Non-finite derivatives (a body folded onto itself far outside the prior): stop here.
+            let Some(step) = solve_damped(&a, &g, damping) else {
+                break;
+            };
             let code: Vec<f64> = state.code.iter().zip(&step).map(|(x, d)| x + d).collect();
             let next = evaluate(code)?;
             if next.energy < state.energy {
@@ -212,19 +215,22 @@ pub fn weights_from_log_sd(log_sd: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// Δ solving (A + μ diag(A)) Δ = −g (Levenberg–Marquardt), by Cholesky (A is SPD: JᵀJ + αI).
-fn solve_damped(a: &Mat<f64>, g: &[f64], damping: f64) -> Vec<f64> {
+/// Δ solving (A + μ diag(A)) Δ = −g (Levenberg–Marquardt), by Cholesky (A is SPD: JᵀJ + αI); None
+/// when A or g is not finite.
+fn solve_damped(a: &Mat<f64>, g: &[f64], damping: f64) -> Option<Vec<f64>> {
+    if !g.iter().all(|x| x.is_finite()) {
+        return None;
+    }
     let c = g.len();
     let mut m = a.clone();
     for p in 0..c {
         m[(p, p)] *= 1.0 + damping;
     }
     let rhs = Mat::<f64>::from_fn(c, 1, |p, _| -g[p]);
-    let llt = m
-        .llt(faer::Side::Lower)
-        .expect("JᵀJ + αI with α > 0 is positive definite");
+    let llt = m.llt(faer::Side::Lower).ok()?;
     let x = llt.solve(&rhs);
-    (0..c).map(|p| x[(p, 0)]).collect()
+    let step: Vec<f64> = (0..c).map(|p| x[(p, 0)]).collect();
+    step.iter().all(|x| x.is_finite()).then_some(step)
 }
 
 /// J[i − 1][j] = ∂λᵢ/∂c_j / tᵢ for i = 2..k.
