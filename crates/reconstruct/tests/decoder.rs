@@ -177,3 +177,43 @@ fn weights_scale_to_mean_one_and_uniform_ones_change_nothing() {
     );
     assert_eq!(a.code, b.code);
 }
+
+/// Damaged decoder files (bytes flipped in the header and the tensors, truncations) are refused or
+/// loaded, never a panic.
+#[test]
+fn damaged_decoder_files_never_panic() {
+    let bytes = reconstruct::EMBEDDED_DECODER;
+    let header = 8 + u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let mut state = 12345u64;
+    let mut next = move |n: usize| {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 33) as usize % n
+    };
+    let mut refused = 0;
+    for round in 0..300 {
+        let mut damaged = bytes.to_vec();
+        match round % 3 {
+            0 => {
+                let at = next(header);
+                damaged[at] = next(256) as u8;
+            }
+            1 => {
+                let at = header + next(bytes.len() - header);
+                damaged[at] ^= 1 << next(8);
+            }
+            _ => damaged.truncate(next(bytes.len())),
+        }
+        let result = std::panic::catch_unwind(|| BodyDecoder::from_bytes(&damaged, "damaged"));
+        match result {
+            Ok(Err(e)) => {
+                refused += 1;
+                assert!(e.to_string().contains("damaged"), "{e}");
+            }
+            Ok(Ok(_)) => {}
+            Err(_) => panic!("round {round}: a damaged file panicked the decoder"),
+        }
+    }
+    assert!(refused > 100, "{refused} of 300 refused");
+}
