@@ -105,7 +105,9 @@
 //! (`--tag transformer`); the numbers live there, with the machine and its load. Per pair the
 //! transformer costs 7.0 M multiply-adds (60 % of its time), 45 attention blocks with 3 200
 //! exponentials each (30 %) and 81 LayerNorms over 20 rows; the shipped 3 × 512 MLP costs 1.1 M
-//! multiply-adds and 3,072 erf, both orders of a chunk's pairs as the rows of one matrix product.
+//! multiply-adds and 3,072 erf, both orders of a chunk's pairs as the rows of one matrix product;
+//! its spread head adds 51 k multiply-adds and 512 erf per pair (`union_batch` runs it, `run_f32`
+//! does not).
 //!
 //! Parity (tests/contract.rs), in |Δ| / max(1, |λ|) with the absolute |Δ| after it: on the
 //! committed PyTorch vectors of the shipped general MLP (outputs up to 637, where one f32 ulp is

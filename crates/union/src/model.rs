@@ -283,7 +283,7 @@ impl UnionModel {
     /// The network itself on `n` pairs: `a` and `b` are row-major (n, k) f32, exactly as the ONNX
     /// graph takes them (no checks, no rescaling). Returns (n, k) row-major.
     pub fn run_f32(&self, a: &[f32], b: &[f32], n: usize) -> Result<Vec<f32>, UnionError> {
-        Ok(self.run_f32_with_spread(a, b, n)?.0)
+        Ok(self.run_network(a, b, n, false)?.0)
     }
 
     /// [`UnionModel::run_f32`] and, when the file has a spread head, its output `log_sd` (n, k):
@@ -293,6 +293,18 @@ impl UnionModel {
         a: &[f32],
         b: &[f32],
         n: usize,
+    ) -> Result<(Vec<f32>, Option<Vec<f32>>), UnionError> {
+        self.run_network(a, b, n, true)
+    }
+
+    /// The union network, and the spread head when `spread` and the file has one (the native
+    /// engine runs it only then; tract's graph computes both outputs anyway).
+    fn run_network(
+        &self,
+        a: &[f32],
+        b: &[f32],
+        n: usize,
+        spread: bool,
     ) -> Result<(Vec<f32>, Option<Vec<f32>>), UnionError> {
         let k = self.contract.recipe.k;
         if a.len() != n * k || b.len() != n * k {
@@ -307,7 +319,7 @@ impl UnionModel {
                 let mut out = vec![0.0; n * k];
                 net.run(a, b, &mut out);
                 let mut log_sd = vec![0.0; n * k];
-                let spread = net.run_log_sd(a, b, &out, &mut log_sd).then_some(log_sd);
+                let spread = (spread && net.run_log_sd(a, b, &out, &mut log_sd)).then_some(log_sd);
                 return Ok((out, spread));
             }
             Backend::Tract(plan) => plan,
@@ -327,8 +339,8 @@ impl UnionModel {
             }
             outputs.push(view.iter().copied().collect::<Vec<f32>>());
         }
-        let spread =
-            (self.contract.spread.is_some() && outputs.len() == 2).then(|| outputs.remove(1));
+        let spread = (spread && self.contract.spread.is_some() && outputs.len() == 2)
+            .then(|| outputs.remove(1));
         Ok((outputs.remove(0), spread))
     }
 
