@@ -37,6 +37,12 @@ def relative_errors(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
     return np.where(ok, np.abs(pred - true) / np.where(ok, true, 1.0), 0.0).sum(1) / ok.sum(1)
 
 
+def spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman's rank correlation of two samples (ranks by order; the samples here have no ties)."""
+    rx, ry = np.argsort(np.argsort(x)), np.argsort(np.argsort(y))
+    return float(np.corrcoef(rx, ry)[0, 1])
+
+
 def metrics(pred: np.ndarray, true: np.ndarray) -> dict[str, float]:
     return {"rel": float(relative_errors(pred, true).mean()), "mae": float(np.abs(pred - true).mean()),
             "mse": float(((pred - true) ** 2).mean())}

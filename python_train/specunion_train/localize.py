@@ -43,7 +43,7 @@ from torch import nn
 
 from .bodies import face_areas, lumped_mass
 from .data import load_masks, load_split
-from .evaluate import ROWS, predict
+from .evaluate import ROWS, predict, spearman
 from .train import load_model
 
 SETTINGS = {"all": None, "six": list(range(6)), "single": [0]}
@@ -493,10 +493,9 @@ def evaluate_rows(model: MaskMLP, data: str, union: torch.nn.Module, t: Template
     def score(prob: np.ndarray, target: np.ndarray) -> dict:
         iou, acc = iou_scores(prob, target, t.vertex_sym, t.vertex_area)
         conf = expected_iou(prob, t.vertex_area)
-        rank = lambda x: np.argsort(np.argsort(x))  # noqa: E731
         return {"iou": float(iou.mean()), "acc": float(acc.mean()), "n": int(len(iou)),
                 "confidence": float(conf.mean()),
-                "confidence_spearman": float(np.corrcoef(rank(conf), rank(iou))[0, 1]) if len(iou) > 2 else float("nan")}
+                "confidence_spearman": spearman(conf, iou) if len(iou) > 2 else float("nan")}
 
     for name in ROWS:
         d = load_split(data, name)

@@ -301,11 +301,10 @@ WORLD_OFFSET = {"val": 100_000, "test_c": 200_000}  # world.py's identity offset
 
 
 def read_ply_vertices(path: Path) -> np.ndarray:
-    """The vertices of a binary PLY the binary wrote (float x, y, z)."""
-    data = path.read_bytes()
-    end = data.index(b"end_header\n") + len(b"end_header\n")
-    n = int(next(line.split()[2] for line in data[:end].decode().splitlines() if line.startswith("element vertex")))
-    return np.frombuffer(data[end:end + 12 * n], dtype="<f4").reshape(n, 3).astype(np.float64)
+    """The vertices of a PLY the binary wrote."""
+    from .render import read_ply
+
+    return read_ply(path)[0]
 
 
 def spectrum_json(lam: np.ndarray) -> dict:

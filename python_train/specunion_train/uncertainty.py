@@ -38,7 +38,7 @@ import torch
 import torch.nn as nn
 
 from .data import load_split
-from .evaluate import closed, predict
+from .evaluate import closed, predict, relative_errors, spearman
 from .model import LOG_FLOOR
 from .points import load_points
 from .train import OTHER_DATASET, load_model, split_train_val, training_rows
@@ -240,15 +240,9 @@ def conformal_q(scores: np.ndarray, coverage: float = COVERAGE) -> float:
     return float(s[min(len(s) - 1, math.ceil((len(s) + 1) * coverage) - 1)])
 
 
-def spearman(x: np.ndarray, y: np.ndarray) -> float:
-    rx, ry = np.argsort(np.argsort(x)), np.argsort(np.argsort(y))
-    return float(np.corrcoef(rx, ry)[0, 1])
-
-
 def pair_errors(rows: Rows) -> np.ndarray:
-    ok = rows.truth > 1e-6
-    e = np.abs(rows.pred - rows.truth) / np.where(ok, rows.truth, 1.0)
-    return (e * ok).sum(1) / ok.sum(1)
+    """Per pair, the report's error (`evaluate.relative_errors`)."""
+    return relative_errors(rows.pred, rows.truth)
 
 
 MODELS = ("general", "completion")

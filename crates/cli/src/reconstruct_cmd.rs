@@ -164,12 +164,7 @@ pub fn run(args: ReconstructArgs) -> Result<ExitCode> {
                     "input"
                 },
                 label: label.clone(),
-                residual: result
-                    .eigenvalues
-                    .iter()
-                    .zip(&result.target)
-                    .map(|(l, t)| if *t > 0.0 { (l - t) / t } else { 0.0 })
-                    .collect(),
+                residual: result.residual(),
                 result: &result,
                 decoder: decoder.info(),
                 union_model: model.as_ref().map(|m| model_of(&target, m)),

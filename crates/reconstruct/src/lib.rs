@@ -74,6 +74,15 @@ pub const IMPLAUSIBLE_MISFIT: f64 = 0.05;
 pub const IMPLAUSIBLE_CODE: f64 = 3.0;
 
 impl Reconstruction {
+    /// (λᵢ − tᵢ) / tᵢ per eigenvalue, 0 where the target is 0 (a closed body's λ1, not fitted).
+    pub fn residual(&self) -> Vec<f64> {
+        self.eigenvalues
+            .iter()
+            .zip(&self.target)
+            .map(|(l, t)| if *t > 0.0 { (l - t) / t } else { 0.0 })
+            .collect()
+    }
+
     /// The root mean square of the whitened code.
     pub fn code_rms(&self) -> f64 {
         (self.code.iter().map(|c| c * c).sum::<f64>() / self.code.len().max(1) as f64).sqrt()
@@ -105,7 +114,7 @@ pub fn reconstruct(
 ) -> Result<Reconstruction, ReconstructError> {
     let clock = Instant::now();
     let start_code = decoder.code(target, label)?;
-    let (code, eigenvalues, start_misfit, iterations, solves) = match refine_options {
+    let (code, eigenvalues, start_misfit, iterations, solves, mesh) = match refine_options {
         Some(options) => {
             let r = refine(decoder, target, &start_code, options)?;
             (
@@ -114,6 +123,7 @@ pub fn reconstruct(
                 r.start_misfit,
                 r.iterations,
                 r.solves,
+                r.mesh,
             )
         }
         None => {
@@ -126,10 +136,9 @@ pub fn reconstruct(
             )
             .map_err(|e| ReconstructError::Body(e.to_string()))?;
             let m = misfit(&s.eigenvalues, target);
-            (start_code.clone(), s.eigenvalues, m, 0, 1)
+            (start_code.clone(), s.eigenvalues, m, 0, 1, mesh)
         }
     };
-    let mesh = decoder.mesh(&code)?;
     let (lo, hi) = mesh
         .positions()
         .iter()

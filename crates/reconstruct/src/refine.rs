@@ -72,6 +72,9 @@ pub struct Refinement {
     pub iterations: usize,
     pub solves: usize,
     pub seconds: f64,
+    /// The refined body.
+    #[serde(skip)]
+    pub mesh: Mesh,
 }
 
 /// One evaluation: the body's mesh, spectrum and eigenvectors at a code.
@@ -195,6 +198,7 @@ pub fn refine(
         iterations,
         solves,
         seconds: clock.elapsed().as_secs_f64(),
+        mesh: state.mesh,
     })
 }
 

@@ -121,8 +121,12 @@ impl MlpNet {
     }
 
     /// The spread head's ln σ for the pairs (a, b) and their unions `u`, in chunks in parallel.
+    /// One chunk runs on the calling thread, as `run_chunked` runs the union's.
     pub(super) fn log_sd(&self, a: &[f32], b: &[f32], u: &[f32], out: &mut [f32]) {
         let step = PAIRS_PER_TASK * self.k;
+        if out.len() <= step {
+            return self.forward(a, b, Some(u), out, &mut self.scratch());
+        }
         out.par_chunks_mut(step)
             .zip(
                 a.par_chunks(step)
