@@ -139,6 +139,7 @@ fn query_over_100k(c: &mut Criterion) {
                             recipe: Recipe::default(),
                             area: Some(area),
                             signature,
+                            weights: None,
                         },
                         10,
                     )

@@ -7,13 +7,12 @@ use anyhow::Result;
 use clap::Args;
 use serde::Serialize;
 
+use pipeline::method::{interval_of, model_of, predict};
+use pipeline::{InputRecord, Method, Route};
+
 use crate::common::{thread_pool, Common};
-use crate::output::{interval_lines, numbers, warn_novel, Sink};
-use crate::parts::{self, InputRecord};
-use crate::union_cmd::{
-    check_route, describe_model, for_method, interval_of, model_of, predict, template_model,
-    Format, Gate, Method,
-};
+use crate::flags::{check_route, Format, MethodArg, ModelArgs, OrderArg};
+use crate::output::{describe_model, interval_lines, numbers, warn_novel, Gate, Sink};
 
 #[derive(Args)]
 pub struct ChainArgs {
@@ -26,20 +25,20 @@ pub struct ChainArgs {
     /// Folding order: as given, or the largest part first
     ///
     /// Folding order: as given, or the largest part first (area from Weyl's law on its spectrum).
-    #[arg(long, value_enum, default_value_t = parts::OrderArg::Given, verbatim_doc_comment)]
-    order: parts::OrderArg,
+    #[arg(long, value_enum, default_value_t = OrderArg::Given, verbatim_doc_comment)]
+    order: OrderArg,
     /// Print every intermediate union (text); JSON always has them under `steps`.
     #[arg(short, long)]
     verbose: bool,
     #[command(flatten)]
-    model: parts::ModelArgs,
+    model: ModelArgs,
     /// How the union is predicted
     ///
     /// How the union is predicted, as `union --method`: `model` folds the parts with the union
     /// model; `template` takes the union of all the parts' regions on the template at once (no
     /// folding); `hybrid` blends the model's fold with the whole template where the fold is closed.
-    #[arg(long, value_enum, default_value_t = Method::Model, verbatim_doc_comment)]
-    method: Method,
+    #[arg(long, value_enum, default_value_t = MethodArg::Model, verbatim_doc_comment)]
+    method: MethodArg,
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -83,15 +82,13 @@ struct Record<'a> {
 }
 
 pub fn run(args: ChainArgs) -> Result<ExitCode> {
-    check_route(args.method, &args.model)?;
+    let method = Method::from(args.method);
+    check_route(method, &args.model)?;
     let pool = thread_pool(args.common.jobs)?;
-    let model = for_method(
-        parts::model(&args.model, parts::RouteArg::Gate, args.common.quiet)?,
-        args.method,
-    );
-    let options = args.common.mesh_options();
+    let model = method.model_for(args.model.load(Route::Gate, args.common.quiet)?);
+    let options = args.common.part_options();
     let recipe = model.contract().recipe;
-    let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
+    let (spectra, records) = pipeline::parts::load_all(&pool, &args.parts, &recipe, &options)?;
     // A spectrum of more eigenvalues of the same operator is taken by its first k.
     let spectra: Vec<union::Spectrum> = spectra.into_iter().map(|s| model.conform(s)).collect();
     if spectra.len() < 2 {
@@ -102,11 +99,11 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
     }
     let order = union::Order::from(args.order);
     let chain = pool.install(|| union::chain(&model, &spectra, order))?;
-    let template = template_model(args.method, &model)?;
+    let template = method.template(&model)?;
     // In folding order: each part's region is mirrored to overlap the ones before it.
     let all: Vec<&union::Spectrum> = chain.order.iter().map(|&i| &spectra[i]).collect();
     let (eigenvalues, method) = predict(
-        args.method,
+        method,
         template.as_ref(),
         &all,
         chain.union.eigenvalues.clone(),

@@ -69,11 +69,14 @@ impl Common {
         }
     }
 
-    /// How the union commands read meshes: the model's recipe, cleaning as asked.
-    pub fn mesh_options(&self) -> crate::parts::MeshOptions {
-        crate::parts::MeshOptions {
+    /// How the commands that take parts read meshes: cleaning as asked, warnings and notes on
+    /// stderr unless quiet.
+    pub fn part_options(&self) -> pipeline::PartOptions {
+        pipeline::PartOptions {
             clean: self.clean_options(),
-            quiet: self.quiet,
+            say: (!self.quiet).then(|| {
+                std::sync::Arc::new(|line: &str| eprintln!("{line}")) as pipeline::parts::Say
+            }),
             ..Default::default()
         }
     }

@@ -14,11 +14,9 @@ use retrieve::{Added, IndexError, PackKey, ShapeData, ShapeIndex, Target};
 use spectrum::Recipe;
 
 use crate::common::{progress_bar, thread_pool, Common};
+use crate::flags::{Format, RecipeArgs};
 use crate::inputs;
 use crate::output::{significant, Sink};
-use crate::parts::MeshOptions;
-use crate::spectrum_cmd::{compute, RecipeArgs, Robust};
-use crate::union_cmd::Format;
 
 #[derive(Args)]
 pub struct IndexArgs {
@@ -122,7 +120,7 @@ enum Prepared {
         hash: String,
         spectrum: spectrum::Spectrum,
         /// What cleaning did, for stderr.
-        notes: Vec<crate::spectrum_cmd::Message>,
+        notes: Vec<spectrum::Note>,
     },
     /// The index holds this content with this recipe.
     Known { path: String, hash: String },
@@ -130,36 +128,14 @@ enum Prepared {
     Repeated { path: String },
 }
 
-/// What the stored content hash adds for the scan repairs asked (nothing when none), so that a
-/// file added again with other repairs replaces its row (as an edited file does) and with the same
-/// ones is a no-op: `+weld-tolerance=T`, `+min-component=F`, `+fill-holes=R`, `+simplify=N`.
-fn repairs_suffix(clean: &spectrum::CleanOptions) -> String {
-    let mut suffix = String::new();
-    if clean.weld_tolerance > 0.0 {
-        suffix += &format!("+weld-tolerance={}", clean.weld_tolerance);
-    }
-    if clean.min_component_fraction > 0.0 {
-        suffix += &format!("+min-component={}", clean.min_component_fraction);
-    }
-    if clean.fill_holes_below > 0.0 {
-        suffix += &format!("+fill-holes={}", clean.fill_holes_below);
-    }
-    if clean.simplify_to > 0 {
-        suffix += &format!("+simplify={}", clean.simplify_to);
-    }
-    suffix
-}
-
 fn prepare(
     file: &Path,
-    recipe: &Recipe,
-    robust: &Robust,
-    options: &MeshOptions,
+    options: &spectrum::SpectrumOptions,
     known: &HashSet<String>,
     claimed: &Mutex<HashSet<String>>,
 ) -> Result<Prepared> {
     let bytes = std::fs::read(file).with_context(|| format!("{}: cannot read", file.display()))?;
-    let hash = retrieve::content_hash(&bytes) + &repairs_suffix(&options.clean);
+    let hash = retrieve::content_identity(&bytes, &options.clean);
     let path = std::fs::canonicalize(file)
         .with_context(|| format!("{}: cannot resolve the path", file.display()))?
         .display()
@@ -174,7 +150,7 @@ fn prepare(
     {
         return Ok(Prepared::Repeated { path });
     }
-    let computed = compute(file, recipe, robust, &options.clean, &options.eigen, false)?;
+    let computed = spectrum::compute(&spectrum::Source::File(file), options)?;
     Ok(Prepared::Computed {
         path,
         hash,
@@ -193,13 +169,16 @@ struct Tally {
 }
 
 fn add(args: AddArgs) -> Result<ExitCode> {
-    let (recipe, robust) = args
-        .recipe
-        .plan(args.k as usize, args.common.fill_holes.is_some())?;
+    let options = spectrum::SpectrumOptions {
+        clean: args.common.clean_options(),
+        ..args
+            .recipe
+            .plan(args.k as usize, args.common.fill_holes.is_some())?
+    };
+    let recipe = options.recipe;
     let files = inputs::expand(&args.inputs)?;
     let mut index = ShapeIndex::create(&args.db)?;
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
-    let options = args.common.mesh_options();
     let weld = options.clean.weld;
     let label = args.label.as_deref().filter(|l| !l.is_empty());
     let known = index.hashes(&recipe, weld)?;
@@ -219,7 +198,7 @@ fn add(args: AddArgs) -> Result<ExitCode> {
                     if stop.load(Ordering::Relaxed) {
                         return;
                     }
-                    let prepared = prepare(file, &recipe, &robust, &options, &known, &claimed);
+                    let prepared = prepare(file, &options, &known, &claimed);
                     let _ = sender.send((file, prepared));
                 })
             })

@@ -7,10 +7,11 @@ use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
+use pipeline::InputRecord;
+
 use crate::common::{thread_pool, Common};
-use crate::output::{warn_novel, Sink};
-use crate::parts::{self, EngineArg, InputRecord};
-use crate::union_cmd::describe_model;
+use crate::flags::{warn_on_placeholders, EngineArg, OrderArg};
+use crate::output::{describe_model, warn_novel, Sink};
 
 #[derive(Args)]
 pub struct LocalizeArgs {
@@ -48,8 +49,8 @@ pub struct LocalizeArgs {
     /// Folding order of several parts
     ///
     /// Folding order of several parts (for their union spectrum): as given, or the largest part first.
-    #[arg(long, value_enum, default_value_t = parts::OrderArg::Given, verbatim_doc_comment)]
-    order: parts::OrderArg,
+    #[arg(long, value_enum, default_value_t = OrderArg::Given, verbatim_doc_comment)]
+    order: OrderArg,
     /// How several parts are localized
     ///
     /// How several parts are localized: `union`, the mask of their union spectrum (the paper);
@@ -173,16 +174,16 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     };
     let recipe = model.info().recipe;
     let pool = thread_pool(args.common.jobs)?;
-    let options = args.common.mesh_options();
-    let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
+    let options = args.common.part_options();
+    let (spectra, records) = pipeline::parts::load_all(&pool, &args.parts, &recipe, &options)?;
     // A spectrum of more eigenvalues (an index's k = 50) is taken by its first k.
     let spectra: Vec<union::Spectrum> = spectra
         .into_iter()
         .map(|s| s.leading(&recipe).unwrap_or(s))
         .collect();
     let union_model = if spectra.len() > 1 {
-        let u = parts::union_model(args.union_model.as_deref(), args.engine)?;
-        parts::warn_on_placeholders(&u, args.common.quiet);
+        let u = pipeline::models::union_model(args.union_model.as_deref(), args.engine.into())?;
+        warn_on_placeholders(&u, args.common.quiet);
         if u.contract().recipe != recipe {
             bail!(
                 "the union model's recipe ({:?}) is not the localization model's ({recipe:?})",

@@ -5,12 +5,12 @@
 
 mod chain_cmd;
 mod common;
+mod flags;
 mod index_cmd;
 mod inputs;
 mod lists;
 mod localize_cmd;
 mod output;
-mod parts;
 mod reconstruct_cmd;
 mod retrieve_cmd;
 mod spectrum_cmd;

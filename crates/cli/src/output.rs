@@ -179,30 +179,90 @@ pub fn warn_novel(interval: Option<&union::Interval>, label: &str, quiet: bool) 
     }
 }
 
-/// `x` to seven significant digits, for text output (JSON keeps every digit): fixed-point from
-/// 1e-3 to 1e7 (`3.057320`, `61.70994`, `1999992`), scientific outside (`1.999992e12`,
-/// `-1.184238e-15`), so that a mesh in millimetres or in kilometres reads as well as one in metres.
-pub fn significant(x: f64) -> String {
-    const DIGITS: i32 = 7;
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
+/// The two models of a gate, as written in JSON.
+#[derive(serde::Serialize)]
+pub struct Gate<'a> {
+    /// The rule, in words.
+    rule: String,
+    general: &'a union::ModelInfo,
+    whole_body: &'a union::ModelInfo,
+}
+
+/// When the gate takes the whole-body model's union (`UnionModel::with_whole_body`).
+fn gate_rule() -> String {
+    format!(
+        "the general model's union is closed (λ1 < {} λ2)",
+        spectrum::CLOSED_RATIO
+    )
+}
+
+impl<'a> Gate<'a> {
+    /// `model`'s gate, if it has one.
+    pub fn of(model: &'a union::UnionModel) -> Option<Self> {
+        model.whole_body().map(|w| Gate {
+            rule: format!("the whole-body model where {}", gate_rule()),
+            general: model.info(),
+            whole_body: w.info(),
+        })
     }
-    let magnitude = x.abs().log10().floor() as i32;
-    if (-3..7).contains(&magnitude) {
-        let decimals = (DIGITS - 1 - magnitude).max(0) as usize;
-        let fixed = format!("{x:.decimals$}");
-        // Rounding may carry into a new digit (9.9999996 → 10.000000): one decimal fewer.
-        let carried = fixed
-            .parse::<f64>()
-            .is_ok_and(|r| r.abs() >= 10f64.powi(magnitude + 1));
-        if carried && decimals > 0 {
-            return format!("{x:.0$}", decimals - 1);
+
+    /// The text output's line for `model`'s gate (empty without one): which of its two models
+    /// gave `u`, and why.
+    pub fn line(model: &'a union::UnionModel, u: &union::Spectrum) -> String {
+        let Some(gate) = Self::of(model) else {
+            return String::new();
+        };
+        let whole_body = u
+            .model()
+            .is_some_and(|m| m.unions == union::Unions::WholeBody);
+        if whole_body {
+            format!(
+                "  gate: {} (the whole-body model) answered, as {}; the general model ({}) \
+                 answers elsewhere\n",
+                gate.whole_body.source,
+                gate_rule(),
+                gate.general.source
+            )
+        } else {
+            format!(
+                "  gate: {} (the general model) answered; the whole-body model ({}) answers where \
+                 {}\n",
+                gate.general.source,
+                gate.whole_body.source,
+                gate_rule()
+            )
         }
-        fixed
-    } else {
-        format!("{x:.0$e}", (DIGITS - 1) as usize)
     }
 }
+
+/// One line naming a model: source, version, variant, training hash, engine, and a placeholder
+/// mark.
+pub fn describe_model(info: &union::ModelInfo) -> String {
+    let hash: String = info.train_hash.chars().take(12).collect();
+    format!(
+        "{} (version {}, variant {}, {}, {} engine){}",
+        info.source,
+        info.version,
+        info.variant,
+        match info.unions {
+            union::Unions::Any => format!("trained on the unions of training data {hash}"),
+            union::Unions::WholeBody => {
+                format!("predicts the whole body of its parts; training data {hash}")
+            }
+        },
+        match info.engine {
+            union::Engine::Native => "native",
+            union::Engine::Tract => "tract",
+        },
+        if info.placeholder.is_some() {
+            " [UNTRAINED PLACEHOLDER: outputs are meaningless]"
+        } else {
+            ""
+        }
+    )
+}
+
+pub use spectrum::notes::significant;
 
 #[cfg(test)]
 mod tests {

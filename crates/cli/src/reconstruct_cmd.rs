@@ -9,9 +9,11 @@ use clap::Args;
 use serde::Serialize;
 
 use crate::common::{thread_pool, Common};
+use crate::flags::{Format, ModelArgs};
+use crate::output::describe_model;
 use crate::output::{warn_novel, Sink};
-use crate::parts::{self, InputRecord};
-use crate::union_cmd::{describe_model, model_of, Format};
+use pipeline::method::model_of;
+use pipeline::InputRecord;
 
 #[derive(Args)]
 pub struct ReconstructArgs {
@@ -51,7 +53,7 @@ pub struct ReconstructArgs {
     decoder: Option<PathBuf>,
     /// The completion model, for two or more parts.
     #[command(flatten)]
-    model: parts::ModelArgs,
+    model: ModelArgs,
     /// Report format on stdout (the body goes to -o).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -107,10 +109,11 @@ pub fn run(args: ReconstructArgs) -> Result<ExitCode> {
     };
     let recipe = decoder.info().recipe;
     let pool = thread_pool(args.common.jobs)?;
-    let options = args.common.mesh_options();
-    let model = parts::completion_model(&args.inputs, &args.model, args.common.quiet)?;
+    let options = args.common.part_options();
+    let model = args.model.completion(&args.inputs, args.common.quiet)?;
     let load_recipe = model.as_ref().map_or(recipe, |m| m.contract().recipe);
-    let (spectra, records) = parts::load_all(&pool, &args.inputs, &load_recipe, &options)?;
+    let (spectra, records) =
+        pipeline::parts::load_all(&pool, &args.inputs, &load_recipe, &options)?;
     let target = match &model {
         None => {
             let s = spectra.into_iter().next().expect("one spectrum");

@@ -1,22 +1,23 @@
 //! `specunion retrieve`: the indexed shapes nearest to a query, where the query is one shape
 //! (plain ShapeDNA) or the union of two or more partial views folded by the union model.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
-use rayon::prelude::*;
-use retrieve::{Match, Query, SearchResult, ShapeIndex, Signature};
+use pipeline::method::model_of;
+use pipeline::query::{answer, single_recipe, units_warning, Answer, Ask};
+use pipeline::{InputRecord, PartOptions, Route};
+use retrieve::{Match, ShapeIndex, Signature};
 use serde::Serialize;
 use spectrum::Recipe;
 
 use crate::common::{progress_bar, thread_pool, Common};
+use crate::flags::{Format, ModelArgs};
 use crate::lists::{self, Arity};
-use crate::output::{warn_novel, Sink};
-use crate::parts::{self, InputRecord, MeshOptions};
-use crate::union_cmd::{describe_model, model_of, Format};
+use crate::output::{describe_model, Sink};
 
 #[derive(Args)]
 pub struct RetrieveArgs {
@@ -61,7 +62,7 @@ pub struct RetrieveArgs {
     /// parts are views of. How often that finds the right person: python_train/RESULTS_world.md
     /// (retrieval from two views) and RESULTS_retrieval.md (the paper's Table 4 protocol).
     #[command(flatten)]
-    model: parts::ModelArgs,
+    model: ModelArgs,
     /// Compare a union query's eigenvalues with equal weights
     ///
     /// Compare a union query's eigenvalues with equal weights. By default, where the model gives the
@@ -122,182 +123,40 @@ struct Output<'a> {
     matches: &'a [Match],
 }
 
-/// A query answered: the spectrum searched with and what the index returned.
-struct Answer {
-    query: union::Spectrum,
-    /// The query's area (one part; a union's is unknown).
-    area: Option<f64>,
-    compared: usize,
-    weighted: bool,
-    found: SearchResult,
-}
-
-impl Answer {
-    fn output<'a>(
-        &'a self,
-        records: &'a [InputRecord],
-        model: Option<&'a union::UnionModel>,
-    ) -> Output<'a> {
-        Output {
-            query: QueryRecord {
-                source: if model.is_some() { "union" } else { "shape" },
-                label: self.query.label(),
-                eigenvalues: &self.query.eigenvalues,
-                recipe: self.query.recipe,
-                area: self.area,
-                parts: records,
-                model: model.map(|m| model_of(&self.query, m)),
-                interval: self
-                    .query
-                    .interval
-                    .as_ref()
-                    .map(|x| x.record(&self.query.eigenvalues)),
-            },
-            signature: self.found.signature,
-            weighted: self.weighted,
-            compared: self.compared,
-            searched: self.found.searched,
-            matches: &self.found.matches,
-        }
-    }
-}
-
-/// The recipe of a one-part query: `wanted` eigenvalues (default 20), the default recipe.
-fn single_recipe(wanted: Option<usize>) -> Recipe {
-    Recipe {
-        k: wanted.unwrap_or(retrieve::DEFAULT_WIDTH),
-        ..Recipe::default()
-    }
-}
-
-/// Warns when the best match's eigenvalues are far from the query's under a signature that keeps
-/// their scale (raw, relative; area and log remove it): beyond [`retrieve::UNITS_FACTOR`] either
-/// way ([`retrieve::scale_ratio`]) suggests shapes in other units (a scan in millimetres against an
-/// index in metres gives 10⁶).
-fn warn_on_units(query: &union::Spectrum, best: &[f64], n: usize, signature: Signature) {
-    if !matches!(signature, Signature::Raw | Signature::Relative) {
-        return;
-    }
-    let Some(ratio) = retrieve::scale_ratio(&query.eigenvalues, best, n) else {
-        return;
-    };
-    if !retrieve::same_units(ratio) {
-        eprintln!(
-            "warning: {}: the query's eigenvalues are {}× the best match's: if the shapes are in \
-             other units (millimetres against metres: 10⁶×), rescale them, or compare without \
-             the scale (--signature area for one complete shape, log for a union)",
-            query.label(),
-            crate::output::significant(ratio)
-        );
-    }
-}
-
-/// How to search: eigenvalues compared (default: all of the query's), signature, matches kept,
-/// and whether warnings are printed.
-#[derive(Clone, Copy)]
-struct Ask {
-    wanted: Option<usize>,
-    signature: Signature,
-    /// `--signature auto`: the scale-free log signature instead when the query's scale is off
-    /// by more than the units warning's factor.
-    auto: bool,
-    top: usize,
-    quiet: bool,
-    /// Weigh a union query's terms by its 1 / log-sd where it has an interval.
-    weighted: bool,
-}
-
-/// Searches with one part's spectrum, or with the union of several folded by `model`.
-fn answer(
-    index: &mut ShapeIndex,
-    model: Option<&union::UnionModel>,
-    spectra: &[union::Spectrum],
-    records: &[InputRecord],
-    ask: &Ask,
-) -> Result<Answer> {
-    let Ask {
-        wanted,
-        signature,
-        auto,
-        top,
-        quiet,
-        weighted,
-    } = *ask;
-    let (query, area) = match model {
-        _ if spectra.len() == 1 => (spectra[0].clone(), records[0].area),
-        None => bail!("{} parts need the union model", spectra.len()),
-        Some(m) => {
-            let spectra: Vec<union::Spectrum> =
-                spectra.iter().map(|s| m.conform(s.clone())).collect();
-            (union::chain(m, &spectra, union::Order::Given)?.union, None)
-        }
-    };
-    let n = wanted.unwrap_or(query.eigenvalues.len());
-    if n > query.eigenvalues.len() {
-        bail!(
-            "--eigenvalues {n}: the query has only {} ({})",
-            query.eigenvalues.len(),
-            query.label()
-        );
-    }
-    warn_novel(query.interval.as_ref(), &query.label(), quiet);
-    let weights: Option<Vec<f64>> = query
-        .interval
-        .as_ref()
-        .filter(|_| weighted && matches!(signature, Signature::Log | Signature::Relative))
-        .map(|x| x.log_sd()[..n].iter().map(|sd| 1.0 / sd).collect());
-    // The query's own discretization first, then another of the same operator (a point-cloud
-    // query against meshes); under auto, a query in other units (its eigenvalues far from its
-    // best match's whatever the shape) is compared without the scale.
-    let adapted = index.search_adapted(
-        &Query {
-            eigenvalues: &query.eigenvalues[..n],
-            recipe: query.recipe,
-            area,
-            signature,
-            weights: weights.as_deref(),
+/// A query's JSON output.
+fn output<'a>(
+    answer: &'a Answer,
+    records: &'a [InputRecord],
+    model: Option<&'a union::UnionModel>,
+) -> Output<'a> {
+    Output {
+        query: QueryRecord {
+            source: if model.is_some() { "union" } else { "shape" },
+            label: answer.query.label(),
+            eigenvalues: &answer.query.eigenvalues,
+            recipe: answer.query.recipe,
+            area: answer.area,
+            parts: records,
+            model: model.map(|m| model_of(&answer.query, m)),
+            interval: answer
+                .query
+                .interval
+                .as_ref()
+                .map(|x| x.record(&answer.query.eigenvalues)),
         },
-        top,
-        auto,
-    )?;
-    // Reading a part whose Laplacian is not the expected (cotan) one already said so.
-    if !quiet
-        && adapted.laplacian != query.recipe.laplacian
-        && adapted.laplacian != Recipe::default().laplacian
-    {
-        let held = Recipe {
-            laplacian: adapted.laplacian,
-            ..query.recipe
-        };
-        if let Some(note) = union::discretization_note(&held, &query.recipe) {
-            eprintln!("warning: {}: {note}", query.label());
-        }
+        signature: answer.found.signature,
+        weighted: answer.weighted,
+        compared: answer.compared,
+        searched: answer.found.searched,
+        matches: &answer.found.matches,
     }
-    if let (Some(ratio), false) = (adapted.rescaled, quiet) {
-        eprintln!(
-            "note: {}: the query's eigenvalues are {}× the nearest shape's (more than {}× off: \
-             other units, such as millimetres against metres, 10⁶×), so --signature auto \
-             compares without the scale (log); --signature relative keeps it",
-            query.label(),
-            crate::output::significant(ratio),
-            retrieve::UNITS_FACTOR
-        );
-    }
-    let found = adapted.found;
-    Ok(Answer {
-        query,
-        area,
-        compared: n,
-        weighted: weights.is_some(),
-        found,
-    })
 }
 
 pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
     // The index first: a bad file fails before any spectrum is computed.
     let mut index = ShapeIndex::open(&args.db)?;
     let pool = thread_pool(args.common.jobs)?;
-    let options = args.common.mesh_options();
+    let options = args.common.part_options();
     let wanted = args.eigenvalues.map(|n| n as usize);
     let signature = match args.signature {
         SignatureArg::Log => Signature::Log,
@@ -309,38 +168,38 @@ pub fn run(args: RetrieveArgs) -> Result<ExitCode> {
         return run_queries(list, &mut index, &pool, &options, wanted, signature, &args);
     }
 
-    let model = parts::completion_model(&args.parts, &args.model, args.common.quiet)?;
+    let model = args.model.completion(&args.parts, args.common.quiet)?;
     let recipe = match &model {
         None => single_recipe(wanted),
         Some(m) => m.contract().recipe,
     };
-    let (spectra, records) = parts::load_all(&pool, &args.parts, &recipe, &options)?;
+    let (spectra, records) = pipeline::parts::load_all(&pool, &args.parts, &recipe, &options)?;
     let answered = pool.install(|| {
         answer(
             &mut index,
             model.as_ref(),
             &spectra,
             &records,
-            &Ask {
-                wanted,
-                signature,
-                auto: args.signature == SignatureArg::Auto,
-                top: args.top as usize,
-                quiet: args.common.quiet,
-                weighted: !args.unweighted,
-            },
+            &ask(&args, wanted, signature),
         )
     })?;
+    if !args.common.quiet {
+        for line in answered
+            .notes
+            .iter()
+            .cloned()
+            .chain(units_warning(&answered))
+        {
+            eprintln!("{line}");
+        }
+    }
     let found = &answered.found;
     let (query, n) = (&answered.query, answered.compared);
-    if let Some(best) = found.matches.first().filter(|_| !args.common.quiet) {
-        warn_on_units(query, &best.shape.data.eigenvalues, n, found.signature);
-    }
 
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let text = match args.format {
         Format::Json => {
-            serde_json::to_string_pretty(&answered.output(&records, model.as_ref()))? + "\n"
+            serde_json::to_string_pretty(&output(&answered, &records, model.as_ref()))? + "\n"
         }
         Format::Text => {
             let mut out = format!(
@@ -397,7 +256,7 @@ fn run_queries(
     list: &Path,
     index: &mut ShapeIndex,
     pool: &rayon::ThreadPool,
-    options: &MeshOptions,
+    options: &PartOptions,
     wanted: Option<usize>,
     signature: Signature,
     args: &RetrieveArgs,
@@ -405,11 +264,7 @@ fn run_queries(
     let queries = lists::read_groups(list, "query list", Arity::AtLeast(1))?;
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let model = match queries.iter().any(|q| q.len() > 1) {
-        true => Some(parts::model(
-            &args.model,
-            parts::RouteArg::WholeBody,
-            args.common.quiet,
-        )?),
+        true => Some(args.model.load(Route::WholeBody, args.common.quiet)?),
         false => None,
     };
     // A part's spectrum by the recipe of the queries it is in: one part alone, or the model's.
@@ -417,26 +272,26 @@ fn run_queries(
         (Some(m), n) if n > 1 => m.contract().recipe,
         _ => single_recipe(wanted),
     };
-    let mut needed: Vec<(&PathBuf, Recipe)> = queries
-        .iter()
-        .flat_map(|q| q.iter().map(move |p| (p, recipe_of(q))))
-        .collect();
-    let mut seen = HashSet::new();
-    needed.retain(|key| seen.insert(*key));
+    let needed: Vec<(&PathBuf, Recipe)> = pipeline::batch::distinct(
+        queries
+            .iter()
+            .flat_map(|q| q.iter().map(move |p| (p, recipe_of(q)))),
+    );
     let bar = progress_bar(needed.len(), "spectra", args.common.quiet);
-    let loaded: Vec<Result<(union::Spectrum, InputRecord), String>> = pool.install(|| {
-        needed
-            .par_iter()
-            .map(|(p, recipe)| {
-                let r = parts::load(p, recipe, options);
-                if let Err(e) = &r {
-                    bar.suspend(|| eprintln!("error: {}", crate::describe(e)));
-                }
-                bar.inc(1);
-                r.map_err(|e| crate::describe(&e))
-            })
-            .collect()
-    });
+    let loaded: Vec<Result<(union::Spectrum, InputRecord), String>> = pipeline::batch::each(
+        pool,
+        &needed,
+        |(p, recipe)| pipeline::parts::load(p, recipe, options),
+        |_, r| {
+            if let Err(e) = r {
+                bar.suspend(|| eprintln!("error: {}", crate::describe(e)));
+            }
+            bar.inc(1);
+        },
+    )
+    .into_iter()
+    .map(|r| r.map_err(|e| crate::describe(&e)))
+    .collect();
     bar.finish_and_clear();
     let by_key: HashMap<(&PathBuf, Recipe), &Result<(union::Spectrum, InputRecord), String>> =
         needed.iter().copied().zip(loaded.iter()).collect();
@@ -461,17 +316,17 @@ fn run_queries(
                     model,
                     &spectra,
                     &records,
-                    &Ask {
-                        wanted,
-                        signature,
-                        auto: args.signature == SignatureArg::Auto,
-                        top: args.top as usize,
-                        quiet: args.common.quiet,
-                        weighted: !args.unweighted,
-                    },
+                    &ask(args, wanted, signature),
                 )
             })
-            .and_then(|a| Ok(serde_json::to_string(&a.output(&records, model))?))
+            .and_then(|a| {
+                if !args.common.quiet {
+                    for line in &a.notes {
+                        bar.suspend(|| eprintln!("{line}"));
+                    }
+                }
+                Ok(serde_json::to_string(&output(&a, &records, model))?)
+            })
             .map_err(|e| crate::describe(&e))
         });
         let line = match result {
@@ -497,4 +352,15 @@ fn run_queries(
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// How to search, by the flags.
+fn ask(args: &RetrieveArgs, wanted: Option<usize>, signature: Signature) -> Ask {
+    Ask {
+        wanted,
+        signature,
+        auto: args.signature == SignatureArg::Auto,
+        top: args.top as usize,
+        weighted: !args.unweighted,
+    }
 }

@@ -5,14 +5,16 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Result;
-use clap::{Args, ValueEnum};
+use clap::Args;
+use pipeline::method::{interval_of, model_of, predict, through_template};
+use pipeline::{InputRecord, Method, PartOptions, Route};
 use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::common::{progress_bar, thread_pool, Common};
+use crate::flags::{check_route, Format, MethodArg, ModelArgs};
 use crate::lists::{self, Arity};
-use crate::output::{interval_lines, numbers, warn_novel, Sink};
-use crate::parts::{self, InputRecord, MeshOptions};
+use crate::output::{describe_model, interval_lines, numbers, warn_novel, Gate, Sink};
 
 #[derive(Args)]
 pub struct UnionArgs {
@@ -31,7 +33,7 @@ pub struct UnionArgs {
     #[arg(long, value_name = "FILE", verbatim_doc_comment)]
     pairs: Option<PathBuf>,
     #[command(flatten)]
-    model: parts::ModelArgs,
+    model: ModelArgs,
     /// How the union is predicted
     ///
     /// How the union is predicted: `model` (the union model, the paper's method), `template`
@@ -40,103 +42,13 @@ pub struct UnionArgs {
     /// wrong on whole-body unions), or `hybrid` (where the model's union is closed, i.e. the whole
     /// body, the geometric mean of it and the whole template scaled to the parts' size; the template
     /// elsewhere). Errors on the union report's test rows: python_train/RESULTS_template.md.
-    #[arg(long, value_enum, default_value_t = Method::Model, verbatim_doc_comment)]
-    method: Method,
+    #[arg(long, value_enum, default_value_t = MethodArg::Model, verbatim_doc_comment)]
+    method: MethodArg,
     /// Output format (--pairs always writes JSONL).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
     #[command(flatten)]
     common: Common,
-}
-
-#[derive(Clone, Copy, PartialEq, ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    Model,
-    Template,
-    Hybrid,
-}
-
-impl Method {
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::Model => "model",
-            Method::Template => "template",
-            Method::Hybrid => "hybrid",
-        }
-    }
-}
-
-/// The union's eigenvalues by `method`, given the model's union `model_union` of `parts`, and the
-/// method that gave them (`hybrid` gives `template` where the model's union is open).
-pub fn predict(
-    method: Method,
-    template: Option<&localize::LocalizationModel>,
-    parts: &[&union::Spectrum],
-    model_union: Vec<f64>,
-) -> Result<(Vec<f64>, Method)> {
-    if method == Method::Model {
-        return Ok((model_union, Method::Model));
-    }
-    let template = template.expect("loaded for template and hybrid");
-    let placed = parts
-        .iter()
-        .map(|p| localize::place_part(template, &p.eigenvalues, &p.label()))
-        .collect::<Result<Vec<_>, _>>()?;
-    let placed: Vec<&localize::PlacedPart> = placed.iter().collect();
-    Ok(through_template(method, template, &placed, model_union)?)
-}
-
-/// `template` or `hybrid` from the parts placed on the template: the union of their regions, or
-/// (`hybrid`, where the model's union is closed) the blend of the model's union with the whole
-/// template.
-fn through_template(
-    method: Method,
-    template: &localize::LocalizationModel,
-    placed: &[&localize::PlacedPart],
-    model_union: Vec<f64>,
-) -> Result<(Vec<f64>, Method), localize::LocalizeError> {
-    if method == Method::Hybrid && localize::through_template::prefer_model(&model_union) {
-        let whole = localize::whole_of_placed(template, placed)?;
-        return Ok((
-            localize::blend_closed(&model_union, &whole.eigenvalues),
-            Method::Hybrid,
-        ));
-    }
-    let union = localize::union_of_placed(template, placed)?;
-    Ok((union.eigenvalues, Method::Template))
-}
-
-/// The embedded localization model when `method` needs it, checked against the union model's
-/// recipe.
-pub fn template_model(
-    method: Method,
-    model: &union::UnionModel,
-) -> Result<Option<localize::LocalizationModel>> {
-    if method == Method::Model {
-        return Ok(None);
-    }
-    let t = localize::LocalizationModel::embedded()?;
-    let (want, have) = (model.contract().recipe, t.info().recipe);
-    anyhow::ensure!(
-        want.k == have.k && want.bc == have.bc && want.mass == have.mass,
-        "--method {}: the localization model's recipe (k = {}, {}, {}) is not the union model's \
-         (k = {}, {}, {})",
-        method.name(),
-        have.k,
-        have.bc.name(),
-        have.mass.name(),
-        want.k,
-        want.bc.name(),
-        want.mass.name()
-    );
-    Ok(Some(t))
-}
-
-#[derive(Clone, Copy, PartialEq, ValueEnum)]
-pub enum Format {
-    Text,
-    Json,
 }
 
 /// One union as written in JSON.
@@ -158,95 +70,6 @@ struct Record<'a> {
     interval: Option<union::IntervalRecord>,
 }
 
-/// The two models of a gate, as written in JSON.
-#[derive(Serialize)]
-pub struct Gate<'a> {
-    /// The rule, in words.
-    rule: String,
-    general: &'a union::ModelInfo,
-    whole_body: &'a union::ModelInfo,
-}
-
-/// When the gate takes the whole-body model's union (`UnionModel::with_whole_body`).
-fn gate_rule() -> String {
-    format!(
-        "the general model's union is closed (λ1 < {} λ2)",
-        spectrum::CLOSED_RATIO
-    )
-}
-
-impl<'a> Gate<'a> {
-    /// `model`'s gate, if it has one.
-    pub fn of(model: &'a union::UnionModel) -> Option<Self> {
-        model.whole_body().map(|w| Gate {
-            rule: format!("the whole-body model where {}", gate_rule()),
-            general: model.info(),
-            whole_body: w.info(),
-        })
-    }
-
-    /// The text output's line for `model`'s gate (empty without one): which of its two models
-    /// gave `u`, and why.
-    pub fn line(model: &'a union::UnionModel, u: &union::Spectrum) -> String {
-        let Some(gate) = Self::of(model) else {
-            return String::new();
-        };
-        let whole_body = u
-            .model()
-            .is_some_and(|m| m.unions == union::Unions::WholeBody);
-        if whole_body {
-            format!(
-                "  gate: {} (the whole-body model) answered, as {}; the general model ({}) \
-                 answers elsewhere\n",
-                gate.whole_body.source,
-                gate_rule(),
-                gate.general.source
-            )
-        } else {
-            format!(
-                "  gate: {} (the general model) answered; the whole-body model ({}) answers where \
-                 {}\n",
-                gate.general.source,
-                gate.whole_body.source,
-                gate_rule()
-            )
-        }
-    }
-}
-
-/// The model that gave `u` (behind a gate, the one it chose), or `model` itself for a spectrum
-/// no model made.
-pub fn model_of<'a>(u: &'a union::Spectrum, model: &'a union::UnionModel) -> &'a union::ModelInfo {
-    u.model().unwrap_or(model.info())
-}
-
-/// Refuses `--route` with a method that does not take it: `template` uses no union model for the
-/// union's eigenvalues, `hybrid` the general model alone ([`for_method`]).
-pub fn check_route(method: Method, model: &parts::ModelArgs) -> Result<()> {
-    match (method, model.route()) {
-        (Method::Template, Some(route)) => crate::usage!(
-            "--method template does not use the union model, so --route {} has no effect; drop \
-             --route, or use --method model",
-            route.name()
-        ),
-        (Method::Hybrid, Some(route)) if route != parts::RouteArg::General => crate::usage!(
-            "--method hybrid blends the general model's union (as measured in its report), not \
-             --route {}'s; drop --route, or use --method model",
-            route.name()
-        ),
-        _ => Ok(()),
-    }
-}
-
-/// The union model `method` takes: `model` for the model route; its general model alone for the
-/// template and hybrid routes (their report, RESULTS_template.md, measured them on it).
-pub fn for_method(model: union::UnionModel, method: Method) -> union::UnionModel {
-    match method {
-        Method::Model => model,
-        Method::Template | Method::Hybrid => model.general(),
-    }
-}
-
 pub fn run(args: UnionArgs) -> Result<ExitCode> {
     if args.inputs.len() > 2 {
         crate::usage!(
@@ -260,18 +83,16 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
                 .join(" ")
         );
     }
-    check_route(args.method, &args.model)?;
+    let method = Method::from(args.method);
+    check_route(method, &args.model)?;
     let pool = thread_pool(args.common.jobs)?;
-    let model = for_method(
-        parts::model(&args.model, parts::RouteArg::Gate, args.common.quiet)?,
-        args.method,
-    );
-    let options = args.common.mesh_options();
+    let model = method.model_for(args.model.load(Route::Gate, args.common.quiet)?);
+    let options = args.common.part_options();
     if let Some(list) = &args.pairs {
-        return pool.install(|| run_pairs(list, &model, &options, &args));
+        return pool.install(|| run_pairs(list, &pool, &model, method, &options, &args));
     }
     let recipe = model.contract().recipe;
-    let (spectra, records) = parts::load_all(&pool, &args.inputs, &recipe, &options)?;
+    let (spectra, records) = pipeline::parts::load_all(&pool, &args.inputs, &recipe, &options)?;
     // A spectrum of more eigenvalues of the same operator is taken by its first k.
     let spectra: Vec<union::Spectrum> = spectra.into_iter().map(|s| model.conform(s)).collect();
     if spectra.len() != 2 {
@@ -293,13 +114,9 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     let [a, b] = <[_; 2]>::try_from(spectra).expect("two spectra");
     let [ra, rb] = <[_; 2]>::try_from(records).expect("two records");
     let u = model.union(&a, &b)?;
-    let template = template_model(args.method, &model)?;
-    let (eigenvalues, method) = predict(
-        args.method,
-        template.as_ref(),
-        &[&a, &b],
-        u.eigenvalues.clone(),
-    )?;
+    let template = method.template(&model)?;
+    let (eigenvalues, method) =
+        predict(method, template.as_ref(), &[&a, &b], u.eigenvalues.clone())?;
     let interval = interval_of(&u, method);
     warn_novel(interval, &u.label(), args.common.quiet);
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
@@ -335,41 +152,6 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `u`'s interval where the reported eigenvalues are the model's own (`method` model): the
-/// template and hybrid routes change them, and no interval was calibrated for that.
-pub fn interval_of(u: &union::Spectrum, method: Method) -> Option<&union::Interval> {
-    (method == Method::Model)
-        .then_some(u.interval.as_ref())
-        .flatten()
-}
-
-/// One line naming a model: source, version, variant, training hash, engine, and a placeholder
-/// mark.
-pub fn describe_model(info: &union::ModelInfo) -> String {
-    let hash: String = info.train_hash.chars().take(12).collect();
-    format!(
-        "{} (version {}, variant {}, {}, {} engine){}",
-        info.source,
-        info.version,
-        info.variant,
-        match info.unions {
-            union::Unions::Any => format!("trained on the unions of training data {hash}"),
-            union::Unions::WholeBody => {
-                format!("predicts the whole body of its parts; training data {hash}")
-            }
-        },
-        match info.engine {
-            union::Engine::Native => "native",
-            union::Engine::Tract => "tract",
-        },
-        if info.placeholder.is_some() {
-            " [UNTRAINED PLACEHOLDER: outputs are meaningless]"
-        } else {
-            ""
-        }
-    )
-}
-
 /// One pair's line in `--pairs` output.
 #[derive(Serialize)]
 #[serde(untagged)]
@@ -393,8 +175,10 @@ enum PairLine<'a> {
 
 fn run_pairs(
     list: &Path,
+    pool: &rayon::ThreadPool,
     model: &union::UnionModel,
-    options: &MeshOptions,
+    method: Method,
+    options: &PartOptions,
     args: &UnionArgs,
 ) -> Result<ExitCode> {
     let pairs: Vec<(PathBuf, PathBuf)> = lists::read_groups(list, "pairs list", Arity::Exactly(2))?
@@ -407,26 +191,35 @@ fn run_pairs(
     let mut sink = Sink::open(args.common.output.as_deref(), args.common.force)?;
     let recipe = model.contract().recipe;
     // Each distinct input once, in parallel.
-    let mut unique: Vec<&PathBuf> = pairs.iter().flat_map(|(a, b)| [a, b]).collect();
-    unique.sort();
-    unique.dedup();
+    let unique = pipeline::batch::distinct(pairs.iter().flat_map(|(a, b)| [a, b]));
     let bar = progress_bar(unique.len(), "spectra", args.common.quiet);
-    let loaded: HashMap<&PathBuf, Result<(union::Spectrum, InputRecord), String>> = unique
-        .par_iter()
-        .map(|&p| {
-            let r = parts::load(p, &recipe, options).and_then(|(s, rec)| {
+    let results = pipeline::batch::each(
+        pool,
+        &unique,
+        |&p| {
+            pipeline::parts::load(p, &recipe, options).and_then(|(s, rec)| {
                 let s = model.conform(s);
                 model.check(&s)?;
                 Ok((s, rec))
-            });
-            if let Err(e) = &r {
+            })
+        },
+        |_, r| {
+            if let Err(e) = r {
                 bar.suspend(|| eprintln!("error: {}", crate::describe(e)));
             }
             bar.inc(1);
-            (p, r.map_err(|e| crate::describe(&e)))
-        })
-        .collect();
+        },
+    );
     bar.finish_and_clear();
+    let loaded: HashMap<&PathBuf, Result<(union::Spectrum, InputRecord), String>> = unique
+        .iter()
+        .copied()
+        .zip(
+            results
+                .into_iter()
+                .map(|r| r.map_err(|e| crate::describe(&e))),
+        )
+        .collect();
 
     let good: Vec<usize> = (0..pairs.len())
         .filter(|&i| loaded[&pairs[i].0].is_ok() && loaded[&pairs[i].1].is_ok())
@@ -444,7 +237,7 @@ fn run_pairs(
         bar.inc(group.len() as u64);
     }
     bar.finish_and_clear();
-    let template = template_model(args.method, model)?;
+    let template = method.template(model)?;
     // The template route where the method asks for it, each part placed once; a failure fails its
     // pairs only.
     let placed: HashMap<&PathBuf, Result<localize::PlacedPart, String>> = match &template {
@@ -475,7 +268,7 @@ fn run_pairs(
             };
             let a = placed[&pairs[i].0].as_ref().map_err(Clone::clone)?;
             let b = placed[&pairs[i].1].as_ref().map_err(Clone::clone)?;
-            through_template(args.method, template, &[a, b], u.eigenvalues.clone())
+            through_template(method, template, &[a, b], u.eigenvalues.clone())
                 .map_err(|e| e.to_string())
         })
         .collect();

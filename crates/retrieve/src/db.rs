@@ -100,6 +100,27 @@ pub fn content_hash(bytes: &[u8]) -> String {
         .collect()
 }
 
+/// The `content_hash` a row stores for a file's `bytes` cleaned by `clean`: its [`content_hash`],
+/// followed by the scan repairs asked (nothing when none), so that a file added again with other
+/// repairs replaces its row (as an edited file does) and with the same ones is a no-op:
+/// `+weld-tolerance=T`, `+min-component=F`, `+fill-holes=R`, `+simplify=N`.
+pub fn content_identity(bytes: &[u8], clean: &spectrum::CleanOptions) -> String {
+    let mut identity = content_hash(bytes);
+    if clean.weld_tolerance > 0.0 {
+        identity += &format!("+weld-tolerance={}", clean.weld_tolerance);
+    }
+    if clean.min_component_fraction > 0.0 {
+        identity += &format!("+min-component={}", clean.min_component_fraction);
+    }
+    if clean.fill_holes_below > 0.0 {
+        identity += &format!("+fill-holes={}", clean.fill_holes_below);
+    }
+    if clean.simplify_to > 0 {
+        identity += &format!("+simplify={}", clean.simplify_to);
+    }
+    identity
+}
+
 /// What a row holds besides its id: where the shape is, what it is, and its spectrum. Given to
 /// [`ShapeIndex::add`]; read back inside a [`Shape`].
 #[derive(Debug, Clone, PartialEq, Serialize)]

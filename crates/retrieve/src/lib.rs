@@ -58,9 +58,9 @@ pub mod signature;
 
 pub use adapt::Adapted;
 pub use db::{
-    content_hash, Added, Group, Info, Match, PackInfo, PackKey, Query, RecipeCount, SearchResult,
-    Shape, ShapeData, ShapeIndex, Target, DEFAULT_K, DEFAULT_WIDTH, MAX_EIGENVALUES,
-    SCHEMA_VERSION,
+    content_hash, content_identity, Added, Group, Info, Match, PackInfo, PackKey, Query,
+    RecipeCount, SearchResult, Shape, ShapeData, ShapeIndex, Target, DEFAULT_K, DEFAULT_WIDTH,
+    MAX_EIGENVALUES, SCHEMA_VERSION,
 };
 pub use error::IndexError;
 pub use search::{Hit, Nearest, Packed, QuerySignature};

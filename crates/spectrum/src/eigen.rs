@@ -81,7 +81,7 @@ pub struct Eigenpairs {
 /// Work done by the eigensolver.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct SolverStats {
-    /// `"dense"` or `"block-krylov-schur"`.
+    /// `"dense"` or `"block-krylov-schur"` (read back: `"unknown"` for any other name).
     pub method: &'static str,
     /// Columns solved with the Cholesky factor (shift-invert applications).
     pub solves: usize,
@@ -95,6 +95,35 @@ pub struct SolverStats {
     /// An inertia count confirmed that no eigenvalue below the top cluster was missed
     /// ([`EigenOptions::verify`]; the dense solver needs no check and leaves this false).
     pub verified: bool,
+}
+
+/// Read back from a spectrum record: every field optional, the method one of the names
+/// [`SolverStats::method`] holds.
+impl<'de> serde::Deserialize<'de> for SolverStats {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Default, serde::Deserialize)]
+        #[serde(default)]
+        struct Written {
+            method: String,
+            solves: usize,
+            restarts: usize,
+            block_size: usize,
+            skipped_passes: usize,
+            verified: bool,
+        }
+        let w = Written::deserialize(d)?;
+        Ok(Self {
+            method: ["dense", "block-krylov-schur"]
+                .into_iter()
+                .find(|known| *known == w.method)
+                .unwrap_or("unknown"),
+            solves: w.solves,
+            restarts: w.restarts,
+            block_size: w.block_size,
+            skipped_passes: w.skipped_passes,
+            verified: w.verified,
+        })
+    }
 }
 
 /// Why the eigenproblem could not be solved.

@@ -100,14 +100,7 @@ impl Laplacian {
                 boundary_condition: bc,
             };
         }
-        let mut new_index = vec![None; n];
-        let mut unknowns = Vec::with_capacity(n - boundary_vertex_count);
-        for v in 0..n {
-            if !on_boundary[v] {
-                new_index[v] = Some(unknowns.len());
-                unknowns.push(v);
-            }
-        }
+        let (new_index, unknowns) = kept_rows(n, |v| !on_boundary[v]);
         let interior = unknowns.len();
         Self {
             stiffness: principal_submatrix(&s, &new_index, interior),
@@ -133,14 +126,7 @@ impl Laplacian {
         let used = |v: usize| mass[v] > 0.0;
         let boundary_vertex_count = (0..n).filter(|&v| used(v) && on_boundary[v]).count();
         let drop_boundary = bc == BoundaryCondition::Dirichlet && boundary_vertex_count > 0;
-        let mut new_index = vec![None; n];
-        let mut unknowns = Vec::with_capacity(n);
-        for v in 0..n {
-            if used(v) && !(drop_boundary && on_boundary[v]) {
-                new_index[v] = Some(unknowns.len());
-                unknowns.push(v);
-            }
-        }
+        let (new_index, unknowns) = kept_rows(n, |v| used(v) && !(drop_boundary && on_boundary[v]));
         let m = unknowns.len();
         let (stiffness, mass) = if m == n {
             (stiffness, Mass::Lumped(mass))
@@ -164,4 +150,23 @@ impl Laplacian {
     pub fn dim(&self) -> usize {
         self.unknowns.len()
     }
+
+    /// Which row each vertex is (none: a boundary vertex under Dirichlet, or one without mass).
+    pub fn rows(&self) -> crate::mesh::VertexMap {
+        crate::mesh::VertexMap::from_sources(&self.unknowns, self.vertex_count)
+    }
+}
+
+/// The vertices of `0..n` that `keep` keeps, in order: each vertex's row (None where dropped) and
+/// each row's vertex.
+fn kept_rows(n: usize, keep: impl Fn(usize) -> bool) -> (Vec<Option<usize>>, Vec<usize>) {
+    let mut new_index = vec![None; n];
+    let mut unknowns = Vec::with_capacity(n);
+    for v in 0..n {
+        if keep(v) {
+            new_index[v] = Some(unknowns.len());
+            unknowns.push(v);
+        }
+    }
+    (new_index, unknowns)
 }

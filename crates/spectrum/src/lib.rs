@@ -32,9 +32,12 @@ pub mod lanczos;
 pub mod laplacian;
 pub mod mass;
 pub mod mesh;
+pub mod notes;
 pub mod ordering;
 mod phase_times;
+pub mod pipeline;
 pub mod pointcloud;
+pub mod record;
 mod repair;
 pub mod shapes;
 mod simplify;
@@ -62,8 +65,11 @@ pub use eigen::{
 pub use io::{LoadError, PolygonSoup};
 pub use laplacian::{BoundaryCondition, Laplacian, LaplacianKind};
 pub use mass::{Mass, MassKind};
-pub use mesh::{CleanOptions, CleanReport, Holes, Mesh, MeshError};
+pub use mesh::{CleanOptions, CleanReport, Holes, Mesh, MeshError, VertexMap};
+pub use notes::Note;
+pub use pipeline::{compute, Computed, Report, Source, SpectrumOptions};
 pub use pointcloud::{CloudReport, PointCloud, PointCloudError, PointCloudOptions};
+pub use record::{FailureRecord, SpectrumRecord};
 pub use spectrum::{
     compute_spectrum, looks_closed, spectrum_of_laplacian, zero_level, Recipe, ShapeCounts,
     Spectrum, SpectrumError, CLOSED_RATIO,
@@ -89,6 +95,19 @@ pub enum Error {
         path: PathBuf,
         source: SpectrumError,
     },
+}
+
+impl Error {
+    /// The problem without the file's name (for a record that names the file in its own field).
+    pub fn problem(&self) -> String {
+        match self {
+            Error::Load { source, .. } => source.to_string(),
+            Error::Mesh { source, .. } => source.to_string(),
+            Error::PointCloud { source, .. } => source.to_string(),
+            Error::Tufted { source, .. } => source.to_string(),
+            Error::Spectrum { source, .. } => source.to_string(),
+        }
+    }
 }
 
 /// Reads a mesh file (by extension: obj, gltf, glb, ply, off, stl) and cleans it into a [`Mesh`].

@@ -74,7 +74,8 @@ impl Default for CleanOptions {
 }
 
 /// Counts of what cleaning changed; all zero for a clean, triangulated, indexed mesh.
-#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct CleanReport {
     /// Vertices merged into an earlier vertex with the same coordinates.
     pub welded_vertices: usize,
@@ -167,7 +168,17 @@ impl Mesh {
         soup: &PolygonSoup,
         options: &CleanOptions,
     ) -> Result<(Self, CleanReport), MeshError> {
-        let (mut mesh, mut report) = Self::clean(soup, options)?;
+        Self::from_soup_mapped(soup, options).map(|(mesh, report, _)| (mesh, report))
+    }
+
+    /// [`Mesh::from_soup`], and which mesh vertex each of the soup's vertices became (none for a
+    /// vertex no face used, one in a dropped component, or one decimated away; a welded vertex
+    /// becomes the vertex it was welded into, a split one the copy that kept its first fan).
+    pub fn from_soup_mapped(
+        soup: &PolygonSoup,
+        options: &CleanOptions,
+    ) -> Result<(Self, CleanReport, VertexMap), MeshError> {
+        let (mut mesh, mut report, mut map) = Self::clean(soup, options)?;
         // One pass to the target, cleaned again (nothing to weld or repair; a collapse that left a
         // degenerate or non-manifold face is caught there: cap_1m decimated to 250k vertices had
         // one non-manifold edge, to 300k none). A pass is refused when it changed the topology. If
@@ -191,7 +202,7 @@ impl Mesh {
             for t in &kept {
                 decimated.push_polygon(t);
             }
-            let (coarse, extra) = Self::clean(&decimated, &again).ok()?;
+            let (coarse, extra, kept_map) = Self::clean(&decimated, &again).ok()?;
             // Never a new topology: no face dropped, no vertex split, the same boundary and
             // components (a closed mesh stays closed).
             let repaired = extra.degenerate_faces + extra.duplicate_faces + extra.split_vertices;
@@ -204,25 +215,30 @@ impl Mesh {
             }
             // A pass that removes (almost) nothing would repeat forever.
             (coarse.vertex_count() + mesh.vertex_count() / 100 < mesh.vertex_count())
-                .then_some((coarse, extra))
+                .then_some((coarse, kept_map))
         };
         // Within 1 % of the target is there (a pass removing less is refused anyway).
         while options.simplify_to > 0
             && mesh.vertex_count() > options.simplify_to + options.simplify_to / 100
         {
             // Divisor 0 asks for the target itself.
-            let Some((coarse, _)) = [0, 4, 3, 2].into_iter().find_map(|d| pass(&mesh, d)) else {
+            let Some((coarse, kept_map)) = [0, 4, 3, 2].into_iter().find_map(|d| pass(&mesh, d))
+            else {
                 report.simplify_stopped = true;
                 break;
             };
             report.simplified_vertices += mesh.vertex_count() - coarse.vertex_count();
             mesh = coarse;
+            map = map.then(&kept_map);
         }
-        Ok((mesh, report))
+        Ok((mesh, report, map))
     }
 
-    /// [`Mesh::from_soup`] up to decimation.
-    fn clean(soup: &PolygonSoup, options: &CleanOptions) -> Result<(Self, CleanReport), MeshError> {
+    /// [`Mesh::from_soup_mapped`] up to decimation.
+    fn clean(
+        soup: &PolygonSoup,
+        options: &CleanOptions,
+    ) -> Result<(Self, CleanReport, VertexMap), MeshError> {
         let n = soup.positions.len();
         let polygon_count = soup.polygon_count();
         if polygon_count == 0 {
@@ -353,6 +369,12 @@ impl Mesh {
             }
             let _ = cached.set(edges);
         }
+        // Indices below n are the soup's own vertices (split copies and fill centres come after).
+        let map = VertexMap::new(
+            (0..n)
+                .map(|v| referenced[v].then(|| new_index[representative[v]]))
+                .collect(),
+        );
         Ok((
             Self {
                 positions: kept,
@@ -360,6 +382,7 @@ impl Mesh {
                 edges: cached,
             },
             report,
+            map,
         ))
     }
 
@@ -447,6 +470,81 @@ impl Mesh {
             triangles: self.triangles.clone(),
             edges: self.edges.clone(),
         }
+    }
+}
+
+/// Which computed vertex (row) each input vertex became: a mesh's cleaning, a point cloud's, or
+/// both in turn. Eigenvectors go back to the input's order through it
+/// ([`VertexMap::to_input_order`]), so row i of what a user gets is vertex i of their file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct VertexMap {
+    /// Per input vertex, its computed vertex, or `NONE`.
+    target: Vec<usize>,
+}
+
+impl VertexMap {
+    const NONE: usize = usize::MAX;
+
+    /// The map sending input vertex i to `targets[i]` (None: left out).
+    pub fn new(targets: Vec<Option<usize>>) -> Self {
+        Self {
+            target: targets
+                .into_iter()
+                .map(|t| t.filter(|&t| t != Self::NONE).unwrap_or(Self::NONE))
+                .collect(),
+        }
+    }
+
+    /// The map of a subset kept in order: computed vertex r is input vertex `sources[r]` of
+    /// `input_count`.
+    pub fn from_sources(sources: &[usize], input_count: usize) -> Self {
+        let mut target = vec![Self::NONE; input_count];
+        for (row, &input) in sources.iter().enumerate() {
+            target[input] = row;
+        }
+        Self { target }
+    }
+
+    /// Every one of `n` vertices is its own.
+    pub fn identity(n: usize) -> Self {
+        Self {
+            target: (0..n).collect(),
+        }
+    }
+
+    /// Number of input vertices.
+    pub fn input_count(&self) -> usize {
+        self.target.len()
+    }
+
+    /// The computed vertex input vertex `i` became, if any.
+    pub fn get(&self, i: usize) -> Option<usize> {
+        self.target.get(i).copied().filter(|&t| t != Self::NONE)
+    }
+
+    /// This map followed by `next` (which maps this map's computed vertices on).
+    pub fn then(&self, next: &VertexMap) -> Self {
+        Self {
+            target: self
+                .target
+                .iter()
+                .map(|&t| next.get(t).unwrap_or(Self::NONE))
+                .collect(),
+        }
+    }
+
+    /// `rows` (one row per computed vertex) in the input's order: input vertex i gets the row of
+    /// the vertex it became, zeros where it became none.
+    pub fn to_input_order(&self, rows: &faer::Mat<f64>) -> faer::Mat<f64> {
+        let mut out = faer::Mat::<f64>::zeros(self.target.len(), rows.ncols());
+        for (i, &t) in self.target.iter().enumerate() {
+            if t != Self::NONE {
+                for j in 0..rows.ncols() {
+                    out[(i, j)] = rows[(t, j)];
+                }
+            }
+        }
+        out
     }
 }
 

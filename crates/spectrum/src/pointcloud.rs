@@ -138,7 +138,8 @@ pub struct PointCloud {
 }
 
 /// What [`PointCloud::new`] removed.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct CloudReport {
     /// Points with a NaN or infinite coordinate (scanners write them for missing returns), dropped.
     pub non_finite_points: usize,

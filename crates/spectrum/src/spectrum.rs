@@ -6,6 +6,7 @@ use crate::eigen::{smallest_eigenpairs, EigenError, EigenOptions, SolverStats};
 use crate::laplacian::{BoundaryCondition, Laplacian, LaplacianKind};
 use crate::mass::MassKind;
 use crate::mesh::Mesh;
+use crate::mesh::VertexMap;
 
 /// How a spectrum is computed. Two spectra are comparable only when their recipes agree.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -101,73 +102,39 @@ pub enum SpectrumError {
 /// columns of a (vertices × count) matrix, M-orthonormal, zero on the boundary under Dirichlet.
 ///
 /// `recipe.laplacian` picks the operator: tufted (mollification 1e-5) or the point-cloud
-/// Laplacian of the mesh's vertices (default [`crate::PointCloudOptions`]) work on a clean mesh too;
-/// for other options use [`Laplacian::tufted`] / [`Laplacian::point_cloud`] and
-/// [`spectrum_of_laplacian`].
+/// Laplacian of the mesh's vertices (default [`crate::PointCloudOptions`]) work on a clean mesh
+/// too. This is [`crate::compute`] on a mesh already built: files, arrays and other options go
+/// there.
 pub fn compute_spectrum(
     mesh: &Mesh,
     recipe: &Recipe,
     options: &EigenOptions,
     want_vectors: bool,
 ) -> Result<(Spectrum, Option<Mat<f64>>), SpectrumError> {
-    if recipe.k == 0 {
-        return Err(SpectrumError::ZeroK);
+    use crate::pipeline::{solve, Operand, SpectrumOptions};
+    if recipe.laplacian != LaplacianKind::Cotan && recipe.mass != MassKind::Lumped {
+        return Err(SpectrumError::LumpedOnly);
     }
-    if recipe.laplacian != LaplacianKind::Cotan {
-        if recipe.mass != MassKind::Lumped {
-            return Err(SpectrumError::LumpedOnly);
-        }
-        let shape = ShapeCounts {
-            vertices: mesh.vertex_count(),
-            faces: mesh.face_count(),
-            area: mesh.area(),
-            components: mesh.component_count(),
-        };
-        let laplacian = if recipe.laplacian == LaplacianKind::Tufted {
-            let raw = crate::tufted::RawMesh::from_mesh(mesh);
-            Laplacian::tufted(&raw, 1e-5, recipe.bc)?.0
-        } else {
-            let (cloud, _) = crate::pointcloud::PointCloud::new(mesh.positions())?;
-            let options = crate::pointcloud::PointCloudOptions::default();
-            Laplacian::point_cloud(&cloud, &options, recipe.bc)?.0
-        };
-        return spectrum_of_laplacian(&laplacian, recipe, options, want_vectors, shape);
-    }
-    let laplacian = Laplacian::assemble(mesh, recipe.mass, recipe.bc);
-    if laplacian.dim() == 0 {
-        return Err(SpectrumError::NoInterior {
-            vertices: mesh.vertex_count(),
-        });
-    }
-    let area = mesh.area();
-    let pairs = smallest_eigenpairs(
-        &laplacian.stiffness,
-        &laplacian.mass,
-        recipe.k,
-        want_vectors,
-        area,
-        options,
-    )?;
-    let vectors = pairs.vectors.map(|v| {
-        let mut full = Mat::<f64>::zeros(mesh.vertex_count(), v.ncols());
-        for (row, &vertex) in laplacian.unknowns.iter().enumerate() {
-            for j in 0..v.ncols() {
-                full[(vertex, j)] = v[(row, j)];
-            }
-        }
-        full
-    });
-    let spectrum = Spectrum {
-        eigenvalues: pairs.values,
+    let options = SpectrumOptions {
         recipe: *recipe,
-        vertices: mesh.vertex_count(),
-        faces: mesh.face_count(),
-        area,
-        boundary_vertices: laplacian.boundary_vertex_count,
-        components: mesh.component_count(),
-        solver: pairs.stats,
+        eigen: options.clone(),
+        vectors: want_vectors,
+        ..SpectrumOptions::default()
     };
-    Ok((spectrum, vectors))
+    let every_vertex = VertexMap::identity(mesh.vertex_count());
+    let solved = match recipe.laplacian {
+        LaplacianKind::Cotan => solve(Operand::Cotan(mesh), &options, &every_vertex)?,
+        LaplacianKind::Tufted => {
+            let raw = crate::tufted::RawMesh::from_mesh(mesh);
+            solve(Operand::Tufted(&raw), &options, &every_vertex)?
+        }
+        LaplacianKind::PointCloud => {
+            let (cloud, _) = crate::pointcloud::PointCloud::new(mesh.positions())?;
+            let rows = VertexMap::from_sources(cloud.source_indices(), cloud.input_count());
+            solve(Operand::Cloud(&cloud), &options, &rows)?
+        }
+    };
+    Ok((solved.spectrum, solved.vectors))
 }
 
 /// Sizes of the shape a [`Laplacian`] was built from, copied into its [`Spectrum`].
@@ -178,6 +145,19 @@ pub struct ShapeCounts {
     /// File units²; sets the eigensolver's default shift.
     pub area: f64,
     pub components: usize,
+}
+
+impl ShapeCounts {
+    /// The counts of a triangle mesh whose every vertex a triangle uses ([`Mesh`], or a
+    /// [`crate::RawMesh`]).
+    pub fn of_triangles(positions: &[[f64; 3]], triangles: &[[usize; 3]]) -> Self {
+        Self {
+            vertices: positions.len(),
+            faces: triangles.len(),
+            area: crate::mesh::surface_area(positions, triangles),
+            components: crate::mesh::component_count(positions.len(), triangles),
+        }
+    }
 }
 
 /// The spectrum of an assembled `laplacian` (any [`LaplacianKind`]); `recipe.k`, `recipe.bc` and
@@ -206,15 +186,7 @@ pub fn spectrum_of_laplacian(
         shape.area,
         options,
     )?;
-    let vectors = pairs.vectors.map(|v| {
-        let mut full = Mat::<f64>::zeros(shape.vertices, v.ncols());
-        for (row, &vertex) in laplacian.unknowns.iter().enumerate() {
-            for j in 0..v.ncols() {
-                full[(vertex, j)] = v[(row, j)];
-            }
-        }
-        full
-    });
+    let vectors = pairs.vectors.map(|v| laplacian.rows().to_input_order(&v));
     let spectrum = Spectrum {
         eigenvalues: pairs.values,
         recipe: *recipe,

@@ -27,6 +27,7 @@ use crate::io::PolygonSoup;
 use crate::laplacian::{BoundaryCondition, Laplacian};
 use crate::mesh::{
     drop_duplicate_faces, norm, sub, triangulate, CleanOptions, CleanReport, Mesh, MeshError,
+    VertexMap,
 };
 use crate::repair;
 use crate::sparse::Csc;
@@ -88,6 +89,15 @@ impl RawMesh {
         soup: &PolygonSoup,
         options: &CleanOptions,
     ) -> Result<(Self, CleanReport), MeshError> {
+        Self::from_soup_mapped(soup, options).map(|(mesh, report, _)| (mesh, report))
+    }
+
+    /// [`RawMesh::from_soup`], and which vertex each of the soup's vertices became (as
+    /// [`crate::Mesh::from_soup_mapped`]).
+    pub fn from_soup_mapped(
+        soup: &PolygonSoup,
+        options: &CleanOptions,
+    ) -> Result<(Self, CleanReport, VertexMap), MeshError> {
         let n = soup.positions.len();
         let polygon_count = soup.polygon_count();
         if polygon_count == 0 {
@@ -168,12 +178,18 @@ impl RawMesh {
                 *v = new_index[*v];
             }
         }
+        let map = VertexMap::new(
+            (0..n)
+                .map(|v| referenced[v].then(|| new_index[representative[v]]))
+                .collect(),
+        );
         Ok((
             Self {
                 positions,
                 triangles,
             },
             report,
+            map,
         ))
     }
 
