@@ -26,7 +26,9 @@ from .export import OnnxUnion
 from .points import load_points
 from .train import load_model
 
-CLOSED = 0.1  # λ1 / λ2 below this: a (predicted) union is closed, the whole body
+# λ1 / λ2 below this: a (predicted) union is closed, the whole body: the gate's rule, which the binary
+# applies as union::CLOSED_RATIO (crates/union/src/model.rs; tests/test_evaluate.py keeps them equal).
+CLOSED = 0.1
 
 ROWS = [f"{t}/{w}{r}" for t in ("test_a", "test_b") for w in ("known", "unknown") for r in ("", "_remeshed")]
 

@@ -39,7 +39,7 @@ from .train import load_model
 
 MODEL_VERSION = "0.1.0"
 NORMALIZATION = {
-    "default": "shared-scale: inputs divided by s = max(lambda_a[k-1], lambda_b[k-1]) / input_gain, "
+    "transformer": "shared-scale: inputs divided by s = max(lambda_a[k-1], lambda_b[k-1]) / input_gain, "
                "output multiplied by s",
     "faithful": "none (raw eigenvalues)",
     "mlp": "shared-scale: features ln(max(lambda / s, 1e-4)) with s = max(lambda_a[k-1], lambda_b[k-1]), "

@@ -1,22 +1,23 @@
-"""The spectral union operator U(λA, λB) → λ(A ∪ B) (DESIGN.md §2).
+"""The spectral union operator U(λA, λB) → λ(A ∪ B): the network of the paper and two of ours.
 
-Two variants of one network:
+Variants, named for their architecture (``ModelConfig.variant``):
 
 - ``faithful``: the authors' UnionTransformerV6. Spectra become offsets (off_1 = λ_1, off_i = λ_i − λ_{i−1});
   token i = [learned 16-vector for i ‖ Linear(1→15)(off_i) ‖ off_i] + sinusoidal position, dropout, ×√32;
   z = T_A(x1, x2) + T_A(x2, x1) (exactly commutative); T_B(z, z); ρ = Linear(32→1) per token gives the
   predicted offsets, whose cumulative sum is the predicted spectrum. No sign constraint.
-- ``default``: the same network plus (1) non-negative offsets (softplus on ρ), so the output ascends, and
-  (2) exact scale equivariance: both inputs are divided by one shared scale s = max(λA_k, λB_k), the
-  network runs on dimensionless numbers, the output is multiplied by s. Hence U(cλA, cλB) = c·U(λA, λB)
-  for every c > 0 (a mesh scaled by t has eigenvalues divided by t²), up to float rounding.
+- ``transformer`` (called ``default`` in files written before the rename, still read): the same network
+  plus (1) non-negative offsets (softplus on ρ), so the output ascends, and (2) exact scale
+  equivariance: both inputs are divided by one shared scale s = max(λA_k, λB_k), the network runs on
+  dimensionless numbers, the output is multiplied by s. Hence U(cλA, cλB) = c·U(λA, λB) for every
+  c > 0 (a mesh scaled by t has eigenvalues divided by t²), up to float rounding.
+- ``mlp``, the shipped models' network: the transformer variant's contract (shared scale s, softplus
+  offsets, exact commutativity) around a plain MLP g on [ln(λA/s) ‖ ln(λB/s)] (each held to
+  ``LOG_FLOOR`` so that a zero eigenvalue stays finite), z = g(a, b) + g(b, a), offsets =
+  softplus(W z) × s / input_gain. Why it replaced the transformer: python_train/RESULTS.md.
 
-Both are exactly commutative in eval mode: the two T_A passes are summed, and float addition commutes.
-
-A third, ``mlp`` (an experiment, not the paper's network): the default's contract (shared scale s,
-softplus offsets, exact commutativity) around a plain MLP g on [ln(λA/s) ‖ ln(λB/s)] (each held to
-``LOG_FLOOR`` so that a zero eigenvalue stays finite), z = g(a, b) + g(b, a), offsets = softplus(W z)
-× s / input_gain. ``build_model`` picks the class from ``ModelConfig.variant``.
+All are exactly commutative in eval mode: the two passes are summed, and float addition commutes.
+``build_model`` picks the class from ``ModelConfig.variant``.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import torch.nn.functional as F
 
 @dataclass
 class ModelConfig:
-    variant: str = "default"  # "default" or "faithful"
+    variant: str = "transformer"  # "transformer" (shared scale), "faithful" (the paper's, raw eigenvalues) or "mlp"
     k: int = 20
     d_model: int = 32
     n_index: int = 16  # width of the learned per-index vector θ_a^i
@@ -41,12 +42,18 @@ class ModelConfig:
     b_layers: int = 3  # T_B
     b_ff: int = 32
     dropout: float = 0.1
-    # default variant: the shared scale is s = max(λA_k, λB_k) / input_gain, so that the normalized
+    # transformer variant: the shared scale is s = max(λA_k, λB_k) / input_gain, so that the normalized
     # offsets are O(1) (with gain 1 they are ~1/k, and the value channel drowns under the positional code)
     input_gain: float = 1.0
     # mlp variant: hidden width and number of hidden layers
     mlp_width: int = 512
     mlp_depth: int = 3
+
+    def __post_init__(self):
+        # Checkpoints and ONNX files written before the variants were named for their architecture
+        # call the shared-scale transformer "default".
+        if self.variant == "default":
+            self.variant = "transformer"
 
 
 def offsets(lam: torch.Tensor) -> torch.Tensor:
@@ -87,8 +94,8 @@ class UnionTransformer(nn.Module):
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
-        if cfg.variant not in ("default", "faithful"):
-            raise ValueError(f"unknown variant {cfg.variant!r}; use 'default' or 'faithful'")
+        if cfg.variant not in ("transformer", "faithful"):
+            raise ValueError(f"unknown variant {cfg.variant!r}; use 'transformer' or 'faithful'")
         self.cfg = cfg
         self.embed = OffsetEmbedding(cfg)
         self.t_a = nn.Transformer(
@@ -102,12 +109,12 @@ class UnionTransformer(nn.Module):
             batch_first=True,
         )
         self.rho = nn.Linear(cfg.d_model, 1)
-        if cfg.variant == "default":
+        if cfg.variant == "transformer":
             # softplus(−3.5) ≈ 0.03: a union's offsets are a few hundredths of the input scale.
             nn.init.constant_(self.rho.bias, -3.5)
 
     def forward(self, lam_a: torch.Tensor, lam_b: torch.Tensor) -> torch.Tensor:
-        if self.cfg.variant == "default":
+        if self.cfg.variant == "transformer":
             # One shared positive scale from both inputs: the larger λ_k.
             s = torch.maximum(lam_a[..., -1:], lam_b[..., -1:]).clamp_min(1e-12) / self.cfg.input_gain
             lam_a, lam_b = lam_a / s, lam_b / s
@@ -115,7 +122,7 @@ class UnionTransformer(nn.Module):
         z = self.t_a(x1, x2) + self.t_a(x2, x1)
         h = self.t_b(z, z)
         off = self.rho(h)[..., 0]
-        if self.cfg.variant == "default":
+        if self.cfg.variant == "transformer":
             return torch.cumsum(F.softplus(off), dim=-1) * s
         return torch.cumsum(off, dim=-1)
 
@@ -125,7 +132,7 @@ LOG_FLOOR = 1e-4  # mlp variant: λ/s is held to this before the logarithm (a cl
 
 class UnionMLP(nn.Module):
     """U(λA, λB) by an MLP (variant ``mlp``; see the module doc): same inputs, outputs and contract as
-    the default UnionTransformer."""
+    the transformer variant."""
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
@@ -149,7 +156,7 @@ class UnionMLP(nn.Module):
 
 
 def build_model(cfg: ModelConfig) -> nn.Module:
-    """The network of ``cfg.variant``: UnionTransformer (default, faithful) or UnionMLP (mlp)."""
+    """The network of ``cfg.variant``: UnionTransformer (transformer, faithful) or UnionMLP (mlp)."""
     return UnionMLP(cfg) if cfg.variant == "mlp" else UnionTransformer(cfg)
 
 
@@ -158,6 +165,6 @@ def count_parameters(model: nn.Module) -> int:
 
 
 if __name__ == "__main__":
-    for variant in ("faithful", "default", "mlp"):
+    for variant in ("faithful", "transformer", "mlp"):
         m = build_model(ModelConfig(variant=variant))
         print(f"{variant}: {count_parameters(m):,} parameters")

@@ -1,4 +1,4 @@
-"""Train the union model: `python -m specunion_train.train --data data/full --variant default --out runs/default`.
+"""Train the union model: `python -m specunion_train.train --data data/full --variant transformer --out runs/transformer`.
 
 As the paper: loss = MSE between predicted and true eigenvalues (the network predicts offsets; their
 cumulative sum is compared), averaged over both input orders; Adam (lr 2e-4, weight decay 1e-5);
@@ -36,7 +36,7 @@ from .model import ModelConfig, build_model, count_parameters
 class TrainConfig:
     data: str = "data/full"
     out: str = "runs/default"
-    variant: str = "default"
+    variant: str = "transformer"  # ModelConfig.variant
     seed: int = 0
     epochs: int = 70
     minutes: float | None = None
@@ -50,7 +50,7 @@ class TrainConfig:
     threads: int = 1
     both_orders: bool = True
     loss: str = "mse"  # "mse" (the paper: raw eigenvalues), "rel_mse" or "log_mse" (see union_loss)
-    input_gain: float = 1.0  # ModelConfig.input_gain (default variant)
+    input_gain: float = 1.0  # ModelConfig.input_gain (transformer variant)
     dropout: float = 0.1  # ModelConfig.dropout (the paper: 0.1)
     resume: str = ""  # a run directory to continue from (see the module doc)
     optimizer: str = "adam"  # "adam" (the paper) or "adamw"

@@ -144,3 +144,17 @@ def test_a_gate_takes_the_specialist_only_where_the_general_models_union_is_clos
     for row, whole in enumerate(closed):
         want = (10.0 * torch.maximum(a[row], b[row])) if whole else torch.minimum(a[row], b[row])
         assert torch.equal(out[row], want.double()), row
+
+
+def test_the_gate_rule_is_the_binarys():
+    """evaluate.CLOSED and the binary's union::CLOSED_RATIO are one fact about the training set,
+    written in two languages: the reports' gate must be the binary's."""
+    import re
+    from pathlib import Path
+
+    from specunion_train.evaluate import CLOSED
+
+    source = (Path(__file__).resolve().parents[2] / "crates/union/src/model.rs").read_text()
+    found = re.search(r"pub const CLOSED_RATIO: f64 = ([0-9.eE+-]+);", source)
+    assert found, "CLOSED_RATIO is no longer declared in crates/union/src/model.rs"
+    assert float(found.group(1)) == CLOSED

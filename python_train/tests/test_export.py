@@ -11,7 +11,7 @@ from specunion_train.model import ModelConfig, UnionTransformer, build_model, co
 
 def test_onnx_parity_and_metadata(tmp_path):
     torch.manual_seed(0)
-    for variant in ("default", "faithful", "mlp"):
+    for variant in ("transformer", "faithful", "mlp"):
         cfg = ModelConfig(variant=variant)
         m = build_model(cfg).eval()
         info = {"model_config": {"k": 20, "variant": variant}, "recipe": {"bc": "dirichlet", "mass": "lumped"},
@@ -36,7 +36,7 @@ def test_every_native_tensor_is_named(tmp_path):
     `key.T`; an untrained model is the hard case (the exporter merges its equal LayerNorm weights)."""
     torch.manual_seed(0)
     m = UnionTransformer(ModelConfig()).eval()
-    info = {"model_config": {"k": 20, "variant": "default"}, "recipe": {"bc": "dirichlet", "mass": "lumped"},
+    info = {"model_config": {"k": 20, "variant": "transformer"}, "recipe": {"bc": "dirichlet", "mass": "lumped"},
             "train_hash": "0" * 64, "parameters": count_parameters(m), "epochs": 0}
     path = tmp_path / "named.onnx"
     export_onnx(m, info, path, placeholder="untrained, for a test")

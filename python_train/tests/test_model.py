@@ -21,7 +21,7 @@ def test_faithful_parameter_count():
     assert 175_000 <= n <= 185_000, n
 
 
-@pytest.mark.parametrize("variant", ["faithful", "default", "mlp"])
+@pytest.mark.parametrize("variant", ["faithful", "transformer", "mlp"])
 def test_exactly_commutative(variant):
     torch.manual_seed(0)
     m = build_model(ModelConfig(variant=variant)).eval()
@@ -30,7 +30,7 @@ def test_exactly_commutative(variant):
         assert torch.equal(m(a, b), m(b, a))
 
 
-@pytest.mark.parametrize("variant,gain", [("default", 1.0), ("default", 20.0), ("mlp", 20.0)])
+@pytest.mark.parametrize("variant,gain", [("transformer", 1.0), ("transformer", 20.0), ("mlp", 20.0)])
 def test_scale_equivariant_and_ascending(variant, gain):
     torch.manual_seed(0)
     m = build_model(ModelConfig(variant=variant, input_gain=gain)).eval()
@@ -45,7 +45,7 @@ def test_scale_equivariant_and_ascending(variant, gain):
 @pytest.mark.parametrize("loss", ["rel_mse", "log_mse"])
 def test_relative_losses_are_scale_invariant(loss):
     torch.manual_seed(0)
-    m = UnionTransformer(ModelConfig(variant="default", input_gain=20.0)).eval()
+    m = UnionTransformer(ModelConfig(variant="transformer", input_gain=20.0)).eval()
     a, b = spectra(8, 7), spectra(8, 8)
     u = torch.minimum(a, b) * 0.6
     u[:, 0] = 0.0  # a closed union: λ_1 = 0 is held to 1e-3 s
@@ -72,8 +72,8 @@ def test_log_loss_charges_too_high_and_too_low_alike():
     assert union_loss(fixed, a, b, pred * 1.25, loss="rel_mse").item() == pytest.approx(0.04, rel=1e-6)
 
 
-@pytest.mark.parametrize("variant,loss,lr,steps", [("faithful", "mse", 2e-3, 10), ("default", "rel_mse", 5e-4, 30),
-                                                        ("default", "log_mse", 5e-4, 30), ("mlp", "rel_mse", 1e-3, 30)])
+@pytest.mark.parametrize("variant,loss,lr,steps", [("faithful", "mse", 2e-3, 10), ("transformer", "rel_mse", 5e-4, 30),
+                                                        ("transformer", "log_mse", 5e-4, 30), ("mlp", "rel_mse", 1e-3, 30)])
 def test_training_steps_lower_the_loss(variant, loss, lr, steps):
     torch.manual_seed(0)
     m = build_model(ModelConfig(variant=variant, input_gain=20.0, dropout=0.0))

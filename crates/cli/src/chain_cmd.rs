@@ -90,7 +90,8 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
     let recipe = model.contract().recipe;
     let (spectra, records) = pipeline::parts::load_all(&pool, &args.parts, &recipe, &options)?;
     // A spectrum of more eigenvalues of the same operator is taken by its first k.
-    let spectra: Vec<union::Spectrum> = spectra.into_iter().map(|s| model.conform(s)).collect();
+    let spectra: Vec<union::TracedSpectrum> =
+        spectra.into_iter().map(|s| model.conform(s)).collect();
     if spectra.len() < 2 {
         crate::usage!(
             "chain takes two or more parts, got {} spectrum",
@@ -101,7 +102,7 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
     let chain = pool.install(|| union::chain(&model, &spectra, order))?;
     let template = method.template(&model)?;
     // In folding order: each part's region is mirrored to overlap the ones before it.
-    let all: Vec<&union::Spectrum> = chain.order.iter().map(|&i| &spectra[i]).collect();
+    let all: Vec<&union::TracedSpectrum> = chain.order.iter().map(|&i| &spectra[i]).collect();
     let (eigenvalues, method) = predict(
         method,
         template.as_ref(),

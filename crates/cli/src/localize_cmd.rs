@@ -177,7 +177,7 @@ pub fn run(args: LocalizeArgs) -> Result<ExitCode> {
     let options = args.common.part_options();
     let (spectra, records) = pipeline::parts::load_all(&pool, &args.parts, &recipe, &options)?;
     // A spectrum of more eigenvalues (an index's k = 50) is taken by its first k.
-    let spectra: Vec<union::Spectrum> = spectra
+    let spectra: Vec<union::TracedSpectrum> = spectra
         .into_iter()
         .map(|s| s.leading(&recipe).unwrap_or(s))
         .collect();

@@ -192,7 +192,7 @@ pub struct Gate<'a> {
 fn gate_rule() -> String {
     format!(
         "the general model's union is closed (λ1 < {} λ2)",
-        spectrum::CLOSED_RATIO
+        union::CLOSED_RATIO
     )
 }
 
@@ -208,7 +208,7 @@ impl<'a> Gate<'a> {
 
     /// The text output's line for `model`'s gate (empty without one): which of its two models
     /// gave `u`, and why.
-    pub fn line(model: &'a union::UnionModel, u: &union::Spectrum) -> String {
+    pub fn line(model: &'a union::UnionModel, u: &union::TracedSpectrum) -> String {
         let Some(gate) = Self::of(model) else {
             return String::new();
         };

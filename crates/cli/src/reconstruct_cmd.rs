@@ -120,7 +120,8 @@ pub fn run(args: ReconstructArgs) -> Result<ExitCode> {
             s.leading(&recipe).unwrap_or(s)
         }
         Some(m) => {
-            let spectra: Vec<union::Spectrum> = spectra.into_iter().map(|s| m.conform(s)).collect();
+            let spectra: Vec<union::TracedSpectrum> =
+                spectra.into_iter().map(|s| m.conform(s)).collect();
             pool.install(|| union::chain(m, &spectra, union::Order::Given))?
                 .union
         }

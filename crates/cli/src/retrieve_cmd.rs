@@ -278,7 +278,7 @@ fn run_queries(
             .flat_map(|q| q.iter().map(move |p| (p, recipe_of(q)))),
     );
     let bar = progress_bar(needed.len(), "spectra", args.common.quiet);
-    let loaded: Vec<Result<(union::Spectrum, InputRecord), String>> = pipeline::batch::each(
+    let loaded: Vec<Result<(union::TracedSpectrum, InputRecord), String>> = pipeline::batch::each(
         pool,
         &needed,
         |(p, recipe)| pipeline::parts::load(p, recipe, options),
@@ -293,21 +293,22 @@ fn run_queries(
     .map(|r| r.map_err(|e| crate::describe(&e)))
     .collect();
     bar.finish_and_clear();
-    let by_key: HashMap<(&PathBuf, Recipe), &Result<(union::Spectrum, InputRecord), String>> =
+    let by_key: HashMap<(&PathBuf, Recipe), &Result<(union::TracedSpectrum, InputRecord), String>> =
         needed.iter().copied().zip(loaded.iter()).collect();
 
     let bar = progress_bar(queries.len(), "queries", args.common.quiet);
     let mut failed = 0;
     for q in &queries {
         let recipe = recipe_of(q);
-        let parts: Result<Vec<&(union::Spectrum, InputRecord)>, String> = q
+        let parts: Result<Vec<&(union::TracedSpectrum, InputRecord)>, String> = q
             .iter()
             .map(|p| by_key[&(p, recipe)].as_ref().map_err(Clone::clone))
             .collect();
         // A part that failed to load was reported as it failed; the query's line repeats it.
         let reported = parts.is_err();
         let result = parts.and_then(|parts| {
-            let spectra: Vec<union::Spectrum> = parts.iter().map(|(s, _)| s.clone()).collect();
+            let spectra: Vec<union::TracedSpectrum> =
+                parts.iter().map(|(s, _)| s.clone()).collect();
             let records: Vec<InputRecord> = parts.iter().map(|(_, r)| r.clone()).collect();
             let model = model.as_ref().filter(|_| q.len() > 1);
             pool.install(|| {

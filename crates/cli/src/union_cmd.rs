@@ -94,7 +94,8 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     let recipe = model.contract().recipe;
     let (spectra, records) = pipeline::parts::load_all(&pool, &args.inputs, &recipe, &options)?;
     // A spectrum of more eigenvalues of the same operator is taken by its first k.
-    let spectra: Vec<union::Spectrum> = spectra.into_iter().map(|s| model.conform(s)).collect();
+    let spectra: Vec<union::TracedSpectrum> =
+        spectra.into_iter().map(|s| model.conform(s)).collect();
     if spectra.len() != 2 {
         crate::usage!(
             "union takes two spectra, {} gave {}{}",
@@ -211,7 +212,7 @@ fn run_pairs(
         },
     );
     bar.finish_and_clear();
-    let loaded: HashMap<&PathBuf, Result<(union::Spectrum, InputRecord), String>> = unique
+    let loaded: HashMap<&PathBuf, Result<(union::TracedSpectrum, InputRecord), String>> = unique
         .iter()
         .copied()
         .zip(
@@ -226,10 +227,10 @@ fn run_pairs(
         .collect();
     let spectrum_of = |p: &PathBuf| &loaded[p].as_ref().expect("checked above").0;
     let bar = progress_bar(good.len(), "unions", args.common.quiet);
-    let mut unions: Vec<union::Spectrum> = Vec::with_capacity(good.len());
+    let mut unions: Vec<union::TracedSpectrum> = Vec::with_capacity(good.len());
     // Groups of 16 chunks: rayon runs a group's chunks in parallel, the bar moves between groups.
     for group in good.chunks(16 * union::CHUNK) {
-        let batch: Vec<(&union::Spectrum, &union::Spectrum)> = group
+        let batch: Vec<(&union::TracedSpectrum, &union::TracedSpectrum)> = group
             .iter()
             .map(|&i| (spectrum_of(&pairs[i].0), spectrum_of(&pairs[i].1)))
             .collect();

@@ -10,7 +10,7 @@
 //! test rows (`python_train/RESULTS_template.md`, the same route in Python): unseen unions (TEST B)
 //! 12.0–12.2 % mean relative error against the union model's 19.7–20.3 %; on TEST A, three quarters
 //! of whose unions are the whole body, 41–44 % against 6.4–7.5 %: a closed surface is matched only
-//! by a region complete to the last face. So `hybrid` ([`prefer_model`]) keeps the union model where
+//! by a region complete to the last face. So `hybrid` (`pipeline::method`) keeps the union model where
 //! its answer is closed (the whole body) and there takes the geometric mean, eigenvalue by
 //! eigenvalue, of that answer and the whole template's spectrum scaled by s ([`whole_of_placed`],
 //! [`blend_closed`]): two estimates of the whole body whose errors are partly independent (closed
@@ -29,13 +29,6 @@ pub struct TemplateUnion {
     pub scale: f64,
     /// Area fraction of the template the union region covers.
     pub covered_area_fraction: f64,
-}
-
-/// The hybrid rule: keep the union model's spectrum where it is that of a closed surface by
-/// [`spectrum::looks_closed`] (the whole body, which the template route cannot match; blended with the whole
-/// template by [`blend_closed`]), else take the template's.
-pub fn prefer_model(model_union: &[f64]) -> bool {
-    spectrum::looks_closed(model_union)
 }
 
 /// One part placed on the template: its mask and ln of its size factor (the mean over eigenvalues
@@ -193,13 +186,5 @@ mod tests {
     fn the_blend_is_the_geometric_mean_and_clamps_a_negative_model_value() {
         let got = blend_closed(&[-1e-3, 2.0, 3.0], &[0.0, 8.0, 12.0]);
         assert_eq!(got, vec![0.0, 4.0, 6.0]);
-    }
-
-    #[test]
-    fn only_closed_model_unions_are_kept() {
-        assert!(prefer_model(&[0.0, 2.0, 3.0]));
-        assert!(prefer_model(&[0.15, 2.0, 3.0]));
-        assert!(!prefer_model(&[0.3, 2.0, 3.0]));
-        assert!(!prefer_model(&[1.0, 2.0, 3.0]));
     }
 }

@@ -3,7 +3,7 @@
 //!
 //! - [`parts`]: one input of a union, chain, query or reconstruction (a mesh or point cloud,
 //!   whose spectrum is computed with the model's recipe by [`spectrum::compute`], or a spectrum
-//!   JSON file read as [`spectrum::SpectrumRecord`]s) as a [`union::Spectrum`].
+//!   JSON file read as [`spectrum::SpectrumRecord`]s) as a [`union::TracedSpectrum`].
 //! - [`models`]: which union model answers (`--model`, `--route`, the gate).
 //! - [`method`]: how a union is predicted: the model, the template body, or their hybrid.
 //! - [`query`]: a retrieval query (one part, or the union of several) against an index.

@@ -86,7 +86,7 @@ impl Method {
 pub fn predict(
     method: Method,
     template: Option<&localize::LocalizationModel>,
-    parts: &[&union::Spectrum],
+    parts: &[&union::TracedSpectrum],
     model_union: Vec<f64>,
 ) -> Result<(Vec<f64>, Method)> {
     if method == Method::Model {
@@ -115,7 +115,9 @@ pub fn through_template(
     placed: &[&localize::PlacedPart],
     model_union: Vec<f64>,
 ) -> Result<(Vec<f64>, Method), localize::LocalizeError> {
-    if method == Method::Hybrid && localize::through_template::prefer_model(&model_union) {
+    // The hybrid rule: where the model's union is closed (the whole body, which the template route
+    // cannot match) blend it with the whole template; elsewhere the template's.
+    if method == Method::Hybrid && union::looks_closed(&model_union) {
         let whole = localize::whole_of_placed(template, placed)?;
         return Ok((
             localize::blend_closed(&model_union, &whole.eigenvalues),
@@ -128,7 +130,7 @@ pub fn through_template(
 
 /// `u`'s interval where the reported eigenvalues are the model's own (`method` model): the
 /// template and hybrid routes change them, and no interval was calibrated for that.
-pub fn interval_of(u: &union::Spectrum, method: Method) -> Option<&union::Interval> {
+pub fn interval_of(u: &union::TracedSpectrum, method: Method) -> Option<&union::Interval> {
     (method == Method::Model)
         .then_some(u.interval.as_ref())
         .flatten()
@@ -136,6 +138,9 @@ pub fn interval_of(u: &union::Spectrum, method: Method) -> Option<&union::Interv
 
 /// The model that gave `u` (behind a gate, the one it chose), or `model` itself for a spectrum
 /// no model made.
-pub fn model_of<'a>(u: &'a union::Spectrum, model: &'a union::UnionModel) -> &'a union::ModelInfo {
+pub fn model_of<'a>(
+    u: &'a union::TracedSpectrum,
+    model: &'a union::UnionModel,
+) -> &'a union::ModelInfo {
     u.model().unwrap_or(model.info())
 }

@@ -8,7 +8,7 @@ use anyhow::Result;
 /// Which model predicts each union.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub enum Route {
-    /// The general model, and where its union is closed (λ1 < [`spectrum::CLOSED_RATIO`] λ2: the
+    /// The general model, and where its union is closed (λ1 < [`union::CLOSED_RATIO`] λ2: the
     /// parts cover a whole body) the whole-body model.
     Gate,
     /// The general model for every union.

@@ -48,7 +48,7 @@ pub struct InputRecord {
 }
 
 /// A part: its spectrum for the model, and how it is reported.
-pub type Part = (union::Spectrum, InputRecord);
+pub type Part = (union::TracedSpectrum, InputRecord);
 
 /// True for a path read as a spectrum JSON rather than a mesh.
 pub fn is_spectrum_json(path: &Path) -> bool {
@@ -137,7 +137,7 @@ fn from_json(
     }
     let found = record.recipe();
     note_discretization(&label, recipe, &found, options);
-    let spectrum = union::Spectrum {
+    let spectrum = union::TracedSpectrum {
         eigenvalues: record.eigenvalues.clone(),
         recipe: found,
         provenance: union::Provenance::Shape {
@@ -196,7 +196,7 @@ fn from_mesh(path: &Path, recipe: &Recipe, options: &PartOptions) -> Result<Part
         area: Some(s.area),
         eigenvalues: s.eigenvalues.clone(),
     };
-    Ok((union::Spectrum::from_computed(&s, label), record))
+    Ok((union::TracedSpectrum::from_computed(&s, label), record))
 }
 
 /// Warns when `found` discretizes the Laplacian otherwise than the model's training spectra
@@ -214,7 +214,7 @@ pub fn load_all(
     paths: &[PathBuf],
     recipe: &Recipe,
     options: &PartOptions,
-) -> Result<(Vec<union::Spectrum>, Vec<InputRecord>)> {
+) -> Result<(Vec<union::TracedSpectrum>, Vec<InputRecord>)> {
     let loaded = crate::batch::each(pool, paths, |p| load_each(p, recipe, options), |_, _| {});
     let loaded = loaded.into_iter().collect::<Result<Vec<_>>>()?;
     Ok(loaded.into_iter().flatten().unzip())

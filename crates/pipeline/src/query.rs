@@ -27,7 +27,7 @@ pub struct Ask {
 /// A query answered: the spectrum searched with and what the index returned.
 #[derive(Debug)]
 pub struct Answer {
-    pub query: union::Spectrum,
+    pub query: union::TracedSpectrum,
     /// The query's area (one part; a union's is unknown).
     pub area: Option<f64>,
     /// Eigenvalues compared.
@@ -53,7 +53,7 @@ pub fn single_recipe(wanted: Option<usize>) -> Recipe {
 pub fn answer(
     index: &mut ShapeIndex,
     model: Option<&union::UnionModel>,
-    spectra: &[union::Spectrum],
+    spectra: &[union::TracedSpectrum],
     records: &[InputRecord],
     ask: &Ask,
 ) -> Result<Answer> {
@@ -61,7 +61,7 @@ pub fn answer(
         _ if spectra.len() == 1 => (spectra[0].clone(), records[0].area),
         None => bail!("{} parts need the union model", spectra.len()),
         Some(m) => {
-            let spectra: Vec<union::Spectrum> =
+            let spectra: Vec<union::TracedSpectrum> =
                 spectra.iter().map(|s| m.conform(s.clone())).collect();
             (union::chain(m, &spectra, union::Order::Given)?.union, None)
         }

@@ -17,37 +17,24 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-mod basis_dots;
-mod block_solve;
-pub mod boundary;
-mod buckets;
-pub mod cotan;
-mod dense;
-pub mod edges;
-pub mod eigen;
-pub mod inertia;
-pub mod intrinsic;
+// Rooms by stage: reading files, the mesh and its cleaning, the operators, the eigensolvers; the
+// entry point, the spectrum and its record at the top. Every module keeps its old path too
+// (`spectrum::cotan`, `spectrum::lanczos`, ...), re-exported below.
 pub mod io;
-pub mod lanczos;
-pub mod laplacian;
-pub mod mass;
 pub mod mesh;
 pub mod notes;
-pub mod ordering;
-mod phase_times;
+pub mod operator;
 pub mod pipeline;
-pub mod pointcloud;
 pub mod record;
-mod repair;
-pub mod shapes;
-mod simplify;
-pub mod sparse;
+pub mod solve;
 pub mod spectrum;
-mod subsample;
-pub mod svd3;
-pub mod symbolic;
-pub mod tufted;
-mod weld;
+
+pub use mesh::{boundary, edges, shapes};
+pub(crate) use mesh::{buckets, repair, weld};
+pub(crate) use operator::subsample;
+pub use operator::{cotan, intrinsic, laplacian, mass, pointcloud, sparse, svd3, tufted};
+pub(crate) use solve::{basis_dots, block_solve, dense, phase_times};
+pub use solve::{eigen, inertia, lanczos, ordering, symbolic};
 
 use std::path::{Path, PathBuf};
 
@@ -71,8 +58,8 @@ pub use pipeline::{compute, Computed, Report, Source, SpectrumOptions};
 pub use pointcloud::{CloudReport, PointCloud, PointCloudError, PointCloudOptions};
 pub use record::{FailureRecord, SpectrumRecord};
 pub use spectrum::{
-    compute_spectrum, looks_closed, spectrum_of_laplacian, zero_level, Recipe, ShapeCounts,
-    Spectrum, SpectrumError, CLOSED_RATIO,
+    compute_spectrum, spectrum_of_laplacian, zero_level, Recipe, ShapeCounts, Spectrum,
+    SpectrumError,
 };
 pub use tufted::{RawMesh, TuftedError};
 

@@ -32,16 +32,6 @@ impl Default for Recipe {
     }
 }
 
-/// λ1 / λ2 below this: the spectrum of a closed surface ([`looks_closed`]).
-pub const CLOSED_RATIO: f64 = 0.1;
-
-/// Whether ascending eigenvalues look like a closed surface's, λ1 < [`CLOSED_RATIO`] · λ2: its λ1
-/// is 0 up to an estimate's error, where a Dirichlet spectrum's λ1 is a sizeable fraction of λ2
-/// (λ1 / λ2 ≥ 0.13 for every open union of python_train's 11,520 training pairs).
-pub fn looks_closed(eigenvalues: &[f64]) -> bool {
-    eigenvalues.len() >= 2 && eigenvalues[0] < CLOSED_RATIO * eigenvalues[1]
-}
-
 /// Eigenvalues of magnitude at most this fraction of the largest one are 0 within the solver's
 /// accuracy ([`zero_level`]).
 pub const ZERO_FRACTION: f64 = 1e-10;

@@ -2,12 +2,12 @@
 //!
 //! The learned operator is exactly commutative (by construction) but not associative: the fold's
 //! result depends on the order of the parts. [`Order::Area`] puts the largest part first (area
-//! from Weyl's law on its own spectrum, [`Spectrum::weyl_area`]), so every step adds a smaller
+//! from Weyl's law on its own spectrum, [`TracedSpectrum::weyl_area`]), so every step adds a smaller
 //! part to a larger whole, the situation most training pairs are in.
 
 use crate::error::UnionError;
 use crate::model::UnionModel;
-use crate::spectra::Spectrum;
+use crate::spectra::TracedSpectrum;
 
 /// In which order the parts are folded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
@@ -24,16 +24,16 @@ pub enum Order {
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Chain {
     /// The union of all parts.
-    pub union: Spectrum,
+    pub union: TracedSpectrum,
     /// Indices into the given parts, in folding order.
     pub order: Vec<usize>,
     /// The intermediate unions: `steps[i]` is the union of the first i + 2 parts in `order`; the
     /// last is `union`.
-    pub steps: Vec<Spectrum>,
+    pub steps: Vec<TracedSpectrum>,
 }
 
 /// The order in which [`chain`] folds `parts`.
-pub fn fold_order(parts: &[Spectrum], order: Order) -> Vec<usize> {
+pub fn fold_order(parts: &[TracedSpectrum], order: Order) -> Vec<usize> {
     let mut indices: Vec<usize> = (0..parts.len()).collect();
     if order == Order::Area {
         let area = |i: usize| parts[i].weyl_area().unwrap_or(0.0);
@@ -43,7 +43,11 @@ pub fn fold_order(parts: &[Spectrum], order: Order) -> Vec<usize> {
 }
 
 /// Folds two or more parts into one union spectrum, left to right in `order`.
-pub fn chain(model: &UnionModel, parts: &[Spectrum], order: Order) -> Result<Chain, UnionError> {
+pub fn chain(
+    model: &UnionModel,
+    parts: &[TracedSpectrum],
+    order: Order,
+) -> Result<Chain, UnionError> {
     if parts.len() < 2 {
         return Err(UnionError::TooFewParts(parts.len()));
     }

@@ -9,7 +9,7 @@
 //! [`UnionModel::embedded`] is the model compiled into the binary, [`UnionModel::from_file`]
 //! another one (the `*_with` variants take the engine). The file carries its [`Contract`] in
 //! `metadata_props` (k, boundary condition, mass, normalization, version, training-data hash),
-//! read at load time; a [`Spectrum`] computed with another recipe is refused with the
+//! read at load time; a [`TracedSpectrum`] computed with another recipe is refused with the
 //! `specunion spectrum` flags that would match.
 //!
 //! [`UnionModel::union`] and [`UnionModel::union_batch`] return spectra whose provenance names
@@ -18,12 +18,12 @@
 //! s = max(λA_k, λB_k) in f64 before the cast, so U(cλA, cλB) = c U(λA, λB) to f64 rounding.
 //!
 //! ```no_run
-//! use union::{Spectrum, UnionModel};
+//! use union::{TracedSpectrum, UnionModel};
 //! use spectrum::Recipe;
 //!
 //! let model = UnionModel::embedded()?;
-//! let a = Spectrum::new((1..=20).map(|n| n as f64).collect(), Recipe::default(), "a");
-//! let b = Spectrum::new((1..=20).map(|n| 2.0 * n as f64).collect(), Recipe::default(), "b");
+//! let a = TracedSpectrum::new((1..=20).map(|n| n as f64).collect(), Recipe::default(), "a");
+//! let b = TracedSpectrum::new((1..=20).map(|n| 2.0 * n as f64).collect(), Recipe::default(), "b");
 //! let u = model.union(&a, &b)?;
 //! println!("{:?} from {}", u.eigenvalues, u.label());
 //! # Ok::<(), union::UnionError>(())
@@ -37,7 +37,7 @@
 //! `unions` = `whole-body`), sits behind a gate: [`UnionModel::with_whole_body`]
 //! ([`UnionModel::embedded_gated_with`] for the two embedded files) predicts every pair with the
 //! general model and predicts again, with the whole-body model, the rows whose predicted union
-//! [`spectrum::looks_closed`] (λ1 < 0.1 λ2). The gate reads only the two spectra; each result's
+//! [`looks_closed`] (λ1 < [`CLOSED_RATIO`] λ2). The gate reads only the two spectra; each result's
 //! provenance names the model that made it. A pair with a point-cloud part takes the same road
 //! (the embedded models learned clouds beside meshes); its union's recipe says a cloud was in it.
 //! The CLI's `union` and `chain` use the gate by default (`--route gate|general|whole-body`),
@@ -55,7 +55,7 @@
 //! # How sure: a 90 % interval on every union
 //!
 //! The embedded files carry a spread head beside each network ([`uncertainty`]): every union
-//! they predict has an [`Interval`] (`Spectrum::interval`), λᵢ ∈ λ̂ᵢ·exp(±hᵢ), calibrated to
+//! they predict has an [`Interval`] (`TracedSpectrum::interval`), λᵢ ∈ λ̂ᵢ·exp(±hᵢ), calibrated to
 //! cover 90 % of held-out eigenvalues, commutative and scale-free like the union itself; a fold
 //! of unions carries its inputs' intervals (in quadrature), and a result whose spread is beyond
 //! the training world's 99th percentile has novelty above 1 (the CLI warns). Coverage on every
@@ -135,6 +135,9 @@ pub use contract::{
     Unions,
 };
 pub use error::{UnionError, WeightsError};
-pub use model::{Engine, ModelInfo, UnionModel, CHUNK, EMBEDDED_ONNX, EMBEDDED_WHOLE_BODY_ONNX};
-pub use spectra::{Provenance, Spectrum};
+pub use model::{
+    looks_closed, Engine, ModelInfo, UnionModel, CHUNK, CLOSED_RATIO, EMBEDDED_ONNX,
+    EMBEDDED_WHOLE_BODY_ONNX,
+};
+pub use spectra::{Provenance, TracedSpectrum};
 pub use uncertainty::{Calibration, Interval, IntervalRecord};

@@ -15,8 +15,20 @@ use tract_onnx::prelude::*;
 use crate::contract::{Contract, Normalization, Unions};
 use crate::error::UnionError;
 use crate::native::NativeNet;
-use crate::spectra::{Provenance, Spectrum};
+use crate::spectra::{Provenance, TracedSpectrum};
 use crate::uncertainty::Interval;
+
+/// λ1 / λ2 below this: the spectrum of a closed surface ([`looks_closed`]), the gate's rule. A fact
+/// about the training set, not about the FEM: python_train's `evaluate.CLOSED` is the same number
+/// (`python_train/tests` checks that they agree).
+pub const CLOSED_RATIO: f64 = 0.1;
+
+/// Whether ascending eigenvalues look like a closed surface's, λ1 < [`CLOSED_RATIO`] · λ2: its λ1
+/// is 0 up to an estimate's error, where a Dirichlet spectrum's λ1 is a sizeable fraction of λ2
+/// (λ1 / λ2 ≥ 0.13 for every open union of python_train's 11,520 training pairs).
+pub fn looks_closed(eigenvalues: &[f64]) -> bool {
+    eigenvalues.len() >= 2 && eigenvalues[0] < CLOSED_RATIO * eigenvalues[1]
+}
 
 /// The model compiled into the binary (`crates/union/models/union.onnx`; see the README there).
 pub static EMBEDDED_ONNX: &[u8] = include_bytes!("../models/union.onnx");
@@ -140,7 +152,7 @@ impl UnionModel {
     }
 
     /// This model behind a gate with `whole_body`: a union this model predicts closed
-    /// ([`spectrum::looks_closed`], λ1 < 0.1 λ2: the parts cover a whole shape) is predicted
+    /// ([`looks_closed`], λ1 < 0.1 λ2: the parts cover a whole shape) is predicted
     /// again by `whole_body`, a model of the whole shape (trained on whole-body unions, or to
     /// complete the body from parts that cover most of it, as the embedded one); every other union is
     /// this model's. Parts given as point clouds take the same road as meshes: the embedded models
@@ -345,14 +357,14 @@ impl UnionModel {
     }
 
     /// `s` as this model takes it: cut to its first k eigenvalues when it holds more of the same
-    /// operator ([`Spectrum::leading`]: an index's k = 50 row, a `spectrum -k 30` file), otherwise
+    /// operator ([`TracedSpectrum::leading`]: an index's k = 50 row, a `spectrum -k 30` file), otherwise
     /// as it is ([`UnionModel::check`] then refuses what does not fit).
-    pub fn conform(&self, s: Spectrum) -> Spectrum {
+    pub fn conform(&self, s: TracedSpectrum) -> TracedSpectrum {
         s.leading(&self.contract.recipe).unwrap_or(s)
     }
 
     /// Checks that `s` is something the model can take: its recipe, k eigenvalues, finite, ascending.
-    pub fn check(&self, s: &Spectrum) -> Result<(), UnionError> {
+    pub fn check(&self, s: &TracedSpectrum) -> Result<(), UnionError> {
         let label = || s.label();
         self.contract
             .check(&s.recipe)
@@ -395,7 +407,11 @@ impl UnionModel {
 
     /// U(a, b): the spectrum of the union of the two shapes, with provenance (both inputs, this
     /// model). Exactly commutative: `union(a, b)` and `union(b, a)` are bitwise equal.
-    pub fn union(&self, a: &Spectrum, b: &Spectrum) -> Result<Spectrum, UnionError> {
+    pub fn union(
+        &self,
+        a: &TracedSpectrum,
+        b: &TracedSpectrum,
+    ) -> Result<TracedSpectrum, UnionError> {
         let mut out = self.union_batch(&[(a, b)])?;
         Ok(out.remove(0))
     }
@@ -406,8 +422,8 @@ impl UnionModel {
     /// A pair's result does not depend on the batch it is in (checked in the tests).
     pub fn union_batch(
         &self,
-        pairs: &[(&Spectrum, &Spectrum)],
-    ) -> Result<Vec<Spectrum>, UnionError> {
+        pairs: &[(&TracedSpectrum, &TracedSpectrum)],
+    ) -> Result<Vec<TracedSpectrum>, UnionError> {
         for (a, b) in pairs {
             self.check(a)?;
             self.check(b)?;
@@ -416,7 +432,7 @@ impl UnionModel {
         let mut by = vec![self; pairs.len()];
         if let Some(whole_body) = &self.whole_body {
             let closed: Vec<usize> = (0..rows.len())
-                .filter(|&i| spectrum::looks_closed(&rows[i].0))
+                .filter(|&i| looks_closed(&rows[i].0))
                 .collect();
             let again: Vec<_> = closed.iter().map(|&i| pairs[i]).collect();
             for (&i, row) in closed.iter().zip(whole_body.predict(&again)?) {
@@ -438,7 +454,7 @@ impl UnionModel {
                         let own = c.half_widths(&log_sd, !meshes_only((a, b)));
                         Interval::new(own, [a.interval.as_ref(), b.interval.as_ref()], c)
                     });
-                Spectrum {
+                TracedSpectrum {
                     eigenvalues,
                     recipe: union_recipe(self.contract.recipe, (a, b)),
                     provenance: Provenance::Union {
@@ -454,7 +470,10 @@ impl UnionModel {
     /// This network's unions of checked pairs, in f64: the inputs divided by their shared scale,
     /// run in f32 chunks of [`CHUNK`] in parallel, the outputs scaled back; with each, the spread
     /// head's ln σ when the file has one (scale-free: nothing to scale back).
-    fn predict(&self, pairs: &[(&Spectrum, &Spectrum)]) -> Result<Vec<Prediction>, UnionError> {
+    fn predict(
+        &self,
+        pairs: &[(&TracedSpectrum, &TracedSpectrum)],
+    ) -> Result<Vec<Prediction>, UnionError> {
         let k = self.contract.recipe.k;
         let scales = pairs
             .iter()
@@ -493,7 +512,7 @@ impl UnionModel {
     /// The f64 factor taken out before the f32 network and put back after: the larger λ_k under
     /// shared-scale normalization (so the network sees numbers in [0, 1] whatever the units), 1
     /// for a model that takes raw eigenvalues.
-    fn scale(&self, a: &Spectrum, b: &Spectrum) -> Result<f64, UnionError> {
+    fn scale(&self, a: &TracedSpectrum, b: &TracedSpectrum) -> Result<f64, UnionError> {
         if self.contract.normalization == Normalization::None {
             return Ok(1.0);
         }
@@ -515,7 +534,7 @@ impl UnionModel {
 type Prediction = (Vec<f64>, Option<Vec<f32>>);
 
 /// Whether neither spectrum of a pair is a point cloud's.
-fn meshes_only((a, b): (&Spectrum, &Spectrum)) -> bool {
+fn meshes_only((a, b): (&TracedSpectrum, &TracedSpectrum)) -> bool {
     [a, b]
         .iter()
         .all(|s| s.recipe.laplacian != spectrum::LaplacianKind::PointCloud)
@@ -523,7 +542,10 @@ fn meshes_only((a, b): (&Spectrum, &Spectrum)) -> bool {
 
 /// The recipe a union is reported with: the model's, marked a point cloud's when a part was one
 /// (what the union was made from, carried through a chain's later steps).
-fn union_recipe(model: spectrum::Recipe, pair: (&Spectrum, &Spectrum)) -> spectrum::Recipe {
+fn union_recipe(
+    model: spectrum::Recipe,
+    pair: (&TracedSpectrum, &TracedSpectrum),
+) -> spectrum::Recipe {
     spectrum::Recipe {
         laplacian: if meshes_only(pair) {
             model.laplacian
@@ -531,5 +553,19 @@ fn union_recipe(model: spectrum::Recipe, pair: (&Spectrum, &Spectrum)) -> spectr
             spectrum::LaplacianKind::PointCloud
         },
         ..model
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// The gate's (and the hybrid method's) rule: λ1 < 0.1 λ2 is closed (moved with the rule from
+    /// the localize crate, where the hybrid method asked it as `prefer_model`).
+    #[test]
+    fn only_closed_model_unions_are_kept() {
+        let prefer_model = super::looks_closed;
+        assert!(prefer_model(&[0.0, 2.0, 3.0]));
+        assert!(prefer_model(&[0.15, 2.0, 3.0]));
+        assert!(!prefer_model(&[0.3, 2.0, 3.0]));
+        assert!(!prefer_model(&[1.0, 2.0, 3.0]));
     }
 }

@@ -2,9 +2,9 @@
 //! and run on the weights of the ONNX file: the default [`crate::Engine`] (its speed against tract
 //! and onnxruntime: crate docs, "Speed").
 //!
-//! - variants `default` and `faithful`: the paper's transformer (DESIGN.md §2),
-//!   `native/transformer.rs`;
-//! - variant `mlp`: the MLP in its place under the default's contract, `native/mlp.rs`.
+//! - variants `transformer` (`default` in files exported before the rename) and `faithful`: the
+//!   paper's transformer (`python_train/specunion_train/model.py`), `native/transformer.rs`;
+//! - variant `mlp`: the MLP in its place under the transformer variant's contract, `native/mlp.rs`.
 //!
 //! The weights are the file's initializers, by the names `python_train/specunion_train/export.py`
 //! gives them: the PyTorch state_dict key, or `<key>.T` for a stored transpose, and `embed.pe`;
@@ -234,13 +234,16 @@ impl NativeNet {
         }
         let w = Weights::new(proto);
         let net = match a.variant.as_str() {
-            "default" => Net::Transformer(Box::new(TransformerNet::load(&w, &a, true)?)),
+            // `default`: the transformer variant's name in files exported before the rename.
+            "transformer" | "default" => {
+                Net::Transformer(Box::new(TransformerNet::load(&w, &a, true)?))
+            }
             "faithful" => Net::Transformer(Box::new(TransformerNet::load(&w, &a, false)?)),
             "mlp" => Net::Mlp(MlpNet::load(&w, &a)?),
             other => {
                 return Err(WeightsError::Config(format!(
-                    "has variant {other:?}; the native engine knows `default`, `faithful` and \
-                     `mlp`"
+                    "has variant {other:?}; the native engine knows `transformer` (or `default`), \
+                     `faithful` and `mlp`"
                 )))
             }
         };

@@ -6,11 +6,12 @@ use spectrum::Recipe;
 use crate::model::ModelInfo;
 use crate::uncertainty::Interval;
 
-/// k eigenvalues, ascending, in (shape units)⁻², with their recipe and provenance. Made from a
-/// computed [`spectrum::Spectrum`] with [`Spectrum::from_computed`], from numbers with
-/// [`Spectrum::new`], or returned by [`crate::UnionModel::union`].
+/// k eigenvalues, ascending, in (shape units)⁻², traced: with their recipe and provenance (a shape, or
+/// the union of two traced spectra by a named model) and, when predicted, their interval. Made from a
+/// computed [`spectrum::Spectrum`] with [`TracedSpectrum::from_computed`], from numbers with
+/// [`TracedSpectrum::new`], or returned by [`crate::UnionModel::union`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct Spectrum {
+pub struct TracedSpectrum {
     pub eigenvalues: Vec<f64>,
     pub recipe: Recipe,
     pub provenance: Provenance,
@@ -53,10 +54,10 @@ impl Provenance {
     }
 }
 
-impl Spectrum {
+impl TracedSpectrum {
     /// Eigenvalues from anywhere (a file, a database), labelled for messages and provenance.
     pub fn new(eigenvalues: Vec<f64>, recipe: Recipe, label: impl Into<String>) -> Self {
-        Spectrum {
+        TracedSpectrum {
             eigenvalues,
             recipe,
             provenance: Provenance::Shape {
@@ -71,7 +72,7 @@ impl Spectrum {
 
     /// A spectrum computed by the spectrum crate, keeping its sizes and area.
     pub fn from_computed(computed: &spectrum::Spectrum, label: impl Into<String>) -> Self {
-        Spectrum {
+        TracedSpectrum {
             eigenvalues: computed.eigenvalues.clone(),
             recipe: computed.recipe,
             provenance: Provenance::Shape {
@@ -89,10 +90,10 @@ impl Spectrum {
     /// depend on how many more were asked for (a k = 50 index row's first 20 are its k = 20
     /// spectrum), so a model of k = 20 takes them. `None` when it is not longer or the operator
     /// differs (the recipe check then names the difference).
-    pub fn leading(&self, want: &Recipe) -> Option<Spectrum> {
+    pub fn leading(&self, want: &Recipe) -> Option<TracedSpectrum> {
         let longer = self.recipe.k > want.k && self.eigenvalues.len() > want.k;
         let same_operator = self.recipe.bc == want.bc && self.recipe.mass == want.mass;
-        (longer && same_operator).then(|| Spectrum {
+        (longer && same_operator).then(|| TracedSpectrum {
             eigenvalues: self.eigenvalues[..want.k].to_vec(),
             recipe: Recipe {
                 k: want.k,
@@ -142,7 +143,7 @@ mod tests {
 
     #[test]
     fn a_longer_spectrum_of_the_same_operator_gives_its_first_k() {
-        let long = Spectrum::new(
+        let long = TracedSpectrum::new(
             (1..=30).map(f64::from).collect(),
             Recipe {
                 k: 30,
@@ -171,10 +172,10 @@ mod tests {
         let l: Vec<f64> = (1..=20)
             .map(|n| 4.0 * std::f64::consts::PI * n as f64 / area)
             .collect();
-        let s = Spectrum::new(l, Recipe::default(), "weyl");
+        let s = TracedSpectrum::new(l, Recipe::default(), "weyl");
         assert!((s.weyl_area().unwrap() - area).abs() < 1e-12);
         assert_eq!(
-            Spectrum::new(vec![0.0; 20], Recipe::default(), "zero").weyl_area(),
+            TracedSpectrum::new(vec![0.0; 20], Recipe::default(), "zero").weyl_area(),
             None
         );
     }

@@ -3,7 +3,7 @@
 
 use serde_json::Value;
 use spectrum::{MassKind, Recipe};
-use union::{Engine, Spectrum, UnionError, UnionModel};
+use union::{Engine, TracedSpectrum, UnionError, UnionModel};
 
 /// The transformer shipped before the MLP (variant `default`) and its PyTorch vectors, kept so
 /// that the native transformer stays checked against PyTorch and tract.
@@ -65,13 +65,13 @@ fn vectors_of(path: &str) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
         .collect()
 }
 
-fn spectrum(values: &[f64], label: &str) -> Spectrum {
-    Spectrum::new(values.to_vec(), Recipe::default(), label)
+fn spectrum(values: &[f64], label: &str) -> TracedSpectrum {
+    TracedSpectrum::new(values.to_vec(), Recipe::default(), label)
 }
 
 /// λ_i = i for i = 1..=k, with the model's recipe but k eigenvalues (k = 20: the model's own).
-fn counting(k: u32, label: &str) -> Spectrum {
-    Spectrum::new(
+fn counting(k: u32, label: &str) -> TracedSpectrum {
+    TracedSpectrum::new(
         (1..=k).map(f64::from).collect(),
         Recipe {
             k: k as usize,
@@ -288,7 +288,7 @@ fn unions_carry_intervals_and_chains_widen_them() {
     for ((l, c), h) in lo.iter().zip(&u.eigenvalues).zip(&hi) {
         assert!(l <= c && c <= h && l > &0.0, "{l} {c} {h}");
     }
-    let cloud = |s: &Spectrum| Spectrum {
+    let cloud = |s: &TracedSpectrum| TracedSpectrum {
         recipe: Recipe {
             laplacian: spectrum::LaplacianKind::PointCloud,
             ..s.recipe
@@ -309,7 +309,7 @@ fn unions_carry_intervals_and_chains_widen_them() {
     // U(U(a, b), c): the second fold's own half-widths, widened by the first's.
     let c = spectrum(&v[1].0, "c");
     let folded = model.union(&u, &c).unwrap();
-    let u_plain = Spectrum {
+    let u_plain = TracedSpectrum {
         interval: None,
         ..u.clone()
     };
@@ -342,12 +342,14 @@ fn commutative_bitwise_ascending_and_batch_independent_on(
     model: &UnionModel,
     v: &[(Vec<f64>, Vec<f64>, Vec<f64>)],
 ) {
-    let spectra: Vec<(Spectrum, Spectrum)> = v
+    let spectra: Vec<(TracedSpectrum, TracedSpectrum)> = v
         .iter()
         .map(|p| (spectrum(&p.0, "a"), spectrum(&p.1, "b")))
         .collect();
-    let pairs: Vec<(&Spectrum, &Spectrum)> = spectra.iter().map(|(a, b)| (a, b)).collect();
-    let swapped: Vec<(&Spectrum, &Spectrum)> = spectra.iter().map(|(a, b)| (b, a)).collect();
+    let pairs: Vec<(&TracedSpectrum, &TracedSpectrum)> =
+        spectra.iter().map(|(a, b)| (a, b)).collect();
+    let swapped: Vec<(&TracedSpectrum, &TracedSpectrum)> =
+        spectra.iter().map(|(a, b)| (b, a)).collect();
     let ab = model.union_batch(&pairs).unwrap();
     let ba = model.union_batch(&swapped).unwrap();
     for (i, (x, y)) in ab.iter().zip(&ba).enumerate() {
@@ -418,7 +420,7 @@ fn other_recipes_and_bad_spectra_are_refused() {
     );
     assert!(message.contains("-k 20"), "{message}");
 
-    let consistent = Spectrum::new(
+    let consistent = TracedSpectrum::new(
         good.eigenvalues.clone(),
         Recipe {
             mass: MassKind::Consistent,
@@ -524,7 +526,7 @@ fn true_unions(path: &str) -> Vec<Vec<f64>> {
 
 /// Mean over pairs of mean_i |pred_i − true_i| / true_i (true eigenvalues above 1e-6), the
 /// report's `rel`.
-fn mean_relative_error(pred: &[Spectrum], truth: &[Vec<f64>]) -> f64 {
+fn mean_relative_error(pred: &[TracedSpectrum], truth: &[Vec<f64>]) -> f64 {
     let per_pair = pred.iter().zip(truth).map(|(p, t)| {
         let kept: Vec<f64> = p
             .eigenvalues
@@ -556,11 +558,12 @@ fn the_gate_sends_closed_unions_to_the_whole_body_model() {
         .into_iter()
         .chain(vectors_of(WHOLE_BODY_VECTORS))
         .collect();
-    let spectra: Vec<(Spectrum, Spectrum)> = v
+    let spectra: Vec<(TracedSpectrum, TracedSpectrum)> = v
         .iter()
         .map(|p| (spectrum(&p.0, "a"), spectrum(&p.1, "b")))
         .collect();
-    let pairs: Vec<(&Spectrum, &Spectrum)> = spectra.iter().map(|(a, b)| (a, b)).collect();
+    let pairs: Vec<(&TracedSpectrum, &TracedSpectrum)> =
+        spectra.iter().map(|(a, b)| (a, b)).collect();
     let (g, w, u) = (
         general.union_batch(&pairs).unwrap(),
         whole_body.union_batch(&pairs).unwrap(),
@@ -568,7 +571,7 @@ fn the_gate_sends_closed_unions_to_the_whole_body_model() {
     );
     let mut closed = 0;
     for i in 0..v.len() {
-        let (want, by) = if spectrum::looks_closed(&g[i].eigenvalues) {
+        let (want, by) = if union::looks_closed(&g[i].eigenvalues) {
             closed += 1;
             (&w[i], union::Unions::WholeBody)
         } else {
@@ -581,7 +584,8 @@ fn the_gate_sends_closed_unions_to_the_whole_body_model() {
     commutative_bitwise_ascending_and_batch_independent_on(&gated, &v);
 
     let whole = &spectra[vectors().len()..];
-    let whole: Vec<(&Spectrum, &Spectrum)> = whole.iter().map(|(a, b)| (a, b)).collect();
+    let whole: Vec<(&TracedSpectrum, &TracedSpectrum)> =
+        whole.iter().map(|(a, b)| (a, b)).collect();
     let truth = true_unions(WHOLE_BODY_VECTORS);
     let alone = mean_relative_error(&general.union_batch(&whole).unwrap(), &truth);
     let through_gate = mean_relative_error(&gated.union_batch(&whole).unwrap(), &truth);
@@ -594,11 +598,17 @@ fn the_gate_sends_closed_unions_to_the_whole_body_model() {
         laplacian: spectrum::LaplacianKind::PointCloud,
         ..Recipe::default()
     };
-    let clouds: Vec<(Spectrum, Spectrum)> = v
+    let clouds: Vec<(TracedSpectrum, TracedSpectrum)> = v
         .iter()
-        .map(|p| (Spectrum::new(p.0.clone(), cloud, "a"), spectrum(&p.1, "b")))
+        .map(|p| {
+            (
+                TracedSpectrum::new(p.0.clone(), cloud, "a"),
+                spectrum(&p.1, "b"),
+            )
+        })
         .collect();
-    let pairs: Vec<(&Spectrum, &Spectrum)> = clouds.iter().map(|(a, b)| (a, b)).collect();
+    let pairs: Vec<(&TracedSpectrum, &TracedSpectrum)> =
+        clouds.iter().map(|(a, b)| (a, b)).collect();
     let by_gate = gated.union_batch(&pairs).unwrap();
     let mut whole_body = 0;
     for (i, (x, y)) in by_gate.iter().zip(&u).enumerate() {

@@ -1,7 +1,8 @@
-//! The transformer variants' forward pass (`default` and `faithful`; DESIGN.md §2).
+//! The transformer variants' forward pass (`transformer`, formerly `default`, and `faithful`; the
+//! network is `python_train/specunion_train/model.py`'s).
 //!
 //! For one pair of spectra λA, λB (k values each, f32):
-//! - `default` variant: s = max(λA_k, λB_k, 1e-12) / input_gain (`model_config`; 1 when absent),
+//! - `transformer` variant: s = max(λA_k, λB_k, 1e-12) / input_gain (`model_config`; 1 when absent),
 //!   both divided by s; `faithful`: s = 1, none.
 //! - offsets off_1 = λ_1, off_i = λ_i − λ_{i−1}; token i is
 //!   ([θ_i ‖ w off_i + b ‖ off_i] + PE_i) · √d.

@@ -465,13 +465,7 @@ pub(crate) fn smallest_eigenpairs(
 ) -> Result<Eigenpairs, EigenError> {
     let n = stiffness.nrows();
     let mut times = PhaseTimes::default();
-    let shifted = mass.shifted(stiffness, shift);
-    let started = times.start();
-    let symbolic = cholesky_symbolic(&shifted, shift)?;
-    let mut factor = Factor::new(symbolic, &shifted, block)
-        .map_err(|reason| EigenError::Factorization { shift, reason })?;
-    drop(shifted);
-    times.stop(Phase::Factor, started);
+    let mut factor = factor_shifted(stiffness, mass, shift, block, &mut times)?;
     let root_mass: Vec<f64> = match mass {
         Mass::Lumped(d) => d.iter().map(|m| m.sqrt()).collect(),
         Mass::Consistent(_) => Vec::new(),
@@ -490,32 +484,12 @@ pub(crate) fn smallest_eigenpairs(
     // instead of 156 at m = 72); with tests between restarts and blocks of 5, keeping 30 % to 80 %
     // of it gave the same solves on the 5k, 7k, 30k and 120k meshes.
     let keep = ((k + max_image) / 2).clamp(k, max_image - block);
-    let capacity = max_image + block;
-    let mut krylov = Krylov {
-        inner,
-        v: Mat::zeros(n, capacity),
-        hx: Mat::zeros(capacity, max_image),
-        cols: 0,
-        with_image: 0,
-        rng: SplitMix64(options.seed),
-        // M times a block: only the consistent mass needs the room.
-        my: Mat::zeros(if root_mass.is_empty() { n } else { 0 }, block),
-        chunk: Mat::zeros(ROW_CHUNK, capacity),
-        skips: FullPasses::new(want_vectors),
-    };
+    let mut krylov = Krylov::start(n, inner, max_image, block, options.seed, want_vectors);
     let mut stats = SolverStats {
         method: "block-krylov-schur",
         block_size: block,
         ..Default::default()
     };
-
-    for j in 0..block {
-        for x in krylov.v.col_mut(j).iter_mut() {
-            *x = krylov.rng.next_signed_unit();
-        }
-    }
-    krylov.orthonormalize_block(block);
-    krylov.cols = block;
 
     // The Ritz pairs are tested between restarts too, once the basis could hold them: at cap_30k
     // (blocks of 6) a test only at restarts solved 144 vectors where 126 do. How often:
@@ -525,30 +499,8 @@ pub(crate) fn smallest_eigenpairs(
     let mut schedule = TestSchedule::new(tolerance);
     let mut ritz;
     loop {
-        // Expand: OP applied to the newest block, orthogonalized into the next block.
         if krylov.cols <= max_image {
-            let (first, cols) = (krylov.with_image, krylov.cols);
-            let width = cols - first;
-            let (old, mut new) = krylov.v.as_mut().split_at_col_mut(cols);
-            let mut y = new.rb_mut().subcols_mut(0, width);
-            let started = times.start();
-            inner.apply_operator(&mut factor, old.rb().subcols(first, width), y.rb_mut());
-            stats.solves += width;
-            times.stop(Phase::Solve, started);
-            let started = times.start();
-            let (coefficients, r) = krylov.append_block(width, 2 * width);
-            times.stop(Phase::Orthogonalize, started);
-            krylov
-                .hx
-                .as_mut()
-                .submatrix_mut(0, first, cols, width)
-                .copy_from(&coefficients);
-            krylov
-                .hx
-                .as_mut()
-                .submatrix_mut(cols, first, width, width)
-                .copy_from(&r);
-            krylov.with_image = cols;
+            krylov.expand(&mut factor, &mut stats, &mut times);
         }
         let full = krylov.cols > max_image;
         let due = schedule.next_block();
@@ -573,65 +525,161 @@ pub(crate) fn smallest_eigenpairs(
                 worst_residual: ritz.worst_residual,
             });
         }
-
-        // Thick restart: keep the best Ritz vectors and the last block.
         let started = times.start();
         stats.restarts += 1;
-        let (m, width) = (krylov.with_image, krylov.cols - krylov.with_image);
-        // The kept vectors and the last block must fit in the m columns being replaced
-        // (m ≥ max_image + 1 − b ≥ k + b + 1, so at least k are kept).
-        let keep = keep.min(m - width);
-        right_multiply_in_place(
-            krylov.v.as_mut(),
-            ritz.vectors.as_ref().subcols(0, keep),
-            &mut krylov.chunk,
-        );
-        for j in 0..width {
-            let (front, back) = krylov.v.as_mut().split_at_col_mut(m);
-            front.col_mut(keep + j).copy_from(back.col(j));
-        }
-        krylov.hx.fill(0.0);
-        for j in 0..keep {
-            krylov.hx[(j, j)] = ritz.values[j];
-        }
-        krylov
-            .hx
-            .as_mut()
-            .submatrix_mut(keep, 0, width, keep)
-            .copy_from(ritz.tail.as_ref().subcols(0, keep));
-        krylov.with_image = keep;
-        krylov.cols = keep + width;
-        krylov.skips.restarted();
+        krylov.restart(&ritz, keep);
         times.stop(Phase::Restart, started);
     }
 
     stats.skipped_passes = krylov.skips.total_skipped;
     times.report(n, stats.solves);
-    let theta = &ritz.values;
-    if theta[..k].iter().any(|&t| !(t > 0.0)) {
-        return Err(EigenError::Factorization {
-            shift,
-            reason: "a Ritz value is not positive, so σ is not below the spectrum".into(),
-        });
-    }
-    let values = theta[..k].iter().map(|&t| shift + 1.0 / t).collect();
-    let m = krylov.with_image;
-    let vectors = want_vectors.then(|| {
-        let mut phi = product(
-            krylov.v.as_ref().subcols(0, m),
-            ritz.vectors.as_ref().subcols(0, k),
-        );
-        if let InnerProduct::Euclidean(root) = inner {
-            let inverse: Vec<f64> = root.iter().map(|r| 1.0 / r).collect();
-            scale_rows(&inverse, phi.as_mut());
-        }
-        phi
-    });
+    let (values, vectors) = krylov.extract(&ritz, k, shift, want_vectors)?;
     Ok(Eigenpairs {
         values,
         vectors,
         stats,
     })
+}
+
+/// The Cholesky factor of S − σM (`Mass::shifted`), with the symbolic analysis memoized, for
+/// blocks of `block` right-hand sides.
+fn factor_shifted(
+    stiffness: &Csc,
+    mass: &Mass,
+    shift: f64,
+    block: usize,
+    times: &mut PhaseTimes,
+) -> Result<Factor, EigenError> {
+    let shifted = mass.shifted(stiffness, shift);
+    let started = times.start();
+    let symbolic = cholesky_symbolic(&shifted, shift)?;
+    let factor = Factor::new(symbolic, &shifted, block)
+        .map_err(|reason| EigenError::Factorization { shift, reason })?;
+    drop(shifted);
+    times.stop(Phase::Factor, started);
+    Ok(factor)
+}
+
+impl<'a> Krylov<'a> {
+    /// A basis of room for `max_image` columns with images (and one block more), started with
+    /// `block` random columns (seeded by `seed`), orthonormal under `inner`.
+    fn start(
+        n: usize,
+        inner: InnerProduct<'a>,
+        max_image: usize,
+        block: usize,
+        seed: u64,
+        want_vectors: bool,
+    ) -> Self {
+        let capacity = max_image + block;
+        let lumped = matches!(inner, InnerProduct::Euclidean(_));
+        let mut krylov = Krylov {
+            inner,
+            v: Mat::zeros(n, capacity),
+            hx: Mat::zeros(capacity, max_image),
+            cols: 0,
+            with_image: 0,
+            rng: SplitMix64(seed),
+            // M times a block: only the consistent mass needs the room.
+            my: Mat::zeros(if lumped { 0 } else { n }, block),
+            chunk: Mat::zeros(ROW_CHUNK, capacity),
+            skips: FullPasses::new(want_vectors),
+        };
+        for j in 0..block {
+            for x in krylov.v.col_mut(j).iter_mut() {
+                *x = krylov.rng.next_signed_unit();
+            }
+        }
+        krylov.orthonormalize_block(block);
+        krylov.cols = block;
+        krylov
+    }
+
+    /// Expansion: OP applied to the newest block, orthogonalized into the next block, its
+    /// coefficients into the projected matrix.
+    fn expand(&mut self, factor: &mut Factor, stats: &mut SolverStats, times: &mut PhaseTimes) {
+        let (first, cols) = (self.with_image, self.cols);
+        let width = cols - first;
+        let (old, mut new) = self.v.as_mut().split_at_col_mut(cols);
+        let mut y = new.rb_mut().subcols_mut(0, width);
+        let started = times.start();
+        self.inner
+            .apply_operator(factor, old.rb().subcols(first, width), y.rb_mut());
+        stats.solves += width;
+        times.stop(Phase::Solve, started);
+        let started = times.start();
+        let (coefficients, r) = self.append_block(width, 2 * width);
+        times.stop(Phase::Orthogonalize, started);
+        self.hx
+            .as_mut()
+            .submatrix_mut(0, first, cols, width)
+            .copy_from(&coefficients);
+        self.hx
+            .as_mut()
+            .submatrix_mut(cols, first, width, width)
+            .copy_from(&r);
+        self.with_image = cols;
+    }
+
+    /// Thick restart: keep the best `keep` Ritz vectors and the last block.
+    fn restart(&mut self, ritz: &RitzPairs, keep: usize) {
+        let (m, width) = (self.with_image, self.cols - self.with_image);
+        // The kept vectors and the last block must fit in the m columns being replaced
+        // (m ≥ max_image + 1 − b ≥ k + b + 1, so at least k are kept).
+        let keep = keep.min(m - width);
+        right_multiply_in_place(
+            self.v.as_mut(),
+            ritz.vectors.as_ref().subcols(0, keep),
+            &mut self.chunk,
+        );
+        for j in 0..width {
+            let (front, back) = self.v.as_mut().split_at_col_mut(m);
+            front.col_mut(keep + j).copy_from(back.col(j));
+        }
+        self.hx.fill(0.0);
+        for j in 0..keep {
+            self.hx[(j, j)] = ritz.values[j];
+        }
+        self.hx
+            .as_mut()
+            .submatrix_mut(keep, 0, width, keep)
+            .copy_from(ritz.tail.as_ref().subcols(0, keep));
+        self.with_image = keep;
+        self.cols = keep + width;
+        self.skips.restarted();
+    }
+
+    /// Extraction: the k eigenvalues λ = σ + 1/θ of the converged Ritz values θ and, with
+    /// `want_vectors`, their vectors in the original variables (M-orthonormal).
+    fn extract(
+        &self,
+        ritz: &RitzPairs,
+        k: usize,
+        shift: f64,
+        want_vectors: bool,
+    ) -> Result<(Vec<f64>, Option<Mat<f64>>), EigenError> {
+        let theta = &ritz.values;
+        if theta[..k].iter().any(|&t| !(t > 0.0)) {
+            return Err(EigenError::Factorization {
+                shift,
+                reason: "a Ritz value is not positive, so σ is not below the spectrum".into(),
+            });
+        }
+        let values = theta[..k].iter().map(|&t| shift + 1.0 / t).collect();
+        let m = self.with_image;
+        let vectors = want_vectors.then(|| {
+            let mut phi = product(
+                self.v.as_ref().subcols(0, m),
+                ritz.vectors.as_ref().subcols(0, k),
+            );
+            if let InnerProduct::Euclidean(root) = self.inner {
+                let inverse: Vec<f64> = root.iter().map(|r| 1.0 / r).collect();
+                scale_rows(&inverse, phi.as_mut());
+            }
+            phi
+        });
+        Ok((values, vectors))
+    }
 }
 
 /// When to solve the projected eigenproblem between restarts. A test costs O(m³) (m ≤ 3k + 2b),

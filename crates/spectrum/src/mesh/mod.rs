@@ -9,13 +9,18 @@
 //! and fills small holes (`repair.rs`), and decimates a large mesh (`simplify.rs`). Everything done
 //! is counted in a [`CleanReport`].
 
+pub mod boundary;
+pub(crate) mod buckets;
+pub mod edges;
+pub(crate) mod repair;
+pub mod shapes;
+pub(crate) mod simplify;
+pub(crate) mod weld;
+
 use std::sync::OnceLock;
 
 use crate::edges::EdgeTable;
 use crate::io::PolygonSoup;
-use crate::repair;
-use crate::simplify;
-use crate::weld;
 
 /// A triangle mesh: positions in file units (f64) and triangles as vertex indices.
 ///
@@ -241,63 +246,15 @@ impl Mesh {
     ) -> Result<(Self, CleanReport, VertexMap), MeshError> {
         let n = soup.positions.len();
         let polygon_count = soup.polygon_count();
-        if polygon_count == 0 {
-            return Err(if n == 0 {
-                MeshError::Empty
-            } else {
-                MeshError::NoFaces { points: n }
-            });
-        }
+        let referenced = referenced_vertices(soup)?;
         let mut report = CleanReport::default();
-        let mut referenced = vec![false; n];
-        for f in 0..polygon_count {
-            for &index in soup.polygon(f) {
-                if index >= n {
-                    return Err(MeshError::IndexOutOfRange {
-                        face: f,
-                        index,
-                        vertex_count: n,
-                    });
-                }
-                referenced[index] = true;
-            }
-        }
-        for (v, p) in soup.positions.iter().enumerate() {
-            if referenced[v] && !p.iter().all(|c| c.is_finite()) {
-                return Err(MeshError::NonFinite {
-                    vertex: v,
-                    position: *p,
-                });
-            }
-        }
 
         let representative = weld::representatives(&soup.positions, &referenced, options);
         report.welded_vertices = (0..n)
             .filter(|&v| referenced[v] && representative[v] != v)
             .count();
 
-        let positions = &soup.positions;
-        let mut triangles: Vec<[usize; 3]> = Vec::with_capacity(polygon_count);
-        let mut corners: Vec<usize> = Vec::new();
-        for f in 0..polygon_count {
-            corners.clear();
-            for &v in soup.polygon(f) {
-                let v = representative[v];
-                if corners.last() != Some(&v) {
-                    corners.push(v);
-                }
-            }
-            while corners.len() > 1 && corners.first() == corners.last() {
-                corners.pop();
-            }
-            if corners.len() > 3 {
-                report.triangulated_polygons += 1;
-            }
-            triangulate(&corners, &mut triangles, &mut report.degenerate_faces);
-        }
-        let before = triangles.len();
-        triangles.retain(|t| !is_degenerate(positions, t));
-        report.degenerate_faces += before - triangles.len();
+        let mut triangles = triangulate_welded(soup, &representative, &mut report);
         if triangles.is_empty() {
             return Err(MeshError::AllDegenerate {
                 faces: polygon_count,
@@ -308,17 +265,7 @@ impl Mesh {
         if report.duplicate_faces > 0 {
             edges = EdgeTable::new(n, &triangles);
         }
-        let nonmanifold: Vec<usize> = (0..edges.len())
-            .filter(|&e| edges.use_count(e) > 2)
-            .collect();
-        if let Some(&first) = nonmanifold.first() {
-            return Err(MeshError::NonManifoldEdge {
-                count: nonmanifold.len(),
-                a: edges.vertices[first][0],
-                b: edges.vertices[first][1],
-                faces: edges.use_count(first),
-            });
-        }
+        refuse_nonmanifold_edges(&edges)?;
 
         let mut positions = soup.positions.clone();
         let split = split_nonmanifold_vertices(&mut positions, &mut triangles, &edges);
@@ -340,25 +287,8 @@ impl Mesh {
         let repaired = report.dropped_component_faces + report.hole_faces > 0;
 
         // Drop unreferenced vertices (never used, or welded into another) and renumber in order.
-        let mut new_index = vec![usize::MAX; positions.len()];
-        for t in &triangles {
-            for &v in t {
-                new_index[v] = 0;
-            }
-        }
-        let mut kept = Vec::with_capacity(positions.len());
-        for (v, slot) in new_index.iter_mut().enumerate() {
-            if *slot == 0 {
-                *slot = kept.len();
-                kept.push(positions[v]);
-            }
-        }
+        let (kept, new_index) = drop_unused(&positions, &mut triangles);
         report.unreferenced_vertices = (0..n).filter(|&v| !referenced[v]).count();
-        for t in &mut triangles {
-            for v in t.iter_mut() {
-                *v = new_index[*v];
-            }
-        }
         // The renumbering is increasing, so it keeps every edge's `a < b` and the table's order:
         // the table stays that of the triangles. A split or a repair changed the triangles after it
         // was built.
@@ -471,6 +401,118 @@ impl Mesh {
             edges: self.edges.clone(),
         }
     }
+}
+
+/// The soup's polygons on their welded vertices (`representative`), as triangles: repeated
+/// corners collapsed, polygons triangulated, triangles with a repeated vertex or no area dropped
+/// (counted in `report`).
+fn triangulate_welded(
+    soup: &PolygonSoup,
+    representative: &[usize],
+    report: &mut CleanReport,
+) -> Vec<[usize; 3]> {
+    let mut triangles: Vec<[usize; 3]> = Vec::with_capacity(soup.polygon_count());
+    let mut corners: Vec<usize> = Vec::new();
+    for f in 0..soup.polygon_count() {
+        corners.clear();
+        for &v in soup.polygon(f) {
+            let v = representative[v];
+            if corners.last() != Some(&v) {
+                corners.push(v);
+            }
+        }
+        while corners.len() > 1 && corners.first() == corners.last() {
+            corners.pop();
+        }
+        if corners.len() > 3 {
+            report.triangulated_polygons += 1;
+        }
+        triangulate(&corners, &mut triangles, &mut report.degenerate_faces);
+    }
+    let before = triangles.len();
+    triangles.retain(|t| !is_degenerate(&soup.positions, t));
+    report.degenerate_faces += before - triangles.len();
+    triangles
+}
+
+/// Refuses an edge shared by more than two triangles (no repair keeps such a surface a manifold),
+/// naming the first and counting them all.
+fn refuse_nonmanifold_edges(edges: &EdgeTable) -> Result<(), MeshError> {
+    let nonmanifold: Vec<usize> = (0..edges.len())
+        .filter(|&e| edges.use_count(e) > 2)
+        .collect();
+    match nonmanifold.first() {
+        Some(&first) => Err(MeshError::NonManifoldEdge {
+            count: nonmanifold.len(),
+            a: edges.vertices[first][0],
+            b: edges.vertices[first][1],
+            faces: edges.use_count(first),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Which of the soup's vertices a polygon uses. Refuses an empty soup, one without polygons, an
+/// index out of range and a used vertex with a non-finite coordinate (numbers are the soup's).
+pub(crate) fn referenced_vertices(soup: &PolygonSoup) -> Result<Vec<bool>, MeshError> {
+    let n = soup.positions.len();
+    let polygon_count = soup.polygon_count();
+    if polygon_count == 0 {
+        return Err(if n == 0 {
+            MeshError::Empty
+        } else {
+            MeshError::NoFaces { points: n }
+        });
+    }
+    let mut referenced = vec![false; n];
+    for f in 0..polygon_count {
+        for &index in soup.polygon(f) {
+            if index >= n {
+                return Err(MeshError::IndexOutOfRange {
+                    face: f,
+                    index,
+                    vertex_count: n,
+                });
+            }
+            referenced[index] = true;
+        }
+    }
+    for (v, p) in soup.positions.iter().enumerate() {
+        if referenced[v] && !p.iter().all(|c| c.is_finite()) {
+            return Err(MeshError::NonFinite {
+                vertex: v,
+                position: *p,
+            });
+        }
+    }
+    Ok(referenced)
+}
+
+/// Drops the vertices no triangle uses and renumbers the rest in order (so every edge keeps
+/// `a < b`): the kept positions, and each old vertex's new index (`usize::MAX` where dropped).
+pub(crate) fn drop_unused(
+    positions: &[[f64; 3]],
+    triangles: &mut [[usize; 3]],
+) -> (Vec<[f64; 3]>, Vec<usize>) {
+    let mut new_index = vec![usize::MAX; positions.len()];
+    for t in triangles.iter() {
+        for &v in t {
+            new_index[v] = 0;
+        }
+    }
+    let mut kept = Vec::with_capacity(positions.len());
+    for (v, slot) in new_index.iter_mut().enumerate() {
+        if *slot == 0 {
+            *slot = kept.len();
+            kept.push(positions[v]);
+        }
+    }
+    for t in triangles.iter_mut() {
+        for v in t.iter_mut() {
+            *v = new_index[*v];
+        }
+    }
+    (kept, new_index)
 }
 
 /// Which computed vertex (row) each input vertex became: a mesh's cleaning, a point cloud's, or

@@ -26,8 +26,8 @@ use crate::intrinsic::{tangent_basis, CoverMesh};
 use crate::io::PolygonSoup;
 use crate::laplacian::{BoundaryCondition, Laplacian};
 use crate::mesh::{
-    drop_duplicate_faces, norm, sub, triangulate, CleanOptions, CleanReport, Mesh, MeshError,
-    VertexMap,
+    drop_duplicate_faces, drop_unused, norm, referenced_vertices, sub, triangulate, CleanOptions,
+    CleanReport, Mesh, MeshError, VertexMap,
 };
 use crate::repair;
 use crate::sparse::Csc;
@@ -100,34 +100,7 @@ impl RawMesh {
     ) -> Result<(Self, CleanReport, VertexMap), MeshError> {
         let n = soup.positions.len();
         let polygon_count = soup.polygon_count();
-        if polygon_count == 0 {
-            return Err(if n == 0 {
-                MeshError::Empty
-            } else {
-                MeshError::NoFaces { points: n }
-            });
-        }
-        let mut referenced = vec![false; n];
-        for f in 0..polygon_count {
-            for &index in soup.polygon(f) {
-                if index >= n {
-                    return Err(MeshError::IndexOutOfRange {
-                        face: f,
-                        index,
-                        vertex_count: n,
-                    });
-                }
-                referenced[index] = true;
-            }
-        }
-        for (v, p) in soup.positions.iter().enumerate() {
-            if referenced[v] && !p.iter().all(|c| c.is_finite()) {
-                return Err(MeshError::NonFinite {
-                    vertex: v,
-                    position: *p,
-                });
-            }
-        }
+        let referenced = referenced_vertices(soup)?;
         let mut report = CleanReport::default();
         let representative = weld::representatives(&soup.positions, &referenced, options);
         report.welded_vertices = (0..n)
@@ -159,25 +132,8 @@ impl RawMesh {
             &mut triangles,
             options.min_component_fraction,
         );
-        let mut new_index = vec![usize::MAX; n];
-        for t in &triangles {
-            for &v in t {
-                new_index[v] = 0;
-            }
-        }
-        let mut positions = Vec::new();
-        for (v, slot) in new_index.iter_mut().enumerate() {
-            if *slot == 0 {
-                *slot = positions.len();
-                positions.push(soup.positions[v]);
-            }
-        }
+        let (positions, new_index) = drop_unused(&soup.positions, &mut triangles);
         report.unreferenced_vertices = (0..n).filter(|&v| !referenced[v]).count();
-        for t in &mut triangles {
-            for v in t.iter_mut() {
-                *v = new_index[*v];
-            }
-        }
         let map = VertexMap::new(
             (0..n)
                 .map(|v| referenced[v].then(|| new_index[representative[v]]))
