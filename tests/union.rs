@@ -855,3 +855,77 @@ fn a_union_beyond_the_training_world_is_warned_about() {
     let quiet = specunion(&["union", "-q", &disk, big.to_str().unwrap()]);
     assert!(!stderr(&quiet).contains("trained on"));
 }
+
+/// `--plot`: the inputs, the union with its interval and the true spectrum drawn as SVG or PNG; a
+/// plot path of another kind, an existing file, or --truth without --plot is bad usage.
+#[test]
+fn plots_are_drawn_and_bad_plot_flags_are_usage_errors() {
+    let dir = scratch("plots");
+    let (a, b) = (
+        repo().join("examples/reconstruct/front.ply"),
+        repo().join("examples/reconstruct/back.ply"),
+    );
+    let truth = repo().join("examples/reconstruct/truth_rest.ply");
+    let (a, b, truth) = (
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        truth.to_str().unwrap(),
+    );
+    let svg = dir.join("u.svg");
+    let png = dir.join("u.png");
+    let _ = std::fs::remove_file(&svg);
+    let _ = std::fs::remove_file(&png);
+    let out = specunion(&[
+        "union",
+        "-q",
+        "--route",
+        "whole-body",
+        "--plot",
+        svg.to_str().unwrap(),
+        "--truth",
+        truth,
+        a,
+        b,
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg"), "{}", &text[..100.min(text.len())]);
+    assert!(
+        text.contains("90 % interval") && text.contains("truth_rest.ply") && text.contains("% off"),
+        "the legend names the interval and the truth"
+    );
+    let chain = specunion(&["chain", "-q", "--plot", png.to_str().unwrap(), a, b, a]);
+    assert!(chain.status.success(), "{}", stderr(&chain));
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let spectra = dir.join("s.svg");
+    let _ = std::fs::remove_file(&spectra);
+    let out = specunion(&[
+        "spectrum",
+        "-q",
+        "--plot-scale",
+        "raw",
+        "--plot",
+        spectra.to_str().unwrap(),
+        a,
+        b,
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = std::fs::read_to_string(&spectra).unwrap();
+    assert!(
+        text.contains("front.ply") && text.contains("back.ply"),
+        "one curve per input"
+    );
+
+    // The existing file is kept; other extensions and --truth alone are refused before any work.
+    let again = specunion(&["union", "-q", "--plot", svg.to_str().unwrap(), a, b]);
+    assert_eq!(again.status.code(), Some(1), "{}", stderr(&again));
+    fails_with(&again, "--force");
+    let pdf = dir.join("u.pdf");
+    let bad = specunion(&["union", "-q", "--plot", pdf.to_str().unwrap(), a, b]);
+    assert_eq!(bad.status.code(), Some(2), "{}", stderr(&bad));
+    fails_with(&bad, ".svg or .png");
+    let alone = specunion(&["union", "-q", "--truth", truth, a, b]);
+    assert_eq!(alone.status.code(), Some(2), "{}", stderr(&alone));
+    assert!(!pdf.exists());
+}

@@ -1,9 +1,11 @@
 """Evaluate trained union models against baselines; writes results.json and RESULTS.md.
 
-`python -m specunion_train.evaluate --data data/full --ours runs/default --faithful runs/faithful`
+`python -m specunion_train.evaluate --data data/strat --ours ../crates/union/models/whole_body.onnx@../crates/union/models/union.onnx --faithful none`
+(the full command behind RESULTS.md heads that report).
 
-Rows: test_a/{known,unknown}[_remeshed], test_b/{known,unknown}[_remeshed]. Columns: `ours` (the default
-variant), `faithful`, and three baselines: `larger` (the spectrum of the larger input part; by Weyl's
+Rows: test_a/{known,unknown}[_remeshed], test_b/{known,unknown}[_remeshed]. Columns: `ours` (the model given by
+`--ours`: in the report, the shipped `mlp` models behind the whole-body gate), `faithful` (the paper's network),
+`--also` runs, and three baselines: `larger` (the spectrum of the larger input part; by Weyl's
 law the one with the smaller λ_k), `merge` (the k smallest of both input spectra together, exact for
 disjoint parts), `nearest` (the union spectrum of the training pair whose input spectra are closest in
 log-eigenvalue distance, either order). Metrics: rel = mean over pairs of mean_i |pred_i − true_i| / true_i
@@ -252,7 +254,10 @@ def carry(res: dict, previous: dict, names: list[str], same_rows_by: str | None 
 
 
 def targets(res: dict) -> list[str]:
-    """The issue's targets, each checked: a list of the ones missed."""
+    """The report's accuracy targets for `ours`, each checked: a list of the ones missed.
+
+    Per mesh row, mean relative error at most 3 % on TEST A and 5 % on TEST B, at most a quarter of the better
+    of `larger` and `merge`, and below `nearest`; the point-cloud rows have none."""
     missed = []
     for row, r in res["rows"].items():
         if "ours" not in r or row.endswith("_points"):  # the point-cloud rows have no target
@@ -289,7 +294,7 @@ def markdown(res: dict, cmd: str) -> str:
               "specunion_train.points`: as many points as the part's mesh has vertices, uniform by area; the "
               "robust point-cloud Laplacian, Dirichlet on the boundary its local fans detect), the truth the mesh "
               "union's spectrum; pairs whose cloud spectrum failed are left out (`left_out` in results.json). "
-              "They have no target (issue 6 asks for the row)."]
+              "They have no target."]
     bridge = res.get("carried_across")
     if bridge:
         now, before = bridge["checked_by"].split("=", 1)

@@ -1,6 +1,7 @@
 """Export a trained union model to ONNX with its contract, and test vectors for the Rust side.
 
-`python -m specunion_train.export --run runs/default --data data/full` writes
+`python -m specunion_train.export --run runs/joint_general_do10_e100 --data data/world` (the shipped general
+model's run, `configs/general.json`; `--name whole_body` for the completion model's, `configs/completion.json`) writes
 `crates/union/models/union.onnx` (opset 17; inputs `lambda_a`, `lambda_b`: float32 (batch, k); output
 `lambda_union`: float32 (batch, k); the batch dimension is dynamic) and
 `crates/union/models/union_test_vectors.json` (about 50 input pairs and PyTorch's outputs), and checks

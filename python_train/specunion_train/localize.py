@@ -563,7 +563,7 @@ def report(runs: dict[str, str], data: str, union_run: str, out_json: Path, out_
     out_json.write_text(json.dumps(result, indent=2))
     pct = lambda x: f"{100 * x:.1f} %"  # noqa: E731
     ship = settings[shipped]["rows"]
-    lines = ["<!-- localize:begin -->", "## Localization (issue 7)", "",
+    lines = ["<!-- localize:begin -->", "## Localization", "",
              f"Regenerate with `python -m specunion_train.localize --data {data} --union {union_run} --report "
              + " ".join(f"{k}={v}" for k, v in runs.items())
              + "".join(f" --carry {c}" for c in carry or []) + "` (→ `results_localize.json`).", "",

@@ -11,10 +11,11 @@ Variants, named for their architecture (``ModelConfig.variant``):
   equivariance: both inputs are divided by one shared scale s = max(λA_k, λB_k), the network runs on
   dimensionless numbers, the output is multiplied by s. Hence U(cλA, cλB) = c·U(λA, λB) for every
   c > 0 (a mesh scaled by t has eigenvalues divided by t²), up to float rounding.
-- ``mlp``, the shipped models' network: the transformer variant's contract (shared scale s, softplus
-  offsets, exact commutativity) around a plain MLP g on [ln(λA/s) ‖ ln(λB/s)] (each held to
-  ``LOG_FLOOR`` so that a zero eigenvalue stays finite), z = g(a, b) + g(b, a), offsets =
-  softplus(W z) × s / input_gain. Why it replaced the transformer: python_train/RESULTS.md.
+- ``mlp``, the network of both shipped models (``configs/general.json``, ``configs/completion.json``;
+  exported as ``crates/union/models/union.onnx`` and ``whole_body.onnx``): the transformer variant's
+  contract (shared scale s, softplus offsets, exact commutativity) around a plain MLP g on
+  [ln(λA/s) ‖ ln(λB/s)] (each held to ``LOG_FLOOR`` so that a zero eigenvalue stays finite),
+  z = g(a, b) + g(b, a), offsets = softplus(W z) × s / input_gain. Its accuracy beside the transformer's: python_train/RESULTS.md.
 
 All are exactly commutative in eval mode: the two passes are summed, and float addition commutes.
 ``build_model`` picks the class from ``ModelConfig.variant``.
@@ -32,7 +33,8 @@ import torch.nn.functional as F
 
 @dataclass
 class ModelConfig:
-    variant: str = "transformer"  # "transformer" (shared scale), "faithful" (the paper's, raw eigenvalues) or "mlp"
+    # "transformer" (shared scale), "faithful" (the paper's, raw eigenvalues) or "mlp" (the shipped models')
+    variant: str = "transformer"
     k: int = 20
     d_model: int = 32
     n_index: int = 16  # width of the learned per-index vector θ_a^i

@@ -1,9 +1,9 @@
-"""An experiment for issue 3: the union spectrum through the template, beside the shipped model.
+"""The union spectrum through the template, beside the shipped model (`specunion union --method template|hybrid`).
 
 `python -m specunion_train.template_union --data data/strat` → RESULTS_template.md, results_template.json.
 
-The union model fails on unions it never saw (TEST B, ~20 %). The localizer (issue 7) places each part on
-the template from its spectrum alone, and a part is usually a region the training set did contain, even
+The union model is weakest on unions it never saw (TEST B: RESULTS.md). The localizer (`localize.py`,
+`crates/localize`) places each part on the template from its spectrum alone, and a part is usually a region the training set did contain, even
 when the union is not. So: localize A and B (the shipped `crates/localize` model), take their union on the
 template (B mirrored to overlap A, pointwise maximum: `localize --combine parts`), cut that region out
 of the template's rest pose and compute its spectrum (the binary: Dirichlet, k = 20, lumped), then
@@ -187,7 +187,7 @@ def main() -> None:
     command = "python -m specunion_train.template_union --data " + args.data + (" --remeshed" if args.remeshed else "")
     (out / "results_template.json").write_text(json.dumps({"command": command, "rows": rows}, indent=2))
     lines = [
-        "# The union through the template (an experiment for issue 3)", "",
+        "# The union through the template", "",
         f"Regenerate with `{command}` (from python_train/; {time.time() - t0:.0f} s here). "
         "What each column is: the module docstring of `specunion_train/template_union.py`. "
         "Mean relative error per pair (as RESULTS.md), truth λ(A ∪ B) on the posed body.", "",

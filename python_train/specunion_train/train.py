@@ -1,7 +1,9 @@
-"""Train the union model: `python -m specunion_train.train --data data/full --variant transformer --out runs/transformer`.
+"""Train the union model: `python -m specunion_train.train --config configs/general.json` (the shipped general model).
 
-As the paper: loss = MSE between predicted and true eigenvalues (the network predicts offsets; their
-cumulative sum is compared), averaged over both input orders; Adam (lr 2e-4, weight decay 1e-5);
+The shipped models are the `mlp` variant, trained by `configs/general.json` and `configs/completion.json`
+(AdamW, one cycle, `rel_mse`; see below). Without a config the defaults are the paper's recipe, on the
+`transformer` variant: loss = MSE between predicted and true eigenvalues (the network predicts offsets;
+their cumulative sum is compared), averaged over both input orders; Adam (lr 2e-4, weight decay 1e-5);
 CosineAnnealingWarmRestarts(T_0 = 10, T_mult = 2) stepped once per epoch; batch 32; gradient norm
 clipped at 10. A random 5 % of the training pairs (by body) is held out for validation.
 With `--resume RUN`, training continues RUN's model from its last epoch (same config and data; the
@@ -36,7 +38,7 @@ from .model import ModelConfig, build_model, count_parameters
 class TrainConfig:
     data: str = "data/full"
     out: str = "runs/default"
-    variant: str = "transformer"  # ModelConfig.variant
+    variant: str = "transformer"  # ModelConfig.variant (the shipped models: "mlp", configs/*.json)
     seed: int = 0
     epochs: int = 70
     minutes: float | None = None

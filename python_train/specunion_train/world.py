@@ -2,9 +2,9 @@
 several pieces, every part meshed on its own. `python -m specunion_train.world --out data/world`.
 
 Why: the models trained on `data.py`'s dataset (48 identities over six phenotype parameters, the
-template's connectivity, single-piece regions with smooth cuts) fell apart on real scans (issue 29;
-`../shared/DESIGN.md` §5). Spectra vary ~1.2 % across poses of one identity and ~34.5 % across
-identities, so this build buys identities (2 poses each) instead of poses.
+template's connectivity, single-piece regions with smooth cuts) fell apart on real scans, which keep
+none of those restrictions. Spectra vary far less across poses of one identity than across identities
+(RESULTS.md, *Dataset*: near-isometry), so this build buys identities (2 poses each) instead of poses.
 
 Identities (`bodies.sample_world_phenotype`), in three groups, each identity drawn from its own
 streams (`[seed, group, index, 0]` its phenotype, `[..., 1]` its poses and parts), so that asking for

@@ -11,7 +11,7 @@ use pipeline::method::{interval_of, model_of, predict};
 use pipeline::{InputRecord, Method, Route};
 
 use crate::common::{thread_pool, Common};
-use crate::flags::{check_route, Format, MethodArg, ModelArgs, OrderArg};
+use crate::flags::{check_route, Format, MethodArg, ModelArgs, OrderArg, PlotArgs};
 use crate::output::{describe_model, interval_lines, numbers, warn_novel, Gate, Sink};
 
 #[derive(Args)]
@@ -42,6 +42,11 @@ pub struct ChainArgs {
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
+    #[command(flatten)]
+    plot: PlotArgs,
+    /// With --plot: the true union (a mesh or a spectrum JSON file) beside the prediction
+    #[arg(long, value_name = "FILE", requires = "plot")]
+    truth: Option<PathBuf>,
     #[command(flatten)]
     common: Common,
 }
@@ -84,6 +89,7 @@ struct Record<'a> {
 pub fn run(args: ChainArgs) -> Result<ExitCode> {
     let method = Method::from(args.method);
     check_route(method, &args.model)?;
+    args.plot.check(args.common.force)?;
     let pool = thread_pool(args.common.jobs)?;
     let model = method.model_for(args.model.load(Route::Gate, args.common.quiet)?);
     let options = args.common.part_options();
@@ -173,5 +179,25 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
     };
     sink.write(&text)?;
     sink.finish()?;
+    if args.plot.plot.is_some() {
+        let truth = args
+            .truth
+            .as_deref()
+            .map(|t| crate::plot::load_truth(t, &model, &options))
+            .transpose()?;
+        // The inputs in folding order, as the legend reads them.
+        let inputs: Vec<InputRecord> = chain.order.iter().map(|&i| records[i].clone()).collect();
+        let curves = crate::plot::union_curves(
+            &inputs,
+            &chain.union.label(),
+            &eigenvalues,
+            interval,
+            truth.as_ref(),
+        );
+        args.plot.draw(
+            &format!("chain of {} parts ({})", inputs.len(), method.name()),
+            &curves,
+        )?;
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -161,8 +161,8 @@ pub struct ModelArgs {
     /// What runs the network
     ///
     /// What runs the network: the native forward pass on the file's weights, or tract on its
-    /// ONNX graph (for files the native engine cannot read, and for checking; for the shipped
-    /// MLP tract is about 1.2x faster in large batches, the native pass 1.5x one pair at a time).
+    /// ONNX graph (for files the native engine cannot read, and for checking). Both agree to
+    /// 1e-5; their speeds: benches/RESULTS.md.
     #[arg(long, value_enum, default_value_t = EngineArg::Native, verbatim_doc_comment)]
     engine: EngineArg,
 }
@@ -262,6 +262,44 @@ impl From<MethodArg> for pipeline::Method {
             MethodArg::Model => Method::Model,
             MethodArg::Template => Method::Template,
             MethodArg::Hybrid => Method::Hybrid,
+        }
+    }
+}
+
+/// `--plot` and how it draws (`spectrum`, `union`, `chain`).
+#[derive(Args)]
+pub struct PlotArgs {
+    /// Also draw the spectra into FILE (.svg or .png)
+    ///
+    /// Also draw the spectra into FILE (.svg or .png, by the extension): each input's
+    /// eigenvalues against their index and, for a union or chain, the result with its 90 %
+    /// interval (and --truth's spectrum beside it).
+    #[arg(long, value_name = "FILE", verbatim_doc_comment)]
+    pub plot: Option<PathBuf>,
+    /// How --plot draws eigenvalues
+    ///
+    /// How --plot draws eigenvalues: `weyl`, λᵢ·A/(4πi) (Weyl's law makes every surface's curve
+    /// tend to 1, so shapes of any size share one axis; A is each input's area, and the result's
+    /// and the truth's the truth's area, else the inputs' total), or `raw`, λᵢ in (file units)⁻².
+    #[arg(long, value_enum, default_value_t = crate::plot::PlotScale::Weyl, requires = "plot", verbatim_doc_comment)]
+    pub plot_scale: crate::plot::PlotScale,
+}
+
+impl PlotArgs {
+    /// Refuses a bad --plot path, or one that exists without --force, before any work.
+    pub fn check(&self, force: bool) -> Result<()> {
+        if let Some(p) = &self.plot {
+            crate::plot::check_path(p)?;
+            crate::output::refuse_existing(p, force)?;
+        }
+        Ok(())
+    }
+
+    /// Draws `curves` into --plot's file, if given.
+    pub fn draw(&self, title: &str, curves: &[crate::plot::Curve]) -> Result<()> {
+        match &self.plot {
+            Some(p) => crate::plot::write(p, title, curves, self.plot_scale),
+            None => Ok(()),
         }
     }
 }

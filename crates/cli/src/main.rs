@@ -11,6 +11,7 @@ mod inputs;
 mod lists;
 mod localize_cmd;
 mod output;
+mod plot;
 mod reconstruct_cmd;
 mod retrieve_cmd;
 mod spectrum_cmd;

@@ -41,9 +41,8 @@ pub struct ReconstructArgs {
     /// Weigh a completion's eigenvalues by the model's certainty
     ///
     /// Weigh each eigenvalue's misfit by the completion's 1 / log-sd (scaled to mean 1), where the
-    /// parts' completion has a 90 % interval. Off by default: on the held-out `val` group it gave
-    /// bodies as far off as equal weights (62.7 against 62.1 mm;
-    /// python_train/experiments/reconstruct/weighted_parts.py).
+    /// parts' completion has a 90 % interval. Off by default: on held-out bodies it did no better
+    /// than equal weights (python_train/experiments/reconstruct/weighted_parts.py).
     #[arg(long, verbatim_doc_comment)]
     weighted: bool,
     /// A body decoder file instead of the embedded one

@@ -10,7 +10,7 @@ use serde::Serialize;
 use spectrum::{EigenOptions, Error, FailureRecord, Note, Source, SpectrumOptions, SpectrumRecord};
 
 use crate::common::{progress_bar, spinner, thread_pool, Common};
-use crate::flags::RecipeArgs;
+use crate::flags::{PlotArgs, RecipeArgs};
 use crate::inputs;
 use crate::output::{numbers, refuse_existing, significant, write_npy, Sink};
 
@@ -52,6 +52,8 @@ pub struct SpectrumArgs {
     #[arg(long, default_value_t = 0x5eed_5eed, verbatim_doc_comment)]
     seed: u64,
     #[command(flatten)]
+    plot: PlotArgs,
+    #[command(flatten)]
     common: Common,
 }
 
@@ -82,6 +84,7 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
     if let Some(v) = &args.vectors {
         refuse_existing(v, args.common.force)?;
     }
+    args.plot.check(args.common.force)?;
     if let Some(t) = args.tolerance.filter(|t| !(*t > 0.0 && *t < 1e-2)) {
         crate::usage!("--tolerance must be in (0, 0.01), got {t}");
     }
@@ -138,6 +141,29 @@ pub fn run(args: SpectrumArgs) -> Result<ExitCode> {
 
     sink.write(&render(&outcomes, args.format, options.recipe.k)?)?;
     sink.finish()?;
+    let curves: Vec<crate::plot::Curve> = outcomes
+        .iter()
+        .filter_map(|o| match o {
+            Outcome::Ok(r) => Some(crate::plot::Curve::new(
+                r.path.clone(),
+                &r.eigenvalues,
+                r.area,
+                crate::plot::Role::Input,
+            )),
+            Outcome::Failed(_) => None,
+        })
+        .collect();
+    if !curves.is_empty() {
+        let r = &options.recipe;
+        let title = format!(
+            "spectrum (k = {}, {}, {}, {})",
+            r.k,
+            r.bc.name(),
+            r.mass.name(),
+            r.laplacian.name()
+        );
+        args.plot.draw(&title, &curves)?;
+    }
     let failed = outcomes
         .iter()
         .filter(|o| matches!(o, Outcome::Failed(_)))

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::common::{progress_bar, thread_pool, Common};
-use crate::flags::{check_route, Format, MethodArg, ModelArgs};
+use crate::flags::{check_route, Format, MethodArg, ModelArgs, PlotArgs};
 use crate::lists::{self, Arity};
 use crate::output::{describe_model, interval_lines, numbers, warn_novel, Gate, Sink};
 
@@ -47,6 +47,11 @@ pub struct UnionArgs {
     /// Output format (--pairs always writes JSONL).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
+    #[command(flatten)]
+    plot: PlotArgs,
+    /// With --plot: the true union (a mesh or a spectrum JSON file) beside the prediction
+    #[arg(long, value_name = "FILE", requires = "plot", conflicts_with = "pairs")]
+    truth: Option<PathBuf>,
     #[command(flatten)]
     common: Common,
 }
@@ -85,6 +90,10 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     }
     let method = Method::from(args.method);
     check_route(method, &args.model)?;
+    if args.pairs.is_some() && args.plot.plot.is_some() {
+        crate::usage!("--plot draws one union; drop it with --pairs");
+    }
+    args.plot.check(args.common.force)?;
     let pool = thread_pool(args.common.jobs)?;
     let model = method.model_for(args.model.load(Route::Gate, args.common.quiet)?);
     let options = args.common.part_options();
@@ -150,6 +159,22 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     };
     sink.write(&text)?;
     sink.finish()?;
+    if args.plot.plot.is_some() {
+        let truth = args
+            .truth
+            .as_deref()
+            .map(|t| crate::plot::load_truth(t, &model, &options))
+            .transpose()?;
+        let curves = crate::plot::union_curves(
+            &[ra, rb],
+            &u.label(),
+            &eigenvalues,
+            interval,
+            truth.as_ref(),
+        );
+        args.plot
+            .draw(&format!("union ({})", method.name()), &curves)?;
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -6,15 +6,19 @@
 //!
 //! `s = exp(mean over parts p and eigenvalues i of ln(λ_p,i / λ_T(region_p),i))`, `λ(∪) ≈ s · λ_T(∪)`.
 //!
-//! Only the parts' spectra go in (no correspondence, no alignment). Measured on the union report's
-//! test rows (`python_train/RESULTS_template.md`, the same route in Python): unseen unions (TEST B)
-//! 12.0–12.2 % mean relative error against the union model's 19.7–20.3 %; on TEST A, three quarters
-//! of whose unions are the whole body, 41–44 % against 6.4–7.5 %: a closed surface is matched only
-//! by a region complete to the last face. So `hybrid` (`pipeline::method`) keeps the union model where
-//! its answer is closed (the whole body) and there takes the geometric mean, eigenvalue by
-//! eigenvalue, of that answer and the whole template's spectrum scaled by s ([`whole_of_placed`],
-//! [`blend_closed`]): two estimates of the whole body whose errors are partly independent (closed
-//! TEST A rows: 5.6–5.8 % alone, 4.6 % together).
+//! Only the parts' spectra go in (no correspondence, no alignment). The route is meant for unions
+//! of parts the localizer can place; it is weak on closed unions (the whole body), because a
+//! closed surface is matched only by a region complete to the last face: one uncovered face opens
+//! a Dirichlet boundary and shifts every eigenvalue by one index. So `hybrid`
+//! (`pipeline::method`) keeps the union model where its answer is closed (λ1 < 0.1 λ2, the union
+//! model's gate rule) and there takes the geometric mean, eigenvalue by eigenvalue, of that answer
+//! and the whole template's spectrum scaled by s ([`whole_of_placed`], [`blend_closed`]): two
+//! estimates of the whole body whose errors are partly independent (measured:
+//! `python_train/RESULTS_history.md`); everywhere else it takes the
+//! template route. Mean relative errors of `model`, `template`, `hybrid` and the true-mask
+//! `oracle` on the union report's test rows, with the rows the closed/open rule was chosen on and
+//! those held out from that choice: `python_train/RESULTS_template.md` (the same route in Python,
+//! `python_train/specunion_train/template_union.py`).
 
 use spectrum::{compute_spectrum, EigenOptions, Mesh};
 

@@ -15,12 +15,13 @@
 //! M are sums over triangles: φᵀSφ = Σ_t Σ_corners h (φ_a − φ_b)², h half the cotangent of the
 //! corner opposite edge ab, and φᵀMφ = Σ_t (A_t / 3) Σ_{v∈t} φ_v² (lumped mass). So ∂λᵢ/∂x, x a
 //! vertex coordinate, is a sum over the triangles at that vertex of the derivatives of their three
-//! half-cotangents and their area, in closed form ([`triangle_derivatives`]; checked against
+//! half-cotangents and their area, in closed form (`triangle_derivatives`; checked against
 //! central differences on the triangle, and the whole gradient against perturbed spectra of the
-//! whole body, in the tests); central differences on each triangle, the first version, took 1.45×
-//! as long (74 against 51 ms for a body's 19 gradients, `benches/RESULTS.md`). Then ∂λᵢ/∂c_j = Σ_x ∂λᵢ/∂x · ∂x/∂c_j, the decoder's
-//! direction j. One eigensolve (with vectors) per step; the connectivity never changes, so the
-//! solver's symbolic analysis is made once and reused.
+//! whole body, in the tests); the closed form replaced central differences on each triangle, the
+//! first version, because it is faster (measured: `benches/RESULTS.md`, *Reconstruction*). Then
+//! ∂λᵢ/∂c_j = Σ_x ∂λᵢ/∂x · ∂x/∂c_j, the decoder's direction j. One eigensolve (with vectors) per
+//! step; the connectivity never changes, so the solver's symbolic analysis is made once and
+//! reused.
 
 use std::time::Instant;
 

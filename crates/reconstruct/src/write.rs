@@ -3,7 +3,7 @@
 
 use spectrum::Mesh;
 
-/// The formats [`write`] writes.
+/// The formats [`write()`] writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BodyFormat {
     Ply,

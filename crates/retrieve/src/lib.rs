@@ -1,4 +1,5 @@
-//! Shape retrieval by Laplace–Beltrami spectra (DESIGN.md §3, the paper's §6.3).
+//! Shape retrieval by Laplace–Beltrami spectra (§6.3 of the paper "Learning Spectral Unions of
+//! Partial Deformable 3D Shapes").
 //!
 //! A [`ShapeIndex`] is one SQLite file of complete shapes' spectra ([`db`]: schema, WAL,
 //! transactions, the promises to concurrent readers and crashed writers). A query is a spectrum:
@@ -32,14 +33,16 @@
 //! A query streams one cached matrix (rows × n f64: 16 MB for 100,000 shapes at n = 20) through a
 //! 64 KiB buffer and scans it (rows·n flops), then reads its `top` rows. `benches/retrieve.rs` measures the whole
 //! query, opening the file included, over 100,000 shapes; `benches/RESULTS.md` has the numbers.
-//! The first query after a change rebuilds the matrix from the rows (O(rows): 0.35 s at 100,000
-//! rows, 30× a query); `specunion index add` and `remove` rebuild the default ones before they exit.
+//! The first query after a change rebuilds the matrix from the rows (O(rows), far more than a
+//! query: the same report); `specunion index add` and `remove` rebuild the default ones before
+//! they exit.
 //!
 //! # Past one machine
 //!
-//! The exact scan is linear in the rows: at n = 20 one core scans 2–4·10⁷ rows/s (100,000 in
-//! 2.5–5 ms), so one file serves a few million shapes at interactive speed; one SQLite blob caps a
-//! matrix near 6 million rows (1 GB). Beyond that, the parts move apart without changing the interfaces:
+//! The exact scan is linear in the rows (its time over 100,000 rows at n = 20:
+//! `benches/RESULTS.md`, *Retrieval*, the scan alone), so one file serves a few million shapes at
+//! interactive speed; one SQLite blob caps a matrix near 6 million rows (1 GB). Beyond that, the
+//! parts move apart without changing the interfaces:
 //! - Shard the rows by content hash across files or machines (uniform, stable under adds); a
 //!   query fans out to every shard, each returns its local top N, a coordinator merges them
 //!   (exact: the global top N is within the union of the local ones).

@@ -54,7 +54,7 @@ pub use laplacian::{BoundaryCondition, Laplacian, LaplacianKind};
 pub use mass::{Mass, MassKind};
 pub use mesh::{CleanOptions, CleanReport, Holes, Mesh, MeshError, VertexMap};
 pub use notes::Note;
-pub use pipeline::{compute, Computed, Report, Source, SpectrumOptions};
+pub use pipeline::{compute, operator, Computed, Operator, Report, Source, SpectrumOptions};
 pub use pointcloud::{CloudReport, PointCloud, PointCloudError, PointCloudOptions};
 pub use record::{FailureRecord, SpectrumRecord};
 pub use spectrum::{

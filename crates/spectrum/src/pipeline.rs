@@ -174,6 +174,39 @@ pub struct Computed {
 /// The spectrum of `source` by `options` (see the module documentation). Errors name the file (or
 /// the arrays' label) and the problem.
 pub fn compute(source: &Source, options: &SpectrumOptions) -> Result<Computed, Error> {
+    let op = operator(source, options)?;
+    let (spectrum, vectors) = spectrum_of_laplacian(
+        &op.laplacian,
+        &op.recipe,
+        &options.eigen,
+        options.vectors,
+        op.shape,
+    )
+    .map_err(|e| error(&source.path(), e))?;
+    Ok(Computed {
+        spectrum,
+        vectors: vectors.map(|v| op.input.to_input_order(&v)),
+        report: op.report,
+    })
+}
+
+/// A shape's operator, as [`compute`] builds it before solving: for callers that bring their own
+/// solver (the Python package's `laplacian`).
+#[derive(Debug, Clone)]
+pub struct Operator {
+    /// S and M on the unknowns of the boundary condition; `laplacian.unknowns[r]` is the cleaned
+    /// shape's vertex of row r.
+    pub laplacian: Laplacian,
+    /// The recipe the spectrum records (a point cloud's names the point-cloud Laplacian).
+    pub recipe: Recipe,
+    pub shape: ShapeCounts,
+    /// Each input vertex's vertex in the cleaned shape.
+    pub input: VertexMap,
+    pub report: Report,
+}
+
+/// The operator of `source` by `options`: the same reading, cleaning and assembly as [`compute`].
+pub fn operator(source: &Source, options: &SpectrumOptions) -> Result<Operator, Error> {
     let path = source.path();
     let soup = source.soup()?;
     let recipe = &options.recipe;
@@ -196,16 +229,18 @@ pub fn compute(source: &Source, options: &SpectrumOptions) -> Result<Computed, E
             points.thinned_points = cloud.len() - thinned.len();
             cloud = thinned;
         }
-        let map = VertexMap::from_sources(cloud.source_indices(), cloud.input_count());
-        let solved = solve(Operand::Cloud(&cloud), options, &map).map_err(|e| error(&path, e))?;
-        return Ok(Computed {
-            spectrum: solved.spectrum,
-            vectors: solved.vectors,
+        let input = VertexMap::from_sources(cloud.source_indices(), cloud.input_count());
+        let a = assemble(Operand::Cloud(&cloud), options).map_err(|e| error(&path, e))?;
+        return Ok(Operator {
+            laplacian: a.laplacian,
+            recipe: a.recipe,
+            shape: a.shape,
+            input,
             report: Report {
-                neighbors: solved.neighbors,
+                neighbors: a.neighbors,
                 mollify: Some(options.cloud.mollify),
                 points: Some(points),
-                isolated_points: solved.isolated_points,
+                isolated_points: a.isolated_points,
                 ..Report::default()
             },
         });
@@ -215,12 +250,14 @@ pub fn compute(source: &Source, options: &SpectrumOptions) -> Result<Computed, E
         source,
     };
     if recipe.laplacian == LaplacianKind::Tufted {
-        let (mesh, cleaning, map) =
+        let (mesh, cleaning, input) =
             RawMesh::from_soup_mapped(&soup, &options.clean).map_err(mesh_error)?;
-        let solved = solve(Operand::Tufted(&mesh), options, &map).map_err(|e| error(&path, e))?;
-        return Ok(Computed {
-            spectrum: solved.spectrum,
-            vectors: solved.vectors,
+        let a = assemble(Operand::Tufted(&mesh), options).map_err(|e| error(&path, e))?;
+        return Ok(Operator {
+            laplacian: a.laplacian,
+            recipe: a.recipe,
+            shape: a.shape,
+            input,
             report: Report {
                 cleaning,
                 mollify: Some(options.cloud.mollify),
@@ -228,13 +265,15 @@ pub fn compute(source: &Source, options: &SpectrumOptions) -> Result<Computed, E
             },
         });
     }
-    let (mesh, cleaning, map) =
+    let (mesh, cleaning, input) =
         Mesh::from_soup_mapped(&soup, &options.clean).map_err(mesh_error)?;
-    let solved = solve(Operand::Cotan(&mesh), options, &map).map_err(|e| error(&path, e))?;
-    let holes = (solved.spectrum.boundary_vertices > 0).then(|| mesh.holes());
-    Ok(Computed {
-        spectrum: solved.spectrum,
-        vectors: solved.vectors,
+    let a = assemble(Operand::Cotan(&mesh), options).map_err(|e| error(&path, e))?;
+    let holes = (a.laplacian.boundary_vertex_count > 0).then(|| mesh.holes());
+    Ok(Operator {
+        laplacian: a.laplacian,
+        recipe: a.recipe,
+        shape: a.shape,
+        input,
         report: Report {
             cleaning,
             holes,
@@ -261,57 +300,72 @@ pub(crate) enum Operand<'a> {
     Cotan(&'a Mesh),
 }
 
-/// A solved operand: its spectrum, eigenvectors in the order `input` maps from, and the point-cloud
-/// Laplacian's counts.
-pub(crate) struct Solved {
-    pub spectrum: Spectrum,
-    pub vectors: Option<Mat<f64>>,
+/// An operand's operator and the counts its spectrum records.
+pub(crate) struct Assembled {
+    pub laplacian: Laplacian,
+    pub shape: ShapeCounts,
+    pub recipe: Recipe,
     pub neighbors: Option<usize>,
     pub isolated_points: Option<usize>,
 }
 
-/// The operator of `operand` by `options`, solved; eigenvector rows go back through `input` (each
-/// input vertex → the operand's vertex).
+/// The operator of `operand` by `options.recipe` (the point-cloud Laplacian's recipe says so).
+pub(crate) fn assemble(
+    operand: Operand,
+    options: &SpectrumOptions,
+) -> Result<Assembled, SpectrumError> {
+    let recipe = &options.recipe;
+    let bc = recipe.bc;
+    Ok(match operand {
+        Operand::Cloud(cloud) => {
+            let (laplacian, stats) = Laplacian::point_cloud(cloud, &options.cloud, bc)?;
+            Assembled {
+                laplacian,
+                shape: ShapeCounts {
+                    vertices: cloud.len(),
+                    faces: 0,
+                    area: stats.area,
+                    components: stats.components,
+                },
+                recipe: Recipe {
+                    laplacian: LaplacianKind::PointCloud,
+                    ..*recipe
+                },
+                neighbors: Some(stats.neighbors),
+                isolated_points: Some(stats.isolated_points),
+            }
+        }
+        Operand::Tufted(mesh) => Assembled {
+            laplacian: Laplacian::tufted(mesh, options.cloud.mollify, bc)?.0,
+            shape: ShapeCounts::of_triangles(mesh.positions(), mesh.triangles()),
+            recipe: *recipe,
+            neighbors: None,
+            isolated_points: None,
+        },
+        Operand::Cotan(mesh) => Assembled {
+            laplacian: Laplacian::assemble(mesh, recipe.mass, bc),
+            shape: ShapeCounts::of_triangles(mesh.positions(), mesh.triangles()),
+            recipe: *recipe,
+            neighbors: None,
+            isolated_points: None,
+        },
+    })
+}
+
+/// The operator of `operand`, solved; eigenvector rows go back through `input` (each input vertex
+/// → the operand's vertex).
 pub(crate) fn solve(
     operand: Operand,
     options: &SpectrumOptions,
     input: &VertexMap,
-) -> Result<Solved, SpectrumError> {
-    let recipe = &options.recipe;
-    let bc = recipe.bc;
-    let (laplacian, shape, recipe, neighbors, isolated_points) = match operand {
-        Operand::Cloud(cloud) => {
-            let (laplacian, stats) = Laplacian::point_cloud(cloud, &options.cloud, bc)?;
-            let shape = ShapeCounts {
-                vertices: cloud.len(),
-                faces: 0,
-                area: stats.area,
-                components: stats.components,
-            };
-            let recipe = Recipe {
-                laplacian: LaplacianKind::PointCloud,
-                ..*recipe
-            };
-            let counts = (Some(stats.neighbors), Some(stats.isolated_points));
-            (laplacian, shape, recipe, counts.0, counts.1)
-        }
-        Operand::Tufted(mesh) => {
-            let (laplacian, _) = Laplacian::tufted(mesh, options.cloud.mollify, bc)?;
-            let shape = ShapeCounts::of_triangles(mesh.positions(), mesh.triangles());
-            (laplacian, shape, *recipe, None, None)
-        }
-        Operand::Cotan(mesh) => {
-            let laplacian = Laplacian::assemble(mesh, recipe.mass, bc);
-            let shape = ShapeCounts::of_triangles(mesh.positions(), mesh.triangles());
-            (laplacian, shape, *recipe, None, None)
-        }
-    };
-    let (spectrum, vectors) =
-        spectrum_of_laplacian(&laplacian, &recipe, &options.eigen, options.vectors, shape)?;
-    Ok(Solved {
-        spectrum,
-        vectors: vectors.map(|v| input.to_input_order(&v)),
-        neighbors,
-        isolated_points,
-    })
+) -> Result<(Spectrum, Option<Mat<f64>>), SpectrumError> {
+    let a = assemble(operand, options)?;
+    let (spectrum, vectors) = spectrum_of_laplacian(
+        &a.laplacian,
+        &a.recipe,
+        &options.eigen,
+        options.vectors,
+        a.shape,
+    )?;
+    Ok((spectrum, vectors.map(|v| input.to_input_order(&v))))
 }

@@ -124,7 +124,7 @@ pub fn compute_spectrum(
             solve(Operand::Cloud(&cloud), &options, &rows)?
         }
     };
-    Ok((solved.spectrum, solved.vectors))
+    Ok(solved)
 }
 
 /// Sizes of the shape a [`Laplacian`] was built from, copied into its [`Spectrum`].

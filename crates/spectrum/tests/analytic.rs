@@ -1,5 +1,5 @@
 //! Discrete spectra against the closed-form spectra of the unit disk, hemisphere, sphere and square
-//! (DESIGN.md §1), and the O(h²) convergence of linear FEM.
+//! (their eigenvalues: Bessel zeros, l(l+1), (m² + n²)π²), and the O(h²) convergence of linear FEM.
 
 use std::f64::consts::PI;
 

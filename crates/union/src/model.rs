@@ -1,9 +1,10 @@
 //! The ONNX union model: loading, its contract, and inference by the native forward pass or tract.
 //!
 //! The network runs in f32 on (batch, k) inputs `lambda_a`, `lambda_b` and returns `lambda_union`;
-//! everything outside it is f64. Cost per pair: 1.1 M multiply-adds for the shipped MLP, 7.0 M for
-//! the paper's transformer (two T_A passes and one T_B over 20 tokens of width 32); see the crate
-//! docs for measured throughput.
+//! everything outside it is f64. Cost per pair: 1.1 M multiply-adds for the shipped MLP (its
+//! spread head adds 51 k), 7.0 M for the paper's transformer (two T_A passes and one T_B over 20
+//! tokens of width 32). Measured throughput: `benches/RESULTS.md` (*Union model: native and tract
+//! against onnxruntime*).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -45,14 +46,14 @@ pub const CHUNK: usize = 256;
 #[serde(rename_all = "kebab-case")]
 pub enum Engine {
     /// The forward pass of the exported architectures written out in Rust ([`crate::native`]),
-    /// on the file's named weights; loads in milliseconds. For the shipped MLP 1.5× tract's
-    /// pairs per second one pair at a time and 0.84× in batches of 1024; for the transformer
-    /// 8–14× (`benches/RESULTS.md`).
+    /// on the file's named weights; loads in milliseconds, since it builds no graph. Pairs per
+    /// second against tract and onnxruntime: `benches/RESULTS.md` (*Union model: native and
+    /// tract against onnxruntime*).
     #[default]
     Native,
-    /// tract-onnx on the graph as exported: any graph with these inputs and outputs. Loads the
-    /// MLP in 0.02 s; slow on the transformer (see the crate docs), 1.3–3.5 s to load and
-    /// optimize.
+    /// tract-onnx on the graph as exported: any graph with these inputs and outputs; kept to
+    /// check the native pass against. Loading optimizes the graph, which takes seconds on the
+    /// transformer's graph (load times: `benches/RESULTS.md`).
     Tract,
 }
 

@@ -1,10 +1,11 @@
 //! The union network's forward pass, written out for the architectures `python_train` exports
 //! and run on the weights of the ONNX file: the default [`crate::Engine`] (its speed against tract
-//! and onnxruntime: crate docs, "Speed").
+//! and onnxruntime: `benches/RESULTS.md`, *Union model: native and tract against onnxruntime*).
 //!
+//! - variant `mlp`, the one that ships: an MLP under the transformer variant's contract (shared
+//!   scale, softplus offsets, exact commutativity), `native/mlp.rs`;
 //! - variants `transformer` (`default` in files exported before the rename) and `faithful`: the
-//!   paper's transformer (`python_train/specunion_train/model.py`), `native/transformer.rs`;
-//! - variant `mlp`: the MLP in its place under the transformer variant's contract, `native/mlp.rs`.
+//!   paper's transformer (`python_train/specunion_train/model.py`), `native/transformer.rs`.
 //!
 //! The weights are the file's initializers, by the names `python_train/specunion_train/export.py`
 //! gives them: the PyTorch state_dict key, or `<key>.T` for a stored transpose, and `embed.pe`;

@@ -127,14 +127,19 @@ impl TracedSpectrum {
     /// underestimates the area of a part with a long boundary; it orders parts, it does not
     /// measure them. `None` for an empty or all-zero spectrum.
     pub fn weyl_area(&self) -> Option<f64> {
-        let (mut nn, mut nl) = (0.0, 0.0);
-        for (i, &l) in self.eigenvalues.iter().enumerate() {
-            let n = (i + 1) as f64;
-            nn += n * n;
-            nl += n * l;
-        }
-        (nl > 0.0 && nl.is_finite()).then(|| 4.0 * std::f64::consts::PI * nn / nl)
+        weyl_area(&self.eigenvalues)
     }
+}
+
+/// [`TracedSpectrum::weyl_area`] of ascending eigenvalues λ1..λk.
+pub fn weyl_area(eigenvalues: &[f64]) -> Option<f64> {
+    let (mut nn, mut nl) = (0.0, 0.0);
+    for (i, &l) in eigenvalues.iter().enumerate() {
+        let n = (i + 1) as f64;
+        nn += n * n;
+        nl += n * l;
+    }
+    (nl > 0.0 && nl.is_finite()).then(|| 4.0 * std::f64::consts::PI * nn / nl)
 }
 
 #[cfg(test)]

@@ -16,8 +16,9 @@
 //!
 //! **Chains**: a fold whose inputs carry intervals adds their half-widths to its own in quadrature,
 //! index by index, hᵢ = √(h_own,ᵢ² + h_A,ᵢ² + h_B,ᵢ²): of the rules measured (the last fold's own
-//! only, this, sampling the input), it is deterministic, costs nothing, and covers 88–95 % on the
-//! chains of the report, where the last fold's own alone covers 75–87 %.
+//! only, this, sampling the input), it is deterministic, costs nothing, and covers more of the
+//! chains than the last fold's own alone (coverage per rule: `python_train/RESULTS_uncertainty.md`,
+//! *Chains*).
 //!
 //! **Novelty**: a result's *spread* is the mean of hᵢ over λ2..λk (a closed union's λ1 is its zero
 //! mode, whose ratio says nothing); its *novelty* is that over the model's `novelty_reference`,

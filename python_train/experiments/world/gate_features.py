@@ -1,4 +1,4 @@
-"""Does the gate gain from more than the general model's λ1/λ2, from area in particular (issue 29, item 6)?
+"""Does the gate gain from more than the general model's λ1/λ2, from area in particular ?
 
 `python experiments/world/gate_features.py --data data/world --general G.onnx --completion C.onnx`
 (from python_train/). On the wide world's held-out cut and completion rows (`val/*`, `test_c/*`), a

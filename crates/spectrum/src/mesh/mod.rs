@@ -32,7 +32,8 @@ pub struct Mesh {
     positions: Vec<[f64; 3]>,
     triangles: Vec<[usize; 3]>,
     /// The edge table of `triangles`, built once: cleaning builds it anyway and hands it on, so
-    /// the Laplacian's assembly does not build it again (cap_120k: ~25 ms).
+    /// the Laplacian's assembly does not build it again (measured: `benches/RESULTS.md`, *What
+    /// changed on 2026-12-22 (02:00–03:00)*).
     edges: OnceLock<EdgeTable>,
 }
 

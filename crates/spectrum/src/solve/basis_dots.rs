@@ -5,9 +5,9 @@
 //! once more than the product needs; for b ≤ 8 the product is a set of dot products that stream
 //! each column of `V` once, with all b columns of `Y` (and their row chunk, from cache) against it.
 //! With AVX2 and FMA, two columns of `V` are taken at a time (b ≤ 5: 2b accumulators in registers)
-//! or one (b ≤ 8). Measured against faer's `matmul` (n = 7k / 30k / 120k, m = 70, b = 5): 1.7× /
-//! 1.8× / 1.9× faster; m = 30: 1.1× / 1.3× / 1.5×. Elsewhere (no AVX2+FMA, wider blocks, columns
-//! not contiguous) faer's product.
+//! or one (b ≤ 8); elsewhere (no AVX2+FMA, wider blocks, columns not contiguous) faer's product.
+//! Measured against faer's `matmul`: `benches/RESULTS.md` (*What changed on 2026-12-21/22*, and
+//! *Tuning measurements behind the solver's constants*).
 
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par};

@@ -35,13 +35,15 @@ pub struct EigenOptions {
     pub verify: bool,
 }
 
-/// The default tolerance of an eigenvalue-only solve: its eigenvalues agree with a 1e-10 run to
-/// 2.4e-14 (nonzero ones) on cap_7k/30k, two batch meshes, the icosphere, the hemisphere and the
-/// disk at k = 20 and 50, as 1e-8's do, with 3–8 % fewer solves (1e-6: up to 8e-13 apart).
+/// The default tolerance of an eigenvalue-only solve (the eigenvalue error is about its square,
+/// relative): the loosest at which the eigenvalues still agree with a 1e-10 run to rounding, as
+/// 1e-8's do, with fewer solves. Measured: `benches/RESULTS.md` (*What changed on 2026-12-24*,
+/// and *Tuning measurements behind the solver's constants*).
 pub const EIGENVALUE_TOLERANCE: f64 = 1e-7;
 
-/// The default tolerance of a solve for eigenvectors (relative residuals `‖Sφ − λMφ‖ / λ‖Mφ‖` up
-/// to ~1e-6 on the 60-ring hemisphere; 1e-5 at 1e-7).
+/// The default tolerance of a solve for eigenvectors: an eigenvector's error is about the
+/// tolerance itself, so it is kept tighter than [`EIGENVALUE_TOLERANCE`]. Measured:
+/// `benches/RESULTS.md` (*Tuning measurements behind the solver's constants*).
 pub const EIGENVECTOR_TOLERANCE: f64 = 1e-8;
 
 impl EigenOptions {

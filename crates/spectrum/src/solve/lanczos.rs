@@ -162,23 +162,18 @@ fn gram_schmidt_pass(
 
 /// A full Gram–Schmidt pass whose coefficients are all at most this fraction of their column's
 /// M-norm subtracts nothing: `y` is already orthogonal to the basis to that level, and the step
-/// reads the basis once (`Vᵀ M y`) instead of twice. After the local pass the largest relative
-/// coefficient of a block is, on the 5k batch mesh and cap_7k/30k/120k alike, 0.07 to 0.9 for the
-/// 4 start and post-restart blocks (they meet the kept Ritz vectors), 1e-14 to 1e-11 for about 8
-/// of the other ~19 blocks (these skip) and 1e-11 to 5e-10 for the rest: the loss grows about
-/// 10-100× per step where nothing is subtracted, so at 1e-10 it reached 3e-9 within two steps and
-/// skipped no more blocks, and measuring only every other block (periodic reorthogonalization)
-/// found the unmeasured block's successor above 1e-11. Every basis vector stays orthogonal to the
-/// earlier ones to this level, far inside the semi-orthogonality (√ε ≈ 1.5e-8) under which
-/// Lanczos' Ritz values are as accurate as with full reorthogonalization (Simon 1984); on the
-/// benchmark caps the eigenvalues moved by at most 1.6e-14 relative even at 1e-10.
+/// reads the basis once (`Vᵀ M y`) instead of twice. The level keeps every basis vector
+/// orthogonal to the earlier ones far inside the semi-orthogonality (√ε ≈ 1.5e-8) under which
+/// Lanczos' Ritz values are as accurate as with full reorthogonalization (Simon 1984); a looser
+/// one skips no more passes, since the loss grows 10–100× per step where nothing is subtracted.
+/// Measured: `benches/RESULTS.md` (*Tuning measurements behind the solver's constants*).
 const ORTHOGONAL_ENOUGH: f64 = 1e-11;
 
 /// [`ORTHOGONAL_ENOUGH`] when only eigenvalues are wanted, with [`FullPasses`] skipping the
-/// passes of blocks that carry only one step's rounding: the basis stays orthogonal to ~5e-10,
-/// still 30× inside semi-orthogonality, and the eigenvalues of cap_7k/30k/120k agree with the
-/// 1e-11 solve to 1e-14 relative; eigenvectors would keep that loss (|ΦᵀMΦ − I| 3.4e-10 on the
-/// 60-ring hemisphere, 3.4e-12 at 1e-11), so a solve for them keeps the strict level.
+/// passes of blocks that carry only one step's rounding: the basis stays orthogonal to about
+/// this level, still inside semi-orthogonality, so the eigenvalues agree with the strict solve to
+/// rounding; eigenvectors would keep that loss, so a solve for them keeps the strict level.
+/// Measured: `benches/RESULTS.md` (*Tuning measurements behind the solver's constants*).
 const SEMI_ORTHOGONAL_ENOUGH: f64 = 5e-10;
 
 /// What [`orthogonalize_against`] did beyond the local pass.
@@ -259,10 +254,10 @@ fn orthogonalize_against(
 /// A block whose predecessor a full pass cleaned carries only the rounding of one step (its
 /// "fresh" loss); its full pass is skipped when the largest fresh loss measured so far, times
 /// [`FRESH_MARGIN`], is within `enough`, and measured again every [`REMEASURE_EVERY`]th time.
-/// The block after a skipped one is always measured. On cap_30k and cap_120k this skips 4 of 22
-/// full passes and the orthogonalization takes 15 % less time (30k: 57.9 → 49.5 ms, 120k: 325 →
-/// 274 ms, medians of 8 and 4 alternating runs); at cap_7k it skips none (there a block after a
-/// cleaned one carries ~4e-10, inherited from an uncleaned block before it).
+/// The block after a skipped one is always measured. Where blocks after a cleaned one carry only
+/// one step's rounding (the larger meshes) this skips a few full passes, each a read of the basis;
+/// where they inherit a larger loss it skips none. Measured: `benches/RESULTS.md` (*What changed
+/// on 2026-12-24*, and *Tuning measurements behind the solver's constants*).
 struct FullPasses {
     /// The loss a full pass leaves in place.
     enough: f64,
@@ -683,7 +678,8 @@ impl<'a> Krylov<'a> {
 }
 
 /// When to solve the projected eigenproblem between restarts. A test costs O(m³) (m ≤ 3k + 2b),
-/// which on a small mesh is a third of a block (5k vertices, k = 20: 0.3 ms against 0.8 ms); so
+/// which on a small mesh is a sizeable fraction of a block's cost (measured:
+/// `benches/RESULTS.md` (*Tuning measurements behind the solver's constants*)); so
 /// while the worst residual is predicted, from its rate of decrease over the last tests, to need
 /// many more blocks, up to two blocks go untested (half the predicted distance, so the test lands
 /// before the predicted convergence).

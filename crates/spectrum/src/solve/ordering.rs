@@ -1,40 +1,32 @@
 //! A fill-reducing ordering of `K = S − σM` for large meshes: the top levels of a nested
 //! dissection (breadth-first level separators), AMD within the parts.
 //!
-//! Approximate minimum degree can cost more than linear time on a surface mesh (faer's AMD on the
-//! benchmark caps: 3.5 ms at 7k unknowns, 16 ms at 30k, 130–160 ms at 120k), while a breadth-first
-//! search is linear. So a graph larger than [`PART_LIMIT`] is cut in two by the level set of a
-//! breadth-first search from a pseudo-peripheral vertex that splits it most evenly (a level set
-//! separates the levels before it from those after it); both sides are ordered the same way, then
-//! the separator, which the factorization makes one dense block at the root of the elimination
-//! tree. Parts within the limit are ordered by AMD.
+//! Approximate minimum degree can cost more than linear time on a surface mesh, while a
+//! breadth-first search is linear. So a graph larger than [`PART_LIMIT`] is cut in two by the
+//! level set of a breadth-first search from a pseudo-peripheral vertex that splits it most evenly
+//! (a level set separates the levels before it from those after it); both sides are ordered the
+//! same way, then the separator, which the factorization makes one dense block at the root of
+//! the elimination tree. Parts within the limit are ordered by AMD.
 //!
-//! On cap_120k (120k unknowns) the ordering takes 95 ms against AMD's 162 ms (medians of 7, in
-//! process) and the factor holds 6.88M entries against 7.47M, so each block solve reads 8 % less;
-//! at cap_30k 1.42M against 1.47M for ~2 ms more ordering. Two searches find the root (three gave
-//! more fill, 7.04M); parts of 20k beat 40k (6.96M) and 3k (7.04M). Fill is not all of it: on the
-//! ring-structured `shapes::hemisphere(200)` (119k unknowns) AMD's factor holds 6.29M entries and
-//! the dissection's 7.18M (+14 %), and AMD orders in 40 ms against 60 (criterion: `cargo bench -p
-//! specunion-spectrum -- ordering`), yet the block solves there took 504 ms against 571 with AMD
-//! (105 solves against 110; 4.80 against 5.19 ms per solve despite the extra entries: the
-//! separators make wide supernodes, which the block solve runs faster;
-//! the numeric factorization 146 against 138 ms; medians of 4 alternating runs). The irregular
-//! caps (Delaunay triangulations of jittered rings; scans are irregular too) and the
-//! 200 × 200 grid of the tests (−3.6 %) favour it. At a million unknowns (`examples/profile`, one
-//! run each, with this night's other solver changes against the solver before them): cap_1m
-//! 20.0 → 16.8 s (factor phase with analysis 7.17 → 5.99 s, solves 7.12 → 5.97 s), but the ring
-//! hemisphere of 577 rings 13.8 → 14.8 s (factor 2.55 → 3.96 s: AMD's 12 % fewer entries there
-//! make the dense fronts of the factorization cheaper). The separators are alike on both kinds of
-//! mesh (about √n vertices at the top level); AMD is what does unusually well on the rings. METIS's nested dissection (`METIS_NodeND`
-//! through metis-sys, tried) made the block solves ~5 % faster at 120k but the numeric
-//! factorization slower (198 against 162 ms), and its global random state would need a lock
-//! across a batch's threads: not kept.
+//! Why: on irregular meshes (the benchmark caps are Delaunay triangulations of jittered rings;
+//! scans are irregular too) and on grids the dissection's factor holds fewer entries than AMD's,
+//! so each block solve reads less, and on the largest meshes it also orders faster; its
+//! separators make wide supernodes, which the block solve runs faster even where the factor is
+//! larger. It is not
+//! better everywhere: on ring-structured meshes (`shapes::hemisphere`) AMD's factor is smaller,
+//! and at a million unknowns its dense fronts are cheaper. METIS's nested dissection
+//! (`METIS_NodeND` through metis-sys) was tried and not kept: a slower numeric factorization, and
+//! a global random state that would need a lock across a batch's threads. Measured:
+//! `benches/RESULTS.md` (*What changed on 2026-12-24*, and *Tuning measurements behind the
+//! solver's constants*).
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::amd;
 use faer::sparse::SymbolicSparseColMatRef;
 
-/// Graphs with more vertices than this are dissected before AMD.
+/// Graphs with more vertices than this are dissected before AMD: parts of this size are where
+/// faer's AMD is still near-linear, and they gave less fill than larger or smaller parts.
+/// Measured: `benches/RESULTS.md` (*Tuning measurements behind the solver's constants*).
 pub const PART_LIMIT: usize = 20_000;
 
 /// The ordering of a symmetric pattern (both triangles stored) as `(forward, inverse)`: row `i`

@@ -5,7 +5,8 @@
 //! Datasets of deformable shapes are often registered: every pose of a body model, every part that
 //! one mask cuts from those poses, has the same connectivity, so the same pattern of K. A batch of
 //! them then orders and analyses each pattern once per worker thread and only refactors the
-//! numbers (a batch of 7k-vertex meshes 6–11 % faster: `examples/registered_batch.rs`). A thread
+//! numbers (measured with `examples/registered_batch.rs`: `benches/RESULTS.md`, *Registered
+//! batches: the symbolic analysis memoized*). A thread
 //! keeps the [`MEMO_ENTRIES`] patterns it used last (the parts A and B of a dataset alternate),
 //! together at most [`MEMO_LIMIT`] stored entries: a big mesh is analysed and not kept (it gains
 //! nothing from a memo and should not leave its analysis behind). Patterns compare exactly (column
@@ -38,11 +39,9 @@ pub const MEMO_LIMIT: usize = 1 << 20;
 /// under half the merged block would be explicit zeros. faer's default (up to 4 columns at any
 /// fill, 16 at 80 %, 48 at 10 %, then 5 %) suits one factorization followed by a few solves; the
 /// eigensolver runs ~20 block solves per factorization, which read every stored zero again.
-/// cap_120k: 7.90M → 7.47M stored entries (6.10M nonzeros), 20 five-column solves 0.50 → 0.46 s,
-/// the factorization 0.197 → 0.205 s (medians of 7 alternating rounds; cap_30k 0.129 → 0.123 s
-/// in all). The supernodal layout is used at every size: at cap_7k (faer's heuristic chose
-/// simplicial) factorization 7.3 → 4.8 ms and the 22 block solves 16.7 → 12.7 ms, at a 5k batch mesh
-/// 4.8 → 3.3 and 12.1 → 9.1 ms, unchanged at 30k (`--features phase-times`, two alternating runs).
+/// Fewer stored zeros make the solves faster for a slightly slower factorization. The supernodal
+/// layout is used at every size, also where faer's heuristic would pick the simplicial one.
+/// Measured: `benches/RESULTS.md` (*Tuning measurements behind the solver's constants*).
 const SUPERNODE_RELAXATION: &[(usize, f64)] = &[(8, 0.5)];
 
 /// A pattern and its analysis.

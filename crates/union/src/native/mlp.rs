@@ -1,5 +1,6 @@
-//! The `mlp` variant's forward pass (`UnionMLP` in `python_train/specunion_train/model.py`): the
-//! default variant's contract (shared scale, softplus offsets, exact commutativity) around an MLP.
+//! The `mlp` variant's forward pass (`UnionMLP` in `python_train/specunion_train/model.py`), the
+//! variant that ships: the `transformer` variant's contract (shared scale, softplus offsets, exact
+//! commutativity) around an MLP.
 //!
 //! For one pair of spectra λA, λB (k values each, f32):
 //! - s = max(λA_k, λB_k, 1e-12); features f(λ) = ln(max(λ / s, 1e-4)), one per eigenvalue;

@@ -2,7 +2,8 @@
 //! instructions ([`Avx2Fma`]) or as plain arrays for any other CPU ([`Portable`]).
 //!
 //! The compiler's auto-vectorizer handles long loops but not these kernels' short ones (rows
-//! of 20 tokens, 8 heads of 4 features): left to it, attention ran scalar, 5× slower. A value
+//! of 20 tokens, 8 heads of 4 features): left to it, attention stayed scalar (measured:
+//! `benches/RESULTS.md`, *Earlier measurements behind the engines*). A value
 //! of a [`Simd`] type is the proof that the CPU runs its instructions; `simd_dispatch!` makes
 //! one after checking the CPU and compiles the kernel for it.
 
