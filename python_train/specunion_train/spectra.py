@@ -1,8 +1,12 @@
-"""Spectra from the Rust binary, the project's one definition of a spectrum, cached by mesh content.
+"""Spectra from the Rust library, the project's one definition of a spectrum, cached by mesh content.
 
 A mesh is written as binary little-endian PLY (double x, y, z; uchar/int face lists), hashed (SHA-256 of
-those bytes plus the recipe), and only meshes whose hash is not in the cache are sent to
-`specunion spectrum -k K --bc BC --mass MASS --format jsonl`. The cache is one JSONL file per recipe:
+those bytes plus the recipe), and only meshes whose hash is not in the cache are computed: by the
+binary, `specunion spectrum -k K --bc BC --mass MASS --format jsonl` on the PLY files (backend
+`binary`), or by the Python package in process on the arrays (backend `package`, `pip install
+./python`; bitwise the same numbers). `SPECUNION_BACKEND` picks one; the default is the package
+when it is installed (a little faster, bitwise the same spectra: benches/RESULTS.md, *The Python
+package in process*), else the binary. The cache is one JSONL file per recipe:
 each line {"hash", "eigenvalues", "area", "vertices"}.
 """
 
@@ -67,12 +71,23 @@ def find_binary() -> Path:
     )
 
 
+def default_backend() -> str:
+    """`package` when `import specunion` works, else `binary`."""
+    import importlib.util
+
+    return "package" if importlib.util.find_spec("specunion") is not None else "binary"
+
+
 class SpectrumCache:
     """Content-addressed spectra: `compute([(vertices, faces), ...])` → list of eigenvalue arrays."""
 
-    def __init__(self, cache_dir: Path, recipe: Recipe = Recipe(), jobs: int = 2) -> None:
+    def __init__(self, cache_dir: Path, recipe: Recipe = Recipe(), jobs: int = 2,
+                 backend: str | None = None) -> None:
         self.recipe = recipe
         self.jobs = jobs
+        self.backend = backend or os.environ.get("SPECUNION_BACKEND") or default_backend()
+        if self.backend not in ("binary", "package"):
+            raise ValueError(f"backend must be 'binary' or 'package', got {self.backend!r}")
         cache_dir.mkdir(parents=True, exist_ok=True)
         self.path = cache_dir / f"spectra-{recipe.tag()}.jsonl"
         self.table: dict[str, dict] = {}
@@ -92,7 +107,9 @@ class SpectrumCache:
         blobs = [ply_bytes(v, f) for v, f in meshes]
         keys = [self.key(b) for b in blobs]
         todo = {k: b for k, b in zip(keys, blobs) if k not in self.table}
-        if todo:
+        if todo and self.backend == "package":
+            self._run_package({k: m for k, m in zip(keys, meshes) if k in todo})
+        elif todo:
             self._run(todo)
         return [np.asarray(self.table[k]["eigenvalues"], dtype=np.float64) for k in keys]
 
@@ -112,6 +129,43 @@ class SpectrumCache:
                     pass
             return lam, str(e).splitlines()[0]
 
+    def _store(self, results: list[tuple[str, dict | None, str | None]], failure: str) -> None:
+        """Caches each (hash, record, error) that has every eigenvalue; raises for the others."""
+        errors, new = [], []
+        for k, rec, error in results:
+            if error is not None:
+                errors.append(f"{k[:12]}: {error}")
+            elif len(rec["eigenvalues"]) < self.recipe.k:
+                errors.append(f"{k[:12]}: only {len(rec['eigenvalues'])} eigenvalues")
+            else:
+                entry = {"hash": k, "eigenvalues": list(map(float, rec["eigenvalues"])), "area": rec["area"],
+                         "vertices": rec["vertices"]}
+                self.table[k] = entry
+                new.append(entry)
+        with open(self.path, "a") as fh:
+            for e in new:
+                fh.write(json.dumps(e) + "\n")
+        self.computed += len(new)
+        if errors:
+            raise RuntimeError(f"specunion failed on {len(errors)} meshes{failure}: " + "; ".join(errors[:5]))
+
+    def _run_package(self, todo: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+        """The package in process on the arrays, `jobs` meshes at a time (the GIL is released)."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        import specunion
+
+        def one(item):
+            k, (v, f) = item
+            try:
+                s = specunion.spectrum(v, f, k=self.recipe.k, bc=self.recipe.bc, mass=self.recipe.mass, label=k)
+                return k, {"eigenvalues": s.eigenvalues, **s.report}, None
+            except specunion.SpecunionError as e:
+                return k, None, str(e)
+
+        with ThreadPoolExecutor(self.jobs) as pool:
+            self._store(list(pool.map(one, todo.items())), "")
+
     def _run(self, todo: dict[str, bytes]) -> None:
         binary = find_binary()
         with tempfile.TemporaryDirectory(prefix="specunion-") as tmp:
@@ -126,28 +180,13 @@ class SpectrumCache:
                 str(meshes),
             ]
             proc = subprocess.run(cmd, capture_output=True, text=True)
-            errors = []
-            new = []
+            results = []
             with open(out) as fh:
                 for line in fh:
                     rec = json.loads(line)
-                    k = Path(rec["path"]).stem
-                    if "error" in rec:
-                        errors.append(f"{k[:12]}: {rec['error']}")
-                        continue
-                    if len(rec["eigenvalues"]) < self.recipe.k:
-                        errors.append(f"{k[:12]}: only {len(rec['eigenvalues'])} eigenvalues")
-                        continue
-                    entry = {"hash": k, "eigenvalues": rec["eigenvalues"], "area": rec["area"],
-                             "vertices": rec["vertices"]}
-                    self.table[k] = entry
-                    new.append(entry)
-            with open(self.path, "a") as fh:
-                for e in new:
-                    fh.write(json.dumps(e) + "\n")
-            self.computed += len(new)
-            if errors:
-                raise RuntimeError(
-                    f"specunion failed on {len(errors)} meshes (exit {proc.returncode}): "
-                    + "; ".join(errors[:5]) + ("" if proc.stderr == "" else f"\n{proc.stderr[-2000:]}")
-                )
+                    results.append((Path(rec["path"]).stem, rec, rec.get("error")))
+            stderr = "" if proc.stderr == "" else f"\n{proc.stderr[-2000:]}"
+            try:
+                self._store(results, f" (exit {proc.returncode})")
+            except RuntimeError as e:
+                raise RuntimeError(f"{e}{stderr}") from None
