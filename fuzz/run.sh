@@ -21,14 +21,27 @@ declare -A seeds=(
   [union_model]="$root/crates/union/models/union.onnx"
   [localize_model]="$root/crates/localize/models/localize.safetensors"
   [body_decoder]="$root/crates/reconstruct/models/body_decoder.safetensors"
+  [spectrum_json]="seeds/spectrum_json/made/*.json"
+  [index_file]="seeds/index_file/made/*.db"
 )
+# Seeds the repository does not hold as files, made by the release binary when it is built: spectrum
+# JSON records (one, an array, a cloud's) and a small index.
+bin=$root/target/release/specunion
+if [ -x "$bin" ]; then
+  mkdir -p seeds/spectrum_json/made seeds/index_file/made
+  "$bin" spectrum -q --format json $root/tests/data/peer/disk.off > seeds/spectrum_json/made/one.json
+  "$bin" spectrum -q --format json $root/tests/data/peer/disk.off $root/tests/data/peer/hemisphere.off > seeds/spectrum_json/made/two.json
+  "$bin" spectrum -q --format json $root/tests/data/peer/robust_cloud.xyz > seeds/spectrum_json/made/cloud.json
+  rm -f seeds/index_file/made/a.db
+  "$bin" index add -q --db seeds/index_file/made/a.db -k 20 $root/tests/data/peer/disk.off $root/tests/data/peer/icosphere.off > /dev/null
+fi
 cargo +nightly fuzz build -O >/dev/null || exit 1
 run() {
   local target=$1
   mkdir -p corpus/$target seeds/$target
   for f in ${seeds[$target]}; do [ -f "$f" ] && cp "$f" seeds/$target/; done
   local max=131072
-  case $target in *_model|body_decoder) max=8000000;; esac
+  case $target in *_model|body_decoder) max=8000000;; index_file) max=1048576;; esac
   cargo +nightly fuzz run -O $target corpus/$target seeds/$target -- \
     -max_total_time=$seconds -max_len=$max -rss_limit_mb=4096 -timeout=20 \
     > logs/$target.log 2>&1

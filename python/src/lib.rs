@@ -594,19 +594,8 @@ impl Index {
                     continue;
                 }
             };
-            let data = retrieve::ShapeData {
-                path,
-                label: label.clone(),
-                content_hash: hash,
-                recipe: s.recipe,
-                weld: options.clean.weld,
-                vertices: s.vertices,
-                faces: s.faces,
-                area: s.area,
-                boundary_vertices: s.boundary_vertices,
-                components: s.components,
-                eigenvalues: s.eigenvalues,
-            };
+            let data =
+                retrieve::ShapeData::of_spectrum(s, path, label.clone(), hash, options.clean.weld);
             match self.index.add(&data) {
                 Ok(retrieve::Added::New { id }) => out.push((id, "added".into())),
                 Ok(retrieve::Added::Replaced { id, .. }) => out.push((id, "replaced".into())),

@@ -180,11 +180,6 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
     sink.write(&text)?;
     sink.finish()?;
     if args.plot.plot.is_some() {
-        let truth = args
-            .truth
-            .as_deref()
-            .map(|t| crate::plot::load_truth(t, &model, &options))
-            .transpose()?;
         // The inputs in folding order, as the legend reads them.
         let inputs: Vec<InputRecord> = chain.order.iter().map(|&i| records[i].clone()).collect();
         let curves = crate::plot::union_curves(
@@ -192,8 +187,10 @@ pub fn run(args: ChainArgs) -> Result<ExitCode> {
             &chain.union.label(),
             &eigenvalues,
             interval,
-            truth.as_ref(),
-        );
+            args.truth.as_deref(),
+            &model,
+            &options,
+        )?;
         args.plot.draw(
             &format!("chain of {} parts ({})", inputs.len(), method.name()),
             &curves,

@@ -301,19 +301,7 @@ fn commit(
             s.eigenvalues.len()
         );
     }
-    let data = ShapeData {
-        path,
-        label: label.map(str::to_owned),
-        content_hash: hash,
-        recipe: s.recipe,
-        weld,
-        vertices: s.vertices,
-        faces: s.faces,
-        area: s.area,
-        boundary_vertices: s.boundary_vertices,
-        components: s.components,
-        eigenvalues: s.eigenvalues,
-    };
+    let data = ShapeData::of_spectrum(s, path, label.map(str::to_owned), hash, weld);
     let path = &data.path;
     let added = match index.add(&data) {
         Ok(added) => added,

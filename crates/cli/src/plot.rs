@@ -276,15 +276,20 @@ where
 }
 
 /// The curves of a union or chain: its inputs, the result `label` (with its 90 % interval when it
-/// has one), and the true spectrum when given; the result and the truth normalized by one area,
-/// the truth's when known, else the inputs' total.
+/// has one), and the true spectrum of `truth` (a mesh or spectrum JSON, read by [`load_truth`])
+/// when given; the result and the truth normalized by one area, the truth's when known, else the
+/// inputs' total.
 pub fn union_curves(
     inputs: &[pipeline::InputRecord],
     label: &str,
     eigenvalues: &[f64],
     interval: Option<&union::Interval>,
-    truth: Option<&pipeline::parts::Part>,
-) -> Vec<Curve> {
+    truth: Option<&Path>,
+    model: &union::UnionModel,
+    options: &pipeline::PartOptions,
+) -> Result<Vec<Curve>> {
+    let truth = truth.map(|t| load_truth(t, model, options)).transpose()?;
+    let truth = truth.as_ref();
     let mut curves: Vec<Curve> = inputs
         .iter()
         .map(|r| Curve::new(r.path.clone(), &r.eigenvalues, r.area, Role::Input))
@@ -308,7 +313,7 @@ pub fn union_curves(
             Role::Truth,
         ));
     }
-    curves
+    Ok(curves)
 }
 
 /// The true union for `--truth`: a mesh (its spectrum by `model`'s recipe) or a spectrum JSON

@@ -160,18 +160,15 @@ pub fn run(args: UnionArgs) -> Result<ExitCode> {
     sink.write(&text)?;
     sink.finish()?;
     if args.plot.plot.is_some() {
-        let truth = args
-            .truth
-            .as_deref()
-            .map(|t| crate::plot::load_truth(t, &model, &options))
-            .transpose()?;
         let curves = crate::plot::union_curves(
             &[ra, rb],
             &u.label(),
             &eigenvalues,
             interval,
-            truth.as_ref(),
-        );
+            args.truth.as_deref(),
+            &model,
+            &options,
+        )?;
         args.plot
             .draw(&format!("union ({})", method.name()), &curves)?;
     }

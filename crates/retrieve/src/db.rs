@@ -142,6 +142,32 @@ pub struct ShapeData {
     pub eigenvalues: Vec<f64>,
 }
 
+impl ShapeData {
+    /// The row of a computed spectrum of the file at `path` (canonical), whose content (and
+    /// repairs) `content_hash` identifies ([`content_identity`]), read with `weld`.
+    pub fn of_spectrum(
+        s: spectrum::Spectrum,
+        path: String,
+        label: Option<String>,
+        content_hash: String,
+        weld: bool,
+    ) -> Self {
+        Self {
+            path,
+            label,
+            content_hash,
+            recipe: s.recipe,
+            weld,
+            vertices: s.vertices,
+            faces: s.faces,
+            area: s.area,
+            boundary_vertices: s.boundary_vertices,
+            components: s.components,
+            eigenvalues: s.eigenvalues,
+        }
+    }
+}
+
 /// One row of the index.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Shape {
