@@ -25,7 +25,7 @@ import numpy as np
 from . import _native
 from ._native import SpecunionError
 
-__all__ = ["spectrum", "spectrum_file", "spectrum_files", "laplacian", "union", "chain", "complete",
+__all__ = ["spectrum", "spectrum_file", "spectrum_files", "spectra", "laplacian", "union", "chain", "complete",
            "localize", "Index", "Spectrum", "Laplacian", "SpecunionError"]
 __version__ = "0.1.0"
 
@@ -110,6 +110,16 @@ def spectrum_files(paths: Sequence[PathLike], k: int = 20, bc: str = "dirichlet"
     :class:`Spectrum`."""
     out = _native.spectrum_files([os.fspath(p) for p in paths],
                                  _options(k, bc, mass, laplacian, vectors=vectors, **options), jobs)
+    return [r if isinstance(r, Exception) else Spectrum(*r) for r in out]
+
+
+def spectra(shapes: Sequence[Any], k: int = 20, bc: str = "dirichlet", mass: str = "lumped",
+            vectors: bool = False, laplacian: str = "cotan", jobs: Optional[int] = None, **options) -> list:
+    """:func:`spectrum` of many shapes, each ``(V, F)`` or ``V`` alone (a point cloud), in parallel on
+    ``jobs`` threads (None: every core) with the GIL released, in order; a shape that fails gives
+    its :class:`SpecunionError` (naming ``shape i``) in its place."""
+    arrays = [_arrays(*(s if isinstance(s, tuple) else (s, None))) for s in shapes]
+    out = _native.spectrum_batch(arrays, _options(k, bc, mass, laplacian, vectors=vectors, **options), jobs)
     return [r if isinstance(r, Exception) else Spectrum(*r) for r in out]
 
 

@@ -256,6 +256,51 @@ fn spectrum_files(
     Ok(out.unbind())
 }
 
+/// The spectra of many shapes given as arrays, in parallel on `jobs` threads: a list of
+/// (eigenvalues, vectors, report) or SpecunionError instances, in order. Each shape is
+/// (positions, triangles or None); shape i is labelled `shape i` in errors.
+#[pyfunction]
+#[pyo3(signature = (shapes, options, jobs))]
+fn spectrum_batch(
+    py: Python<'_>,
+    shapes: Vec<(PyReadonlyArray2<'_, f64>, Option<PyReadonlyArray2<'_, i64>>)>,
+    options: Options,
+    jobs: Option<usize>,
+) -> PyResult<Py<PyList>> {
+    let options = options.spectrum_options()?;
+    let arrays = shapes
+        .iter()
+        .map(|(v, f)| shape_arrays(v, f.as_ref()))
+        .collect::<PyResult<Vec<_>>>()?;
+    let labels: Vec<String> = (0..arrays.len()).map(|i| format!("shape {i}")).collect();
+    let items: Vec<usize> = (0..arrays.len()).collect();
+    let pool = pool(jobs)?;
+    let results = py.detach(|| {
+        pipeline::batch::each(
+            &pool,
+            &items,
+            |&i| {
+                let started = std::time::Instant::now();
+                let (points, faces) = &arrays[i];
+                spectrum::compute(
+                    &Source::arrays(&labels[i], points, faces.as_deref()),
+                    &options,
+                )
+                .map(|c| (c, started.elapsed().as_secs_f64()))
+            },
+            |_, _| {},
+        )
+    });
+    let out = PyList::empty(py);
+    for (label, result) in labels.iter().zip(results) {
+        match result {
+            Ok((c, seconds)) => out.append(computed_to_python(py, label, c, seconds)?)?,
+            Err(e) => out.append(error(e).into_value(py))?,
+        }
+    }
+    Ok(out.unbind())
+}
+
 fn pool(jobs: Option<usize>) -> PyResult<rayon::ThreadPool> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.unwrap_or(0))
@@ -695,6 +740,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SpecunionError", m.py().get_type::<SpecunionError>())?;
     m.add_function(wrap_pyfunction!(spectrum_arrays, m)?)?;
     m.add_function(wrap_pyfunction!(spectrum_files, m)?)?;
+    m.add_function(wrap_pyfunction!(spectrum_batch, m)?)?;
     m.add_function(wrap_pyfunction!(laplacian_parts, m)?)?;
     m.add_function(wrap_pyfunction!(chain, m)?)?;
     m.add_function(wrap_pyfunction!(localize_parts, m)?)?;

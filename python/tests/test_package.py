@@ -125,6 +125,13 @@ def test_batches_keep_the_good_files_and_the_index_finds_them(tmp_path):
     assert isinstance(out[1], specunion.SpecunionError) and "bad.off" in str(out[1])
     assert isinstance(out[0], specunion.Spectrum) and isinstance(out[2], specunion.Spectrum)
 
+    # Arrays in a batch: the same spectra as one by one; a bad shape costs only itself.
+    v, t = read_off(PEER / "disk.off")
+    many = specunion.spectra([(v, t), (v, t + len(v)), v], jobs=2)
+    np.testing.assert_array_equal(many[0].eigenvalues, specunion.spectrum(v, t).eigenvalues)
+    assert isinstance(many[1], specunion.SpecunionError) and "shape 1" in str(many[1])
+    np.testing.assert_array_equal(many[2].eigenvalues, specunion.spectrum(v).eigenvalues)
+
     db = specunion.Index(tmp_path / "shapes.db")
     added = db.add([PEER / n for n in MESHES[:4]], label="peer", jobs=2)
     assert [s for _, s in added] == ["added"] * 4 and len(db) == 4

@@ -150,21 +150,13 @@ class SpectrumCache:
             raise RuntimeError(f"specunion failed on {len(errors)} meshes{failure}: " + "; ".join(errors[:5]))
 
     def _run_package(self, todo: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
-        """The package in process on the arrays, `jobs` meshes at a time (the GIL is released)."""
-        from concurrent.futures import ThreadPoolExecutor
-
+        """The package in process on the arrays, `jobs` meshes at a time (the GIL released)."""
         import specunion
 
-        def one(item):
-            k, (v, f) = item
-            try:
-                s = specunion.spectrum(v, f, k=self.recipe.k, bc=self.recipe.bc, mass=self.recipe.mass, label=k)
-                return k, {"eigenvalues": s.eigenvalues, **s.report}, None
-            except specunion.SpecunionError as e:
-                return k, None, str(e)
-
-        with ThreadPoolExecutor(self.jobs) as pool:
-            self._store(list(pool.map(one, todo.items())), "")
+        out = specunion.spectra(list(todo.values()), k=self.recipe.k, bc=self.recipe.bc, mass=self.recipe.mass,
+                                jobs=self.jobs)
+        self._store([(k, None, str(r)) if isinstance(r, Exception) else
+                     (k, {"eigenvalues": r.eigenvalues, **r.report}, None) for k, r in zip(todo, out)], "")
 
     def _run(self, todo: dict[str, bytes]) -> None:
         binary = find_binary()
