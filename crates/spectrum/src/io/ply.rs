@@ -454,6 +454,17 @@ fn read_ascii(
                     }
                 }
             }
+            // One record per line: a value past the declared properties is a record run into
+            // this one (two lines joined), which would shift every record after it.
+            if let Some(extra) = words.next() {
+                return Err(err(format!(
+                    "line {number}: {} {record} has more values than its {} declared properties \
+                     (from {}): records joined on one line?",
+                    element.name,
+                    element.properties.len(),
+                    show(extra)
+                )));
+            }
             if let Role::Vertex(_) = role {
                 soup.positions.push(xyz);
             }
@@ -842,5 +853,14 @@ property float z\nelement tristrips 1\nproperty list int int vertex_indices\nend
         );
         let m = message(b"ply\nformat binary_middle_endian 1.0\nend_header\n");
         assert!(m.contains("header line 2: expected `format"), "{m}");
+    }
+
+    #[test]
+    fn ascii_records_joined_on_one_line_are_refused() {
+        let text = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+                    property float z\nelement face 1\nproperty list uchar int vertex_indices\n\
+                    end_header\n0 0 0 1 0 0\n0 1 0\n3 0 1 2\n";
+        let e = read(text.as_bytes()).unwrap_err().to_string();
+        assert!(e.contains("line 10") && e.contains("joined"), "{e}");
     }
 }
