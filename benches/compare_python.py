@@ -3,10 +3,12 @@
 
 Meshes (benches/data/cap_*.ply from make_meshes.py), k = 20, Dirichlet, lumped mass:
   specunion.spectrum(V, F)  the package on in-memory arrays (cleaning, assembly, solve, the copy
-                            into NumPy): one call per fresh interpreter, after a warm-up call on
-                            another mesh, so the symbolic analysis is not memoized from a repeat
+                            into NumPy): one call per fresh interpreter, after a warm-up on the
+                            mesh renumbered, so no symbolic analysis is reused from a repeat
   Rust library              examples/time_spectrum: assembly + solve in process, the library's
                             own figure (compare.py's "specunion library" column)
+  Rust, same work           examples/time_spectrum --arrays: spectrum::compute on the arrays, the
+                            cleaning included, as the package calls it (without the binding)
   LaPy                      lapy.Solver(lump=True) + boundary removal + Solver.eigs (compare.py's)
   scipy+CHOLMOD             compare.py's; skipped when scikit-sparse is not installed
 Point clouds (the caps' vertices): the Laplacian alone, S and M,
@@ -48,18 +50,20 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benches" / "RESULTS.md"
 BEGIN, END = "<!-- compare_python.py begin -->", "<!-- compare_python.py end -->"
 
-# One package call in a fresh interpreter: warm-up on a small mesh, then the timed call.
+# One package call in a fresh interpreter: a warm-up on the same mesh with its vertices renumbered
+# (memory of the same size touched, another sparsity pattern, so no symbolic analysis is reused),
+# then the timed call; warm as the library's second repeat is.
 ONE_CALL = """
 import os, sys, time, json, numpy as np, specunion
-w = np.load(sys.argv[2]); specunion.spectrum(w["v"], w["f"])
 d = np.load(sys.argv[1]); v, f = d["v"], d["f"]
+p = np.random.default_rng(0).permutation(len(v)); specunion.spectrum(v[p], np.argsort(p)[f])
 t = time.perf_counter(); s = specunion.spectrum(v, f); t = time.perf_counter() - t
 print(json.dumps({"seconds": t, "eigenvalues": s.eigenvalues.tolist()}))
 """
 
 
-def package_once(npz: Path, warm: Path) -> tuple[float, np.ndarray]:
-    out = subprocess.run([sys.executable, "-c", ONE_CALL, str(npz), str(warm)], capture_output=True,
+def package_once(npz: Path) -> tuple[float, np.ndarray]:
+    out = subprocess.run([sys.executable, "-c", ONE_CALL, str(npz)], capture_output=True,
                          text=True, check=True, env=os.environ)
     doc = json.loads(out.stdout)
     return doc["seconds"], np.asarray(doc["eigenvalues"])
@@ -82,22 +86,24 @@ def main() -> int:
     have_cholmod = compare.have("sksparse")
     rows, cloud_rows = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        warm = Path(tmp) / "warm.npz"
-        wv, wf = compare.read_mesh(ROOT / "benches/data/batch/b000.ply")
-        np.savez(warm, v=wv, f=wf)
         for size in args.sizes.split(","):
             path = ROOT / f"benches/data/cap_{size}.ply"
             v, f = compare.read_mesh(path)
             npz = Path(tmp) / f"{size}.npz"
             np.savez(npz, v=v, f=f)
-            times: dict[str, list[float]] = {"package": [], "library": [], "LaPy": [], "scipy+CHOLMOD": []}
+            times: dict[str, list[float]] = {"package": [], "library": [], "same work": [], "LaPy": [],
+                                             "scipy+CHOLMOD": []}
             values = {}
             for _ in range(args.repeats):
-                t, values["package"] = package_once(npz, warm)
+                t, values["package"] = package_once(npz)
                 times["package"].append(t)
                 if args.timer.exists():
                     t, values["library"] = compare.specunion_library(args.timer, path)
                     times["library"].append(t)
+                    _, out = compare.run_timed([str(args.timer), str(path), "2", "--arrays"])
+                    doc = json.loads(out)
+                    times["same work"].append(doc["times"][-1])
+                    values["same work"] = np.asarray(doc["eigenvalues"])
                 t, values["LaPy"] = timed(compare.peer_lapy, v, f)
                 times["LaPy"].append(t)
                 if have_cholmod:
@@ -121,14 +127,14 @@ def main() -> int:
     lines = [BEGIN, "", f"`python benches/compare_python.py --repeats {args.repeats}`, {stamp}, one thread "
              f"({versions}; scipy+CHOLMOD {'timed' if have_cholmod else 'not installed: skipped'}).",
              "Meshes, k = 20, Dirichlet, lumped mass (seconds, medians; ratios against the package):", "",
-             "| mesh | vertices | package | Rust library | LaPy | scipy+CHOLMOD | package / library | LaPy / package | eigenvalues agree |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| mesh | vertices | package | Rust library | Rust, same work | LaPy | scipy+CHOLMOD | package / library | package / same work | LaPy / package | eigenvalues agree |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for size, n, med, agree in rows:
-        p, lib, ch = med["package"], med.get("library"), med.get("scipy+CHOLMOD")
+        p, lib, same, ch = med["package"], med.get("library"), med.get("same work"), med.get("scipy+CHOLMOD")
         cell = lambda x: "-" if x is None else f"{x:.4f}"  # noqa: E731
-        ratio = "-" if lib is None else f"{p / lib:.2f}"
-        lines.append(f"| cap_{size} | {n:,} | {p:.4f} | {cell(lib)} | {med['LaPy']:.4f} | {cell(ch)} | "
-                     f"{ratio} | {med['LaPy'] / p:.1f}× | {agree:.1e} |")
+        ratio = lambda x: "-" if x is None else f"{p / x:.2f}"  # noqa: E731
+        lines.append(f"| cap_{size} | {n:,} | {p:.4f} | {cell(lib)} | {cell(same)} | {med['LaPy']:.4f} | "
+                     f"{cell(ch)} | {ratio(lib)} | {ratio(same)} | {med['LaPy'] / p:.1f}× | {agree:.1e} |")
     lines += ["", "Point clouds (the caps' vertices), the Laplacian's S and M alone:", "",
               "| points | package | robust-laplacian | robust-laplacian / package |", "|---|---|---|---|"]
     for size, n, med in cloud_rows:
