@@ -52,7 +52,7 @@ use crate::laplacian::{Laplacian, LaplacianKind};
 use crate::mass::MassKind;
 use crate::mesh::{CleanOptions, CleanReport, Holes, Mesh, VertexMap};
 use crate::pointcloud::{CloudReport, PointCloud, PointCloudOptions};
-use crate::spectrum::{spectrum_of_laplacian, Recipe, ShapeCounts, Spectrum, SpectrumError};
+use crate::spectrum::{spectrum_in_order, Recipe, ShapeCounts, Spectrum, SpectrumError};
 use crate::tufted::RawMesh;
 use crate::Error;
 
@@ -175,17 +175,18 @@ pub struct Computed {
 /// the arrays' label) and the problem.
 pub fn compute(source: &Source, options: &SpectrumOptions) -> Result<Computed, Error> {
     let op = operator(source, options)?;
-    let (spectrum, vectors) = spectrum_of_laplacian(
+    let (spectrum, vectors) = spectrum_in_order(
         &op.laplacian,
         &op.recipe,
         &options.eigen,
         options.vectors,
         op.shape,
+        Some(&op.input),
     )
     .map_err(|e| error(&source.path(), e))?;
     Ok(Computed {
         spectrum,
-        vectors: vectors.map(|v| op.input.to_input_order(&v)),
+        vectors,
         report: op.report,
     })
 }
@@ -360,12 +361,12 @@ pub(crate) fn solve(
     input: &VertexMap,
 ) -> Result<(Spectrum, Option<Mat<f64>>), SpectrumError> {
     let a = assemble(operand, options)?;
-    let (spectrum, vectors) = spectrum_of_laplacian(
+    spectrum_in_order(
         &a.laplacian,
         &a.recipe,
         &options.eigen,
         options.vectors,
         a.shape,
-    )?;
-    Ok((spectrum, vectors.map(|v| input.to_input_order(&v))))
+        Some(input),
+    )
 }

@@ -160,6 +160,19 @@ pub fn spectrum_of_laplacian(
     want_vectors: bool,
     shape: ShapeCounts,
 ) -> Result<(Spectrum, Option<Mat<f64>>), SpectrumError> {
+    spectrum_in_order(laplacian, recipe, options, want_vectors, shape, None)
+}
+
+/// [`spectrum_of_laplacian`] with the eigenvector rows in the order of `input` (each input vertex
+/// → the shape's vertex) when given: the solver's rows go there in one copy.
+pub(crate) fn spectrum_in_order(
+    laplacian: &Laplacian,
+    recipe: &Recipe,
+    options: &EigenOptions,
+    want_vectors: bool,
+    shape: ShapeCounts,
+    input: Option<&VertexMap>,
+) -> Result<(Spectrum, Option<Mat<f64>>), SpectrumError> {
     if recipe.k == 0 {
         return Err(SpectrumError::ZeroK);
     }
@@ -176,7 +189,13 @@ pub fn spectrum_of_laplacian(
         shape.area,
         options,
     )?;
-    let vectors = pairs.vectors.map(|v| laplacian.rows().to_input_order(&v));
+    let vectors = pairs.vectors.map(|v| {
+        let rows = match input {
+            Some(input) => input.then(&laplacian.rows()),
+            None => laplacian.rows(),
+        };
+        rows.to_input_order(&v)
+    });
     let spectrum = Spectrum {
         eigenvalues: pairs.values,
         recipe: *recipe,
